@@ -1,0 +1,7 @@
+//! attituded: attitude and gyro-bias estimation for small unmanned marine vehicles.
+//!
+//! The library holds the pure parts (wire-format framers, the EKF, the sea-trial simulator,
+//! the offline replay); the binary in `main.rs` adds the command line and the daemon.
+//! The contract for every module is `SPEC.md` in the shared folder.
+
+pub mod protocol;
