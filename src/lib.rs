@@ -5,3 +5,4 @@
 //! The contract for every module is `SPEC.md` in the shared folder.
 
 pub mod protocol;
+pub mod filter;

@@ -1,0 +1,392 @@
+//! State, covariance and the two EKF steps of SPEC §2.2-2.3.
+//!
+//! The covariance is kept as three 3×3 blocks (attitude, attitude-bias, bias): the process
+//! Jacobian is F = [[I + J dt, −E dt], [0, I]] and every observation row touches only the
+//! attitude and (for the latency-compensated heading) the bias, so the predict is five 3×3
+//! products and each update is a rank-one downdate. Measurements are applied as sequential
+//! scalar updates (diagonal noise), with the innovation corrected for the earlier rows so
+//! the result equals the batch update.
+
+use nalgebra::{Matrix3, Matrix6, Vector3};
+
+use super::model::{self, Trig};
+use super::params::NoiseParams;
+
+/// What became of an update.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum UpdateOutcome {
+    /// Applied; `nis` is the normalised innovation squared.
+    Applied { nis: f64 },
+    /// Rejected by the χ² gate; the state is unchanged.
+    Rejected { nis: f64 },
+}
+
+/// The 6-state filter: attitude (rad) and gyro bias (rad/s).
+#[derive(Clone, Debug)]
+pub struct Ekf {
+    /// Roll, pitch, yaw (rad); yaw in (−π, π].
+    att: Vector3<f64>,
+    /// Gyro bias b_r, b_p, b_y (rad/s).
+    bias: Vector3<f64>,
+    p_aa: Matrix3<f64>,
+    p_ab: Matrix3<f64>,
+    p_bb: Matrix3<f64>,
+    /// Trig of the current roll and pitch.
+    trig: Trig,
+    gyro_psd: f64,
+    bias_psd: f64,
+}
+
+impl Ekf {
+    /// A filter at `att_rad` with bias `bias_rps`, with the initial σ from `noise`.
+    pub fn new(att_rad: Vector3<f64>, bias_rps: Vector3<f64>, noise: &NoiseParams) -> Self {
+        let tilt = noise.init_tilt_std_deg.to_radians().powi(2);
+        let yaw = noise.init_yaw_std_deg.to_radians().powi(2);
+        let bias = noise.init_bias_std_dps.to_radians().powi(2);
+        Self {
+            att: Vector3::new(att_rad.x, att_rad.y, model::wrap_pi(att_rad.z)),
+            bias: bias_rps,
+            p_aa: Matrix3::from_diagonal(&Vector3::new(tilt, tilt, yaw)),
+            p_ab: Matrix3::zeros(),
+            p_bb: Matrix3::from_diagonal_element(bias),
+            trig: Trig::new(att_rad.x, att_rad.y),
+            gyro_psd: noise.gyro_psd(),
+            bias_psd: noise.bias_psd(),
+        }
+    }
+
+    /// Roll, pitch, yaw in radians (yaw in (−π, π]).
+    pub fn attitude(&self) -> Vector3<f64> {
+        self.att
+    }
+
+    /// Gyro bias estimate, rad/s.
+    pub fn bias(&self) -> Vector3<f64> {
+        self.bias
+    }
+
+    /// σ of roll, pitch, yaw (rad).
+    pub fn attitude_std(&self) -> Vector3<f64> {
+        self.p_aa.diagonal().map(|v| v.max(0.0).sqrt())
+    }
+
+    /// σ of the three biases (rad/s).
+    pub fn bias_std(&self) -> Vector3<f64> {
+        self.p_bb.diagonal().map(|v| v.max(0.0).sqrt())
+    }
+
+    /// The full 6×6 covariance (for tests and diagnostics).
+    pub fn covariance(&self) -> Matrix6<f64> {
+        let mut p = Matrix6::zeros();
+        p.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.p_aa);
+        p.fixed_view_mut::<3, 3>(0, 3).copy_from(&self.p_ab);
+        p.fixed_view_mut::<3, 3>(3, 0).copy_from(&self.p_ab.transpose());
+        p.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.p_bb);
+        p
+    }
+
+    /// Trig of the current roll and pitch (shared with callers that need R_bn).
+    pub fn trig(&self) -> &Trig {
+        &self.trig
+    }
+
+    /// Bias-corrected body rate for a raw gyro sample, rad/s.
+    #[inline]
+    pub fn corrected_rate(&self, gyro_rps: &Vector3<f64>) -> Vector3<f64> {
+        gyro_rps - self.bias
+    }
+
+    /// Euler angle rates (φ', θ', ψ') for a raw gyro sample, rad/s.
+    #[inline]
+    pub fn euler_rates(&self, gyro_rps: &Vector3<f64>) -> Vector3<f64> {
+        model::euler_rate_matrix(&self.trig) * (gyro_rps - self.bias)
+    }
+
+    /// True when the state and the covariance diagonal are finite and the diagonal positive.
+    pub fn is_healthy(&self) -> bool {
+        let diag_ok = |m: &Matrix3<f64>| m.diagonal().iter().all(|v| v.is_finite() && *v > 0.0);
+        self.att.iter().all(|v| v.is_finite())
+            && self.bias.iter().all(|v| v.is_finite())
+            && diag_ok(&self.p_aa)
+            && diag_ok(&self.p_bb)
+            && self.p_ab.iter().all(|v| v.is_finite())
+    }
+
+    /// Propagates over `dt_s` with the gyro sample `gyro_rps` (ω_m, Earth rate already removed).
+    pub fn predict(&mut self, gyro_rps: &Vector3<f64>, dt_s: f64) {
+        let w = gyro_rps - self.bias;
+        let e = model::euler_rate_matrix(&self.trig);
+        let j = model::euler_rate_jacobian(&self.trig, &w);
+        self.att += e * w * dt_s;
+        self.att.z = model::wrap_pi(self.att.z);
+
+        let f_aa = Matrix3::identity() + j * dt_s;
+        let f_ab = e * -dt_s;
+        let p_ab = f_aa * self.p_ab + f_ab * self.p_bb;
+        let p_aa = (f_aa * self.p_aa + f_ab * self.p_ab.transpose()) * f_aa.transpose()
+            + p_ab * f_ab.transpose()
+            + (e * e.transpose()) * (self.gyro_psd * dt_s);
+        self.p_aa = symmetric(&p_aa);
+        self.p_ab = p_ab;
+        self.p_bb += Matrix3::from_diagonal_element(self.bias_psd * dt_s);
+        self.trig = Trig::new(self.att.x, self.att.y);
+    }
+
+    /// Accelerometer update (SPEC §2.3) with the specific force `accel_mps2` already cleared
+    /// of known non-gravity terms, per-axis variance `var_mps2`, gravity `g`, and a χ² gate.
+    /// Axes with `valid[i] == false` are skipped.
+    pub fn update_accel(
+        &mut self,
+        accel_mps2: &Vector3<f64>,
+        valid: [bool; 3],
+        var_mps2: f64,
+        g: f64,
+        gate_chi2: f64,
+    ) -> UpdateOutcome {
+        let h = model::gravity_specific_force(&self.trig, g);
+        let rows = model::gravity_jacobian(&self.trig, g);
+        let nu = accel_mps2 - h;
+
+        // Dry run on the (φ, θ) block: the sequential innovations and their variances give
+        // the NIS of the batch update without touching the state.
+        let mut pa = [
+            [self.p_aa[(0, 0)], self.p_aa[(0, 1)]],
+            [self.p_aa[(1, 0)], self.p_aa[(1, 1)]],
+        ];
+        let mut d = [0.0f64; 2];
+        let mut nis = 0.0;
+        for i in 0..3 {
+            if !valid[i] {
+                continue;
+            }
+            let hr = rows[i];
+            let u = [
+                pa[0][0] * hr[0] + pa[0][1] * hr[1],
+                pa[1][0] * hr[0] + pa[1][1] * hr[1],
+            ];
+            let s = hr[0] * u[0] + hr[1] * u[1] + var_mps2;
+            let v = nu[i] - hr[0] * d[0] - hr[1] * d[1];
+            nis += v * v / s;
+            let inv = 1.0 / s;
+            d[0] += u[0] * v * inv;
+            d[1] += u[1] * v * inv;
+            for (r, ur) in pa.iter_mut().zip(u) {
+                r[0] -= ur * u[0] * inv;
+                r[1] -= ur * u[1] * inv;
+            }
+        }
+        if !(nis <= gate_chi2) {
+            return UpdateOutcome::Rejected { nis };
+        }
+
+        let att0 = self.att;
+        for i in 0..3 {
+            if !valid[i] {
+                continue;
+            }
+            let hr = rows[i];
+            let da = self.att - att0;
+            let v = nu[i] - hr[0] * da.x - hr[1] * da.y;
+            let ua = self.p_aa.column(0) * hr[0] + self.p_aa.column(1) * hr[1];
+            let ub = self.p_ab.row(0).transpose() * hr[0] + self.p_ab.row(1).transpose() * hr[1];
+            let s = hr[0] * ua.x + hr[1] * ua.y + var_mps2;
+            self.apply_scalar(&ua, &ub, s, v);
+        }
+        self.att.z = model::wrap_pi(self.att.z);
+        self.trig = Trig::new(self.att.x, self.att.y);
+        UpdateOutcome::Applied { nis }
+    }
+
+    /// Compass update: `heading_rad` (true heading) observed `latency_s` ago, with the
+    /// current raw gyro sample `gyro_rps` used to project the heading back over the latency.
+    /// The innovation is wrapped to (−π, π] (SPEC §2.3).
+    pub fn update_heading(
+        &mut self,
+        heading_rad: f64,
+        latency_s: f64,
+        gyro_rps: &Vector3<f64>,
+        var_rad2: f64,
+        gate_chi2: f64,
+    ) -> UpdateOutcome {
+        let w = gyro_rps - self.bias;
+        let e = model::euler_rate_matrix(&self.trig);
+        let j = model::euler_rate_jacobian(&self.trig, &w);
+        let e_row = e.row(2).transpose();
+        let yaw_rate = e_row.dot(&w);
+        // h = ψ − τ ψ'(φ, θ, b)
+        let predicted = self.att.z - latency_s * yaw_rate;
+        let ha = Vector3::new(-latency_s * j[(2, 0)], -latency_s * j[(2, 1)], 1.0);
+        let hb = e_row * latency_s;
+        let ua = self.p_aa * ha + self.p_ab * hb;
+        let ub = self.p_ab.transpose() * ha + self.p_bb * hb;
+        let s = ha.dot(&ua) + hb.dot(&ub) + var_rad2;
+        let v = model::wrap_pi(heading_rad - predicted);
+        let nis = v * v / s;
+        if !(nis <= gate_chi2) {
+            return UpdateOutcome::Rejected { nis };
+        }
+        self.apply_scalar(&ua, &ub, s, v);
+        self.att.z = model::wrap_pi(self.att.z);
+        self.trig = Trig::new(self.att.x, self.att.y);
+        UpdateOutcome::Applied { nis }
+    }
+
+    /// x += u v / s, P −= u uᵀ / s, with u = P Hᵀ split into attitude and bias parts.
+    #[inline]
+    fn apply_scalar(&mut self, ua: &Vector3<f64>, ub: &Vector3<f64>, s: f64, v: f64) {
+        let inv = 1.0 / s;
+        self.att += ua * (v * inv);
+        self.bias += ub * (v * inv);
+        self.p_aa -= ua * ua.transpose() * inv;
+        self.p_ab -= ua * ub.transpose() * inv;
+        self.p_bb -= ub * ub.transpose() * inv;
+    }
+}
+
+#[inline]
+fn symmetric(m: &Matrix3<f64>) -> Matrix3<f64> {
+    (m + m.transpose()) * 0.5
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::filter::model::gravity_specific_force;
+
+    const G: f64 = 9.80665;
+
+    fn level_still_run(bias_dps: Vector3<f64>, seconds: f64) -> Ekf {
+        let noise = NoiseParams::default();
+        let mut ekf = Ekf::new(Vector3::zeros(), Vector3::zeros(), &noise);
+        let dt = 0.001;
+        let gyro = bias_dps.map(f64::to_radians);
+        let accel = Vector3::new(0.0, 0.0, -G);
+        let steps = (seconds / dt) as usize;
+        for k in 0..steps {
+            ekf.predict(&gyro, dt);
+            ekf.update_accel(&accel, [true; 3], noise.accel_variance(0.0, 0.0), G, 1e9);
+            if k % 100 == 0 {
+                ekf.update_heading(0.0, 0.0, &gyro, noise.compass_variance(), 1e9);
+            }
+        }
+        ekf
+    }
+
+    #[test]
+    fn level_and_still_bias_converges_to_injected_value() {
+        let injected = Vector3::new(0.5, -0.7, 0.9);
+        let ekf = level_still_run(injected, 120.0);
+        let est = ekf.bias().map(f64::to_degrees);
+        for i in 0..3 {
+            assert!(
+                (est[i] - injected[i]).abs() < 0.005,
+                "axis {i}: {} vs {}",
+                est[i],
+                injected[i]
+            );
+        }
+        let att = ekf.attitude().map(f64::to_degrees);
+        assert!(att.norm() < 0.1, "attitude {att:?}");
+    }
+
+    #[test]
+    fn steady_turn_keeps_attitude_and_bias() {
+        // Level, constant yaw rate 3 deg/s, heading measured exactly.
+        let noise = NoiseParams::default();
+        let bias = Vector3::new(0.2, -0.3, 0.4).map(f64::to_radians);
+        let rate = 3f64.to_radians();
+        let mut ekf = Ekf::new(Vector3::zeros(), Vector3::zeros(), &noise);
+        let dt = 0.001;
+        let gyro = Vector3::new(0.0, 0.0, rate) + bias;
+        let accel = Vector3::new(0.0, 0.0, -G);
+        for k in 1..=180_000usize {
+            ekf.predict(&gyro, dt);
+            ekf.update_accel(&accel, [true; 3], noise.accel_variance(0.0, 0.0), G, 1e9);
+            if k % 100 == 0 {
+                let heading = model::wrap_pi(rate * k as f64 * dt);
+                ekf.update_heading(heading, 0.0, &gyro, noise.compass_variance(), 1e9);
+            }
+        }
+        let err = (ekf.bias() - bias).map(f64::to_degrees);
+        assert!(err.amax() < 0.005, "bias error {err:?} deg/s");
+        let yaw_truth = model::wrap_pi(rate * 180.0);
+        assert!(model::wrap_pi(ekf.attitude().z - yaw_truth).abs().to_degrees() < 0.05);
+    }
+
+    #[test]
+    fn covariance_stays_symmetric_positive_definite() {
+        let ekf = level_still_run(Vector3::new(0.3, 0.1, -0.2), 30.0);
+        let p = ekf.covariance();
+        assert!((p - p.transpose()).amax() < 1e-15);
+        assert!(p.cholesky().is_some(), "P not positive definite: {p}");
+        assert!(ekf.is_healthy());
+    }
+
+    #[test]
+    fn accel_gate_rejects_a_gross_outlier_and_leaves_state() {
+        let noise = NoiseParams::default();
+        let mut ekf = Ekf::new(Vector3::zeros(), Vector3::zeros(), &noise);
+        let before = ekf.attitude();
+        let out = ekf.update_accel(
+            &Vector3::new(30.0, 0.0, -G),
+            [true; 3],
+            noise.accel_variance(0.0, 0.0),
+            G,
+            noise.accel_gate_chi2,
+        );
+        assert!(matches!(out, UpdateOutcome::Rejected { nis } if nis > noise.accel_gate_chi2));
+        assert_eq!(ekf.attitude(), before);
+    }
+
+    #[test]
+    fn invalid_axes_do_not_enter() {
+        let noise = NoiseParams::default();
+        let mut ekf = Ekf::new(Vector3::zeros(), Vector3::zeros(), &noise);
+        // A wildly wrong y axis flagged invalid must not move roll.
+        let tilted = gravity_specific_force(&Trig::new(0.0, 0.02), G);
+        let accel = Vector3::new(tilted.x, 50.0, tilted.z);
+        let out = ekf.update_accel(&accel, [true, false, true], 0.01, G, 1e9);
+        assert!(matches!(out, UpdateOutcome::Applied { .. }));
+        assert!(ekf.attitude().x.abs() < 1e-9);
+        assert!(ekf.attitude().y > 0.01);
+    }
+
+    #[test]
+    fn sequential_update_equals_batch_update() {
+        let noise = NoiseParams::default();
+        let mut ekf = Ekf::new(Vector3::new(0.1, -0.05, 0.3), Vector3::zeros(), &noise);
+        for _ in 0..50 {
+            ekf.predict(&Vector3::new(0.3, -0.2, 0.1), 0.01);
+        }
+        let p0 = ekf.covariance();
+        let t = *ekf.trig();
+        let y = Vector3::new(0.5, 0.4, -9.7);
+        let r = 0.2;
+        // Batch EKF update with the full 3×6 H.
+        let rows = model::gravity_jacobian(&t, G);
+        let mut hm = nalgebra::Matrix3x6::zeros();
+        for i in 0..3 {
+            hm[(i, 0)] = rows[i][0];
+            hm[(i, 1)] = rows[i][1];
+        }
+        let s = hm * p0 * hm.transpose() + Matrix3::identity() * r;
+        let k = p0 * hm.transpose() * s.try_inverse().unwrap();
+        let nu = y - model::gravity_specific_force(&t, G);
+        let mut x0 = nalgebra::Vector6::zeros();
+        x0.fixed_rows_mut::<3>(0).copy_from(&ekf.attitude());
+        let x_batch = x0 + k * nu;
+        let p_batch = (Matrix6::identity() - k * hm) * p0;
+        let nis_batch = nu.dot(&(s.try_inverse().unwrap() * nu));
+
+        let out = ekf.update_accel(&y, [true; 3], r, G, 1e9);
+        let UpdateOutcome::Applied { nis } = out else {
+            panic!("rejected")
+        };
+        assert!((nis - nis_batch).abs() < 1e-9 * nis_batch.max(1.0));
+        let att = ekf.attitude();
+        for i in 0..3 {
+            assert!((att[i] - x_batch[i]).abs() < 1e-12, "state {i}");
+        }
+        assert!((ekf.covariance() - p_batch).amax() < 1e-12);
+    }
+}

@@ -1,0 +1,168 @@
+//! Noise parameters of the filter in physical units, and their conversion to the filter's
+//! internal (SI, radian) spectral densities and variances.
+//!
+//! Defaults suit a navigation-grade fibre-optic gyro (KVH 1750 class: angle random walk
+//! ≈ 0.012 deg/√h, in-run bias stability ≈ 0.05 deg/h) on a small boat in a short sea.
+
+use serde::{Deserialize, Serialize};
+
+/// Noise parameters, each in the unit its name gives.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NoiseParams {
+    /// Gyro angle random walk, deg/√h (white rate noise).
+    pub gyro_arw_deg_rt_h: f64,
+    /// Gyro bias random walk, deg/s per √s. Zero models the seed's constant FOG bias;
+    /// MEMS gyros (the seed's future work) need 1e-4 or more.
+    pub gyro_bias_rw_dps_rt_s: f64,
+    /// Accelerometer noise floor per sample, m/s² (sensor noise plus vibration).
+    pub accel_noise_std_mps2: f64,
+    /// Extra accelerometer σ per m/s² of | |a| − g | (heave and other unmodelled motion).
+    pub accel_dynamic_gain: f64,
+    /// Extra accelerometer σ, m/s² per rad/s of body rate (unmodelled rotation effects).
+    pub accel_rate_gain_mps2_per_rps: f64,
+    /// Compass heading noise, deg.
+    pub compass_noise_std_deg: f64,
+    /// χ² gate for the 3-axis accelerometer innovation (3 degrees of freedom).
+    pub accel_gate_chi2: f64,
+    /// χ² gate for the compass innovation (1 degree of freedom).
+    pub compass_gate_chi2: f64,
+    /// Initial σ of roll and pitch after start-up, deg.
+    pub init_tilt_std_deg: f64,
+    /// Initial σ of yaw after start-up, deg.
+    pub init_yaw_std_deg: f64,
+    /// Prior σ of each gyro bias, deg/s (the seed's gyro: |bias| < 1 deg/s).
+    pub init_bias_std_dps: f64,
+}
+
+impl Default for NoiseParams {
+    fn default() -> Self {
+        Self {
+            gyro_arw_deg_rt_h: 0.05,
+            gyro_bias_rw_dps_rt_s: 1e-5,
+            accel_noise_std_mps2: 0.5,
+            accel_dynamic_gain: 2.0,
+            accel_rate_gain_mps2_per_rps: 1.0,
+            compass_noise_std_deg: 0.5,
+            // χ²(3) 99.9 % quantile and χ²(1) 99.9 % quantile.
+            accel_gate_chi2: 16.27,
+            compass_gate_chi2: 10.83,
+            init_tilt_std_deg: 5.0,
+            init_yaw_std_deg: 3.0,
+            init_bias_std_dps: 1.0,
+        }
+    }
+}
+
+/// Why a set of noise parameters cannot be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("noise parameter {name} = {value}: must be {rule}")]
+pub struct NoiseParamError {
+    pub name: &'static str,
+    pub value: f64,
+    pub rule: &'static str,
+}
+
+impl NoiseParams {
+    /// Checks every parameter is finite and in range; names the first one that is not.
+    pub fn validate(&self) -> Result<(), NoiseParamError> {
+        let positive = [
+            ("gyro_arw_deg_rt_h", self.gyro_arw_deg_rt_h),
+            ("accel_noise_std_mps2", self.accel_noise_std_mps2),
+            ("compass_noise_std_deg", self.compass_noise_std_deg),
+            ("accel_gate_chi2", self.accel_gate_chi2),
+            ("compass_gate_chi2", self.compass_gate_chi2),
+            ("init_tilt_std_deg", self.init_tilt_std_deg),
+            ("init_yaw_std_deg", self.init_yaw_std_deg),
+            ("init_bias_std_dps", self.init_bias_std_dps),
+        ];
+        for (name, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(NoiseParamError {
+                    name,
+                    value,
+                    rule: "finite and > 0",
+                });
+            }
+        }
+        let non_negative = [
+            ("gyro_bias_rw_dps_rt_s", self.gyro_bias_rw_dps_rt_s),
+            ("accel_dynamic_gain", self.accel_dynamic_gain),
+            (
+                "accel_rate_gain_mps2_per_rps",
+                self.accel_rate_gain_mps2_per_rps,
+            ),
+        ];
+        for (name, value) in non_negative {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(NoiseParamError {
+                    name,
+                    value,
+                    rule: "finite and >= 0",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Gyro white-noise spectral density, (rad/s)²/Hz = rad²/s.
+    pub fn gyro_psd(&self) -> f64 {
+        (self.gyro_arw_deg_rt_h.to_radians() / 60.0).powi(2)
+    }
+
+    /// Bias random-walk spectral density, (rad/s)²/s.
+    pub fn bias_psd(&self) -> f64 {
+        self.gyro_bias_rw_dps_rt_s.to_radians().powi(2)
+    }
+
+    /// Accelerometer variance for one sample, m²/s⁴, grown by the unmodelled motion:
+    /// `dyn_mps2` = | |a| − g |, `rate_rps` = |ω|.
+    #[inline]
+    pub fn accel_variance(&self, dyn_mps2: f64, rate_rps: f64) -> f64 {
+        let d = self.accel_dynamic_gain * dyn_mps2;
+        let r = self.accel_rate_gain_mps2_per_rps * rate_rps;
+        self.accel_noise_std_mps2 * self.accel_noise_std_mps2 + d * d + r * r
+    }
+
+    /// Compass variance, rad².
+    pub fn compass_variance(&self) -> f64 {
+        self.compass_noise_std_deg.to_radians().powi(2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate() {
+        assert_eq!(NoiseParams::default().validate(), Ok(()));
+    }
+
+    #[test]
+    fn validation_names_the_bad_parameter() {
+        let table: [(fn(&mut NoiseParams), &str); 4] = [
+            (|p| p.gyro_arw_deg_rt_h = 0.0, "gyro_arw_deg_rt_h"),
+            (|p| p.compass_noise_std_deg = f64::NAN, "compass_noise_std_deg"),
+            (|p| p.gyro_bias_rw_dps_rt_s = -1.0, "gyro_bias_rw_dps_rt_s"),
+            (|p| p.accel_gate_chi2 = f64::INFINITY, "accel_gate_chi2"),
+        ];
+        for (spoil, name) in table {
+            let mut p = NoiseParams::default();
+            spoil(&mut p);
+            let err = p.validate().unwrap_err();
+            assert_eq!(err.name, name);
+            assert!(err.to_string().contains(name));
+        }
+    }
+
+    #[test]
+    fn arw_converts_to_psd() {
+        let p = NoiseParams {
+            gyro_arw_deg_rt_h: 60.0,
+            ..NoiseParams::default()
+        };
+        // 60 deg/√h = 1 deg/√s → (π/180)² rad²/s.
+        assert!((p.gyro_psd() - 1f64.to_radians().powi(2)).abs() < 1e-15);
+    }
+}
