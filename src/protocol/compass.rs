@@ -1,0 +1,938 @@
+//! NMEA 0183 heading sentences from the compass (SPEC §3.2): HDG, HDM and HDT.
+//!
+//! [`decode_sentence`] is a pure function of one line; [`CompassReader`] is the separate
+//! stateful step that assembles lines from serial bytes, counts what it skips and turns
+//! sentences into true headings. The encoders serve the simulator. No I/O here.
+
+use std::fmt::Write as _;
+
+use nmea::SentenceType;
+
+/// Longest accepted sentence, without CR LF: `nmea::SENTENCE_MAX_LEN` (102, gpsd's
+/// limit; NMEA 3.01 §5.3 says 82 including `$` and CR LF, but receivers exceed it).
+pub const SENTENCE_MAX_LEN: usize = nmea::SENTENCE_MAX_LEN;
+
+/// Which heading sentence a value came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum HeadingKind {
+    /// Magnetic heading with optional deviation and variation.
+    Hdg,
+    /// Magnetic heading.
+    Hdm,
+    /// True heading.
+    Hdt,
+}
+
+/// One decoded heading sentence, as sent.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeadingSentence {
+    /// Which sentence this was.
+    pub kind: HeadingKind,
+    /// Heading in degrees, magnetic (HDG, HDM) or true (HDT), in [0, 360).
+    pub heading_deg: f64,
+    /// Magnetic deviation (HDG only), degrees, E positive, W negative; `None` if empty.
+    pub deviation_deg: Option<f64>,
+    /// Magnetic variation (HDG only), degrees, E positive, W negative; `None` if empty.
+    pub variation_deg: Option<f64>,
+}
+
+/// Configured corrections, used where a sentence leaves the field empty (E positive).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CompassCorrection {
+    /// Deviation of the compass installation, degrees.
+    pub deviation_deg: f64,
+    /// Magnetic declination (variation) at the operating area, degrees.
+    pub declination_deg: f64,
+}
+
+/// Why a line did not yield a heading. Owns its evidence; never borrows the line.
+#[derive(thiserror::Error, Debug, Clone, PartialEq)]
+pub enum CompassError {
+    /// The checksum after `*` does not match the XOR of the sentence.
+    #[error("bad checksum: calculated {calculated:02X}, found {found:02X}")]
+    Checksum {
+        /// XOR of the bytes between `$` and `*`.
+        calculated: u8,
+        /// The two hex digits after `*`.
+        found: u8,
+    },
+    /// A heading sentence whose heading field is empty.
+    #[error("{sentence}: empty heading field")]
+    EmptyHeading {
+        /// Talker and sentence type, e.g. `HCHDG`.
+        sentence: String,
+    },
+    /// A heading that is not finite or not in [0, 360].
+    #[error("heading out of range: {heading_deg} deg")]
+    OutOfRange {
+        /// The value as decoded.
+        heading_deg: f64,
+    },
+    /// A well-formed sentence that is not HDG, HDM or HDT.
+    #[error("{sentence}: not a heading sentence")]
+    Unsupported {
+        /// Talker and sentence type, e.g. `GPGGA`.
+        sentence: String,
+    },
+    /// A line that is not a well-formed sentence.
+    #[error("malformed sentence: {reason}")]
+    Malformed {
+        /// What was wrong.
+        reason: String,
+    },
+    /// A line longer than [`SENTENCE_MAX_LEN`], discarded.
+    #[error("sentence too long: {len} bytes, limit {limit}", limit = SENTENCE_MAX_LEN)]
+    TooLong {
+        /// Length of the line without CR LF (from its `$`, if any).
+        len: usize,
+    },
+}
+
+fn malformed(reason: impl Into<String>) -> CompassError {
+    CompassError::Malformed {
+        reason: reason.into(),
+    }
+}
+
+/// XOR checksum of the bytes between `$` and `*` (NMEA 0183).
+fn xor_checksum(bytes: &[u8]) -> u8 {
+    bytes.iter().fold(0, |c, b| c ^ b)
+}
+
+/// Checks the envelope `$<address>,<data>*hh` that `nmea` does not fully check: one
+/// `*`, followed by exactly two hex digits and nothing else. Returns the body between
+/// `$` and `*` and the checksum found.
+fn envelope(line: &str) -> Result<(&str, u8), CompassError> {
+    if line.len() > SENTENCE_MAX_LEN {
+        return Err(CompassError::TooLong { len: line.len() });
+    }
+    if !line.is_ascii() {
+        return Err(malformed("non-ascii bytes"));
+    }
+    let Some(rest) = line.strip_prefix('$') else {
+        return Err(malformed("no '$' at start"));
+    };
+    let Some((body, hex)) = rest.split_once('*') else {
+        return Err(malformed("no '*' checksum"));
+    };
+    if hex.len() != 2 || !hex.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(malformed(format!("checksum {hex:?} is not two hex digits")));
+    }
+    let found = u8::from_str_radix(hex, 16).map_err(|e| malformed(e.to_string()))?;
+    Ok((body, found))
+}
+
+/// Checks a heading in degrees: finite, in [0, 360]; 360 becomes 0 (and -0 becomes 0).
+fn checked_heading(heading_deg: f64) -> Result<f64, CompassError> {
+    if heading_deg.is_finite() && (0.0..=360.0).contains(&heading_deg) {
+        Ok(if heading_deg == 360.0 {
+            0.0
+        } else {
+            heading_deg + 0.0
+        })
+    } else {
+        Err(CompassError::OutOfRange { heading_deg })
+    }
+}
+
+/// Parses a non-empty heading field; `nan`, `inf` and the like are out of range.
+fn heading_field(field: &str, sentence: &str) -> Result<f64, CompassError> {
+    if field.is_empty() {
+        return Err(CompassError::EmptyHeading {
+            sentence: sentence.to_owned(),
+        });
+    }
+    let value: f64 = field
+        .parse()
+        .map_err(|_| malformed(format!("heading {field:?} is not a number")))?;
+    checked_heading(value)
+}
+
+/// Parses an optional angle with its E/W letter (HDG deviation, variation).
+fn signed_angle(name: &str, value: &str, letter: &str) -> Result<Option<f64>, CompassError> {
+    if value.is_empty() {
+        return match letter {
+            "" | "E" | "W" => Ok(None),
+            _ => Err(malformed(format!(
+                "{name} direction {letter:?} is not E or W"
+            ))),
+        };
+    }
+    let magnitude: f64 = value
+        .parse()
+        .ok()
+        .filter(|v: &f64| v.is_finite() && (0.0..=180.0).contains(v))
+        .ok_or_else(|| malformed(format!("{name} {value:?} is not a number in [0, 180]")))?;
+    match letter {
+        "E" => Ok(Some(magnitude)),
+        "W" => Ok(Some(-magnitude)),
+        _ => Err(malformed(format!(
+            "{name} direction {letter:?} is not E or W"
+        ))),
+    }
+}
+
+/// HDG data fields: `x.x,x.x,a,x.x,a` (heading, deviation, E/W, variation, E/W).
+fn decode_hdg(data: &str, sentence: &str) -> Result<HeadingSentence, CompassError> {
+    let mut fields = data.split(',');
+    let mut next = || fields.next();
+    let (Some(heading), Some(dev), Some(dev_dir), Some(var), Some(var_dir), None) =
+        (next(), next(), next(), next(), next(), next())
+    else {
+        let count = data.split(',').count();
+        return Err(malformed(format!("{sentence}: {count} fields, expected 5")));
+    };
+    Ok(HeadingSentence {
+        kind: HeadingKind::Hdg,
+        heading_deg: heading_field(heading, sentence)?,
+        deviation_deg: signed_angle("deviation", dev, dev_dir)?,
+        variation_deg: signed_angle("variation", var, var_dir)?,
+    })
+}
+
+/// HDM data fields: `x.x,M`.
+fn decode_hdm(data: &str, sentence: &str) -> Result<HeadingSentence, CompassError> {
+    let Some((heading, "M")) = data.split_once(',') else {
+        return Err(malformed(format!(
+            "{sentence}: expected \"x.x,M\", got {data:?}"
+        )));
+    };
+    Ok(HeadingSentence {
+        kind: HeadingKind::Hdm,
+        heading_deg: heading_field(heading, sentence)?,
+        deviation_deg: None,
+        variation_deg: None,
+    })
+}
+
+/// Decodes one sentence (without CR LF), any talker id.
+///
+/// HDT goes through the `nmea` crate's own decoder; HDG and HDM, which `nmea` 0.6 does
+/// not decode, are split by `nmea` and their data fields decoded here.
+pub fn decode_sentence(line: &str) -> Result<HeadingSentence, CompassError> {
+    let (body, found) = envelope(line)?;
+    let calculated = xor_checksum(body.as_bytes());
+    let sentence = match nmea::parse_nmea_sentence(line) {
+        Ok(sentence) => sentence,
+        Err(err) => {
+            // `nmea` rejects sentence types it does not know; with a good checksum
+            // those are well-formed, just not for us.
+            let address = body.split(',').next().unwrap_or_default();
+            return Err(if calculated != found {
+                CompassError::Checksum { calculated, found }
+            } else if address.len() >= 5 && address.bytes().all(|b| b.is_ascii_alphanumeric()) {
+                CompassError::Unsupported {
+                    sentence: address.to_owned(),
+                }
+            } else {
+                malformed(err.to_string())
+            });
+        }
+    };
+    let calculated = sentence.calc_checksum();
+    if calculated != sentence.checksum {
+        return Err(CompassError::Checksum {
+            calculated,
+            found: sentence.checksum,
+        });
+    }
+    // Talker and type, e.g. "HCHDG": `nmea` took them as the first 2 + 3 characters.
+    let name = body.get(..5).unwrap_or(body);
+    match sentence.message_id {
+        SentenceType::HDG => decode_hdg(sentence.data, name),
+        SentenceType::HDM => decode_hdm(sentence.data, name),
+        SentenceType::HDT => {
+            let data = nmea::sentences::parse_hdt(sentence)
+                .map_err(|e| malformed(format!("{name}: {e}")))?;
+            let heading = data.heading.ok_or_else(|| CompassError::EmptyHeading {
+                sentence: name.to_owned(),
+            })?;
+            Ok(HeadingSentence {
+                kind: HeadingKind::Hdt,
+                heading_deg: checked_heading(f64::from(heading))?,
+                deviation_deg: None,
+                variation_deg: None,
+            })
+        }
+        _ => Err(CompassError::Unsupported {
+            sentence: name.to_owned(),
+        }),
+    }
+}
+
+/// Wraps degrees into [0, 360).
+fn wrap_deg(deg: f64) -> f64 {
+    let wrapped = deg.rem_euclid(360.0);
+    // rem_euclid rounds tiny negative inputs up to exactly 360.
+    if wrapped >= 360.0 { 0.0 } else { wrapped }
+}
+
+/// True heading in [0, 360) (SPEC §3.2): HDT as is; HDG: magnetic + (deviation or
+/// `cfg.deviation_deg`) + (variation or `cfg.declination_deg`); HDM: magnetic +
+/// `cfg.deviation_deg` + `cfg.declination_deg`.
+pub fn true_heading_deg(s: &HeadingSentence, cfg: &CompassCorrection) -> f64 {
+    let correction_deg = match s.kind {
+        HeadingKind::Hdt => 0.0,
+        HeadingKind::Hdg | HeadingKind::Hdm => {
+            s.deviation_deg.unwrap_or(cfg.deviation_deg)
+                + s.variation_deg.unwrap_or(cfg.declination_deg)
+        }
+    };
+    wrap_deg(s.heading_deg + correction_deg)
+}
+
+/// Counters kept by [`CompassReader`]; every non-blank line lands in exactly one.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct CompassStats {
+    /// Heading sentences decoded.
+    pub sentences: u64,
+    /// Lines with a bad checksum.
+    pub checksum_errors: u64,
+    /// Heading sentences with an empty or out-of-range heading.
+    pub bad_heading: u64,
+    /// Well-formed sentences of other types.
+    pub other_sentences: u64,
+    /// Lines that are not sentences, or too long.
+    pub malformed: u64,
+}
+
+/// A true heading from one sentence.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Heading {
+    /// True heading in degrees, [0, 360).
+    pub true_deg: f64,
+    /// The sentence it came from.
+    pub kind: HeadingKind,
+}
+
+/// Line assembly over [`decode_sentence`]: bytes in any chunking in, headings out.
+///
+/// Holds at most one sentence of [`SENTENCE_MAX_LEN`] bytes (plus CR) between calls.
+#[derive(Clone, Debug)]
+pub struct CompassReader {
+    cfg: CompassCorrection,
+    /// The current line from its last `$` (or from its start if none yet).
+    line: Vec<u8>,
+    /// Length of an overlong line being discarded, counted from its `$`.
+    overlong: Option<usize>,
+    /// Whether the last byte seen was a CR (not counted in an overlong line's length).
+    last_cr: bool,
+    stats: CompassStats,
+}
+
+impl CompassReader {
+    /// A reader applying `cfg` where sentences leave corrections empty.
+    pub fn new(cfg: CompassCorrection) -> Self {
+        Self {
+            cfg,
+            line: Vec::with_capacity(SENTENCE_MAX_LEN + 1),
+            overlong: None,
+            last_cr: false,
+            stats: CompassStats::default(),
+        }
+    }
+
+    /// Counters since construction.
+    pub fn stats(&self) -> &CompassStats {
+        &self.stats
+    }
+
+    /// Feed bytes in any chunking; calls `sink` once per complete line that is a
+    /// heading or an error.
+    ///
+    /// Lines end at `\n` (a `\r` before it is stripped). Bytes before the last `$` on a
+    /// line are dropped uncounted (the sentence is judged on its own); a line without
+    /// any `$` is malformed. A line longer than
+    /// [`SENTENCE_MAX_LEN`] is discarded and reported as [`CompassError::TooLong`].
+    /// Blank lines are ignored.
+    pub fn push(&mut self, bytes: &[u8], mut sink: impl FnMut(Result<Heading, CompassError>)) {
+        for &b in bytes {
+            match b {
+                b'\n' => self.end_line(&mut sink),
+                b'$' => {
+                    // Whatever came before on this line is garbage, even overlong.
+                    self.overlong = None;
+                    self.line.clear();
+                    self.line.push(b);
+                }
+                _ => {
+                    if let Some(len) = &mut self.overlong {
+                        *len += 1;
+                    } else if self.line.len() > SENTENCE_MAX_LEN {
+                        // Room for SENTENCE_MAX_LEN bytes and a CR; this one is over.
+                        self.overlong = Some(self.line.len() + 1);
+                        self.line.clear();
+                    } else {
+                        self.line.push(b);
+                    }
+                }
+            }
+            self.last_cr = b == b'\r';
+        }
+    }
+
+    fn end_line(&mut self, sink: &mut impl FnMut(Result<Heading, CompassError>)) {
+        let result = if let Some(len) = self.overlong.take() {
+            let len = if self.last_cr { len - 1 } else { len };
+            Some(Err(CompassError::TooLong { len }))
+        } else {
+            if self.line.last() == Some(&b'\r') {
+                self.line.pop();
+            }
+            if self.line.is_empty() {
+                None
+            } else {
+                Some(self.decode_line())
+            }
+        };
+        self.line.clear();
+        let Some(result) = result else { return };
+        let counter = match &result {
+            Ok(_) => &mut self.stats.sentences,
+            Err(CompassError::Checksum { .. }) => &mut self.stats.checksum_errors,
+            Err(CompassError::EmptyHeading { .. } | CompassError::OutOfRange { .. }) => {
+                &mut self.stats.bad_heading
+            }
+            Err(CompassError::Unsupported { .. }) => &mut self.stats.other_sentences,
+            Err(CompassError::Malformed { .. } | CompassError::TooLong { .. }) => {
+                &mut self.stats.malformed
+            }
+        };
+        *counter += 1;
+        sink(result);
+    }
+
+    fn decode_line(&self) -> Result<Heading, CompassError> {
+        let line = std::str::from_utf8(&self.line).map_err(|_| malformed("non-ascii bytes"))?;
+        let sentence = decode_sentence(line)?;
+        Ok(Heading {
+            true_deg: true_heading_deg(&sentence, &self.cfg),
+            kind: sentence.kind,
+        })
+    }
+}
+
+/// Appends `*hh\r\n` to the sentence in `line` (which starts with `$`).
+fn finish(mut line: String) -> String {
+    let checksum = xor_checksum(&line.as_bytes()[1..]);
+    // Writing to a String cannot fail.
+    let _ = write!(line, "*{checksum:02X}\r\n");
+    line
+}
+
+/// Formats an optional E-positive angle as `abs,E|W`, or `,` when `None`.
+fn angle_fields(angle_deg: Option<f64>) -> String {
+    match angle_deg {
+        Some(a) => format!("{:.1},{}", a.abs(), if a < 0.0 { 'W' } else { 'E' }),
+        None => ",".to_owned(),
+    }
+}
+
+/// `$<talker>HDG,<magnetic>,<deviation>,<E|W>,<variation>,<E|W>*hh\r\n`; `talker` is two
+/// characters. Values with one decimal; empty fields for `None`.
+pub fn encode_hdg(
+    talker: &str,
+    magnetic_deg: f64,
+    deviation_deg: Option<f64>,
+    variation_deg: Option<f64>,
+) -> String {
+    finish(format!(
+        "${talker}HDG,{magnetic_deg:.1},{},{}",
+        angle_fields(deviation_deg),
+        angle_fields(variation_deg)
+    ))
+}
+
+/// `$<talker>HDM,<magnetic>,M*hh\r\n`, heading with one decimal.
+pub fn encode_hdm(talker: &str, magnetic_deg: f64) -> String {
+    finish(format!("${talker}HDM,{magnetic_deg:.1},M"))
+}
+
+/// `$<talker>HDT,<true>,T*hh\r\n`, heading with one decimal.
+pub fn encode_hdt(talker: &str, true_deg: f64) -> String {
+    finish(format!("${talker}HDT,{true_deg:.1},T"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    const NO_CORRECTION: CompassCorrection = CompassCorrection {
+        deviation_deg: 0.0,
+        declination_deg: 0.0,
+    };
+
+    fn close(a: f64, b: f64, tol: f64) -> bool {
+        let d = (a - b).rem_euclid(360.0);
+        d.min(360.0 - d) <= tol
+    }
+
+    /// Feeds `chunks` into a reader with `cfg`; returns every result and the stats.
+    fn read<'a>(
+        cfg: CompassCorrection,
+        chunks: impl IntoIterator<Item = &'a [u8]>,
+    ) -> (Vec<Result<Heading, CompassError>>, CompassStats) {
+        let mut reader = CompassReader::new(cfg);
+        let mut got = Vec::new();
+        for chunk in chunks {
+            reader.push(chunk, |r| got.push(r));
+            assert!(reader.line.len() <= SENTENCE_MAX_LEN + 1);
+        }
+        (got, *reader.stats())
+    }
+
+    #[test]
+    fn spec_examples() {
+        let cases = [
+            (
+                "$HCHDG,123.4,0.0,E,7.1,W*52",
+                HeadingKind::Hdg,
+                123.4,
+                Some(0.0),
+                Some(-7.1),
+                116.3,
+            ),
+            (
+                "$HCHDM,123.4,M*2D",
+                HeadingKind::Hdm,
+                123.4,
+                None,
+                None,
+                123.4,
+            ),
+            (
+                "$HCHDT,116.3,T*2C",
+                HeadingKind::Hdt,
+                116.3,
+                None,
+                None,
+                116.3,
+            ),
+        ];
+        for (line, kind, heading_deg, deviation_deg, variation_deg, true_deg) in cases {
+            let s = decode_sentence(line).unwrap();
+            assert_eq!(s.kind, kind, "{line}");
+            assert!((s.heading_deg - heading_deg).abs() < 1e-4, "{line}: {s:?}");
+            assert_eq!(s.deviation_deg, deviation_deg, "{line}");
+            assert_eq!(s.variation_deg, variation_deg, "{line}");
+            assert!(
+                close(true_heading_deg(&s, &NO_CORRECTION), true_deg, 1e-4),
+                "{line}"
+            );
+        }
+    }
+
+    #[test]
+    fn empty_corrections_use_configured_ones() {
+        let line = encode_hdg("HC", 98.3, None, None);
+        assert_eq!(line, "$HCHDG,98.3,,,,*70\r\n");
+        let cfg = CompassCorrection {
+            deviation_deg: 1.5,
+            declination_deg: -7.1,
+        };
+        let cases = [
+            (line.as_str(), 98.3 + 1.5 - 7.1),
+            (&finish("$HCHDG,98.3,2.0,W,,".into()), 98.3 - 2.0 - 7.1),
+            (&finish("$HCHDG,98.3,,,3.0,E".into()), 98.3 + 1.5 + 3.0),
+            (&encode_hdm("HC", 98.3), 98.3 + 1.5 - 7.1),
+            (&encode_hdt("HC", 98.3), 98.3),
+        ];
+        for (line, want) in cases {
+            let s = decode_sentence(line.trim_end()).unwrap_or_else(|e| panic!("{line}: {e}"));
+            let got = true_heading_deg(&s, &cfg);
+            assert!(close(got, want, 1e-4), "{line}: {got} vs {want}");
+        }
+    }
+
+    #[test]
+    fn true_heading_wraps() {
+        let cfg = CompassCorrection {
+            deviation_deg: 0.0,
+            declination_deg: -10.0,
+        };
+        for (magnetic_deg, want) in [(5.0, 355.0), (355.0, 345.0), (10.0, 0.0)] {
+            let s = HeadingSentence {
+                kind: HeadingKind::Hdm,
+                heading_deg: magnetic_deg,
+                deviation_deg: None,
+                variation_deg: None,
+            };
+            let got = true_heading_deg(&s, &cfg);
+            assert!((0.0..360.0).contains(&got));
+            assert!(close(got, want, 1e-9), "{magnetic_deg}: {got}");
+        }
+        assert_eq!(wrap_deg(-1e-20), 0.0);
+    }
+
+    #[test]
+    fn encoder_round_trips_any_talker() {
+        let cases = [
+            (
+                encode_hdg("HC", 123.4, Some(0.0), Some(-7.1)),
+                HeadingKind::Hdg,
+                123.4,
+                116.3,
+            ),
+            (
+                encode_hdg("II", 0.0, Some(-1.2), Some(3.4)),
+                HeadingKind::Hdg,
+                0.0,
+                2.2,
+            ),
+            (
+                encode_hdg("GP", 359.9, None, Some(0.5)),
+                HeadingKind::Hdg,
+                359.9,
+                0.4,
+            ),
+            (encode_hdm("HE", 12.3), HeadingKind::Hdm, 12.3, 12.3),
+            (encode_hdm("AB", 359.96), HeadingKind::Hdm, 0.0, 0.0),
+            (encode_hdt("GN", 271.8), HeadingKind::Hdt, 271.8, 271.8),
+            (encode_hdt("HE", 0.04), HeadingKind::Hdt, 0.0, 0.0),
+        ];
+        assert_eq!(cases[0].0, "$HCHDG,123.4,0.0,E,7.1,W*52\r\n");
+        assert_eq!(encode_hdm("HC", 123.4), "$HCHDM,123.4,M*2D\r\n");
+        assert_eq!(encode_hdt("HC", 116.3), "$HCHDT,116.3,T*2C\r\n");
+        for (line, kind, heading_deg, true_deg) in cases {
+            assert!(line.ends_with("\r\n"), "{line:?}");
+            let s = decode_sentence(line.trim_end()).unwrap_or_else(|e| panic!("{line}: {e}"));
+            assert_eq!(s.kind, kind, "{line}");
+            // HDT passes through the f32 of `nmea`: about 1e-5 deg.
+            assert!(close(s.heading_deg, heading_deg, 1e-4), "{line}: {s:?}");
+            assert!(
+                close(true_heading_deg(&s, &NO_CORRECTION), true_deg, 1e-4),
+                "{line}"
+            );
+        }
+    }
+
+    #[test]
+    fn decode_errors() {
+        let long = format!("$HCHDT,{},T*00", "1".repeat(100));
+        let cases: Vec<(String, CompassError)> = vec![
+            (
+                "$HCHDG,123.4,0.0,E,7.1,W*53".into(),
+                CompassError::Checksum {
+                    calculated: 0x52,
+                    found: 0x53,
+                },
+            ),
+            (
+                "$HCHDT,116.3,T*2D".into(),
+                CompassError::Checksum {
+                    calculated: 0x2C,
+                    found: 0x2D,
+                },
+            ),
+            (
+                finish("$HCHDG,,,,,".into()),
+                CompassError::EmptyHeading {
+                    sentence: "HCHDG".into(),
+                },
+            ),
+            (
+                finish("$HCHDM,,M".into()),
+                CompassError::EmptyHeading {
+                    sentence: "HCHDM".into(),
+                },
+            ),
+            (
+                finish("$HCHDT,,T".into()),
+                CompassError::EmptyHeading {
+                    sentence: "HCHDT".into(),
+                },
+            ),
+            (
+                encode_hdm("HC", 360.1),
+                CompassError::OutOfRange { heading_deg: 360.1 },
+            ),
+            (
+                encode_hdg("HC", -0.5, None, None),
+                CompassError::OutOfRange { heading_deg: -0.5 },
+            ),
+            (
+                encode_hdt("HC", 1e6),
+                CompassError::OutOfRange { heading_deg: 1e6 },
+            ),
+            (
+                encode_hdm("HC", f64::INFINITY),
+                CompassError::OutOfRange {
+                    heading_deg: f64::INFINITY,
+                },
+            ),
+            (
+                "$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*47".into(),
+                CompassError::Unsupported {
+                    sentence: "GPGGA".into(),
+                },
+            ),
+            (
+                finish("$PSTIX,1,2".into()),
+                CompassError::Unsupported {
+                    sentence: "PSTIX".into(),
+                },
+            ),
+            ("HCHDT,116.3,T*2C".into(), malformed("no '$' at start")),
+            ("$HCHDT,116.3,T".into(), malformed("no '*' checksum")),
+            (
+                "$HCHDT,116.3,T*2C0".into(),
+                malformed("checksum \"2C0\" is not two hex digits"),
+            ),
+            (
+                "$HCHDT,116.3,T*+C".into(),
+                malformed("checksum \"+C\" is not two hex digits"),
+            ),
+            (
+                "$HCHDT,116.3,T*2C*2C".into(),
+                malformed("checksum \"2C*2C\" is not two hex digits"),
+            ),
+            (
+                "$HCHDT,116.3,T\u{b0}*2C".into(),
+                malformed("non-ascii bytes"),
+            ),
+            (long.clone(), CompassError::TooLong { len: long.len() }),
+        ];
+        for (line, want) in cases {
+            assert_eq!(decode_sentence(line.trim_end()), Err(want), "{line}");
+        }
+    }
+
+    #[test]
+    fn nan_and_malformed_fields_are_rejected() {
+        for line in [
+            encode_hdt("HC", f64::NAN),
+            finish("$HCHDM,nan,M".into()),
+            finish("$HCHDG,NaN,,,,".into()),
+            finish("$HCHDG,1.0,nan,E,,".into()),
+            finish("$HCHDG,1.0,,,inf,W".into()),
+            finish("$HCHDG,1.0,1.0,X,,".into()),
+            finish("$HCHDG,1.0,1.0,,,".into()),
+            finish("$HCHDG,1.0,,,".into()),
+            finish("$HCHDG,abc,,,,".into()),
+            finish("$HCHDM,1.0,T".into()),
+            finish("$HCHDM,1.0".into()),
+            finish("$HCHDT,1.0,M".into()),
+        ] {
+            let got = decode_sentence(line.trim_end());
+            assert!(
+                matches!(
+                    got,
+                    Err(CompassError::OutOfRange { .. } | CompassError::Malformed { .. })
+                ),
+                "{line}: {got:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn error_messages() {
+        let cases = [
+            (
+                CompassError::Checksum {
+                    calculated: 0x52,
+                    found: 0x0A,
+                },
+                "bad checksum: calculated 52, found 0A",
+            ),
+            (
+                CompassError::TooLong { len: 120 },
+                "sentence too long: 120 bytes, limit 102",
+            ),
+            (
+                CompassError::Unsupported {
+                    sentence: "GPGGA".into(),
+                },
+                "GPGGA: not a heading sentence",
+            ),
+        ];
+        for (err, msg) in cases {
+            assert_eq!(err.to_string(), msg);
+        }
+    }
+
+    fn stream() -> String {
+        [
+            encode_hdg("HC", 123.4, Some(0.0), Some(-7.1)),
+            encode_hdm("HC", 123.4),
+            encode_hdt("HC", 116.3),
+        ]
+        .concat()
+    }
+
+    fn assert_three_headings(got: &[Result<Heading, CompassError>], stats: &CompassStats) {
+        let kinds: Vec<_> = got.iter().map(|r| r.as_ref().map(|h| h.kind)).collect();
+        assert_eq!(
+            kinds,
+            [
+                Ok(HeadingKind::Hdg),
+                Ok(HeadingKind::Hdm),
+                Ok(HeadingKind::Hdt)
+            ]
+        );
+        let want = [116.3, 123.4, 116.3];
+        for (r, want) in got.iter().zip(want) {
+            let h = r.as_ref().unwrap();
+            assert!(close(h.true_deg, want, 1e-4), "{h:?}");
+        }
+        assert_eq!(
+            *stats,
+            CompassStats {
+                sentences: 3,
+                ..CompassStats::default()
+            }
+        );
+    }
+
+    #[test]
+    fn reader_any_chunking() {
+        let bytes = stream().into_bytes();
+        for chunk in [1, 2, 3, 7, bytes.len()] {
+            let (got, stats) = read(NO_CORRECTION, bytes.chunks(chunk));
+            assert_three_headings(&got, &stats);
+        }
+        // CR and LF in different chunks, and a line without CR.
+        let text = stream();
+        let at = text.find('\n').unwrap();
+        let (a, b) = text.as_bytes().split_at(at);
+        let (got, stats) = read(NO_CORRECTION, [a, b]);
+        assert_three_headings(&got, &stats);
+        let bare = text.replace("\r\n", "\n");
+        let (got, stats) = read(NO_CORRECTION, [bare.as_bytes()]);
+        assert_three_headings(&got, &stats);
+    }
+
+    #[test]
+    fn reader_counts_each_kind_of_failure() {
+        let overlong = format!("$GPTXT,{}*00\r\n", "x".repeat(200));
+        let input = [
+            "\r\n",                      // blank: ignored
+            "$HCHDT,116.3,T*2D\r\n",     // checksum
+            &finish("$HCHDT,,T".into()), // empty heading
+            &encode_hdm("HC", 400.0),    // out of range
+            "$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*47\r\n",
+            "no dollar here\r\n",                   // malformed
+            &overlong,                              // too long
+            "\u{0}\u{ff}junk$HCHDT,116.3,T*2C\r\n", // garbage before '$': fine
+            "$HCHDT,11$HCHDT,116.3,T*2C\r\n",       // restarted sentence: fine
+        ]
+        .concat();
+        let (got, stats) = read(NO_CORRECTION, input.as_bytes().chunks(5));
+        assert_eq!(
+            stats,
+            CompassStats {
+                sentences: 2,
+                checksum_errors: 1,
+                bad_heading: 2,
+                other_sentences: 1,
+                malformed: 2
+            }
+        );
+        assert_eq!(got.len(), 8);
+        assert_eq!(
+            got[5],
+            Err(CompassError::TooLong {
+                len: overlong.len() - 2
+            })
+        );
+        assert!(got[6].is_ok() && got[7].is_ok(), "{got:?}");
+    }
+
+    #[test]
+    fn reader_overlong_then_good_line() {
+        for extra in [0, 1, 2, 500] {
+            let overlong = format!("${}\r\n", "A".repeat(SENTENCE_MAX_LEN - 1 + extra));
+            let input = format!("{overlong}{}", stream());
+            for chunk in [1, 64, input.len()] {
+                let (got, stats) = read(NO_CORRECTION, input.as_bytes().chunks(chunk));
+                if extra == 0 {
+                    // Exactly the limit: decoded (and malformed), not too long.
+                    assert!(
+                        matches!(got[0], Err(CompassError::Malformed { .. })),
+                        "{got:?}"
+                    );
+                } else {
+                    let len = SENTENCE_MAX_LEN + extra;
+                    assert_eq!(got[0], Err(CompassError::TooLong { len }));
+                }
+                assert_eq!(stats.malformed, 1);
+                assert_three_headings(
+                    &got[1..],
+                    &CompassStats {
+                        malformed: 0,
+                        ..stats
+                    },
+                );
+            }
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn arbitrary_bytes_never_panic(
+            bytes in prop::collection::vec(
+                prop_oneof![any::<u8>(), Just(b'$'), Just(b'\n'), Just(b'*'), Just(b',')],
+                0..1000,
+            ),
+            chunk in 1usize..64,
+        ) {
+            let (got, stats) = read(NO_CORRECTION, bytes.chunks(chunk));
+            let counted = stats.sentences + stats.checksum_errors + stats.bad_heading
+                + stats.other_sentences + stats.malformed;
+            prop_assert_eq!(counted, got.len() as u64);
+            for h in got.iter().flatten() {
+                prop_assert!((0.0..360.0).contains(&h.true_deg));
+            }
+        }
+
+        #[test]
+        fn arbitrary_lines_never_panic(line in "\\PC{0,120}") {
+            let _ = decode_sentence(&line);
+        }
+
+        #[test]
+        fn encoded_headings_are_recovered(
+            cases in prop::collection::vec(
+                (0u8..3, "[A-Z]{2}", 0.0f64..360.0,
+                 prop::option::of(-30.0f64..30.0), prop::option::of(-30.0f64..30.0)),
+                1..20,
+            ),
+            chunk in 1usize..50,
+        ) {
+            let cfg = CompassCorrection { deviation_deg: 0.7, declination_deg: -3.2 };
+            let mut text = String::new();
+            let mut want = Vec::new();
+            for (kind, talker, heading_deg, dev, var) in &cases {
+                let (line, kind, true_deg) = match kind {
+                    0 => (
+                        encode_hdg(talker, *heading_deg, *dev, *var),
+                        HeadingKind::Hdg,
+                        heading_deg + dev.unwrap_or(cfg.deviation_deg)
+                            + var.unwrap_or(cfg.declination_deg),
+                    ),
+                    1 => (
+                        encode_hdm(talker, *heading_deg),
+                        HeadingKind::Hdm,
+                        heading_deg + cfg.deviation_deg + cfg.declination_deg,
+                    ),
+                    _ => (encode_hdt(talker, *heading_deg), HeadingKind::Hdt, *heading_deg),
+                };
+                let s = decode_sentence(line.trim_end())
+                    .map_err(|e| TestCaseError::fail(format!("{line}: {e}")))?;
+                prop_assert!(close(s.heading_deg, *heading_deg, 0.05 + 1e-4), "{}: {:?}", line, s);
+                text.push_str(&line);
+                want.push((kind, true_deg));
+            }
+            let (got, stats) = read(cfg, text.as_bytes().chunks(chunk));
+            prop_assert_eq!(stats.sentences, cases.len() as u64);
+            prop_assert_eq!(got.len(), want.len());
+            for (r, (kind, true_deg)) in got.iter().zip(want) {
+                let h = r.as_ref().map_err(|e| TestCaseError::fail(e.to_string()))?;
+                prop_assert_eq!(h.kind, kind);
+                // One decimal per field: up to three rounded fields for HDG.
+                let tol = if kind == HeadingKind::Hdg { 0.15 + 1e-9 } else { 0.05 + 1e-4 };
+                prop_assert!(close(h.true_deg, true_deg, tol), "{:?} vs {}", h, true_deg);
+            }
+        }
+    }
+}
