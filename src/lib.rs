@@ -4,5 +4,8 @@
 //! the offline replay); the binary in `main.rs` adds the command line and the daemon.
 //! The contract for every module is `SPEC.md` in the shared folder.
 
-pub mod protocol;
+pub mod capture;
+pub mod estimator;
 pub mod filter;
+pub mod protocol;
+pub mod sim;

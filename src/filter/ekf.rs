@@ -80,7 +80,8 @@ impl Ekf {
         let mut p = Matrix6::zeros();
         p.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.p_aa);
         p.fixed_view_mut::<3, 3>(0, 3).copy_from(&self.p_ab);
-        p.fixed_view_mut::<3, 3>(3, 0).copy_from(&self.p_ab.transpose());
+        p.fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&self.p_ab.transpose());
         p.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.p_bb);
         p
     }
@@ -310,7 +311,12 @@ mod tests {
         let err = (ekf.bias() - bias).map(f64::to_degrees);
         assert!(err.amax() < 0.005, "bias error {err:?} deg/s");
         let yaw_truth = model::wrap_pi(rate * 180.0);
-        assert!(model::wrap_pi(ekf.attitude().z - yaw_truth).abs().to_degrees() < 0.05);
+        assert!(
+            model::wrap_pi(ekf.attitude().z - yaw_truth)
+                .abs()
+                .to_degrees()
+                < 0.05
+        );
     }
 
     #[test]

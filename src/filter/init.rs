@@ -105,7 +105,10 @@ mod tests {
         }
         let (roll, pitch) = result.unwrap();
         let truth = amp * (w * t).sin();
-        assert!((roll - truth).abs().to_degrees() < 0.05, "{roll} vs {truth}");
+        assert!(
+            (roll - truth).abs().to_degrees() < 0.05,
+            "{roll} vs {truth}"
+        );
         assert!((pitch - 0.03).abs() < 1e-6);
     }
 }

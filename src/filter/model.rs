@@ -5,6 +5,10 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+/// Standard gravity, m/s²: the unit of the IMU's accelerometer fields (SPEC §3.1) and the
+/// default local gravity (SPEC §2.3).
+pub const STANDARD_GRAVITY: f64 = 9.80665;
+
 /// Sines and cosines of roll and pitch, computed once and shared by the model functions.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Trig {
@@ -108,7 +112,8 @@ pub fn rotation_body_from_level(roll_rad: f64, pitch_rad: f64, yaw_rad: f64) -> 
 /// Wraps an angle to (−π, π].
 #[inline]
 pub fn wrap_pi(a: f64) -> f64 {
-    let w = a - std::f64::consts::TAU * ((a + std::f64::consts::PI) / std::f64::consts::TAU).floor();
+    let w =
+        a - std::f64::consts::TAU * ((a + std::f64::consts::PI) / std::f64::consts::TAU).floor();
     // floor() maps +π to −π; the contract's interval is (−π, π].
     if w <= -std::f64::consts::PI {
         w + std::f64::consts::TAU
@@ -197,7 +202,11 @@ mod tests {
             (-0.5 - 2.0 * PI, -0.5),
         ];
         for (input, want) in table {
-            assert!((wrap_pi(input) - want).abs() < 1e-12, "{input} -> {}", wrap_pi(input));
+            assert!(
+                (wrap_pi(input) - want).abs() < 1e-12,
+                "{input} -> {}",
+                wrap_pi(input)
+            );
         }
     }
 }

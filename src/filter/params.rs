@@ -143,7 +143,10 @@ mod tests {
     fn validation_names_the_bad_parameter() {
         let table: [(fn(&mut NoiseParams), &str); 4] = [
             (|p| p.gyro_arw_deg_rt_h = 0.0, "gyro_arw_deg_rt_h"),
-            (|p| p.compass_noise_std_deg = f64::NAN, "compass_noise_std_deg"),
+            (
+                |p| p.compass_noise_std_deg = f64::NAN,
+                "compass_noise_std_deg",
+            ),
             (|p| p.gyro_bias_rw_dps_rt_s = -1.0, "gyro_bias_rw_dps_rt_s"),
             (|p| p.accel_gate_chi2 = f64::INFINITY, "accel_gate_chi2"),
         ];

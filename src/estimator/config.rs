@@ -1,0 +1,183 @@
+//! Estimator settings: how to read the IMU's numbers, where it sits, and the filter's noise
+//! and status policy. Part of the daemon's TOML (`[estimator]`) and of the replay.
+
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::filter::NoiseParams;
+
+/// What the gyro fields hold (the unit's own configuration, SPEC §3.1).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GyroOutput {
+    /// Angular rate.
+    #[default]
+    Rate,
+    /// Angle increment per sample.
+    DeltaAngle,
+}
+
+/// Angle unit of the gyro fields.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AngleUnit {
+    #[default]
+    Rad,
+    Deg,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EstimatorConfig {
+    /// Nominal IMU output rate, Hz (SPEC §3.1 default 1000).
+    pub imu_rate_hz: f64,
+    pub gyro_output: GyroOutput,
+    pub gyro_unit: AngleUnit,
+    /// IMU mounting (roll, pitch, yaw) relative to the body, deg: body = R · imu.
+    pub mount_rpy_deg: [f64; 3],
+    /// Latitude, deg north; with it the Earth rate is removed from the gyro (SPEC §2.2).
+    pub latitude_deg: Option<f64>,
+    /// Local gravity, m/s².
+    pub gravity_mps2: f64,
+    /// IMU position from the roll/pitch centre, body axes, m (zero: no lever-arm term).
+    pub lever_arm_m: [f64; 3],
+    /// Speed through the water, m/s, for the turn's centripetal term (None: not subtracted).
+    pub speed_mps: Option<f64>,
+    /// Age of a compass heading when its line arrives, s (SPEC §5).
+    pub compass_latency_s: f64,
+    /// Start-up tilt averaging window, about one wave period, s.
+    pub init_window_s: f64,
+    /// Status `converged` once every bias σ is at most this, deg/s.
+    pub converged_bias_std_dps: f64,
+    /// Status `degraded` when no compass heading was applied for this long (IMU time), s.
+    pub compass_timeout_s: f64,
+    /// Status `degraded` when accelerometer updates were rejected for this long, s.
+    pub accel_timeout_s: f64,
+    /// Re-initialise when |pitch| exceeds this, deg (Euler singularity guard).
+    pub max_pitch_deg: f64,
+    pub noise: NoiseParams,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        Self {
+            imu_rate_hz: 1000.0,
+            gyro_output: GyroOutput::Rate,
+            gyro_unit: AngleUnit::Rad,
+            mount_rpy_deg: [0.0; 3],
+            latitude_deg: None,
+            gravity_mps2: 9.80665,
+            lever_arm_m: [0.0; 3],
+            speed_mps: None,
+            compass_latency_s: 0.05,
+            init_window_s: 2.0,
+            converged_bias_std_dps: 0.02,
+            compass_timeout_s: 5.0,
+            accel_timeout_s: 5.0,
+            max_pitch_deg: 80.0,
+            noise: NoiseParams::default(),
+        }
+    }
+}
+
+/// Why an estimator configuration cannot be used: the key and the rule.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{key} = {value}: {rule}")]
+pub struct ConfigError {
+    pub key: String,
+    pub value: String,
+    pub rule: &'static str,
+}
+
+impl EstimatorConfig {
+    /// Checks every value; the error names the key (dotted, as in the TOML).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |key: &str, value: f64, rule| ConfigError {
+            key: key.to_string(),
+            value: value.to_string(),
+            rule,
+        };
+        let positive = [
+            ("imu_rate_hz", self.imu_rate_hz),
+            ("gravity_mps2", self.gravity_mps2),
+            ("init_window_s", self.init_window_s),
+            ("converged_bias_std_dps", self.converged_bias_std_dps),
+            ("compass_timeout_s", self.compass_timeout_s),
+            ("accel_timeout_s", self.accel_timeout_s),
+        ];
+        for (k, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(k, v, "must be finite and > 0"));
+            }
+        }
+        if !(self.compass_latency_s.is_finite() && (0.0..=2.0).contains(&self.compass_latency_s)) {
+            return Err(bad(
+                "compass_latency_s",
+                self.compass_latency_s,
+                "must be in [0, 2] s",
+            ));
+        }
+        if !(self.max_pitch_deg.is_finite()
+            && self.max_pitch_deg > 10.0
+            && self.max_pitch_deg < 89.0)
+        {
+            return Err(bad(
+                "max_pitch_deg",
+                self.max_pitch_deg,
+                "must be in (10, 89) deg",
+            ));
+        }
+        if let Some(lat) = self.latitude_deg {
+            if !(lat.is_finite() && (-90.0..=90.0).contains(&lat)) {
+                return Err(bad("latitude_deg", lat, "must be in [-90, 90]"));
+            }
+        }
+        if let Some(v) = self.speed_mps {
+            if !(v.is_finite() && (0.0..=30.0).contains(&v)) {
+                return Err(bad("speed_mps", v, "must be in [0, 30] m/s"));
+            }
+        }
+        for (i, v) in self
+            .mount_rpy_deg
+            .iter()
+            .chain(&self.lever_arm_m)
+            .enumerate()
+        {
+            if !v.is_finite() {
+                let key = if i < 3 {
+                    "mount_rpy_deg"
+                } else {
+                    "lever_arm_m"
+                };
+                return Err(bad(key, *v, "must be finite"));
+            }
+        }
+        self.noise.validate().map_err(|e| ConfigError {
+            key: format!("noise.{}", e.name),
+            value: e.value.to_string(),
+            rule: e.rule,
+        })
+    }
+
+    /// body = mount · imu.
+    pub fn mount(&self) -> Matrix3<f64> {
+        let m = self.mount_rpy_deg.map(f64::to_radians);
+        Rotation3::from_euler_angles(m[0], m[1], m[2]).into_inner()
+    }
+
+    pub fn lever_arm(&self) -> Vector3<f64> {
+        Vector3::from(self.lever_arm_m)
+    }
+
+    /// Multiplier from a gyro field to rad/s.
+    pub fn gyro_scale(&self) -> f64 {
+        let unit = match self.gyro_unit {
+            AngleUnit::Rad => 1.0,
+            AngleUnit::Deg => std::f64::consts::PI / 180.0,
+        };
+        match self.gyro_output {
+            GyroOutput::Rate => unit,
+            GyroOutput::DeltaAngle => unit * self.imu_rate_hz,
+        }
+    }
+}

@@ -1,0 +1,378 @@
+//! The estimator: decoded IMU frames and compass headings in, attitude and bias out.
+//!
+//! It is the one piece of logic the daemon, the offline replay and the tests all run. It owns
+//! the policy around the pure EKF (`crate::filter`): IMU time from the sequence counter
+//! (`clock`), units and mounting, Earth-rate removal, lever-arm and turn compensation
+//! (`compensation`), adaptive accelerometer noise, χ² gating, start-up, the pitch guard and
+//! the published status. It reads no clock: every call carries the host arrival time.
+
+pub mod clock;
+pub mod compensation;
+pub mod config;
+
+use nalgebra::{Matrix3, Vector3};
+use serde::Serialize;
+
+use crate::filter::earth::earth_rate_body;
+use crate::filter::init::TiltInitializer;
+use crate::filter::model::STANDARD_GRAVITY;
+use crate::filter::status::{self, ConvergenceTracker};
+use crate::filter::{Ekf, FilterStatus, UpdateOutcome};
+use crate::protocol::kvh::ImuFrame;
+use clock::ImuClock;
+use compensation::{LowPass, lever_arm_accel, turn_accel};
+pub use config::EstimatorConfig;
+
+/// Earth rate in body axes is refreshed every this many IMU frames (it changes with attitude
+/// slowly next to its 7e-5 rad/s size).
+const EARTH_REFRESH_FRAMES: u32 = 10;
+/// Time constant of the course-rate low-pass for the turn term, s (filters wave yaw).
+const COURSE_RATE_TAU_S: f64 = 3.0;
+/// A heading older than this (IMU time) is not used to start the filter, s.
+const INIT_HEADING_MAX_AGE_S: f64 = 1.0;
+/// Consecutive compass rejections after which the next heading is forced in (a filter that
+/// has lost yaw must not gate itself out forever).
+const COMPASS_FORCE_AFTER: u32 = 50;
+
+/// Counters of what the estimator saw and did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct EstimatorStats {
+    pub imu_frames: u64,
+    pub seq_gaps: u64,
+    pub frames_lost: u64,
+    pub duplicate_frames: u64,
+    pub gyro_invalid_frames: u64,
+    pub accel_invalid_frames: u64,
+    pub accel_updates: u64,
+    pub accel_rejected: u64,
+    pub compass_updates: u64,
+    pub compass_rejected: u64,
+    pub compass_forced: u64,
+    pub reinitializations: u64,
+}
+
+/// The estimate at one IMU frame, in the published units (SPEC §4).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Estimate {
+    pub imu_time_s: f64,
+    pub roll_deg: f64,
+    pub pitch_deg: f64,
+    /// True heading, [0, 360).
+    pub yaw_deg: f64,
+    /// Bias-corrected body rates, deg/s.
+    pub rate_dps: [f64; 3],
+    pub std_deg: [f64; 3],
+    pub bias_dps: [f64; 3],
+    pub bias_std_dps: [f64; 3],
+    pub status: FilterStatus,
+    pub converged: bool,
+}
+
+/// The estimator state machine.
+pub struct Estimator {
+    cfg: EstimatorConfig,
+    mount: Matrix3<f64>,
+    mount_is_identity: bool,
+    gyro_scale: f64,
+    lever_arm: Option<Vector3<f64>>,
+    clock: ImuClock,
+    ekf: Option<Ekf>,
+    init: TiltInitializer,
+    convergence: ConvergenceTracker,
+    stats: EstimatorStats,
+    imu_time_s: f64,
+    /// Last gyro sample (rad/s, body axes, Earth rate removed) and per-axis hold for invalid axes.
+    gyro: Vector3<f64>,
+    prev_rate: Option<Vector3<f64>>,
+    earth_body: Vector3<f64>,
+    earth_countdown: u32,
+    course_rate: LowPass,
+    last_heading: Option<(f64, f64)>,
+    last_compass_applied_s: f64,
+    compass_reject_run: u32,
+    last_accel_applied_s: f64,
+    last_gyro_invalid_s: f64,
+}
+
+impl Estimator {
+    /// A new estimator. The configuration must have passed `validate`.
+    pub fn new(cfg: EstimatorConfig) -> Self {
+        let mount = cfg.mount();
+        let lever = cfg.lever_arm();
+        Self {
+            mount_is_identity: (mount - Matrix3::identity()).amax() < 1e-15,
+            mount,
+            gyro_scale: cfg.gyro_scale(),
+            lever_arm: (lever.norm() > 0.0).then_some(lever),
+            clock: ImuClock::new(cfg.imu_rate_hz),
+            ekf: None,
+            init: TiltInitializer::new(cfg.init_window_s),
+            convergence: ConvergenceTracker::new(cfg.converged_bias_std_dps),
+            stats: EstimatorStats::default(),
+            imu_time_s: 0.0,
+            gyro: Vector3::zeros(),
+            prev_rate: None,
+            earth_body: Vector3::zeros(),
+            earth_countdown: 0,
+            course_rate: LowPass::default(),
+            last_heading: None,
+            last_compass_applied_s: 0.0,
+            compass_reject_run: 0,
+            last_accel_applied_s: 0.0,
+            last_gyro_invalid_s: f64::NEG_INFINITY,
+            cfg,
+        }
+    }
+
+    pub fn config(&self) -> &EstimatorConfig {
+        &self.cfg
+    }
+
+    pub fn stats(&self) -> EstimatorStats {
+        EstimatorStats {
+            seq_gaps: self.clock.gaps,
+            frames_lost: self.clock.lost_frames,
+            duplicate_frames: self.clock.duplicates,
+            ..self.stats
+        }
+    }
+
+    /// IMU time of the latest frame, s since the first.
+    pub fn imu_time_s(&self) -> f64 {
+        self.imu_time_s
+    }
+
+    /// The filter, once started.
+    pub fn ekf(&self) -> Option<&Ekf> {
+        self.ekf.as_ref()
+    }
+
+    /// Feeds one decoded IMU frame that arrived at host time `arrival_s` (monotonic).
+    /// Returns the frame's IMU time, or None for a duplicate.
+    pub fn on_imu(&mut self, frame: &ImuFrame, arrival_s: f64) -> Option<f64> {
+        let step = self.clock.on_frame(frame.seq, arrival_s)?;
+        self.stats.imu_frames += 1;
+        self.imu_time_s = step.imu_time_s;
+        let dt = step.ticks.max(1) as f64 / self.cfg.imu_rate_hz;
+
+        // Units, mounting; an invalid gyro axis holds its last value, never the bad one.
+        let raw_g = Vector3::new(
+            frame.gyro[0] as f64,
+            frame.gyro[1] as f64,
+            frame.gyro[2] as f64,
+        );
+        let raw_a = Vector3::new(
+            frame.accel_g[0] as f64,
+            frame.accel_g[1] as f64,
+            frame.accel_g[2] as f64,
+        );
+        let gyro_ok = (0..3).all(|i| frame.gyro_valid(i));
+        let accel_valid = [
+            frame.accel_valid(0),
+            frame.accel_valid(1),
+            frame.accel_valid(2),
+        ];
+        let accel_ok = accel_valid.iter().all(|v| *v);
+        let mut gyro = self.to_body(&(raw_g * self.gyro_scale));
+        if !gyro_ok {
+            self.stats.gyro_invalid_frames += 1;
+            self.last_gyro_invalid_s = self.imu_time_s;
+            if self.mount_is_identity {
+                for i in 0..3 {
+                    if !frame.gyro_valid(i) {
+                        gyro[i] = self.gyro[i] + self.earth_body[i];
+                    }
+                }
+            } else {
+                // Rotated axes mix: an invalid axis spoils all three body axes.
+                gyro = self.gyro + self.earth_body;
+            }
+        }
+        if !accel_ok {
+            self.stats.accel_invalid_frames += 1;
+        }
+        let accel = self.to_body(&(raw_a * STANDARD_GRAVITY));
+        let accel_valid = if self.mount_is_identity || accel_ok {
+            accel_valid
+        } else {
+            [false; 3]
+        };
+
+        // Earth rate from the current attitude.
+        if let (Some(lat), Some(ekf)) = (self.cfg.latitude_deg, &self.ekf) {
+            if self.earth_countdown == 0 {
+                self.earth_body = earth_rate_body(lat, &ekf.attitude());
+                self.earth_countdown = EARTH_REFRESH_FRAMES;
+            }
+            self.earth_countdown -= 1;
+        }
+        let gyro = gyro - self.earth_body;
+        self.gyro = gyro;
+
+        let Some(ekf) = self.ekf.as_mut() else {
+            self.start_up(&gyro, accel_ok.then_some(&accel), dt);
+            return Some(self.imu_time_s);
+        };
+
+        ekf.predict(&gyro, dt);
+
+        let rate = ekf.corrected_rate(&gyro);
+        let mut known = Vector3::zeros();
+        if let Some(r) = &self.lever_arm {
+            let alpha = self.prev_rate.map_or(Vector3::zeros(), |p| (rate - p) / dt);
+            known += lever_arm_accel(&rate, &alpha, r);
+        }
+        self.prev_rate = Some(rate);
+        if let Some(v) = self.cfg.speed_mps {
+            let yaw_rate = ekf.euler_rates(&gyro).z;
+            let course_rate = self.course_rate.update(yaw_rate, dt, COURSE_RATE_TAU_S);
+            known += turn_accel(v, course_rate, ekf.trig());
+        }
+        let y = accel - known;
+        let g = self.cfg.gravity_mps2;
+        let var = self
+            .cfg
+            .noise
+            .accel_variance((y.norm() - g).abs(), rate.norm());
+        if accel_valid.iter().any(|v| *v) {
+            match ekf.update_accel(&y, accel_valid, var, g, self.cfg.noise.accel_gate_chi2) {
+                UpdateOutcome::Applied { .. } => {
+                    self.stats.accel_updates += 1;
+                    self.last_accel_applied_s = self.imu_time_s;
+                }
+                UpdateOutcome::Rejected { .. } => self.stats.accel_rejected += 1,
+            }
+        }
+
+        let pitch_limit = self.cfg.max_pitch_deg.to_radians();
+        if !ekf.is_healthy() || ekf.attitude().y.abs() > pitch_limit {
+            self.restart();
+        } else {
+            let max_std = ekf.bias_std().amax().to_degrees();
+            self.convergence.update(max_std);
+        }
+        Some(self.imu_time_s)
+    }
+
+    /// Feeds one compass heading (true, deg) that arrived while the IMU was at the latest frame.
+    pub fn on_heading(&mut self, true_heading_deg: f64) {
+        if !true_heading_deg.is_finite() {
+            return;
+        }
+        let heading = true_heading_deg.to_radians();
+        self.last_heading = Some((heading, self.imu_time_s));
+        let Some(ekf) = self.ekf.as_mut() else {
+            return;
+        };
+        let n = &self.cfg.noise;
+        let force = self.compass_reject_run >= COMPASS_FORCE_AFTER;
+        let gate = if force {
+            f64::INFINITY
+        } else {
+            n.compass_gate_chi2
+        };
+        let out = ekf.update_heading(
+            heading,
+            self.cfg.compass_latency_s,
+            &self.gyro,
+            n.compass_variance(),
+            gate,
+        );
+        match out {
+            UpdateOutcome::Applied { .. } => {
+                self.stats.compass_updates += 1;
+                if force {
+                    self.stats.compass_forced += 1;
+                }
+                self.compass_reject_run = 0;
+                self.last_compass_applied_s = self.imu_time_s;
+            }
+            UpdateOutcome::Rejected { .. } => {
+                self.stats.compass_rejected += 1;
+                self.compass_reject_run += 1;
+            }
+        }
+    }
+
+    /// The estimate at the latest frame (None while initializing).
+    pub fn estimate(&self) -> Option<Estimate> {
+        let ekf = self.ekf.as_ref()?;
+        let att = ekf.attitude().map(f64::to_degrees);
+        let rate = ekf.corrected_rate(&self.gyro).map(f64::to_degrees);
+        let std = ekf.attitude_std().map(f64::to_degrees);
+        let bias = ekf.bias().map(f64::to_degrees);
+        let bias_std = ekf.bias_std().map(f64::to_degrees);
+        Some(Estimate {
+            imu_time_s: self.imu_time_s,
+            roll_deg: att.x,
+            pitch_deg: att.y,
+            yaw_deg: att.z.rem_euclid(360.0),
+            rate_dps: rate.into(),
+            std_deg: std.into(),
+            bias_dps: bias.into(),
+            bias_std_dps: bias_std.into(),
+            status: self.status(),
+            converged: self.convergence.converged(),
+        })
+    }
+
+    /// The published status.
+    pub fn status(&self) -> FilterStatus {
+        let t = self.imu_time_s;
+        let degraded = self.ekf.is_some()
+            && (t - self.last_compass_applied_s > self.cfg.compass_timeout_s
+                || t - self.last_accel_applied_s > self.cfg.accel_timeout_s
+                || t - self.last_gyro_invalid_s < 1.0);
+        status::status(self.ekf.is_some(), self.convergence.converged(), degraded)
+    }
+
+    /// Forces a degraded sensor state to be visible when the IMU itself stops: the caller
+    /// tells how long (host time) it has been silent. Returns the status to publish.
+    pub fn status_with_imu_silence(&self, imu_silent_s: f64) -> FilterStatus {
+        if self.ekf.is_some() && imu_silent_s > 1.0 {
+            FilterStatus::Degraded
+        } else {
+            self.status()
+        }
+    }
+
+    fn to_body(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        if self.mount_is_identity {
+            *v
+        } else {
+            self.mount * v
+        }
+    }
+
+    fn start_up(&mut self, gyro: &Vector3<f64>, accel: Option<&Vector3<f64>>, dt: f64) {
+        let Some((roll, pitch)) = self.init.push(gyro, accel, dt) else {
+            return;
+        };
+        let Some((heading, heading_t)) = self.last_heading else {
+            return;
+        };
+        let age = self.imu_time_s - heading_t;
+        if age > INIT_HEADING_MAX_AGE_S {
+            return;
+        }
+        // Carry the heading to now with the (uncorrected) yaw rate; the bias σ covers the rest.
+        let yaw = heading + gyro.z * (age + self.cfg.compass_latency_s);
+        self.ekf = Some(Ekf::new(
+            Vector3::new(roll, pitch, yaw),
+            Vector3::zeros(),
+            &self.cfg.noise,
+        ));
+        self.last_compass_applied_s = self.imu_time_s;
+        self.last_accel_applied_s = self.imu_time_s;
+        self.prev_rate = None;
+        self.earth_countdown = 0;
+    }
+
+    fn restart(&mut self) {
+        self.stats.reinitializations += 1;
+        self.ekf = None;
+        self.init.reset();
+        self.convergence.reset();
+        self.earth_body = Vector3::zeros();
+    }
+}

@@ -1,0 +1,19 @@
+//! Sea-trial simulator (pure: no I/O): the seed's scenario as the byte streams the serial
+//! ports would carry, with truth.
+//!
+//! - `config`: the scenario and fault settings;
+//! - `motion`: survey track and wave motion, analytic in time;
+//! - `sensors`: FOG/accelerometer and compass models;
+//! - `scenario`: the time-ordered stream of port chunks and truth rows;
+//! - `stats`: achieved motion statistics next to the seed's Table 1;
+//! - `rng`: the deterministic random number generator.
+
+pub mod config;
+pub mod motion;
+pub mod rng;
+pub mod scenario;
+pub mod sensors;
+pub mod stats;
+
+pub use config::{Faults, SimConfig};
+pub use scenario::{Chunk, Port, SimEvent, Simulator, TruthRow};

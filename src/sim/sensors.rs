@@ -1,0 +1,161 @@
+//! Sensor models: what the FOG/accelerometer unit and the compass would report for a true
+//! motion state, with their errors (bias, noise, Earth rate, lever arm, deviation, lag).
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::motion::MotionState;
+use super::rng::Rng;
+use crate::filter::earth::earth_rate_body;
+use crate::filter::model::rotation_body_from_level;
+
+pub use crate::filter::model::STANDARD_GRAVITY;
+
+/// True specific force at the IMU in body axes, m/s²:
+/// f = R_bn (a_n − g_n) + α × r + ω × (ω × r), with a_n the centripetal acceleration of the
+/// turn at `speed_mps` plus heave.
+pub fn specific_force(
+    m: &MotionState,
+    alpha: &Vector3<f64>,
+    lever_arm_m: &Vector3<f64>,
+    speed_mps: f64,
+    g: f64,
+) -> Vector3<f64> {
+    let (sc, cc) = m.course_rad.sin_cos();
+    let centripetal = speed_mps * m.course_rate_rps;
+    let a_n = Vector3::new(-centripetal * sc, centripetal * cc, m.heave_accel_mps2);
+    let r_bn = rotation_body_from_level(m.att.x, m.att.y, m.att.z);
+    let w = m.omega;
+    r_bn * (a_n - Vector3::new(0.0, 0.0, g))
+        + alpha.cross(lever_arm_m)
+        + w.cross(&w.cross(lever_arm_m))
+}
+
+/// Errors of the inertial unit.
+#[derive(Clone, Debug)]
+pub struct ImuErrors {
+    pub gyro_bias_rps: Vector3<f64>,
+    /// Per-sample white gyro noise σ, rad/s.
+    pub gyro_noise_std_rps: f64,
+    pub accel_bias_mps2: Vector3<f64>,
+    /// Per-sample white accelerometer noise σ, m/s².
+    pub accel_noise_std_mps2: f64,
+    /// Latitude for the Earth rate the gyro senses, deg (None: no Earth rate).
+    pub latitude_deg: Option<f64>,
+    /// Rotation from IMU axes to body axes (body = R · imu).
+    pub mount: Matrix3<f64>,
+}
+
+/// One IMU sample in the IMU's own axes: gyro rad/s, accel in g.
+pub fn imu_sample(
+    m: &MotionState,
+    f_body: &Vector3<f64>,
+    e: &ImuErrors,
+    rng: &mut Rng,
+) -> ([f32; 3], [f32; 3]) {
+    let earth = e
+        .latitude_deg
+        .map(|lat| earth_rate_body(lat, &m.att))
+        .unwrap_or_else(Vector3::zeros);
+    let to_imu = e.mount.transpose();
+    let gyro = to_imu * (m.omega + earth) + e.gyro_bias_rps + noise3(rng, e.gyro_noise_std_rps);
+    let accel = (to_imu * f_body + e.accel_bias_mps2 + noise3(rng, e.accel_noise_std_mps2))
+        / STANDARD_GRAVITY;
+    (
+        [gyro.x as f32, gyro.y as f32, gyro.z as f32],
+        [accel.x as f32, accel.y as f32, accel.z as f32],
+    )
+}
+
+fn noise3(rng: &mut Rng, std: f64) -> Vector3<f64> {
+    Vector3::new(rng.normal() * std, rng.normal() * std, rng.normal() * std)
+}
+
+/// Errors of the magnetic compass.
+#[derive(Clone, Copy, Debug)]
+pub struct CompassErrors {
+    /// Local magnetic variation, deg (E positive): reported in the HDG sentence.
+    pub variation_deg: f64,
+    /// Amplitude of the heading-dependent deviation the compass reports (deg): d sin ψ + d/2 cos 2ψ.
+    pub deviation_amp_deg: f64,
+    /// Amplitude of the residual deviation the compass does not know about (deg, sin(ψ + 1)).
+    pub residual_amp_deg: f64,
+    pub noise_std_deg: f64,
+}
+
+/// What the compass reports for a true heading: (magnetic reading, deviation field) in deg.
+pub fn compass_reading(true_heading_deg: f64, e: &CompassErrors, rng: &mut Rng) -> (f64, f64) {
+    let psi = true_heading_deg.to_radians();
+    let deviation = e.deviation_amp_deg * (psi.sin() + 0.5 * (2.0 * psi).cos());
+    let residual = e.residual_amp_deg * (psi + 1.0).sin();
+    let magnetic =
+        true_heading_deg - e.variation_deg - deviation + residual + rng.normal() * e.noise_std_deg;
+    (magnetic.rem_euclid(360.0), deviation)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn level_rest_reads_minus_one_g() {
+        let m = MotionState {
+            att: Vector3::zeros(),
+            att_rate: Vector3::zeros(),
+            omega: Vector3::zeros(),
+            course_rad: 0.0,
+            course_rate_rps: 0.0,
+            heave_accel_mps2: 0.0,
+        };
+        let f = specific_force(
+            &m,
+            &Vector3::zeros(),
+            &Vector3::new(0.5, 0.0, -0.3),
+            1.5,
+            9.8,
+        );
+        assert!((f - Vector3::new(0.0, 0.0, -9.8)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn starboard_turn_pushes_to_starboard_and_lever_arm_adds_tangential() {
+        let m = MotionState {
+            att: Vector3::new(0.0, 0.0, 0.3),
+            att_rate: Vector3::zeros(),
+            omega: Vector3::zeros(),
+            course_rad: 0.3,
+            course_rate_rps: 0.1,
+            heave_accel_mps2: 0.0,
+        };
+        let f = specific_force(&m, &Vector3::zeros(), &Vector3::zeros(), 2.0, 9.8);
+        assert!((f.y - 0.2).abs() < 1e-12, "{f}");
+        // Roll acceleration about x with the IMU 0.3 m above the axis: +y tangential.
+        let still = MotionState {
+            course_rate_rps: 0.0,
+            ..m
+        };
+        let f = specific_force(
+            &still,
+            &Vector3::new(2.0, 0.0, 0.0),
+            &Vector3::new(0.0, 0.0, -0.3),
+            0.0,
+            9.8,
+        );
+        assert!((f.y - 0.6).abs() < 1e-12, "{f}");
+    }
+
+    #[test]
+    fn compass_fields_restore_true_heading() {
+        let e = CompassErrors {
+            variation_deg: -7.1,
+            deviation_amp_deg: 2.0,
+            residual_amp_deg: 0.0,
+            noise_std_deg: 0.0,
+        };
+        let mut rng = Rng::new(1);
+        for truth in [0.5, 90.0, 181.0, 359.0] {
+            let (mag, dev) = compass_reading(truth, &e, &mut rng);
+            let back = (mag + dev + e.variation_deg).rem_euclid(360.0);
+            assert!((back - truth).abs() < 1e-9, "{truth} -> {back}");
+        }
+    }
+}
