@@ -7,5 +7,8 @@
 pub mod capture;
 pub mod estimator;
 pub mod filter;
+pub mod pipeline;
 pub mod protocol;
+pub mod replay;
+pub mod settings;
 pub mod sim;

@@ -26,8 +26,9 @@ pub use config::EstimatorConfig;
 /// Earth rate in body axes is refreshed every this many IMU frames (it changes with attitude
 /// slowly next to its 7e-5 rad/s size).
 const EARTH_REFRESH_FRAMES: u32 = 10;
-/// Time constant of the course-rate low-pass for the turn term, s (filters wave yaw).
-const COURSE_RATE_TAU_S: f64 = 3.0;
+/// Time constant of the course-rate low-pass for the turn term, s: it takes the sensor noise
+/// off the yaw rate; longer lags the turn (3 s left 0.005 deg/s of roll bias error on the sim).
+const COURSE_RATE_TAU_S: f64 = 0.1;
 /// A heading older than this (IMU time) is not used to start the filter, s.
 const INIT_HEADING_MAX_AGE_S: f64 = 1.0;
 /// Consecutive compass rejections after which the next heading is forced in (a filter that

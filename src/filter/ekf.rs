@@ -336,7 +336,7 @@ mod tests {
         let out = ekf.update_accel(
             &Vector3::new(30.0, 0.0, -G),
             [true; 3],
-            noise.accel_variance(0.0, 0.0),
+            0.25,
             G,
             noise.accel_gate_chi2,
         );

@@ -3,6 +3,14 @@
 //!
 //! Defaults suit a navigation-grade fibre-optic gyro (KVH 1750 class: angle random walk
 //! ≈ 0.012 deg/√h, in-run bias stability ≈ 0.05 deg/h) on a small boat in a short sea.
+//!
+//! The accelerometer and compass σ are *effective* values: the filter treats each sample's
+//! error as white, but on a boat it is dominated by wave-correlated motion (heave, orbital
+//! acceleration) and heading-dependent compass deviation, correlated over hundreds of IMU
+//! samples. A per-sample σ of the sensor's own noise (a few mg) would make the filter claim
+//! a precision it does not have; the defaults were chosen on the simulator (README,
+//! "Accuracy") so that the errors stay inside the filter's own 3σ while the estimates keep
+//! their accuracy. The bias random walk is likewise a small allowance for in-run drift.
 
 use serde::{Deserialize, Serialize};
 
@@ -39,11 +47,11 @@ impl Default for NoiseParams {
     fn default() -> Self {
         Self {
             gyro_arw_deg_rt_h: 0.05,
-            gyro_bias_rw_dps_rt_s: 1e-5,
-            accel_noise_std_mps2: 0.5,
+            gyro_bias_rw_dps_rt_s: 3e-5,
+            accel_noise_std_mps2: 10.0,
             accel_dynamic_gain: 2.0,
             accel_rate_gain_mps2_per_rps: 1.0,
-            compass_noise_std_deg: 0.5,
+            compass_noise_std_deg: 3.0,
             // χ²(3) 99.9 % quantile and χ²(1) 99.9 % quantile.
             accel_gate_chi2: 16.27,
             compass_gate_chi2: 10.83,

@@ -128,9 +128,10 @@ impl Simulator {
             residual_amp_deg: cfg.compass_residual_deg,
             noise_std_deg: cfg.compass_noise_deg,
         };
-        let imu_frames = (cfg.duration_s * cfg.imu_rate_hz).floor() as u64;
+        // Both ends are included: a 300 s trial has frames at 0 and at 300 s.
+        let imu_frames = (cfg.duration_s * cfg.imu_rate_hz + 1e-9).floor() as u64 + 1;
         let compass_frames = (cfg.duration_s * cfg.compass_rate_hz).floor() as u64;
-        let truth_rows = (cfg.duration_s * cfg.truth_rate_hz).floor() as u64;
+        let truth_rows = (cfg.duration_s * cfg.truth_rate_hz + 1e-9).floor() as u64 + 1;
         let tx_s = cfg.imu_format.frame_len() as f64 * 10.0 / cfg.imu_baud as f64;
         let fault_rng = Rng::new(cfg.seed ^ 0xFA17_FA17_FA17_FA17);
         let next_garbage_s = cfg

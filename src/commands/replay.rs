@@ -1,0 +1,159 @@
+//! `attituded replay DIR`: a capture through the parsers and the filter, as fast as possible,
+//! with a human summary and, last, one JSON line of figures.
+
+use std::fmt::Write as _;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+
+use attituded::capture::Capture;
+use attituded::pipeline::Pipeline;
+use attituded::replay::{self, Accuracy};
+use attituded::settings::ReplaySettings;
+
+use crate::cli::ReplayArgs;
+
+pub fn run(args: &ReplayArgs) -> Result<()> {
+    let capture = Capture::load(&args.dir)?;
+    let settings = match (&args.config, &capture.estimator_toml) {
+        (Some(path), _) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("replay: {}", path.display()))?;
+            ReplaySettings::parse(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+        }
+        (None, Some(text)) => ReplaySettings::parse(text)
+            .map_err(|e| anyhow::anyhow!("{}/estimator.toml: {e}", args.dir.display()))?,
+        (None, None) => ReplaySettings::default(),
+    };
+    let pipeline = Pipeline::new(
+        settings.imu_format,
+        settings.compass_correction(),
+        settings.estimator.clone(),
+    );
+    let started = Instant::now();
+    let run = replay::run(&capture, pipeline, args.sample_rate);
+    let elapsed = started.elapsed().as_secs_f64();
+    let frames_per_s = run.frames as f64 / elapsed.max(1e-9);
+
+    if let Some(path) = &args.out {
+        let mut csv = String::from(
+            "imu_time_s,roll_deg,pitch_deg,yaw_deg,p_dps,q_dps,r_dps,std_roll_deg,std_pitch_deg,std_yaw_deg,bias_r_dps,bias_p_dps,bias_y_dps,bias_std_r_dps,bias_std_p_dps,bias_std_y_dps,status\n",
+        );
+        for e in &run.estimates {
+            let _ = writeln!(
+                csv,
+                "{:.4},{:.5},{:.5},{:.5},{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{}",
+                e.imu_time_s,
+                e.roll_deg,
+                e.pitch_deg,
+                e.yaw_deg,
+                e.rate_dps[0],
+                e.rate_dps[1],
+                e.rate_dps[2],
+                e.std_deg[0],
+                e.std_deg[1],
+                e.std_deg[2],
+                e.bias_dps[0],
+                e.bias_dps[1],
+                e.bias_dps[2],
+                e.bias_std_dps[0],
+                e.bias_std_dps[1],
+                e.bias_std_dps[2],
+                e.status.as_str()
+            );
+        }
+        std::fs::write(path, csv).with_context(|| format!("replay: {}", path.display()))?;
+    }
+
+    println!(
+        "replayed {} IMU frames in {:.3} s ({:.2} M frames/s){}",
+        run.frames,
+        elapsed,
+        frames_per_s / 1e6,
+        if capture.truncated {
+            " [capture cut short: replayed up to the cut]"
+        } else {
+            ""
+        }
+    );
+    println!(
+        "imu: {} crc errors, {} garbage bytes, {} non-finite, {} sequence gaps ({} frames lost)",
+        run.kvh.crc_errors,
+        run.kvh.garbage_bytes,
+        run.kvh.non_finite,
+        run.estimator.seq_gaps,
+        run.estimator.frames_lost
+    );
+    println!(
+        "compass: {} headings, {} checksum errors, {} bad headings, {} other sentences, {} malformed",
+        run.compass.sentences,
+        run.compass.checksum_errors,
+        run.compass.bad_heading,
+        run.compass.other_sentences,
+        run.compass.malformed
+    );
+    println!(
+        "filter: {} accel updates ({} rejected), {} compass updates ({} rejected), {} re-initialisations",
+        run.estimator.accel_updates,
+        run.estimator.accel_rejected,
+        run.estimator.compass_updates,
+        run.estimator.compass_rejected,
+        run.estimator.reinitializations
+    );
+    if let Some(e) = run.estimates.last() {
+        println!(
+            "final (t = {:.1} s, {}): roll {:.2} pitch {:.2} yaw {:.2} deg, bias [{:+.4}, {:+.4}, {:+.4}] ± [{:.4}, {:.4}, {:.4}] deg/s",
+            e.imu_time_s,
+            e.status.as_str(),
+            e.roll_deg,
+            e.pitch_deg,
+            e.yaw_deg,
+            e.bias_dps[0],
+            e.bias_dps[1],
+            e.bias_dps[2],
+            e.bias_std_dps[0],
+            e.bias_std_dps[1],
+            e.bias_std_dps[2]
+        );
+    }
+    let acc = if capture.truth.is_empty() {
+        None
+    } else {
+        Some(replay::accuracy(&run.estimates, &capture.truth))
+    };
+    if let Some(a) = &acc {
+        print_accuracy(a);
+    }
+    let json = serde_json::json!({
+        "bias_err_dps": acc.as_ref().map(|a| &a.bias_err_dps),
+        "reach_0.05_s": acc.as_ref().and_then(|a| a.reach_s),
+        "att_rms_deg": acc.as_ref().map(|a| a.att_rms_deg),
+        "within_3sigma": acc.as_ref().map(|a| [a.att_within_3sigma, a.bias_within_3sigma]),
+        "frames": run.frames,
+        "frames_per_s": frames_per_s.round(),
+    });
+    println!("{json}");
+    Ok(())
+}
+
+fn print_accuracy(a: &Accuracy) {
+    for (t, e) in &a.bias_err_dps {
+        println!(
+            "bias error at {t:>3} s: roll {:+.4}  pitch {:+.4}  yaw {:+.4} deg/s",
+            e[0], e[1], e[2]
+        );
+    }
+    match a.reach_s {
+        Some(t) => println!("all axes within 0.05 deg/s from {t:.1} s on"),
+        None => println!("bias error not within 0.05 deg/s on all axes by the end"),
+    }
+    println!(
+        "attitude RMS error (from {:.0} s): roll {:.3}  pitch {:.3}  yaw {:.3} deg; within own 3σ: attitude {:.1} %, bias {:.1} %",
+        attituded::replay::RMS_FROM_S,
+        a.att_rms_deg[0],
+        a.att_rms_deg[1],
+        a.att_rms_deg[2],
+        100.0 * a.att_within_3sigma,
+        100.0 * a.bias_within_3sigma
+    );
+}
