@@ -19,7 +19,7 @@ use std::fs::{self, File};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use crate::sim::{Port, TruthRow};
+use crate::sim::{Port, SimEvent, TruthRow};
 
 pub const IMU_FILE: &str = "imu.bin";
 pub const COMPASS_FILE: &str = "compass.nmea";
@@ -118,6 +118,28 @@ impl Capture {
             estimator_toml,
             truncated,
         })
+    }
+
+    /// A capture built in memory from simulator events (tests and benchmarks).
+    pub fn from_events(events: impl IntoIterator<Item = SimEvent>) -> Self {
+        let mut c = Self::default();
+        for ev in events {
+            match ev {
+                SimEvent::Chunk(ch) => {
+                    match ch.port {
+                        Port::Imu => c.imu.extend_from_slice(&ch.bytes),
+                        Port::Compass => c.compass.extend_from_slice(&ch.bytes),
+                    }
+                    c.timeline.push(TimelineRow {
+                        t_s: ch.t_s,
+                        port: ch.port,
+                        len: ch.bytes.len() as u32,
+                    });
+                }
+                SimEvent::Truth(t) => c.truth.push(t),
+            }
+        }
+        c
     }
 
     /// The chunks in arrival order, with their bytes.

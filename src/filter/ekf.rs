@@ -33,9 +33,14 @@ pub struct Ekf {
     p_bb: Matrix3<f64>,
     /// Trig of the current roll and pitch.
     trig: Trig,
+    /// Steps since `trig` was last computed exactly.
+    trig_steps: u32,
     gyro_psd: f64,
     bias_psd: f64,
 }
+
+/// `trig` is recomputed exactly at least this often (bounds the rounding drift of `advance`).
+const TRIG_REFRESH: u32 = 1024;
 
 impl Ekf {
     /// A filter at `att_rad` with bias `bias_rps`, with the initial σ from `noise`.
@@ -50,6 +55,7 @@ impl Ekf {
             p_ab: Matrix3::zeros(),
             p_bb: Matrix3::from_diagonal_element(bias),
             trig: Trig::new(att_rad.x, att_rad.y),
+            trig_steps: 0,
             gyro_psd: noise.gyro_psd(),
             bias_psd: noise.bias_psd(),
         }
@@ -114,28 +120,51 @@ impl Ekf {
     }
 
     /// Propagates over `dt_s` with the gyro sample `gyro_rps` (ω_m, Earth rate already removed).
+    ///
+    /// The covariance takes one Euler step of the continuous Riccati equation
+    /// Ṗ = F P + P Fᵀ + G Qω Gᵀ with F = [[J, −E], [0, 0]], G = [E; 0] (SPEC §2.2): at IMU
+    /// rates this equals the discrete F P Fᵀ + Q to O(dt²) and costs half as much.
+    #[inline]
     pub fn predict(&mut self, gyro_rps: &Vector3<f64>, dt_s: f64) {
         let w = gyro_rps - self.bias;
-        let e = model::euler_rate_matrix(&self.trig);
-        let j = model::euler_rate_jacobian(&self.trig, &w);
-        self.att += e * w * dt_s;
+        let (e, j) = model::euler_rate_matrix_and_jacobian(&self.trig, &w);
+        let d_att = e * w * dt_s;
+        self.att += d_att;
         self.att.z = model::wrap_pi(self.att.z);
 
-        let f_aa = Matrix3::identity() + j * dt_s;
-        let f_ab = e * -dt_s;
-        let p_ab = f_aa * self.p_ab + f_ab * self.p_bb;
-        let p_aa = (f_aa * self.p_aa + f_ab * self.p_ab.transpose()) * f_aa.transpose()
-            + p_ab * f_ab.transpose()
-            + (e * e.transpose()) * (self.gyro_psd * dt_s);
-        self.p_aa = symmetric(&p_aa);
-        self.p_ab = p_ab;
-        self.p_bb += Matrix3::from_diagonal_element(self.bias_psd * dt_s);
-        self.trig = Trig::new(self.att.x, self.att.y);
+        let a = jacobian_mul(&j, &self.p_aa) - e * self.p_ab.transpose();
+        let mut q = e * e.transpose();
+        q *= self.gyro_psd * dt_s;
+        self.p_aa += (a + a.transpose()) * dt_s + q;
+        self.p_ab += (jacobian_mul(&j, &self.p_ab) - e * self.p_bb) * dt_s;
+        let q_b = self.bias_psd * dt_s;
+        self.p_bb[(0, 0)] += q_b;
+        self.p_bb[(1, 1)] += q_b;
+        self.p_bb[(2, 2)] += q_b;
+        self.advance_trig(d_att.x, d_att.y);
+    }
+
+    /// Keeps `trig` in step with roll and pitch: small steps rotate it, a large step or every
+    /// `TRIG_REFRESH` steps recomputes it exactly.
+    #[inline]
+    fn advance_trig(&mut self, d_roll: f64, d_pitch: f64) {
+        self.trig_steps += 1;
+        if self.trig_steps >= TRIG_REFRESH || !self.trig.advance(d_roll, d_pitch) {
+            self.trig = Trig::new(self.att.x, self.att.y);
+            self.trig_steps = 0;
+        }
     }
 
     /// Accelerometer update (SPEC §2.3) with the specific force `accel_mps2` already cleared
     /// of known non-gravity terms, per-axis variance `var_mps2`, gravity `g`, and a χ² gate.
     /// Axes with `valid[i] == false` are skipped.
+    ///
+    /// With all three axes valid the noise is isotropic and HᵀH = g² diag(cos²θ, 1), so the
+    /// three rows carry exactly the information of two independent pseudo-measurements, of
+    /// roll and of pitch, plus a residual orthogonal to H that only enters the NIS. That is
+    /// applied as two scalar updates on unit rows. Otherwise the valid rows are applied one by
+    /// one. Both give the batch EKF update (tested).
+    #[inline]
     pub fn update_accel(
         &mut self,
         accel_mps2: &Vector3<f64>,
@@ -147,6 +176,9 @@ impl Ekf {
         let h = model::gravity_specific_force(&self.trig, g);
         let rows = model::gravity_jacobian(&self.trig, g);
         let nu = accel_mps2 - h;
+        if valid == [true; 3] {
+            return self.update_tilt_pseudo(&nu, &rows, var_mps2, gate_chi2);
+        }
 
         // Dry run on the (φ, θ) block: the sequential innovations and their variances give
         // the NIS of the batch update without touching the state.
@@ -193,9 +225,74 @@ impl Ekf {
             let s = hr[0] * ua.x + hr[1] * ua.y + var_mps2;
             self.apply_scalar(&ua, &ub, s, v);
         }
-        self.att.z = model::wrap_pi(self.att.z);
-        self.trig = Trig::new(self.att.x, self.att.y);
+        self.finish_update(&att0);
         UpdateOutcome::Applied { nis }
+    }
+
+    /// The all-axes accelerometer update as roll and pitch pseudo-measurements.
+    #[inline]
+    fn update_tilt_pseudo(
+        &mut self,
+        nu: &Vector3<f64>,
+        rows: &[[f64; 2]; 3],
+        var_mps2: f64,
+        gate_chi2: f64,
+    ) -> UpdateOutcome {
+        // Hᵀν and the diagonal of HᵀH (its off-diagonal is zero).
+        let a_roll = rows[0][0] * nu.x + rows[1][0] * nu.y + rows[2][0] * nu.z;
+        let a_pitch = rows[0][1] * nu.x + rows[1][1] * nu.y + rows[2][1] * nu.z;
+        let n_roll = rows[0][0] * rows[0][0] + rows[1][0] * rows[1][0] + rows[2][0] * rows[2][0];
+        let n_pitch = rows[0][1] * rows[0][1] + rows[1][1] * rows[1][1] + rows[2][1] * rows[2][1];
+        // Roll is unobservable from gravity at θ = ±90°; the pitch guard re-initialises first.
+        let use_roll = n_roll > 1e-9 * n_pitch;
+        let inv_var = 1.0 / var_mps2;
+        let inv_n_pitch = 1.0 / n_pitch;
+        let (z_roll, r_roll) = if use_roll {
+            let inv_n_roll = 1.0 / n_roll;
+            (a_roll * inv_n_roll, var_mps2 * inv_n_roll)
+        } else {
+            (0.0, f64::INFINITY)
+        };
+        let (z_pitch, r_pitch) = (a_pitch * inv_n_pitch, var_mps2 * inv_n_pitch);
+        let explained = if use_roll { a_roll * z_roll } else { 0.0 } + a_pitch * z_pitch;
+        let mut nis = (nu.norm_squared() - explained).max(0.0) * inv_var;
+
+        // Dry run of the two scalar updates on the (φ, θ) block for the rest of the NIS; its
+        // innovation variances are exactly those the real updates will see.
+        let (p00, p01, p11) = (self.p_aa[(0, 0)], self.p_aa[(0, 1)], self.p_aa[(1, 1)]);
+        let (mut p11_after, mut d_pitch, mut inv_s1) = (p11, 0.0, 0.0);
+        if use_roll {
+            inv_s1 = 1.0 / (p00 + r_roll);
+            nis += z_roll * z_roll * inv_s1;
+            p11_after -= p01 * p01 * inv_s1;
+            d_pitch = p01 * z_roll * inv_s1;
+        }
+        let v2 = z_pitch - d_pitch;
+        let inv_s2 = 1.0 / (p11_after + r_pitch);
+        nis += v2 * v2 * inv_s2;
+        if !(nis <= gate_chi2) {
+            return UpdateOutcome::Rejected { nis };
+        }
+
+        let att0 = self.att;
+        if use_roll {
+            let ua: Vector3<f64> = self.p_aa.column(0).into();
+            let ub: Vector3<f64> = self.p_ab.row(0).transpose();
+            self.apply_scalar_inv(&ua, &ub, inv_s1, z_roll);
+        }
+        let ua: Vector3<f64> = self.p_aa.column(1).into();
+        let ub: Vector3<f64> = self.p_ab.row(1).transpose();
+        self.apply_scalar_inv(&ua, &ub, inv_s2, v2);
+        self.finish_update(&att0);
+        UpdateOutcome::Applied { nis }
+    }
+
+    /// Wraps yaw and moves the trig cache by the update's attitude change.
+    #[inline]
+    fn finish_update(&mut self, att0: &Vector3<f64>) {
+        let d = self.att - att0;
+        self.att.z = model::wrap_pi(self.att.z);
+        self.advance_trig(d.x, d.y);
     }
 
     /// Compass update: `heading_rad` (true heading) observed `latency_s` ago, with the
@@ -226,16 +323,21 @@ impl Ekf {
         if !(nis <= gate_chi2) {
             return UpdateOutcome::Rejected { nis };
         }
+        let att0 = self.att;
         self.apply_scalar(&ua, &ub, s, v);
-        self.att.z = model::wrap_pi(self.att.z);
-        self.trig = Trig::new(self.att.x, self.att.y);
+        self.finish_update(&att0);
         UpdateOutcome::Applied { nis }
     }
 
     /// x += u v / s, P −= u uᵀ / s, with u = P Hᵀ split into attitude and bias parts.
     #[inline]
     fn apply_scalar(&mut self, ua: &Vector3<f64>, ub: &Vector3<f64>, s: f64, v: f64) {
-        let inv = 1.0 / s;
+        self.apply_scalar_inv(ua, ub, 1.0 / s, v);
+    }
+
+    /// `apply_scalar` with 1/s given.
+    #[inline]
+    fn apply_scalar_inv(&mut self, ua: &Vector3<f64>, ub: &Vector3<f64>, inv: f64, v: f64) {
         self.att += ua * (v * inv);
         self.bias += ub * (v * inv);
         self.p_aa -= ua * ua.transpose() * inv;
@@ -244,9 +346,16 @@ impl Ekf {
     }
 }
 
+/// J · M for the attitude Jacobian's sparsity (third column zero, row 1 only in column 0).
 #[inline]
-fn symmetric(m: &Matrix3<f64>) -> Matrix3<f64> {
-    (m + m.transpose()) * 0.5
+fn jacobian_mul(j: &Matrix3<f64>, m: &Matrix3<f64>) -> Matrix3<f64> {
+    let r0 = m.row(0);
+    let r1 = m.row(1);
+    let mut out = Matrix3::zeros();
+    out.set_row(0, &(r0 * j[(0, 0)] + r1 * j[(0, 1)]));
+    out.set_row(1, &(r0 * j[(1, 0)]));
+    out.set_row(2, &(r0 * j[(2, 0)] + r1 * j[(2, 1)]));
+    out
 }
 
 #[cfg(test)]
@@ -359,6 +468,55 @@ mod tests {
 
     #[test]
     fn sequential_update_equals_batch_update() {
+        for valid in [[true; 3], [true, false, true], [false, true, true]] {
+            check_against_batch(valid);
+        }
+    }
+
+    #[test]
+    fn sparse_jacobian_product_matches_dense() {
+        let t = Trig::new(0.3, -0.4);
+        let j = model::euler_rate_jacobian(&t, &Vector3::new(0.5, -0.2, 0.9));
+        let m = Matrix3::new(1.0, 2.0, 3.0, -4.0, 5.0, 0.5, 0.25, -1.5, 7.0);
+        assert!((jacobian_mul(&j, &m) - j * m).amax() < 1e-15);
+    }
+
+    #[test]
+    fn predict_matches_discrete_covariance_propagation() {
+        let noise = NoiseParams::default();
+        let mut ekf = Ekf::new(Vector3::new(0.2, -0.1, 0.3), Vector3::zeros(), &noise);
+        for _ in 0..100 {
+            ekf.predict(&Vector3::new(0.5, -0.3, 0.2), 0.001);
+        }
+        let p0 = ekf.covariance();
+        let t = *ekf.trig();
+        let w = Vector3::new(0.8, 0.4, -0.3) - ekf.bias();
+        let dt = 0.001;
+        let e = model::euler_rate_matrix(&t);
+        let j = model::euler_rate_jacobian(&t, &w);
+        let mut f = Matrix6::identity();
+        f.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Matrix3::identity() + j * dt));
+        f.fixed_view_mut::<3, 3>(0, 3).copy_from(&(e * -dt));
+        let mut q = Matrix6::zeros();
+        q.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(e * e.transpose() * (noise.gyro_psd() * dt)));
+        q.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&(Matrix3::identity() * (noise.bias_psd() * dt)));
+        let discrete = f * p0 * f.transpose() + q;
+        ekf.predict(&Vector3::new(0.8, 0.4, -0.3), dt);
+        let p1 = ekf.covariance();
+        // They differ by the O(dt²) term F_c P F_cᵀ dt².
+        let scale = p0.amax();
+        assert!(
+            (p1 - discrete).amax() < 1e-5 * scale,
+            "{}",
+            (p1 - discrete).amax() / scale
+        );
+        assert!((p1 - p1.transpose()).amax() < 1e-18);
+    }
+
+    fn check_against_batch(valid: [bool; 3]) {
         let noise = NoiseParams::default();
         let mut ekf = Ekf::new(Vector3::new(0.1, -0.05, 0.3), Vector3::zeros(), &noise);
         for _ in 0..50 {
@@ -370,29 +528,42 @@ mod tests {
         let r = 0.2;
         // Batch EKF update with the full 3×6 H.
         let rows = model::gravity_jacobian(&t, G);
-        let mut hm = nalgebra::Matrix3x6::zeros();
-        for i in 0..3 {
-            hm[(i, 0)] = rows[i][0];
-            hm[(i, 1)] = rows[i][1];
+        let used: Vec<usize> = (0..3).filter(|&i| valid[i]).collect();
+        let mut hm = nalgebra::DMatrix::<f64>::zeros(used.len(), 6);
+        for (k, &i) in used.iter().enumerate() {
+            hm[(k, 0)] = rows[i][0];
+            hm[(k, 1)] = rows[i][1];
         }
-        let s = hm * p0 * hm.transpose() + Matrix3::identity() * r;
-        let k = p0 * hm.transpose() * s.try_inverse().unwrap();
-        let nu = y - model::gravity_specific_force(&t, G);
-        let mut x0 = nalgebra::Vector6::zeros();
-        x0.fixed_rows_mut::<3>(0).copy_from(&ekf.attitude());
-        let x_batch = x0 + k * nu;
-        let p_batch = (Matrix6::identity() - k * hm) * p0;
-        let nis_batch = nu.dot(&(s.try_inverse().unwrap() * nu));
+        let p0d = nalgebra::DMatrix::from_column_slice(6, 6, p0.as_slice());
+        let s =
+            &hm * &p0d * hm.transpose() + nalgebra::DMatrix::identity(used.len(), used.len()) * r;
+        let s_inv = s.clone().try_inverse().unwrap();
+        let k = &p0d * hm.transpose() * &s_inv;
+        let full_nu = y - model::gravity_specific_force(&t, G);
+        let nu = nalgebra::DVector::from_iterator(used.len(), used.iter().map(|&i| full_nu[i]));
+        let mut x0 = nalgebra::DVector::zeros(6);
+        x0.rows_mut(0, 3).copy_from(&ekf.attitude());
+        let x_batch = x0 + &k * &nu;
+        let p_batch = (nalgebra::DMatrix::identity(6, 6) - &k * &hm) * &p0d;
+        let nis_batch = nu.dot(&(&s_inv * &nu));
 
-        let out = ekf.update_accel(&y, [true; 3], r, G, 1e9);
+        let out = ekf.update_accel(&y, valid, r, G, 1e9);
         let UpdateOutcome::Applied { nis } = out else {
             panic!("rejected")
         };
         assert!((nis - nis_batch).abs() < 1e-9 * nis_batch.max(1.0));
         let att = ekf.attitude();
         for i in 0..3 {
-            assert!((att[i] - x_batch[i]).abs() < 1e-12, "state {i}");
+            assert!((att[i] - x_batch[i]).abs() < 1e-12, "state {i} {valid:?}");
         }
-        assert!((ekf.covariance() - p_batch).amax() < 1e-12);
+        let p1 = ekf.covariance();
+        for i in 0..6 {
+            for j in 0..6 {
+                assert!(
+                    (p1[(i, j)] - p_batch[(i, j)]).abs() < 1e-12,
+                    "P[{i},{j}] {valid:?}"
+                );
+            }
+        }
     }
 }

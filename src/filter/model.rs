@@ -31,6 +31,32 @@ impl Trig {
     }
 }
 
+impl Trig {
+    /// Largest angle step taken by `advance` instead of a fresh `sin_cos`, rad.
+    pub const MAX_ADVANCE_RAD: f64 = 1e-2;
+
+    /// Rotates the stored sines and cosines by small angle steps (sum formulas with a
+    /// 4th-order series for the step's sine and cosine: error < 1e-13 per call for steps up
+    /// to `MAX_ADVANCE_RAD`). Returns false, leaving `self` alone, for a larger step.
+    #[inline]
+    pub fn advance(&mut self, d_roll: f64, d_pitch: f64) -> bool {
+        if d_roll.abs() > Self::MAX_ADVANCE_RAD || d_pitch.abs() > Self::MAX_ADVANCE_RAD {
+            return false;
+        }
+        let rot = |s: &mut f64, c: &mut f64, d: f64| {
+            let d2 = d * d;
+            let sd = d * (1.0 - d2 * (1.0 / 6.0));
+            let cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0));
+            let (s0, c0) = (*s, *c);
+            *s = s0 * cd + c0 * sd;
+            *c = c0 * cd - s0 * sd;
+        };
+        rot(&mut self.sin_roll, &mut self.cos_roll, d_roll);
+        rot(&mut self.sin_pitch, &mut self.cos_pitch, d_pitch);
+        true
+    }
+}
+
 /// Euler-rate matrix E(φ, θ) of SPEC §2.2: (φ', θ', ψ')ᵀ = E ω.
 #[inline]
 pub fn euler_rate_matrix(t: &Trig) -> Matrix3<f64> {
@@ -68,6 +94,38 @@ pub fn euler_rate_jacobian(t: &Trig, w: &Vector3<f64>) -> Matrix3<f64> {
         b * tan * sec,
         0.0,
     )
+}
+
+/// `euler_rate_matrix` and `euler_rate_jacobian` together, sharing sec θ and tan θ.
+#[inline]
+pub fn euler_rate_matrix_and_jacobian(t: &Trig, w: &Vector3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+    let sec = 1.0 / t.cos_pitch;
+    let tan = t.sin_pitch * sec;
+    let a = t.cos_roll * w.y - t.sin_roll * w.z;
+    let b = t.sin_roll * w.y + t.cos_roll * w.z;
+    let e = Matrix3::new(
+        1.0,
+        t.sin_roll * tan,
+        t.cos_roll * tan,
+        0.0,
+        t.cos_roll,
+        -t.sin_roll,
+        0.0,
+        t.sin_roll * sec,
+        t.cos_roll * sec,
+    );
+    let j = Matrix3::new(
+        a * tan,
+        b * sec * sec,
+        0.0,
+        -b,
+        0.0,
+        0.0,
+        a * sec,
+        b * tan * sec,
+        0.0,
+    );
+    (e, j)
 }
 
 /// Predicted specific force of SPEC §2.3 for a vehicle at rest in gravity `g` (m/s²).
@@ -112,6 +170,9 @@ pub fn rotation_body_from_level(roll_rad: f64, pitch_rad: f64, yaw_rad: f64) -> 
 /// Wraps an angle to (−π, π].
 #[inline]
 pub fn wrap_pi(a: f64) -> f64 {
+    if a > -std::f64::consts::PI && a <= std::f64::consts::PI {
+        return a;
+    }
     let w =
         a - std::f64::consts::TAU * ((a + std::f64::consts::PI) / std::f64::consts::TAU).floor();
     // floor() maps +π to −π; the contract's interval is (−π, π].
@@ -153,6 +214,16 @@ mod tests {
     }
 
     #[test]
+    fn combined_euler_functions_agree() {
+        for (roll, pitch, w) in cases() {
+            let t = Trig::new(roll, pitch);
+            let (e, j) = euler_rate_matrix_and_jacobian(&t, &w);
+            assert_eq!(e, euler_rate_matrix(&t));
+            assert_eq!(j, euler_rate_jacobian(&t, &w));
+        }
+    }
+
+    #[test]
     fn gravity_jacobian_matches_finite_differences() {
         let g = 9.80665;
         for (roll, pitch, _) in cases() {
@@ -188,6 +259,24 @@ mod tests {
         let rates = e * Vector3::new(0.0, 0.0, 1.0);
         assert!((rates.z - 0.5f64.cos()).abs() < 1e-15);
         assert!((rates.y + 0.5f64.sin()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn trig_advance_tracks_sin_cos() {
+        let mut t = Trig::new(0.3, -0.2);
+        let (mut r, mut p) = (0.3f64, -0.2f64);
+        for k in 0..1000 {
+            let (dr, dp) = (1e-3 * ((k % 7) as f64 - 3.0), -7e-4);
+            assert!(t.advance(dr, dp));
+            r += dr;
+            p += dp;
+        }
+        let exact = Trig::new(r, p);
+        assert!((t.sin_roll - exact.sin_roll).abs() < 1e-12);
+        assert!((t.cos_roll - exact.cos_roll).abs() < 1e-12);
+        assert!((t.sin_pitch - exact.sin_pitch).abs() < 1e-12);
+        assert!((t.cos_pitch - exact.cos_pitch).abs() < 1e-12);
+        assert!(!t.advance(0.02, 0.0));
     }
 
     #[test]
