@@ -29,6 +29,11 @@ const EARTH_REFRESH_FRAMES: u32 = 10;
 /// Time constant of the course-rate low-pass for the turn term, s: it takes the sensor noise
 /// off the yaw rate; longer lags the turn (3 s left 0.005 deg/s of roll bias error on the sim).
 const COURSE_RATE_TAU_S: f64 = 0.1;
+/// An IMU gap longer than this is an outage: the motion inside it is unknown, s.
+const OUTAGE_S: f64 = 0.01;
+/// Angular rate assumed unknown during an outage for the attitude σ it adds (the seed's peak
+/// roll rate, 60 deg/s), rad/s.
+const OUTAGE_RATE_RPS: f64 = 1.05;
 /// A heading older than this (IMU time) is not used to start the filter, s.
 const INIT_HEADING_MAX_AGE_S: f64 = 1.0;
 /// Consecutive compass rejections after which the next heading is forced in (a filter that
@@ -216,6 +221,10 @@ impl Estimator {
         };
 
         ekf.predict(&gyro, dt);
+        if dt > OUTAGE_S {
+            ekf.inflate_attitude((OUTAGE_RATE_RPS * dt).powi(2));
+            self.prev_rate = None;
+        }
 
         let rate = ekf.corrected_rate(&gyro);
         let mut known = Vector3::zeros();

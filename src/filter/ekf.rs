@@ -144,6 +144,14 @@ impl Ekf {
         self.advance_trig(d_att.x, d_att.y);
     }
 
+    /// Adds `var_rad2` to the roll, pitch and yaw variances: the motion during an IMU outage
+    /// is unknown, so the attitude is less certain than the propagation claims.
+    pub fn inflate_attitude(&mut self, var_rad2: f64) {
+        for i in 0..3 {
+            self.p_aa[(i, i)] += var_rad2;
+        }
+    }
+
     /// Keeps `trig` in step with roll and pitch: small steps rotate it, a large step or every
     /// `TRIG_REFRESH` steps recomputes it exactly.
     #[inline]
@@ -208,7 +216,7 @@ impl Ekf {
                 r[1] -= ur * u[1] * inv;
             }
         }
-        if !(nis <= gate_chi2) {
+        if !within_gate(nis, gate_chi2) {
             return UpdateOutcome::Rejected { nis };
         }
 
@@ -270,7 +278,7 @@ impl Ekf {
         let v2 = z_pitch - d_pitch;
         let inv_s2 = 1.0 / (p11_after + r_pitch);
         nis += v2 * v2 * inv_s2;
-        if !(nis <= gate_chi2) {
+        if !within_gate(nis, gate_chi2) {
             return UpdateOutcome::Rejected { nis };
         }
 
@@ -320,7 +328,7 @@ impl Ekf {
         let s = ha.dot(&ua) + hb.dot(&ub) + var_rad2;
         let v = model::wrap_pi(heading_rad - predicted);
         let nis = v * v / s;
-        if !(nis <= gate_chi2) {
+        if !within_gate(nis, gate_chi2) {
             return UpdateOutcome::Rejected { nis };
         }
         let att0 = self.att;
@@ -344,6 +352,15 @@ impl Ekf {
         self.p_ab -= ua * ub.transpose() * inv;
         self.p_bb -= ub * ub.transpose() * inv;
     }
+}
+
+/// True when the NIS passes the χ² gate; a NaN NIS never does.
+#[inline]
+fn within_gate(nis: f64, gate_chi2: f64) -> bool {
+    matches!(
+        nis.partial_cmp(&gate_chi2),
+        Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+    )
 }
 
 /// J · M for the attitude Jacobian's sparsity (third column zero, row 1 only in column 0).

@@ -149,7 +149,8 @@ mod tests {
 
     #[test]
     fn validation_names_the_bad_parameter() {
-        let table: [(fn(&mut NoiseParams), &str); 4] = [
+        type Spoil = fn(&mut NoiseParams);
+        let table: [(Spoil, &str); 4] = [
             (|p| p.gyro_arw_deg_rt_h = 0.0, "gyro_arw_deg_rt_h"),
             (
                 |p| p.compass_noise_std_deg = f64::NAN,
