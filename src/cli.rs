@@ -19,10 +19,95 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Run the service: read the serial ports, estimate, publish over zenoh.
+    Run(RunArgs),
+    /// The whole system on a simulated sea trial: simulator → pseudo-terminals → daemon →
+    /// zenoh → a live line, and the errors against truth at the end.
+    Demo(DemoArgs),
     /// Simulate the seed's sea trial and write the two byte streams, timeline and truth.
     Simulate(SimulateArgs),
     /// Replay a capture offline through the parsers and the filter, as fast as possible.
     Replay(ReplayArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Configuration file (default: /etc/attituded/attituded.toml when it exists).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub overrides: OverrideArgs,
+}
+
+/// The flags of SPEC §5 that override the configuration file.
+#[derive(Debug, Args, Default)]
+pub struct OverrideArgs {
+    /// IMU serial port.
+    #[arg(long)]
+    pub imu_port: Option<PathBuf>,
+    /// IMU frame format.
+    #[arg(long)]
+    pub imu_format: Option<ImuFormat>,
+    /// Nominal IMU rate, Hz.
+    #[arg(long)]
+    pub imu_rate: Option<f64>,
+    /// Compass serial port.
+    #[arg(long)]
+    pub compass_port: Option<PathBuf>,
+    /// Vehicle id (key prefix umv/<ID>/nav).
+    #[arg(long)]
+    pub vehicle: Option<String>,
+    /// Latitude, deg (Earth-rate removal).
+    #[arg(long, allow_negative_numbers = true)]
+    pub latitude: Option<f64>,
+    /// Zenoh endpoint to listen on (repeatable), e.g. tcp/0.0.0.0:7447.
+    #[arg(short = 'l', long = "listen")]
+    pub listen: Vec<String>,
+    /// Zenoh endpoint to connect to (repeatable).
+    #[arg(short = 'e', long = "connect")]
+    pub connect: Vec<String>,
+    /// Disable zenoh multicast scouting.
+    #[arg(long)]
+    pub no_multicast_scouting: bool,
+}
+
+impl OverrideArgs {
+    pub fn to_overrides(&self) -> attituded::daemon::config::Overrides {
+        attituded::daemon::config::Overrides {
+            imu_port: self.imu_port.clone(),
+            imu_format: self.imu_format,
+            imu_rate_hz: self.imu_rate,
+            compass_port: self.compass_port.clone(),
+            vehicle: self.vehicle.clone(),
+            latitude_deg: self.latitude,
+            listen: self.listen.clone(),
+            connect: self.connect.clone(),
+            no_multicast_scouting: self.no_multicast_scouting,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Length of the simulated trial, s of IMU time.
+    #[arg(long, default_value_t = 120.0)]
+    pub duration: f64,
+    /// Playback speed (1 = real time).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// Random seed of the trial.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Where the pseudo-terminals are linked as `imu` and `compass`.
+    #[arg(long, default_value = "/tmp/attituded-demo")]
+    pub link_dir: PathBuf,
+    /// Only feed the pseudo-terminals (run `attituded run --config config/attituded.toml`
+    /// against them yourself).
+    #[arg(long)]
+    pub no_daemon: bool,
+    /// Zenoh endpoint for the daemon (default: a free port on 127.0.0.1).
+    #[arg(short = 'l', long = "listen")]
+    pub listen: Option<String>,
 }
 
 #[derive(Debug, Args)]

@@ -5,10 +5,14 @@
 //! The contract for every module is `SPEC.md` in the shared folder.
 
 pub mod capture;
+pub mod daemon;
 pub mod estimator;
+pub mod feeder;
 pub mod filter;
+pub mod logging;
 pub mod pipeline;
 pub mod protocol;
+pub mod pty;
 pub mod replay;
 pub mod settings;
 pub mod sim;

@@ -10,6 +10,8 @@ use clap::Parser;
 fn main() -> ExitCode {
     let cli = cli::Cli::parse();
     let result = match &cli.command {
+        cli::Command::Run(a) => commands::run::run(a),
+        cli::Command::Demo(a) => commands::demo::run(a),
         cli::Command::Simulate(a) => commands::simulate::run(a),
         cli::Command::Replay(a) => commands::replay::run(a),
     };
@@ -17,7 +19,15 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("attituded: {e:#}");
-            ExitCode::from(1)
+            // A configuration that cannot be used exits with 2 (the unit file's
+            // RestartPreventExitStatus), anything else with 1.
+            if e.downcast_ref::<attituded::daemon::config::ConfigError>()
+                .is_some()
+            {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
         }
     }
 }

@@ -4,7 +4,7 @@
 
 use crate::estimator::{Estimator, EstimatorConfig};
 use crate::protocol::compass::{CompassCorrection, CompassError, CompassReader};
-use crate::protocol::kvh::{FrameError, ImuFormat, KvhFramer};
+use crate::protocol::kvh::{FrameError, ImuFormat, ImuFrame, KvhFramer};
 
 /// What a push produced, one at a time.
 pub enum Event<'a> {
@@ -19,6 +19,8 @@ pub struct Pipeline {
     pub kvh: KvhFramer,
     pub compass: CompassReader,
     pub estimator: Estimator,
+    /// Frames of the chunk being processed (reused buffer).
+    frames: Vec<Result<ImuFrame, FrameError>>,
 }
 
 impl Pipeline {
@@ -27,20 +29,34 @@ impl Pipeline {
             kvh: KvhFramer::new(format),
             compass: CompassReader::new(correction),
             estimator: Estimator::new(cfg),
+            frames: Vec::new(),
         }
     }
 
     /// IMU port bytes that arrived at `arrival_s` (host monotonic seconds).
+    ///
+    /// A read that returns several frames was a backlog: a frame followed by m more frames in
+    /// the same read was received at least m / rate before the read returned (the unit makes
+    /// frames no faster than its rate). Each frame is stamped so, which keeps a reader stall
+    /// from looking like an outage to the sequence-counter clock.
     pub fn imu_bytes(&mut self, bytes: &[u8], arrival_s: f64, mut on: impl FnMut(Event<'_>)) {
-        let est = &mut self.estimator;
-        self.kvh.push(bytes, |r| match r {
-            Ok(frame) => {
-                if est.on_imu(&frame, arrival_s).is_some() {
-                    on(Event::Frame(est));
+        let frames = &mut self.frames;
+        frames.clear();
+        self.kvh.push(bytes, |r| frames.push(r));
+        let period = 1.0 / self.estimator.config().imu_rate_hz;
+        let mut after = self.frames.iter().filter(|r| r.is_ok()).count();
+        for r in self.frames.drain(..) {
+            match r {
+                Ok(frame) => {
+                    after -= 1;
+                    let stamp = arrival_s - after as f64 * period;
+                    if self.estimator.on_imu(&frame, stamp).is_some() {
+                        on(Event::Frame(&self.estimator));
+                    }
                 }
+                Err(e) => on(Event::ImuError(e)),
             }
-            Err(e) => on(Event::ImuError(e)),
-        });
+        }
     }
 
     /// Compass port bytes; each heading is tied to the IMU time at which it arrived.

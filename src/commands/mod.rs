@@ -1,4 +1,6 @@
 //! The subcommands behind the command line, each in its own file.
 
+pub mod demo;
 pub mod replay;
+pub mod run;
 pub mod simulate;

@@ -1,0 +1,45 @@
+//! `attituded run`: load the configuration, apply the flags, start logging, run the service
+//! until SIGINT/SIGTERM.
+
+use std::path::Path;
+
+use anyhow::Result;
+
+use attituded::daemon::config::{Config, DEFAULT_PATH};
+use attituded::daemon::{self, Hooks};
+
+use crate::cli::RunArgs;
+
+/// The configuration a `run` would use (exit code 2 on error, decided in main).
+pub fn load_config(args: &RunArgs) -> Result<Config> {
+    let (cfg, origin) = match &args.config {
+        Some(p) => (Config::load(p)?, p.display().to_string()),
+        None if Path::new(DEFAULT_PATH).exists() => (
+            Config::load(Path::new(DEFAULT_PATH))?,
+            DEFAULT_PATH.to_string(),
+        ),
+        None => (Config::default(), "defaults".to_string()),
+    };
+    Ok(cfg.with_overrides(&args.overrides.to_overrides(), &format!("{origin} + flags"))?)
+}
+
+pub fn run(args: &RunArgs) -> Result<()> {
+    let cfg = load_config(args)?;
+    attituded::logging::init(&cfg.log_level);
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    rt.block_on(async move {
+        tracing::info!(
+            "attituded {} starting: imu {} ({:?}, {} Hz), compass {}",
+            env!("CARGO_PKG_VERSION"),
+            cfg.imu.port.display(),
+            cfg.imu.format,
+            cfg.estimator.imu_rate_hz,
+            cfg.compass.port.display()
+        );
+        daemon::run(cfg, daemon::termination_signal(), Hooks::default()).await
+    })?;
+    Ok(())
+}

@@ -1,0 +1,624 @@
+//! The daemon's configuration: TOML at /etc/attituded/attituded.toml (SPEC §5), parsed in two
+//! stages: `parse` deserialises and validates the raw text (unknown keys rejected, every key
+//! defaulted), `Overrides` applies the command-line flags on top. Errors name the file, the
+//! dotted key and the reason; the binary exits with code 2 on any of them.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::estimator::EstimatorConfig;
+use crate::protocol::compass::CompassCorrection;
+use crate::protocol::kvh::ImuFormat;
+
+/// Where the service looks for its configuration by default.
+pub const DEFAULT_PATH: &str = "/etc/attituded/attituded.toml";
+
+/// A configuration that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("config {path}: {source}")]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("config {origin}: key `{key}`: {reason}")]
+    Key {
+        origin: String,
+        key: String,
+        reason: String,
+    },
+    #[error("config {origin}: {reason}")]
+    Syntax { origin: String, reason: String },
+}
+
+/// Serial line parity.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Parity {
+    #[default]
+    None,
+    Odd,
+    Even,
+}
+
+/// Serial line settings of one port, as the serial task uses them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SerialConfig {
+    /// Device path (a udev symlink such as /dev/umv-imu, or a pseudo-terminal).
+    pub port: PathBuf,
+    pub baud: u32,
+    pub parity: Parity,
+    pub data_bits: u8,
+    pub stop_bits: u8,
+    /// No bytes for this long marks the port lost and reopens it, s.
+    pub silence_timeout_s: f64,
+    /// Wait between reopen attempts, s (gpsd reopens every 2 s).
+    pub reopen_interval_s: f64,
+}
+
+/// `[imu]`: the gyro/accelerometer unit's port and frame format.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImuSection {
+    pub port: PathBuf,
+    pub baud: u32,
+    pub parity: Parity,
+    pub data_bits: u8,
+    pub stop_bits: u8,
+    pub silence_timeout_s: f64,
+    pub reopen_interval_s: f64,
+    pub format: ImuFormat,
+}
+
+impl Default for ImuSection {
+    fn default() -> Self {
+        Self {
+            port: PathBuf::from("/dev/umv-imu"),
+            baud: 921_600,
+            parity: Parity::None,
+            data_bits: 8,
+            stop_bits: 1,
+            silence_timeout_s: 1.0,
+            reopen_interval_s: 2.0,
+            format: ImuFormat::A,
+        }
+    }
+}
+
+/// `[compass]`: the NMEA compass's port and the corrections for empty sentence fields.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CompassSection {
+    pub port: PathBuf,
+    pub baud: u32,
+    pub parity: Parity,
+    pub data_bits: u8,
+    pub stop_bits: u8,
+    pub silence_timeout_s: f64,
+    pub reopen_interval_s: f64,
+    /// Deviation used when a sentence gives none, deg (E positive).
+    pub deviation_deg: f64,
+    /// Declination used when a sentence gives no variation, deg (E positive).
+    pub declination_deg: f64,
+}
+
+impl Default for CompassSection {
+    fn default() -> Self {
+        Self {
+            port: PathBuf::from("/dev/umv-compass"),
+            baud: 4800,
+            parity: Parity::None,
+            data_bits: 8,
+            stop_bits: 1,
+            silence_timeout_s: 5.0,
+            reopen_interval_s: 2.0,
+            deviation_deg: 0.0,
+            declination_deg: 0.0,
+        }
+    }
+}
+
+impl ImuSection {
+    pub fn serial(&self) -> SerialConfig {
+        SerialConfig {
+            port: self.port.clone(),
+            baud: self.baud,
+            parity: self.parity,
+            data_bits: self.data_bits,
+            stop_bits: self.stop_bits,
+            silence_timeout_s: self.silence_timeout_s,
+            reopen_interval_s: self.reopen_interval_s,
+        }
+    }
+}
+
+impl CompassSection {
+    pub fn serial(&self) -> SerialConfig {
+        SerialConfig {
+            port: self.port.clone(),
+            baud: self.baud,
+            parity: self.parity,
+            data_bits: self.data_bits,
+            stop_bits: self.stop_bits,
+            silence_timeout_s: self.silence_timeout_s,
+            reopen_interval_s: self.reopen_interval_s,
+        }
+    }
+
+    pub fn correction(&self) -> CompassCorrection {
+        CompassCorrection {
+            deviation_deg: self.deviation_deg,
+            declination_deg: self.declination_deg,
+        }
+    }
+}
+
+/// Zenoh session mode.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ZenohMode {
+    #[default]
+    Peer,
+    Client,
+    Router,
+}
+
+impl ZenohMode {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Peer => "peer",
+            Self::Client => "client",
+            Self::Router => "router",
+        }
+    }
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ZenohSection {
+    pub mode: ZenohMode,
+    /// Endpoints to listen on, e.g. "tcp/0.0.0.0:7447".
+    pub listen: Vec<String>,
+    /// Endpoints to connect to, e.g. "tcp/192.168.1.10:7447".
+    pub connect: Vec<String>,
+    /// Multicast scouting (None: zenoh's default, on).
+    pub multicast_scouting: Option<bool>,
+    /// A zenoh JSON5 configuration file (TLS, ACL, downsampling); the keys above override it.
+    pub config_file: Option<PathBuf>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PublishSection {
+    /// Key prefix; `{vehicle}` is replaced by the vehicle id (SPEC §4).
+    pub key_prefix: String,
+    /// Attitude samples per second of IMU time (at most one per IMU frame).
+    pub attitude_rate_hz: f64,
+    pub gyro_bias_rate_hz: f64,
+    pub status_rate_hz: f64,
+    pub telemetry_rate_hz: f64,
+}
+
+impl Default for PublishSection {
+    fn default() -> Self {
+        Self {
+            key_prefix: "umv/{vehicle}/nav".into(),
+            attitude_rate_hz: 100.0,
+            gyro_bias_rate_hz: 1.0,
+            status_rate_hz: 1.0,
+            telemetry_rate_hz: 1.0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FilterThreadSection {
+    /// Capacity of the queue from the serial tasks to the filter thread (oldest dropped when full).
+    pub queue_capacity: usize,
+    /// SCHED_FIFO priority for the filter thread alone (1-99); None: normal scheduling.
+    pub realtime_priority: Option<i32>,
+    /// Pin the filter thread to this CPU.
+    pub cpu: Option<usize>,
+}
+
+impl Default for FilterThreadSection {
+    fn default() -> Self {
+        Self {
+            queue_capacity: 4096,
+            realtime_priority: None,
+            cpu: None,
+        }
+    }
+}
+
+/// The whole file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// Vehicle id, used in the key prefix.
+    pub vehicle: String,
+    /// Log level filter when RUST_LOG is not set (tracing syntax: "info", "attituded=debug").
+    pub log_level: String,
+    pub imu: ImuSection,
+    pub compass: CompassSection,
+    pub estimator: EstimatorConfig,
+    pub publish: PublishSection,
+    pub zenoh: ZenohSection,
+    pub filter_thread: FilterThreadSection,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            vehicle: "umv1".into(),
+            log_level: "info".into(),
+            imu: ImuSection::default(),
+            compass: CompassSection::default(),
+            estimator: EstimatorConfig::default(),
+            publish: PublishSection::default(),
+            zenoh: ZenohSection::default(),
+            filter_thread: FilterThreadSection::default(),
+        }
+    }
+}
+
+/// Command-line overrides (SPEC §5).
+#[derive(Clone, Debug, Default)]
+pub struct Overrides {
+    pub imu_port: Option<PathBuf>,
+    pub imu_format: Option<ImuFormat>,
+    pub imu_rate_hz: Option<f64>,
+    pub compass_port: Option<PathBuf>,
+    pub vehicle: Option<String>,
+    pub latitude_deg: Option<f64>,
+    pub listen: Vec<String>,
+    pub connect: Vec<String>,
+    pub no_multicast_scouting: bool,
+}
+
+impl Config {
+    /// Reads and parses a file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Parses TOML text; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let de = toml::Deserializer::new(text);
+        let cfg: Config = serde_path_to_error::deserialize(de).map_err(|e| {
+            let key = e.path().to_string();
+            let inner = e.into_inner();
+            let reason = first_line(inner.message());
+            if key == "." || key.is_empty() {
+                ConfigError::Syntax {
+                    origin: origin.to_string(),
+                    reason: inner.to_string().trim().replace('\n', " "),
+                }
+            } else {
+                ConfigError::Key {
+                    origin: origin.to_string(),
+                    key,
+                    reason,
+                }
+            }
+        })?;
+        cfg.validate(origin)?;
+        Ok(cfg)
+    }
+
+    /// Applies command-line flags, then validates again.
+    pub fn with_overrides(mut self, o: &Overrides, origin: &str) -> Result<Self, ConfigError> {
+        if let Some(p) = &o.imu_port {
+            self.imu.port = p.clone();
+        }
+        if let Some(f) = o.imu_format {
+            self.imu.format = f;
+        }
+        if let Some(r) = o.imu_rate_hz {
+            self.estimator.imu_rate_hz = r;
+        }
+        if let Some(p) = &o.compass_port {
+            self.compass.port = p.clone();
+        }
+        if let Some(v) = &o.vehicle {
+            self.vehicle = v.clone();
+        }
+        if let Some(l) = o.latitude_deg {
+            self.estimator.latitude_deg = Some(l);
+        }
+        if !o.listen.is_empty() {
+            self.zenoh.listen = o.listen.clone();
+        }
+        if !o.connect.is_empty() {
+            self.zenoh.connect = o.connect.clone();
+        }
+        if o.no_multicast_scouting {
+            self.zenoh.multicast_scouting = Some(false);
+        }
+        self.validate(origin)?;
+        Ok(self)
+    }
+
+    /// The key prefix with the vehicle id filled in.
+    pub fn key_prefix(&self) -> String {
+        self.publish.key_prefix.replace("{vehicle}", &self.vehicle)
+    }
+
+    fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+        let bad = |key: &str, reason: String| ConfigError::Key {
+            origin: origin.to_string(),
+            key: key.to_string(),
+            reason,
+        };
+        if self.vehicle.is_empty()
+            || !self
+                .vehicle
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(bad(
+                "vehicle",
+                format!("{:?}: use letters, digits, '_' or '-'", self.vehicle),
+            ));
+        }
+        let prefix = self.key_prefix();
+        if prefix.is_empty()
+            || prefix.starts_with('/')
+            || prefix.ends_with('/')
+            || prefix.contains(['*', '$', '?', '#'])
+        {
+            return Err(bad(
+                "publish.key_prefix",
+                format!(
+                    "{prefix:?} is not a plain zenoh key (no leading/trailing '/', no wildcards)"
+                ),
+            ));
+        }
+        if tracing_subscriber::EnvFilter::try_new(&self.log_level).is_err() {
+            return Err(bad(
+                "log_level",
+                format!("{:?} is not a tracing filter", self.log_level),
+            ));
+        }
+        for (name, s) in [
+            ("imu", self.imu.serial()),
+            ("compass", self.compass.serial()),
+        ] {
+            if s.port.as_os_str().is_empty() {
+                return Err(bad(&format!("{name}.port"), "must not be empty".into()));
+            }
+            if !(50..=4_000_000).contains(&s.baud) {
+                return Err(bad(
+                    &format!("{name}.baud"),
+                    format!("{} is not a serial speed (50-4000000)", s.baud),
+                ));
+            }
+            if !(5..=8).contains(&s.data_bits) {
+                return Err(bad(
+                    &format!("{name}.data_bits"),
+                    format!("{}: must be 5-8", s.data_bits),
+                ));
+            }
+            if !(1..=2).contains(&s.stop_bits) {
+                return Err(bad(
+                    &format!("{name}.stop_bits"),
+                    format!("{}: must be 1 or 2", s.stop_bits),
+                ));
+            }
+            for (k, v) in [
+                ("silence_timeout_s", s.silence_timeout_s),
+                ("reopen_interval_s", s.reopen_interval_s),
+            ] {
+                if !(v.is_finite() && v > 0.0 && v <= 3600.0) {
+                    return Err(bad(
+                        &format!("{name}.{k}"),
+                        format!("{v}: must be in (0, 3600] s"),
+                    ));
+                }
+            }
+        }
+        let frame_bits = self.imu.format.frame_len() as f64 * 10.0;
+        if self.estimator.imu_rate_hz * frame_bits > self.imu.baud as f64 {
+            return Err(bad(
+                "imu.baud",
+                format!(
+                    "{} baud cannot carry {} Hz of {}-byte frames (needs {})",
+                    self.imu.baud,
+                    self.estimator.imu_rate_hz,
+                    self.imu.format.frame_len(),
+                    (self.estimator.imu_rate_hz * frame_bits).ceil()
+                ),
+            ));
+        }
+        for (k, v) in [
+            ("compass.deviation_deg", self.compass.deviation_deg),
+            ("compass.declination_deg", self.compass.declination_deg),
+        ] {
+            if !(v.is_finite() && v.abs() <= 180.0) {
+                return Err(bad(k, format!("{v}: must be in [-180, 180]")));
+            }
+        }
+        self.estimator.validate().map_err(|e| {
+            bad(
+                &format!("estimator.{}", e.key),
+                format!("{}: {}", e.value, e.rule),
+            )
+        })?;
+        let p = &self.publish;
+        for (k, v) in [
+            ("publish.attitude_rate_hz", p.attitude_rate_hz),
+            ("publish.gyro_bias_rate_hz", p.gyro_bias_rate_hz),
+            ("publish.status_rate_hz", p.status_rate_hz),
+            ("publish.telemetry_rate_hz", p.telemetry_rate_hz),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 10_000.0) {
+                return Err(bad(k, format!("{v}: must be in (0, 10000] Hz")));
+            }
+        }
+        if p.gyro_bias_rate_hz < 1.0 {
+            return Err(bad(
+                "publish.gyro_bias_rate_hz",
+                format!("{}: SPEC §4 asks for at least 1 Hz", p.gyro_bias_rate_hz),
+            ));
+        }
+        for (k, list) in [
+            ("zenoh.listen", &self.zenoh.listen),
+            ("zenoh.connect", &self.zenoh.connect),
+        ] {
+            for e in list.iter() {
+                let ok = e
+                    .split_once('/')
+                    .is_some_and(|(proto, addr)| !proto.is_empty() && !addr.is_empty());
+                if !ok {
+                    return Err(bad(
+                        k,
+                        format!("{e:?} is not a zenoh endpoint (like \"tcp/127.0.0.1:7447\")"),
+                    ));
+                }
+            }
+        }
+        let ft = &self.filter_thread;
+        if !(16..=1_000_000).contains(&ft.queue_capacity) {
+            return Err(bad(
+                "filter_thread.queue_capacity",
+                format!("{}: must be 16-1000000", ft.queue_capacity),
+            ));
+        }
+        if let Some(p) = ft.realtime_priority {
+            if !(1..=99).contains(&p) {
+                return Err(bad(
+                    "filter_thread.realtime_priority",
+                    format!("{p}: SCHED_FIFO priorities are 1-99"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn first_line(s: &str) -> String {
+    s.lines().next().unwrap_or(s).trim().to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_file_is_all_defaults() {
+        let c = Config::parse("", "t").unwrap();
+        assert_eq!(c, Config::default());
+        assert_eq!(c.key_prefix(), "umv/umv1/nav");
+    }
+
+    #[test]
+    fn shipped_example_parses() {
+        let text = include_str!("../../config/attituded.toml");
+        let c = Config::parse(text, "config/attituded.toml").unwrap();
+        assert_eq!(c.vehicle, "umv1");
+    }
+
+    #[test]
+    fn bad_files_name_key_and_reason() {
+        let table = [
+            ("vehicle = 3", "vehicle", "invalid type"),
+            ("[imu]\nbaud = 12", "imu.baud", "12 is not a serial speed"),
+            ("[imu]\nbuad = 9600", "imu.buad", "unknown field `buad`"),
+            ("[imu]\nformat = \"b\"", "imu.format", "unknown variant `b`"),
+            ("[imu]\nbaud = 115200", "imu.baud", "cannot carry 1000 Hz"),
+            (
+                "[compass]\nparity = \"mark\"",
+                "compass.parity",
+                "unknown variant",
+            ),
+            (
+                "[estimator]\nlatitude_deg = 91.0",
+                "estimator.latitude_deg",
+                "must be in [-90, 90]",
+            ),
+            (
+                "[estimator.noise]\ngyro_arw_deg_rt_h = -1.0",
+                "estimator.noise.gyro_arw_deg_rt_h",
+                "finite and > 0",
+            ),
+            (
+                "[publish]\nattitude_rate_hz = 0",
+                "publish.attitude_rate_hz",
+                "must be in (0, 10000]",
+            ),
+            (
+                "[publish]\nkey_prefix = \"umv/*/nav\"",
+                "publish.key_prefix",
+                "not a plain zenoh key",
+            ),
+            (
+                "[zenoh]\nlisten = [\"127.0.0.1:7447\"]",
+                "zenoh.listen",
+                "not a zenoh endpoint",
+            ),
+            (
+                "[zenoh]\nmode = \"server\"",
+                "zenoh.mode",
+                "unknown variant",
+            ),
+            (
+                "[filter_thread]\nrealtime_priority = 120",
+                "filter_thread.realtime_priority",
+                "1-99",
+            ),
+            ("bogus = true", "bogus", "unknown field"),
+        ];
+        for (text, key, reason) in table {
+            let err = Config::parse(text, "test.toml").unwrap_err();
+            let msg = err.to_string();
+            assert!(msg.starts_with("config test.toml: "), "{text:?}: {msg}");
+            assert!(
+                msg.contains(&format!("`{key}`")) || matches!(err, ConfigError::Syntax { .. }),
+                "{text:?}: {msg}"
+            );
+            assert!(msg.contains(reason), "{text:?}: {msg}");
+        }
+    }
+
+    #[test]
+    fn syntax_error_is_reported() {
+        let err = Config::parse("[imu\nbaud = 1", "x.toml").unwrap_err();
+        assert!(matches!(err, ConfigError::Syntax { .. }), "{err}");
+        assert!(err.to_string().starts_with("config x.toml: "));
+    }
+
+    #[test]
+    fn flags_override_the_file() {
+        let c = Config::parse(
+            "vehicle = \"boat\"\n[zenoh]\nlisten = [\"tcp/0.0.0.0:7447\"]",
+            "t",
+        )
+        .unwrap();
+        let o = Overrides {
+            imu_port: Some("/dev/pts/9".into()),
+            vehicle: Some("umv7".into()),
+            latitude_deg: Some(35.0),
+            listen: vec!["tcp/127.0.0.1:7999".into()],
+            no_multicast_scouting: true,
+            ..Overrides::default()
+        };
+        let c = c.with_overrides(&o, "t").unwrap();
+        assert_eq!(c.imu.port, PathBuf::from("/dev/pts/9"));
+        assert_eq!(c.key_prefix(), "umv/umv7/nav");
+        assert_eq!(c.estimator.latitude_deg, Some(35.0));
+        assert_eq!(c.zenoh.listen, vec!["tcp/127.0.0.1:7999".to_string()]);
+        assert_eq!(c.zenoh.multicast_scouting, Some(false));
+        let bad = Overrides {
+            latitude_deg: Some(f64::NAN),
+            ..Overrides::default()
+        };
+        assert!(Config::default().with_overrides(&bad, "flags").is_err());
+    }
+}

@@ -1,0 +1,341 @@
+//! The filter thread: a dedicated `std::thread` that takes stamped chunks off the queue, runs
+//! them through the pipeline (framers, estimator) and publishes. Publication rates are counted
+//! in IMU time (SPEC §4); status also goes out on the host clock while the IMU is silent, so a
+//! dead sensor is still reported.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use super::config::Config;
+use super::health::{PortHealth, PortState};
+use super::messages::{
+    AttitudeMsg, FilterStatusMsg, GyroBiasMsg, QueueStatus, SensorStatus, StatusMsg, TelemetryMsg,
+};
+use super::publish::{Publishers, Which};
+use super::queue::DropOldestQueue;
+use super::ratelimit::RateLimit;
+use super::serial::{Chunk, Input, unix_now_s};
+use crate::estimator::Estimate;
+use crate::filter::FilterStatus;
+use crate::pipeline::{Event, Pipeline};
+use crate::sim::Port;
+
+/// How long the thread waits for input before doing its housekeeping.
+const POLL: Duration = Duration::from_millis(50);
+
+/// A periodic schedule in some clock: due once per period, skipping missed periods.
+#[derive(Clone, Copy, Debug)]
+struct Every {
+    period: f64,
+    next: f64,
+}
+
+impl Every {
+    fn new(rate_hz: f64) -> Self {
+        Self {
+            period: 1.0 / rate_hz,
+            next: f64::NEG_INFINITY,
+        }
+    }
+
+    /// True when `t` reached the next due time; the one after is the next multiple of the period.
+    fn due(&mut self, t: f64, slack: f64) -> bool {
+        if t + slack < self.next {
+            return false;
+        }
+        self.next = ((t + slack) / self.period).floor() * self.period + self.period;
+        true
+    }
+}
+
+/// Everything the thread needs.
+pub struct FilterThread {
+    pub cfg: Config,
+    pub queue: Arc<DropOldestQueue<Input>>,
+    pub publishers: Publishers,
+    pub imu_health: Arc<PortHealth>,
+    pub compass_health: Arc<PortHealth>,
+    pub epoch: Instant,
+    /// Called after each frame with the latest frame time (monotonic s); the watchdog uses it.
+    pub on_frame: Option<Box<dyn FnMut(f64) + Send>>,
+    /// Every chunk, in the order the filter takes them, is also written here.
+    pub recorder: Option<crate::capture::CaptureWriter>,
+}
+
+struct Counters {
+    last_imu_mono: Option<f64>,
+    last_heading_mono: Option<f64>,
+    imu_frames_at_status: u64,
+    headings_at_status: u64,
+    status_mono: f64,
+    imu_errors: RateLimit,
+    compass_errors: RateLimit,
+    publish_errors: RateLimit,
+    publish_failures: u64,
+}
+
+impl FilterThread {
+    /// Runs until `Input::Shutdown`.
+    pub fn run(mut self) {
+        let ft = &self.cfg.filter_thread;
+        if let Some(p) = ft.realtime_priority {
+            match super::realtime::set_fifo_priority(p) {
+                Ok(()) => tracing::info!("filter thread: SCHED_FIFO priority {p}"),
+                Err(e) => tracing::warn!(
+                    "filter thread: SCHED_FIFO priority {p} not permitted ({e}); running with normal scheduling"
+                ),
+            }
+        }
+        if let Some(cpu) = ft.cpu {
+            match super::realtime::pin_to_cpu(cpu) {
+                Ok(()) => tracing::info!("filter thread: pinned to CPU {cpu}"),
+                Err(e) => tracing::warn!("filter thread: cannot pin to CPU {cpu} ({e})"),
+            }
+        }
+        let mut pipeline = Pipeline::new(
+            self.cfg.imu.format,
+            self.cfg.compass.correction(),
+            self.cfg.estimator.clone(),
+        );
+        let p = &self.cfg.publish;
+        let slack = 0.5 / self.cfg.estimator.imu_rate_hz;
+        let (mut att, mut bias, mut status, mut telem) = (
+            Every::new(p.attitude_rate_hz),
+            Every::new(p.gyro_bias_rate_hz),
+            Every::new(p.status_rate_hz),
+            Every::new(p.telemetry_rate_hz),
+        );
+        let status_period_s = 1.0 / p.status_rate_hz;
+        let compass_silence_s = self.cfg.compass.silence_timeout_s;
+        let mut c = Counters {
+            last_imu_mono: None,
+            last_heading_mono: None,
+            imu_frames_at_status: 0,
+            headings_at_status: 0,
+            status_mono: 0.0,
+            imu_errors: RateLimit::default(),
+            compass_errors: RateLimit::default(),
+            publish_errors: RateLimit::default(),
+            publish_failures: 0,
+        };
+        loop {
+            match self.queue.pop_timeout(POLL) {
+                Some(Input::Shutdown) => break,
+                Some(Input::Bytes(chunk)) => {
+                    if let Some(r) = self.recorder.as_mut() {
+                        if let Err(e) = r.chunk(chunk.mono_s, chunk.port, &chunk.bytes) {
+                            tracing::error!("recording stopped: {e}");
+                            self.recorder = None;
+                        }
+                    }
+                    let mut due_status = false;
+                    self.feed(&mut pipeline, &chunk, &mut c, |est, pubs, counters| {
+                        let t = est.imu_time_s();
+                        let Some(e) = est.estimate() else {
+                            due_status |= status.due(t, slack);
+                            return;
+                        };
+                        let st = e.status.as_str();
+                        if att.due(t, slack) {
+                            publish(
+                                pubs,
+                                Which::Attitude,
+                                &AttitudeMsg::new(&e, chunk.utc_s, st),
+                                counters,
+                            );
+                        }
+                        if bias.due(t, slack) {
+                            publish(
+                                pubs,
+                                Which::GyroBias,
+                                &GyroBiasMsg::new(&e, chunk.utc_s),
+                                counters,
+                            );
+                        }
+                        if telem.due(t, slack) {
+                            // This frame just arrived, so the IMU is up; the compass is up when a
+                            // heading came within its silence timeout.
+                            let compass_ok = counters
+                                .last_heading_mono
+                                .is_some_and(|h| chunk.mono_s - h <= compass_silence_s);
+                            publish(
+                                pubs,
+                                Which::Telemetry,
+                                &TelemetryMsg::new(&e, chunk.utc_s, st, true, compass_ok),
+                                counters,
+                            );
+                        }
+                        due_status |= status.due(t, slack);
+                    });
+                    if due_status {
+                        self.publish_status(&pipeline, &mut c, status_period_s);
+                    }
+                }
+                None => {}
+            }
+            // Host-clock status while the IMU is silent.
+            let now = self.epoch.elapsed().as_secs_f64();
+            let imu_silent = c.last_imu_mono.is_none_or(|t| now - t > status_period_s);
+            if imu_silent && now - c.status_mono >= status_period_s {
+                self.publish_status(&pipeline, &mut c, status_period_s);
+            }
+        }
+        if let Some(mut r) = self.recorder.take() {
+            if let Err(e) = r.flush() {
+                tracing::error!("recording: {e}");
+            }
+        }
+        tracing::info!("filter thread: stopped");
+    }
+
+    fn feed(
+        &mut self,
+        pipeline: &mut Pipeline,
+        chunk: &Chunk,
+        c: &mut Counters,
+        mut on_frame: impl FnMut(&crate::estimator::Estimator, &Publishers, &mut Counters),
+    ) {
+        let pubs = &self.publishers;
+        let watchdog = &mut self.on_frame;
+        match chunk.port {
+            Port::Imu => pipeline.imu_bytes(&chunk.bytes, chunk.mono_s, |ev| match ev {
+                Event::Frame(est) => {
+                    c.last_imu_mono = Some(chunk.mono_s);
+                    if let Some(w) = watchdog.as_mut() {
+                        w(chunk.mono_s);
+                    }
+                    on_frame(est, pubs, c);
+                }
+                Event::ImuError(e) => {
+                    if let Some(held) = c.imu_errors.allow(Instant::now()) {
+                        tracing::warn!(
+                            "imu {}: {e} ({held} similar held back)",
+                            self.imu_health.path
+                        );
+                    }
+                }
+                Event::CompassError(_) => {}
+            }),
+            Port::Compass => {
+                let before = pipeline.compass.stats().sentences;
+                pipeline.compass_bytes(&chunk.bytes, |ev| {
+                    if let Event::CompassError(e) = ev {
+                        if let Some(held) = c.compass_errors.allow(Instant::now()) {
+                            tracing::warn!(
+                                "compass {}: {e} ({held} similar held back)",
+                                self.compass_health.path
+                            );
+                        }
+                    }
+                });
+                if pipeline.compass.stats().sentences > before {
+                    c.last_heading_mono = Some(chunk.mono_s);
+                }
+            }
+        }
+    }
+
+    fn publish_status(&self, pipeline: &Pipeline, c: &mut Counters, period_s: f64) {
+        let now = self.epoch.elapsed().as_secs_f64();
+        let est = &pipeline.estimator;
+        let stats = est.stats();
+        let kvh = pipeline.kvh.stats();
+        let cs = pipeline.compass.stats();
+        let elapsed = (now - c.status_mono).max(period_s * 0.5);
+        let imu_silent_s = c.last_imu_mono.map_or(f64::INFINITY, |t| now - t);
+        let mut st = est.status_with_imu_silence(imu_silent_s);
+        if self.imu_health.state() != PortState::Open && est.ekf().is_some() {
+            st = FilterStatus::Degraded;
+        }
+        let health = match st {
+            FilterStatus::Converged => "ok",
+            other => other.as_str(),
+        };
+        let sensor = |h: &PortHealth, last: Option<f64>| SensorStatus {
+            port: h.path.clone(),
+            state: serde_json::to_value(h.state())
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_default(),
+            last_sample_age_s: last.map(|t| now - t),
+            opens: h.opens.load(std::sync::atomic::Ordering::Relaxed),
+            losses: h.losses.load(std::sync::atomic::Ordering::Relaxed),
+            last_error: h.last_error(),
+            ..SensorStatus::default()
+        };
+        let msg = StatusMsg {
+            time_unix_s: unix_now_s(),
+            imu_time_s: est.imu_time_s(),
+            uptime_s: now,
+            health: health.to_string(),
+            imu: SensorStatus {
+                frames: kvh.frames,
+                rate_hz: (kvh.frames - c.imu_frames_at_status) as f64 / elapsed,
+                checksum_errors: kvh.crc_errors,
+                bad_input: kvh.garbage_bytes,
+                seq_gaps: stats.seq_gaps,
+                frames_lost: stats.frames_lost,
+                non_finite: kvh.non_finite,
+                ..sensor(&self.imu_health, c.last_imu_mono)
+            },
+            compass: SensorStatus {
+                frames: cs.sentences,
+                rate_hz: (cs.sentences - c.headings_at_status) as f64 / elapsed,
+                checksum_errors: cs.checksum_errors,
+                bad_input: cs.bad_heading + cs.other_sentences + cs.malformed,
+                ..sensor(&self.compass_health, c.last_heading_mono)
+            },
+            filter: FilterStatusMsg {
+                status: st.as_str().to_string(),
+                converged: est.estimate().is_some_and(|e: Estimate| e.converged),
+                accel_updates: stats.accel_updates,
+                accel_rejected: stats.accel_rejected,
+                compass_updates: stats.compass_updates,
+                compass_rejected: stats.compass_rejected,
+                reinitializations: stats.reinitializations,
+                gyro_invalid_frames: stats.gyro_invalid_frames,
+                accel_invalid_frames: stats.accel_invalid_frames,
+            },
+            queue: QueueStatus {
+                capacity: self.queue.capacity(),
+                drops: self.queue.dropped(),
+                max_depth: self.queue.max_depth(),
+            },
+        };
+        c.imu_frames_at_status = kvh.frames;
+        c.headings_at_status = cs.sentences;
+        c.status_mono = now;
+        publish(&self.publishers, Which::Status, &msg, c);
+    }
+}
+
+fn publish<T: serde::Serialize>(pubs: &Publishers, which: Which, msg: &T, c: &mut Counters) {
+    let payload = match serde_json::to_vec(msg) {
+        Ok(p) => p,
+        Err(e) => {
+            tracing::error!("encoding {which:?}: {e}");
+            return;
+        }
+    };
+    if let Err(e) = pubs.put(which, payload) {
+        c.publish_failures += 1;
+        if let Some(held) = c.publish_errors.allow(Instant::now()) {
+            tracing::warn!("zenoh put {which:?}: {e} ({held} similar held back)");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Every;
+
+    #[test]
+    fn every_counts_in_the_given_clock() {
+        let mut e = Every::new(100.0);
+        let due: Vec<_> = (0..1000)
+            .filter(|k| e.due(*k as f64 * 0.001, 0.0005))
+            .collect();
+        assert_eq!(due.len(), 100);
+        assert_eq!(&due[..3], &[0, 10, 20]);
+    }
+}

@@ -1,0 +1,76 @@
+//! Port health shared between a serial task (which opens, reads and loses the port) and the
+//! filter thread (which reports it in `status`).
+
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU8, AtomicU64, Ordering};
+
+/// The state of one serial port.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PortState {
+    /// Not yet opened, or waiting to reopen.
+    Opening,
+    Open,
+    /// Failed, returned EOF or went silent: reopening.
+    Lost,
+}
+
+#[derive(Debug)]
+pub struct PortHealth {
+    pub name: &'static str,
+    pub path: String,
+    state: AtomicU8,
+    pub opens: AtomicU64,
+    pub losses: AtomicU64,
+    pub bytes: AtomicU64,
+    last_error: Mutex<String>,
+}
+
+impl PortHealth {
+    pub fn new(name: &'static str, path: String) -> Self {
+        Self {
+            name,
+            path,
+            state: AtomicU8::new(0),
+            opens: AtomicU64::new(0),
+            losses: AtomicU64::new(0),
+            bytes: AtomicU64::new(0),
+            last_error: Mutex::new(String::new()),
+        }
+    }
+
+    pub fn state(&self) -> PortState {
+        match self.state.load(Ordering::Relaxed) {
+            1 => PortState::Open,
+            2 => PortState::Lost,
+            _ => PortState::Opening,
+        }
+    }
+
+    pub fn set_open(&self) {
+        self.opens.fetch_add(1, Ordering::Relaxed);
+        self.state.store(1, Ordering::Relaxed);
+    }
+
+    pub fn set_lost(&self, why: &str) {
+        self.losses.fetch_add(1, Ordering::Relaxed);
+        self.state.store(2, Ordering::Relaxed);
+        if let Ok(mut e) = self.last_error.lock() {
+            *e = why.to_string();
+        }
+    }
+
+    /// Records a failed open attempt without counting a loss.
+    pub fn set_error(&self, why: &str) {
+        if let Ok(mut e) = self.last_error.lock() {
+            *e = why.to_string();
+        }
+    }
+
+    pub fn last_error(&self) -> String {
+        self.last_error
+            .lock()
+            .map(|e| e.clone())
+            .unwrap_or_default()
+    }
+}

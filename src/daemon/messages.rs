@@ -1,0 +1,166 @@
+//! The JSON payloads published over zenoh (SPEC §4). Field names are the stable contract;
+//! fields may be added. Documented in the README ("What it publishes").
+
+use serde::{Deserialize, Serialize};
+
+use crate::estimator::Estimate;
+
+/// `{prefix}/attitude`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AttitudeMsg {
+    pub imu_time_s: f64,
+    pub time_unix_s: f64,
+    pub roll_deg: f64,
+    pub pitch_deg: f64,
+    pub yaw_deg: f64,
+    pub rate_dps: [f64; 3],
+    pub std_deg: [f64; 3],
+    pub status: String,
+}
+
+impl AttitudeMsg {
+    pub fn new(e: &Estimate, time_unix_s: f64, status: &str) -> Self {
+        Self {
+            imu_time_s: e.imu_time_s,
+            time_unix_s,
+            roll_deg: e.roll_deg,
+            pitch_deg: e.pitch_deg,
+            yaw_deg: e.yaw_deg,
+            rate_dps: e.rate_dps,
+            std_deg: e.std_deg,
+            status: status.to_string(),
+        }
+    }
+}
+
+/// `{prefix}/gyro_bias`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GyroBiasMsg {
+    pub imu_time_s: f64,
+    pub time_unix_s: f64,
+    pub bias_dps: [f64; 3],
+    pub std_dps: [f64; 3],
+    pub converged: bool,
+}
+
+impl GyroBiasMsg {
+    pub fn new(e: &Estimate, time_unix_s: f64) -> Self {
+        Self {
+            imu_time_s: e.imu_time_s,
+            time_unix_s,
+            bias_dps: e.bias_dps,
+            std_dps: e.bias_std_dps,
+            converged: e.converged,
+        }
+    }
+}
+
+/// Per-sensor counters in `{prefix}/status`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SensorStatus {
+    pub port: String,
+    /// "opening" | "open" | "lost".
+    pub state: String,
+    /// Frames (IMU) or heading sentences (compass) decoded.
+    pub frames: u64,
+    /// Measured over the last status period, Hz.
+    pub rate_hz: f64,
+    /// Bad CRC (IMU) or bad NMEA checksum (compass).
+    pub checksum_errors: u64,
+    /// IMU: garbage bytes skipped; compass: malformed, out-of-range and other sentences.
+    pub bad_input: u64,
+    /// IMU only: sequence gaps and the frames lost in them; NaN/inf fields.
+    pub seq_gaps: u64,
+    pub frames_lost: u64,
+    pub non_finite: u64,
+    /// Host seconds since the last decoded sample (null before the first).
+    pub last_sample_age_s: Option<f64>,
+    pub opens: u64,
+    pub losses: u64,
+    pub last_error: String,
+}
+
+/// Filter counters in `{prefix}/status`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FilterStatusMsg {
+    pub status: String,
+    pub converged: bool,
+    pub accel_updates: u64,
+    pub accel_rejected: u64,
+    pub compass_updates: u64,
+    pub compass_rejected: u64,
+    pub reinitializations: u64,
+    pub gyro_invalid_frames: u64,
+    pub accel_invalid_frames: u64,
+}
+
+/// Queue counters in `{prefix}/status`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct QueueStatus {
+    pub capacity: usize,
+    pub drops: u64,
+    pub max_depth: u64,
+}
+
+/// `{prefix}/status`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StatusMsg {
+    pub time_unix_s: f64,
+    pub imu_time_s: f64,
+    pub uptime_s: f64,
+    /// "ok" (converged), "initializing", "converging", "degraded".
+    pub health: String,
+    pub imu: SensorStatus,
+    pub compass: SensorStatus,
+    pub filter: FilterStatusMsg,
+    pub queue: QueueStatus,
+}
+
+/// `{prefix}/telemetry`: compact and rounded, for the 3G / wireless-LAN link.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TelemetryMsg {
+    /// IMU time, s (0.01 s).
+    pub t: f64,
+    /// Host UTC time, s (0.01 s).
+    pub utc: f64,
+    /// Roll, pitch, yaw, deg (0.01°).
+    pub rpy: [f64; 3],
+    /// σ of roll, pitch, yaw, deg (0.001°).
+    pub sd: [f64; 3],
+    /// Gyro biases, deg/s (0.0001 deg/s).
+    pub b: [f64; 3],
+    /// Filter status.
+    pub st: String,
+    /// IMU and compass port open.
+    pub imu: bool,
+    pub cmp: bool,
+}
+
+fn round(v: f64, step: f64) -> f64 {
+    (v / step).round() * step
+}
+
+impl TelemetryMsg {
+    pub fn new(
+        e: &Estimate,
+        time_unix_s: f64,
+        status: &str,
+        imu_ok: bool,
+        compass_ok: bool,
+    ) -> Self {
+        Self {
+            t: round(e.imu_time_s, 0.01),
+            utc: round(time_unix_s, 0.01),
+            rpy: [
+                round(e.roll_deg, 0.01),
+                round(e.pitch_deg, 0.01),
+                round(e.yaw_deg, 0.01),
+            ],
+            sd: e.std_deg.map(|v| round(v, 0.001)),
+            b: e.bias_dps.map(|v| round(v, 1e-4)),
+            st: status.to_string(),
+            imu: imu_ok,
+            cmp: compass_ok,
+        }
+    }
+}

@@ -1,0 +1,222 @@
+//! The zenoh side (SPEC §4): one session, publishers declared once, the liveliness token,
+//! and a queryable on the prefix that answers late joiners with the latest values.
+
+use std::sync::{Arc, Mutex};
+
+use zenoh::Wait;
+use zenoh::bytes::Encoding;
+use zenoh::key_expr::KeyExpr;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::Publisher;
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::query::Queryable;
+use zenoh::{Config as ZConfig, Session};
+
+use super::config::{Config, ZenohSection};
+
+/// Failures setting up zenoh; each says which step.
+#[derive(Debug, thiserror::Error)]
+pub enum ZenohError {
+    #[error("zenoh config {what}: {reason}")]
+    Config { what: String, reason: String },
+    #[error("zenoh: {step}: {reason}")]
+    Session { step: String, reason: String },
+}
+
+fn session_err(step: &str) -> impl FnOnce(zenoh::Error) -> ZenohError + '_ {
+    move |e| ZenohError::Session {
+        step: step.to_string(),
+        reason: e.to_string(),
+    }
+}
+
+/// Builds the zenoh configuration from `[zenoh]` (a JSON5 file first, the keys on top).
+pub fn zenoh_config(z: &ZenohSection) -> Result<ZConfig, ZenohError> {
+    let mut c = match &z.config_file {
+        Some(p) => ZConfig::from_file(p).map_err(|e| ZenohError::Config {
+            what: format!("file {}", p.display()),
+            reason: e.to_string(),
+        })?,
+        None => ZConfig::default(),
+    };
+    let mut set = |key: &str, json: String| {
+        c.insert_json5(key, &json).map_err(|e| ZenohError::Config {
+            what: key.to_string(),
+            reason: e.to_string(),
+        })
+    };
+    let quote = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
+    if z.config_file.is_none() || z.mode != Default::default() {
+        set("mode", format!("\"{}\"", z.mode.as_str()))?;
+    }
+    if !z.listen.is_empty() {
+        set("listen/endpoints", quote(&z.listen))?;
+    }
+    if !z.connect.is_empty() {
+        set("connect/endpoints", quote(&z.connect))?;
+    }
+    if let Some(m) = z.multicast_scouting {
+        set("scouting/multicast/enabled", m.to_string())?;
+    }
+    Ok(c)
+}
+
+/// The latest payload of each key, for the queryable.
+#[derive(Default)]
+pub struct Latest {
+    pub values: Vec<(String, Vec<u8>)>,
+}
+
+impl Latest {
+    pub fn set(&mut self, key: &str, payload: &[u8]) {
+        match self.values.iter_mut().find(|(k, _)| k == key) {
+            Some((_, v)) => {
+                v.clear();
+                v.extend_from_slice(payload);
+            }
+            None => self.values.push((key.to_string(), payload.to_vec())),
+        }
+    }
+}
+
+/// Keys under the prefix.
+pub struct Keys {
+    pub attitude: String,
+    pub gyro_bias: String,
+    pub status: String,
+    pub telemetry: String,
+    pub alive: String,
+}
+
+impl Keys {
+    pub fn new(prefix: &str) -> Self {
+        Self {
+            attitude: format!("{prefix}/attitude"),
+            gyro_bias: format!("{prefix}/gyro_bias"),
+            status: format!("{prefix}/status"),
+            telemetry: format!("{prefix}/telemetry"),
+            alive: format!("{prefix}/alive"),
+        }
+    }
+}
+
+/// The four publishers, used from the filter thread.
+pub struct Publishers {
+    pub attitude: Publisher<'static>,
+    pub gyro_bias: Publisher<'static>,
+    pub status: Publisher<'static>,
+    pub telemetry: Publisher<'static>,
+    pub latest: Arc<Mutex<Latest>>,
+}
+
+impl Publishers {
+    /// Publishes and remembers the payload for late joiners. A failed put is returned for the
+    /// caller to count; it never stops the filter.
+    pub fn put(&self, which: Which, payload: Vec<u8>) -> Result<(), String> {
+        let p = match which {
+            Which::Attitude => &self.attitude,
+            Which::GyroBias => &self.gyro_bias,
+            Which::Status => &self.status,
+            Which::Telemetry => &self.telemetry,
+        };
+        if let Ok(mut l) = self.latest.lock() {
+            l.set(p.key_expr().as_str(), &payload);
+        }
+        p.put(payload).wait().map_err(|e| e.to_string())
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Which {
+    Attitude,
+    GyroBias,
+    Status,
+    Telemetry,
+}
+
+/// The open session and everything declared on it.
+pub struct ZenohSide {
+    pub session: Session,
+    pub publishers: Publishers,
+    pub token: LivelinessToken,
+    pub queryable: Queryable<()>,
+    pub keys: Keys,
+}
+
+/// Opens the session and declares publishers, token and queryable.
+pub async fn open(cfg: &Config) -> Result<ZenohSide, ZenohError> {
+    let zc = zenoh_config(&cfg.zenoh)?;
+    let session = zenoh::open(zc).await.map_err(session_err("open session"))?;
+    let prefix = cfg.key_prefix();
+    let keys = Keys::new(&prefix);
+    let json = Encoding::APPLICATION_JSON;
+    let attitude = session
+        .declare_publisher(keys.attitude.clone())
+        .encoding(json.clone())
+        .priority(Priority::InteractiveHigh)
+        .congestion_control(CongestionControl::Drop)
+        .express(true)
+        .await
+        .map_err(session_err("declare attitude publisher"))?;
+    let gyro_bias = session
+        .declare_publisher(keys.gyro_bias.clone())
+        .encoding(json.clone())
+        .priority(Priority::DataHigh)
+        .congestion_control(CongestionControl::Drop)
+        .await
+        .map_err(session_err("declare gyro_bias publisher"))?;
+    let status = session
+        .declare_publisher(keys.status.clone())
+        .encoding(json.clone())
+        .priority(Priority::Data)
+        .congestion_control(CongestionControl::Drop)
+        .await
+        .map_err(session_err("declare status publisher"))?;
+    let telemetry = session
+        .declare_publisher(keys.telemetry.clone())
+        .encoding(json.clone())
+        .priority(Priority::DataLow)
+        .congestion_control(CongestionControl::Drop)
+        .await
+        .map_err(session_err("declare telemetry publisher"))?;
+    let token = session
+        .liveliness()
+        .declare_token(keys.alive.clone())
+        .await
+        .map_err(session_err("declare liveliness token"))?;
+    let latest = Arc::new(Mutex::new(Latest::default()));
+    let answers = latest.clone();
+    let queryable = session
+        .declare_queryable(format!("{prefix}/**"))
+        .callback(move |query| {
+            let Ok(latest) = answers.lock() else {
+                return;
+            };
+            for (key, payload) in &latest.values {
+                let Ok(k) = KeyExpr::try_from(key.as_str()) else {
+                    continue;
+                };
+                if query.key_expr().intersects(&k) {
+                    let _ = query
+                        .reply(k, payload.clone())
+                        .encoding(Encoding::APPLICATION_JSON)
+                        .wait();
+                }
+            }
+        })
+        .await
+        .map_err(session_err("declare queryable"))?;
+    Ok(ZenohSide {
+        session,
+        publishers: Publishers {
+            attitude,
+            gyro_bias,
+            status,
+            telemetry,
+            latest,
+        },
+        token,
+        queryable,
+        keys,
+    })
+}

@@ -1,0 +1,151 @@
+//! One tokio task per serial port: open with the configured line settings, read, stamp each
+//! read on arrival (monotonic and UTC) and queue it for the filter thread. A port that fails
+//! to open, errors, returns EOF or goes silent is reported, marked lost, and reopened every
+//! `reopen_interval_s` (gpsd reopens every 2 s) without touching the filter.
+
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant, SystemTime};
+
+use tokio::io::AsyncReadExt;
+use tokio::sync::watch;
+use tokio_serial::{DataBits, SerialPortBuilderExt, StopBits};
+
+use super::config::{Parity, SerialConfig};
+use super::health::PortHealth;
+use super::queue::DropOldestQueue;
+use super::ratelimit::RateLimit;
+use crate::sim::Port;
+
+/// Bytes from one read, stamped on arrival.
+#[derive(Debug)]
+pub struct Chunk {
+    pub port: Port,
+    pub bytes: Vec<u8>,
+    /// Seconds since the daemon's monotonic epoch.
+    pub mono_s: f64,
+    /// Host UTC time, s since 1970.
+    pub utc_s: f64,
+}
+
+/// What the filter thread receives.
+#[derive(Debug)]
+pub enum Input {
+    Bytes(Chunk),
+    Shutdown,
+}
+
+/// Largest single read.
+const READ_BUF: usize = 4096;
+
+pub fn unix_now_s() -> f64 {
+    SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
+}
+
+fn open(cfg: &SerialConfig) -> Result<tokio_serial::SerialStream, String> {
+    let parity = match cfg.parity {
+        Parity::None => tokio_serial::Parity::None,
+        Parity::Odd => tokio_serial::Parity::Odd,
+        Parity::Even => tokio_serial::Parity::Even,
+    };
+    let data_bits = match cfg.data_bits {
+        5 => DataBits::Five,
+        6 => DataBits::Six,
+        7 => DataBits::Seven,
+        _ => DataBits::Eight,
+    };
+    let stop_bits = if cfg.stop_bits == 2 {
+        StopBits::Two
+    } else {
+        StopBits::One
+    };
+    tokio_serial::new(cfg.port.to_string_lossy(), cfg.baud)
+        .parity(parity)
+        .data_bits(data_bits)
+        .stop_bits(stop_bits)
+        .flow_control(tokio_serial::FlowControl::None)
+        .open_native_async()
+        .map_err(|e| e.to_string())
+}
+
+/// Runs until `shutdown` turns true.
+pub async fn port_task(
+    port: Port,
+    cfg: SerialConfig,
+    epoch: Instant,
+    queue: Arc<DropOldestQueue<Input>>,
+    health: Arc<PortHealth>,
+    mut shutdown: watch::Receiver<bool>,
+) {
+    let name = port.as_str();
+    let path = cfg.port.display().to_string();
+    let silence = Duration::from_secs_f64(cfg.silence_timeout_s);
+    let reopen = Duration::from_secs_f64(cfg.reopen_interval_s);
+    let mut open_warn = RateLimit::new(Duration::from_secs(60));
+    let mut buf = vec![0u8; READ_BUF];
+    while !*shutdown.borrow() {
+        let mut stream = match open(&cfg) {
+            Ok(s) => s,
+            Err(e) => {
+                let msg = format!("failed to open: {e}");
+                if let Some(held) = open_warn.allow(Instant::now()) {
+                    tracing::warn!(
+                        "{name} {path}: {msg} (retrying every {:.1} s; {held} similar held back)",
+                        reopen.as_secs_f64()
+                    );
+                }
+                health.set_error(&msg);
+                if wait_or_shutdown(&mut shutdown, reopen).await {
+                    return;
+                }
+                continue;
+            }
+        };
+        tracing::info!("{name} {path}: open at {} baud", cfg.baud);
+        health.set_open();
+        let why = loop {
+            let read = tokio::select! {
+                _ = shutdown.changed() => return,
+                r = tokio::time::timeout(silence, stream.read(&mut buf)) => r,
+            };
+            match read {
+                Ok(Ok(0)) => break "end of file".to_string(),
+                Ok(Ok(n)) => {
+                    let mono_s = epoch.elapsed().as_secs_f64();
+                    health.bytes.fetch_add(n as u64, Ordering::Relaxed);
+                    queue.push(Input::Bytes(Chunk {
+                        port,
+                        bytes: buf[..n].to_vec(),
+                        mono_s,
+                        utc_s: unix_now_s(),
+                    }));
+                }
+                Ok(Err(e)) => break format!("read failed: {e}"),
+                Err(_) => break format!("silent for {:.1} s", silence.as_secs_f64()),
+            }
+        };
+        drop(stream);
+        tracing::warn!(
+            "{name} {path}: lost ({why}); reopening in {:.1} s",
+            reopen.as_secs_f64()
+        );
+        health.set_lost(&why);
+        if wait_or_shutdown(&mut shutdown, reopen).await {
+            return;
+        }
+    }
+}
+
+/// Sleeps `d`; true when shutdown came first.
+async fn wait_or_shutdown(shutdown: &mut watch::Receiver<bool>, d: Duration) -> bool {
+    if *shutdown.borrow() {
+        return true;
+    }
+    tokio::select! {
+        _ = shutdown.changed() => true,
+        _ = tokio::time::sleep(d) => *shutdown.borrow(),
+    }
+}
