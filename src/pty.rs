@@ -4,7 +4,9 @@
 
 use std::fs::File;
 use std::io;
-use std::os::fd::{AsFd, OwnedFd};
+use std::os::fd::{AsFd, AsRawFd, OwnedFd};
+
+use nix::fcntl::{FcntlArg, FdFlag, fcntl};
 use std::path::{Path, PathBuf};
 
 use nix::sys::termios::{self, SetArg};
@@ -21,6 +23,12 @@ pub struct Pty {
 impl Pty {
     pub fn open() -> io::Result<Self> {
         let pair = nix::pty::openpty(None, None).map_err(io::Error::from)?;
+        // openpty(3) does not set close-on-exec: without it a daemon started afterwards would
+        // inherit the master and never see the device vanish.
+        for fd in [pair.master.as_fd(), pair.slave.as_fd()] {
+            fcntl(fd.as_raw_fd(), FcntlArg::F_SETFD(FdFlag::FD_CLOEXEC))
+                .map_err(io::Error::from)?;
+        }
         let mut t = termios::tcgetattr(pair.slave.as_fd()).map_err(io::Error::from)?;
         termios::cfmakeraw(&mut t);
         termios::tcsetattr(pair.slave.as_fd(), SetArg::TCSANOW, &t).map_err(io::Error::from)?;

@@ -2,13 +2,30 @@
 //!
 //! Filter time never comes from the host clock: each frame advances the IMU time by the
 //! sequence gap. A gap of 128 frames or more is invisible to the counter, so the host arrival
-//! time is checked too: the lowest host-minus-IMU offset seen so far (allowed to rise slowly for
-//! clock drift) gives the earliest IMU time the frame could have; when that is more than half a
-//! counter period past the counter's answer, whole wraps are added. Bytes sent faster than real
-//! time compress host time, so they never trigger the check.
+//! time is checked too (SPEC §3.1: take the larger count): when the host time since the
+//! previous frame is more than half a counter period longer than the counter's gap, whole
+//! wraps are added. The check is local (frame to frame), so clock drift cannot add up, and
+//! bytes sent faster than real time only shorten the host gaps. The caller says whether a
+//! frame's host time is trustworthy: a frame that came in a large read was queued behind a
+//! reader stall, and its host gap says nothing about the sensor.
+//!
+//! A host gap is only evidence of lost frames if the sensor then carries on at its own pace:
+//! after a reader or writer stall the queued frames come in a burst. So a suspected wrap is
+//! confirmed only when the next `CONFIRM_FRAMES` frames take at least half their nominal time;
+//! a burst discards it. Until then (32 ms at 1 kHz) those frames carry the unwrapped time.
 
-/// How much the minimum offset may rise per second of IMU time (clock drift allowance, 1000 ppm).
-pub const DRIFT_ALLOWANCE: f64 = 1e-3;
+/// Frames watched after a suspected wrap before it is confirmed or discarded.
+pub const CONFIRM_FRAMES: u64 = 32;
+
+/// A wrap count the host clock suggested, awaiting confirmation.
+#[derive(Clone, Copy, Debug)]
+struct Suspect {
+    wraps: u64,
+    host_s: f64,
+    frames: u64,
+    /// The suspect frame's own counter gap was already counted as a gap event.
+    counted: bool,
+}
 
 /// The result of one frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -25,8 +42,8 @@ pub struct ImuClock {
     rate_hz: f64,
     ticks: u64,
     last_seq: Option<u8>,
-    offset_min_s: f64,
-    last_imu_s: f64,
+    last_host_s: f64,
+    suspect: Option<Suspect>,
     /// Gap events (a jump of more than one frame).
     pub gaps: u64,
     /// Frames lost inside those gaps.
@@ -41,8 +58,8 @@ impl ImuClock {
             rate_hz,
             ticks: 0,
             last_seq: None,
-            offset_min_s: f64::INFINITY,
-            last_imu_s: 0.0,
+            last_host_s: 0.0,
+            suspect: None,
             gaps: 0,
             lost_frames: 0,
             duplicates: 0,
@@ -58,28 +75,53 @@ impl ImuClock {
         self.ticks
     }
 
-    /// Places a frame with counter `seq` that arrived at host time `host_s` (monotonic, s).
-    /// Returns None for a duplicate frame.
-    pub fn on_frame(&mut self, seq: u8, host_s: f64) -> Option<ClockStep> {
+    /// Places a frame with counter `seq` that arrived at host time `host_s` (monotonic, s);
+    /// `trust_host` false skips the wrap check for this frame. None for a duplicate frame.
+    pub fn on_frame(&mut self, seq: u8, host_s: f64, trust_host: bool) -> Option<ClockStep> {
         let seq = seq & 0x7F;
         let Some(last) = self.last_seq else {
             self.last_seq = Some(seq);
-            self.offset_min_s = host_s;
+            self.last_host_s = host_s;
             return Some(ClockStep {
                 ticks: 0,
                 imu_time_s: 0.0,
             });
         };
         let d = u64::from(seq.wrapping_sub(last) & 0x7F);
-        let earliest_ticks = (host_s - self.offset_min_s) * self.rate_hz;
-        let excess = earliest_ticks - (self.ticks + d) as f64;
-        let wraps = if excess.is_finite() && excess > 64.0 {
-            ((excess + 64.0) / 128.0).floor() as u64
-        } else {
-            0
-        };
-        let step = d + 128 * wraps;
-        if step == 0 {
+        let excess = (host_s - self.last_host_s) * self.rate_hz - d as f64;
+        self.last_host_s = host_s;
+        let mut step = d;
+        // Wraps of an earlier suspect, confirmed by this frame.
+        let mut confirmed = 0;
+        if let Some(s) = self.suspect.as_mut() {
+            s.frames += d;
+            if s.frames >= CONFIRM_FRAMES {
+                let paced_ticks = (host_s - s.host_s) * self.rate_hz;
+                if paced_ticks >= 0.5 * s.frames as f64 {
+                    confirmed = 128 * s.wraps;
+                    self.lost_frames += confirmed;
+                    if !s.counted {
+                        self.gaps += 1;
+                    }
+                }
+                self.suspect = None;
+            }
+        } else if trust_host && excess.is_finite() && excess > 64.0 {
+            let wraps = ((excess + 64.0) / 128.0).floor() as u64;
+            if d == 0 {
+                // A repeated counter after a long silence is exactly 128·k frames lost, not a
+                // duplicate: nothing to wait for.
+                step = 128 * wraps;
+            } else {
+                self.suspect = Some(Suspect {
+                    wraps,
+                    host_s,
+                    frames: 0,
+                    counted: d > 1,
+                });
+            }
+        }
+        if step == 0 && confirmed == 0 {
             self.duplicates += 1;
             return None;
         }
@@ -87,15 +129,11 @@ impl ImuClock {
             self.gaps += 1;
             self.lost_frames += step - 1;
         }
-        self.ticks += step;
+        self.ticks += step + confirmed;
         self.last_seq = Some(seq);
-        let imu_s = self.ticks as f64 / self.rate_hz;
-        let relaxed = self.offset_min_s + DRIFT_ALLOWANCE * (imu_s - self.last_imu_s);
-        self.offset_min_s = relaxed.min(host_s - imu_s);
-        self.last_imu_s = imu_s;
         Some(ClockStep {
-            ticks: step,
-            imu_time_s: imu_s,
+            ticks: step + confirmed,
+            imu_time_s: self.ticks as f64 / self.rate_hz,
         })
     }
 }
@@ -108,7 +146,7 @@ mod tests {
         let mut c = ImuClock::new(rate);
         let steps = frames
             .iter()
-            .filter_map(|&(k, host)| c.on_frame((k % 128) as u8, host))
+            .filter_map(|&(k, host)| c.on_frame((k % 128) as u8, host, true))
             .collect();
         (c, steps)
     }
@@ -155,6 +193,28 @@ mod tests {
         let (c, steps) = run(&frames, 1000.0);
         assert_eq!(c.ticks(), 9999);
         assert!((steps.last().unwrap().imu_time_s - 9.999).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_burst_after_a_silence_is_a_stall_not_a_loss() {
+        // 200 ms of silence, then the queued frames in a burst (a writer stall): no wraps.
+        let mut frames: Vec<_> = (0..100).map(|k| (k, k as f64 / 1000.0)).collect();
+        frames.extend((100..400).map(|k| (k, 0.3 + (k - 100) as f64 * 1e-5)));
+        let (c, _) = run(&frames, 1000.0);
+        assert_eq!(c.ticks(), 399);
+        assert_eq!(c.gaps, 0);
+    }
+
+    #[test]
+    fn untrusted_host_time_never_adds_wraps() {
+        let mut c = ImuClock::new(1000.0);
+        c.on_frame(0, 0.0, true);
+        // 0.5 s of host silence, but the frame came in a backlog read.
+        let s = c.on_frame(1, 0.5, false).unwrap();
+        assert_eq!(s.ticks, 1);
+        // A trusted frame right after is measured from the untrusted one, not from before.
+        let s = c.on_frame(2, 0.501, true).unwrap();
+        assert_eq!(s.ticks, 1);
     }
 
     #[test]

@@ -156,7 +156,18 @@ impl Estimator {
     /// Feeds one decoded IMU frame that arrived at host time `arrival_s` (monotonic).
     /// Returns the frame's IMU time, or None for a duplicate.
     pub fn on_imu(&mut self, frame: &ImuFrame, arrival_s: f64) -> Option<f64> {
-        let step = self.clock.on_frame(frame.seq, arrival_s)?;
+        self.on_imu_stamped(frame, arrival_s, true)
+    }
+
+    /// `on_imu` for a frame whose host time may be untrustworthy for outage detection
+    /// (`trust_host` false: it came in a backlog read).
+    pub fn on_imu_stamped(
+        &mut self,
+        frame: &ImuFrame,
+        arrival_s: f64,
+        trust_host: bool,
+    ) -> Option<f64> {
+        let step = self.clock.on_frame(frame.seq, arrival_s, trust_host)?;
         self.stats.imu_frames += 1;
         self.imu_time_s = step.imu_time_s;
         let dt = step.ticks.max(1) as f64 / self.cfg.imu_rate_hz;

@@ -1,0 +1,459 @@
+//! The built daemon on pseudo-terminal sensors with a real zenoh subscriber: the SPEC §4
+//! contract, accuracy at 5× real time, 1× against 5×, faults, reopen, late joiners, SIGTERM.
+
+use std::time::Duration;
+
+use attituded::sim::{Faults, SimConfig};
+use serde_json::Value;
+
+use crate::fixture::{
+    Daemon, Msg, Sensors, Subscriber, config_for, feed_in_background, free_port, simulate,
+};
+
+const PREFIX: &str = "umv/umv1/nav";
+
+fn ports_open(msgs: &[Msg]) -> bool {
+    msgs.iter().any(|m| {
+        m.key.ends_with("/status")
+            && m.json["imu"]["state"] == "open"
+            && m.json["compass"]["state"] == "open"
+    })
+}
+
+fn has_fields(v: &Value, fields: &[&str]) -> Result<(), String> {
+    for f in fields {
+        if v.get(*f).is_none() {
+            return Err(format!("missing field {f} in {v}"));
+        }
+    }
+    Ok(())
+}
+
+fn arr3(v: &Value) -> [f64; 3] {
+    let a = v.as_array().expect("array");
+    assert_eq!(a.len(), 3, "{v}");
+    [
+        a[0].as_f64().unwrap(),
+        a[1].as_f64().unwrap(),
+        a[2].as_f64().unwrap(),
+    ]
+}
+
+/// Starts a daemon on fresh sensors and waits for both ports to be open.
+fn rig() -> (Sensors, Daemon, Subscriber) {
+    let sensors = Sensors::new();
+    let port = free_port();
+    let cfg = config_for(&sensors, port);
+    let daemon = Daemon::start(&cfg, sensors.dir.path());
+    let sub = Subscriber::new(port, &format!("{PREFIX}/**"));
+    sub.wait_for(
+        Duration::from_secs(15),
+        "both ports open in status",
+        ports_open,
+    );
+    (sensors, daemon, sub)
+}
+
+#[test]
+fn five_times_real_time_trial_meets_the_contract_and_the_target() {
+    let (sensors, mut daemon, sub) = rig();
+    assert!(sub.alive(&format!("{PREFIX}/alive")), "no liveliness token");
+    let sim = SimConfig {
+        seed: 11,
+        duration_s: 300.0,
+        faults: Faults {
+            compass_dropout: Some((100.0, 60.0)),
+            corrupt_prob: 0.0005,
+            garbage_every_s: Some(20.0),
+            ..Faults::default()
+        },
+        ..SimConfig::default()
+    };
+    let (chunks, truth) = simulate(sim);
+    let feeder = feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 5.0);
+    let stats = feeder.join().unwrap();
+    assert!(stats.imu_bytes > 10_000_000);
+    sub.wait_for(Duration::from_secs(10), "attitude at 300 s", |m| {
+        m.iter().any(|m| {
+            m.key.ends_with("/attitude") && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 299.9
+        })
+    });
+    std::thread::sleep(Duration::from_millis(1500));
+
+    // Every SPEC §4 field, JSON encoding.
+    let att = sub.of("/attitude");
+    let bias = sub.of("/gyro_bias");
+    let status = sub.of("/status");
+    let telem = sub.of("/telemetry");
+    for (name, msgs, fields) in [
+        (
+            "attitude",
+            &att,
+            &[
+                "imu_time_s",
+                "time_unix_s",
+                "roll_deg",
+                "pitch_deg",
+                "yaw_deg",
+                "rate_dps",
+                "std_deg",
+                "status",
+            ][..],
+        ),
+        (
+            "gyro_bias",
+            &bias,
+            &["imu_time_s", "bias_dps", "std_dps", "converged"][..],
+        ),
+        (
+            "status",
+            &status,
+            &["health", "imu", "compass", "filter", "queue"][..],
+        ),
+        ("telemetry", &telem, &["t", "rpy", "b", "st"][..]),
+    ] {
+        assert!(!msgs.is_empty(), "no {name} messages");
+        for m in msgs.iter().take(50) {
+            has_fields(&m.json, fields).unwrap();
+            assert!(
+                m.encoding.starts_with("application/json"),
+                "{name} encoding {}",
+                m.encoding
+            );
+        }
+    }
+    // Rates in IMU time: attitude 100 Hz, bias and telemetry 1 Hz over 300 s.
+    assert!(att.len() > 25_000, "{} attitude messages", att.len());
+    assert!(
+        (280..=320).contains(&bias.len()),
+        "{} gyro_bias messages",
+        bias.len()
+    );
+    assert!(
+        (280..=320).contains(&telem.len()),
+        "{} telemetry messages",
+        telem.len()
+    );
+    for m in &att {
+        let y = m.json["yaw_deg"].as_f64().unwrap();
+        assert!((0.0..360.0).contains(&y), "yaw {y}");
+        let s = m.json["status"].as_str().unwrap();
+        assert!(
+            ["initializing", "converging", "converged", "degraded"].contains(&s),
+            "{s}"
+        );
+    }
+
+    // The bias at 300 s of IMU time against truth.
+    let last = bias
+        .iter()
+        .rev()
+        .find(|m| m.json["imu_time_s"].as_f64().unwrap() >= 299.0)
+        .expect("bias at 300 s");
+    let b = arr3(&last.json["bias_dps"]);
+    let truth_bias = truth.last().unwrap().bias_dps;
+    for i in 0..3 {
+        assert!(
+            (b[i] - truth_bias[i]).abs() <= 0.05,
+            "axis {i}: {} vs {}",
+            b[i],
+            truth_bias[i]
+        );
+    }
+    assert_eq!(last.json["converged"], true);
+
+    // Attitude against truth (matched by IMU time).
+    let mut worst = 0.0f64;
+    for m in att
+        .iter()
+        .filter(|m| m.json["imu_time_s"].as_f64().unwrap() >= 30.0)
+    {
+        let t = m.json["imu_time_s"].as_f64().unwrap();
+        let Some(r) = truth.get((t * 100.0).round() as usize) else {
+            panic!(
+                "attitude at imu_time_s {t} is past the trial's end; last status {}",
+                status.last().unwrap().json
+            );
+        };
+        assert!((r.t_s - t).abs() < 0.006);
+        worst = worst.max((m.json["roll_deg"].as_f64().unwrap() - r.roll_deg).abs());
+        worst = worst.max((m.json["pitch_deg"].as_f64().unwrap() - r.pitch_deg).abs());
+    }
+    assert!(worst < 1.0, "worst roll/pitch error {worst} deg");
+
+    // Bad input was counted, in status.
+    let final_status = &status.last().unwrap().json;
+    assert!(
+        final_status["imu"]["checksum_errors"].as_u64().unwrap() > 20,
+        "{final_status}"
+    );
+    assert!(
+        final_status["imu"]["bad_input"].as_u64().unwrap() > 0,
+        "{final_status}"
+    );
+    assert!(
+        final_status["compass"]["bad_input"].as_u64().unwrap()
+            + final_status["compass"]["checksum_errors"].as_u64().unwrap()
+            > 0
+    );
+
+    // The compass silent for 60 s: degraded, then back to converged.
+    let status_near = |t: f64| {
+        att.iter()
+            .find(|m| m.json["imu_time_s"].as_f64().unwrap() >= t)
+            .map(|m| m.json["status"].as_str().unwrap().to_string())
+            .unwrap()
+    };
+    assert_eq!(status_near(90.0), "converged");
+    assert_eq!(status_near(130.0), "degraded");
+    assert_eq!(status_near(200.0), "converged");
+
+    // A subscriber that comes late gets the latest values through the queryable.
+    let got = sub.get(&format!("{PREFIX}/**"));
+    let keys: Vec<_> = got.iter().map(|(k, _, _)| k.as_str()).collect();
+    for k in ["attitude", "gyro_bias", "status", "telemetry"] {
+        assert!(
+            keys.contains(&format!("{PREFIX}/{k}").as_str()),
+            "{k} missing from {keys:?}"
+        );
+    }
+    let (_, a, enc) = got
+        .iter()
+        .find(|(k, _, _)| k.ends_with("/attitude"))
+        .unwrap();
+    assert!(a["imu_time_s"].as_f64().unwrap() >= 299.9);
+    assert!(enc.starts_with("application/json"));
+    let only_bias = sub.get(&format!("{PREFIX}/gyro_bias"));
+    assert_eq!(only_bias.len(), 1, "{only_bias:?}");
+
+    // SIGTERM: clean exit within 1 s, token gone.
+    let (st, took) = daemon.terminate();
+    assert!(st.success(), "exit {st:?}; stderr:\n{}", daemon.stderr());
+    assert!(took < Duration::from_secs(1), "took {took:?} to stop");
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(
+        !sub.alive(&format!("{PREFIX}/alive")),
+        "token survived the daemon"
+    );
+    assert!(daemon.stderr().contains("SIGTERM"), "{}", daemon.stderr());
+    assert!(
+        !daemon.stderr().contains('\u{1b}'),
+        "ANSI colour codes in a non-terminal log"
+    );
+}
+
+#[test]
+fn same_estimates_at_one_and_five_times_real_time() {
+    let sim = SimConfig {
+        seed: 12,
+        duration_s: 40.0,
+        ..SimConfig::default()
+    };
+    let runs: Vec<Vec<Msg>> = std::thread::scope(|s| {
+        let handles: Vec<_> = [1.0, 5.0]
+            .into_iter()
+            .map(|speed| {
+                let sim = sim.clone();
+                s.spawn(move || {
+                    let (sensors, _daemon, sub) = rig();
+                    let (chunks, _) = simulate(sim);
+                    feed_in_background(
+                        chunks,
+                        sensors.imu.as_ref().unwrap(),
+                        &sensors.compass,
+                        speed,
+                    )
+                    .join()
+                    .unwrap();
+                    sub.wait_for(Duration::from_secs(10), "attitude at 40 s", |m| {
+                        m.iter().any(|m| {
+                            m.key.ends_with("/attitude")
+                                && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 39.9
+                        })
+                    });
+                    std::thread::sleep(Duration::from_millis(500));
+                    sub.all()
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let bias_at = |msgs: &[Msg], t: f64| {
+        msgs.iter()
+            .filter(|m| m.key.ends_with("/gyro_bias"))
+            .find(|m| (m.json["imu_time_s"].as_f64().unwrap() - t).abs() < 0.6)
+            .map(|m| arr3(&m.json["bias_dps"]))
+            .unwrap_or_else(|| {
+                let times: Vec<f64> = msgs
+                    .iter()
+                    .filter(|m| m.key.ends_with("/gyro_bias"))
+                    .map(|m| m.json["imu_time_s"].as_f64().unwrap())
+                    .collect();
+                panic!("no gyro_bias at {t}: {times:?}")
+            })
+    };
+    // Within host read jitter: the compass line is tied to the IMU frame at which it
+    // arrived, which can move by a read's worth of frames between runs.
+    for t in [20.0, 30.0, 40.0] {
+        let (a, b) = (bias_at(&runs[0], t), bias_at(&runs[1], t));
+        for i in 0..3 {
+            assert!(
+                (a[i] - b[i]).abs() < 0.002,
+                "t {t} axis {i}: 1x {} 5x {}",
+                a[i],
+                b[i]
+            );
+        }
+    }
+    let att = |msgs: &[Msg]| -> std::collections::BTreeMap<i64, f64> {
+        msgs.iter()
+            .filter(|m| m.key.ends_with("/attitude"))
+            .map(|m| {
+                (
+                    (m.json["imu_time_s"].as_f64().unwrap() * 1000.0).round() as i64,
+                    m.json["roll_deg"].as_f64().unwrap(),
+                )
+            })
+            .collect()
+    };
+    let (a1, a5) = (att(&runs[0]), att(&runs[1]));
+    let common: Vec<_> = a1.keys().filter(|k| a5.contains_key(k)).collect();
+    assert!(common.len() > 3000, "{} common samples", common.len());
+    let worst = common
+        .iter()
+        .map(|k| (a1[k] - a5[k]).abs())
+        .fold(0.0f64, f64::max);
+    assert!(
+        worst < 0.05,
+        "roll differs by {worst} deg between 1x and 5x"
+    );
+}
+
+#[test]
+fn unplugged_imu_is_reopened_and_the_filter_state_kept() {
+    let (mut sensors, daemon, sub) = rig();
+    let sim = SimConfig {
+        seed: 13,
+        duration_s: 40.0,
+        ..SimConfig::default()
+    };
+    let (chunks, _) = simulate(sim);
+    let split = chunks.iter().position(|c| c.t_s >= 20.0).unwrap();
+    let end = chunks.iter().position(|c| c.t_s >= 26.0).unwrap();
+    let (first, second) = (&chunks[..split], &chunks[split..end]);
+    let second_half: Vec<_> = second.to_vec();
+    feed_in_background(
+        first.to_vec(),
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        4.0,
+    )
+    .join()
+    .unwrap();
+    sub.wait_for(Duration::from_secs(5), "attitude at 20 s", |m| {
+        m.iter().any(|m| {
+            m.key.ends_with("/attitude") && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 19.9
+        })
+    });
+    let before = sub
+        .of("/gyro_bias")
+        .last()
+        .map(|m| arr3(&m.json["bias_dps"]))
+        .unwrap();
+    let opens_before = sub.of("/status").last().unwrap().json["imu"]["opens"]
+        .as_u64()
+        .unwrap();
+
+    sensors.unplug_imu();
+    sub.wait_for(Duration::from_secs(5), "imu lost in status", |m| {
+        m.iter()
+            .any(|m| m.key.ends_with("/status") && m.json["imu"]["state"] == "lost")
+    });
+    sensors.plug_imu();
+    let plugged = std::time::Instant::now();
+    let feeder = feed_in_background(
+        second_half,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        1.0,
+    );
+    sub.wait_for(
+        Duration::from_secs(3),
+        "attitude again within 3 s of the new device",
+        |m| {
+            m.iter().any(|m| {
+                m.key.ends_with("/attitude") && m.json["imu_time_s"].as_f64().unwrap_or(0.0) > 20.5
+            })
+        },
+    );
+    let reopened_after = plugged.elapsed();
+    feeder.join().unwrap();
+    std::thread::sleep(Duration::from_millis(1200));
+    let status = sub.of("/status").last().unwrap().json.clone();
+    assert_eq!(status["filter"]["reinitializations"], 0, "{status}");
+    assert!(status["imu"]["losses"].as_u64().unwrap() >= 1);
+    assert!(
+        status["imu"]["opens"].as_u64().unwrap() > opens_before,
+        "{status}"
+    );
+    // No start-up again after the reopen: every attitude after it is past initializing.
+    let after: Vec<_> = sub
+        .of("/attitude")
+        .into_iter()
+        .filter(|m| m.json["imu_time_s"].as_f64().unwrap() > 20.0)
+        .collect();
+    assert!(!after.is_empty());
+    assert!(after.iter().all(|m| m.json["status"] != "initializing"));
+    let now = sub
+        .of("/gyro_bias")
+        .last()
+        .map(|m| arr3(&m.json["bias_dps"]))
+        .unwrap();
+    for i in 0..3 {
+        assert!(
+            (now[i] - before[i]).abs() < 0.05,
+            "bias jumped on axis {i}: {before:?} -> {now:?}"
+        );
+    }
+    drop(daemon);
+    println!("reopened {reopened_after:?} after the new pty appeared");
+}
+
+#[test]
+fn bad_config_files_exit_with_code_2_and_name_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let table = [
+        ("[imu]\nbaud = 12\n", "imu.baud"),
+        ("[imu]\nbuad = 921600\n", "imu.buad"),
+        (
+            "[estimator]\nlatitude_deg = 123\n",
+            "estimator.latitude_deg",
+        ),
+        ("[zenoh]\nmode = \"server\"\n", "zenoh.mode"),
+        ("vehicle = \"a b\"\n", "vehicle"),
+        (
+            "[publish]\ngyro_bias_rate_hz = 0.5\n",
+            "publish.gyro_bias_rate_hz",
+        ),
+        ("[imu\n", "expected"),
+    ];
+    for (i, (text, needle)) in table.iter().enumerate() {
+        let path = dir.path().join(format!("bad{i}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_attituded"))
+            .args(["run", "--config"])
+            .arg(&path)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{text:?}: {err}");
+        assert!(err.contains(&path.display().to_string()), "{text:?}: {err}");
+        assert!(err.contains(needle), "{text:?}: {err}");
+    }
+    let missing = std::process::Command::new(env!("CARGO_BIN_EXE_attituded"))
+        .args(["run", "--config", "/nonexistent/attituded.toml"])
+        .output()
+        .unwrap();
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("/nonexistent/attituded.toml"));
+}

@@ -1,0 +1,321 @@
+//! Fixtures for the daemon tests: pseudo-terminal sensors behind udev-like symlinks, the built
+//! binary started as systemd starts it (no terminal, a bare environment), and a zenoh
+//! subscriber on 127.0.0.1 (multicast scouting off, a free port). Everything is cleaned up in
+//! `Drop`: the daemon is killed, the ptys closed, the temporary directory removed.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use attituded::daemon::config::Config;
+use attituded::pty::{self, Pty};
+use serde_json::Value;
+
+/// A free TCP port on 127.0.0.1.
+pub fn free_port() -> u16 {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    l.local_addr().unwrap().port()
+}
+
+/// Two pty sensors linked as `dir/imu` and `dir/compass`.
+pub struct Sensors {
+    pub dir: tempfile::TempDir,
+    pub imu: Option<Pty>,
+    pub compass: Pty,
+}
+
+impl Sensors {
+    pub fn new() -> Self {
+        let dir = tempfile::tempdir().unwrap();
+        let imu = Pty::open().unwrap();
+        let compass = Pty::open().unwrap();
+        pty::link(imu.path(), &dir.path().join("imu")).unwrap();
+        pty::link(compass.path(), &dir.path().join("compass")).unwrap();
+        Self {
+            dir,
+            imu: Some(imu),
+            compass,
+        }
+    }
+
+    pub fn imu_link(&self) -> PathBuf {
+        self.dir.path().join("imu")
+    }
+
+    pub fn compass_link(&self) -> PathBuf {
+        self.dir.path().join("compass")
+    }
+
+    /// Unplugs the IMU (closes the pty: the daemon's reads fail).
+    pub fn unplug_imu(&mut self) {
+        self.imu = None;
+    }
+
+    /// Plugs a new IMU pty in under the same link.
+    pub fn plug_imu(&mut self) {
+        let p = Pty::open().unwrap();
+        pty::link(p.path(), &self.imu_link()).unwrap();
+        self.imu = Some(p);
+    }
+}
+
+/// The example configuration pointed at the sensors and a loopback zenoh endpoint.
+pub fn config_for(sensors: &Sensors, port: u16) -> Config {
+    let mut c = Config::parse(include_str!("../config/attituded.toml"), "example").unwrap();
+    c.imu.port = sensors.imu_link();
+    c.compass.port = sensors.compass_link();
+    c.zenoh.listen = vec![format!("tcp/127.0.0.1:{port}")];
+    c.zenoh.multicast_scouting = Some(false);
+    c.log_level = "info".into();
+    c
+}
+
+/// The daemon process.
+pub struct Daemon {
+    pub child: Option<Child>,
+    stderr: Arc<Mutex<String>>,
+}
+
+impl Daemon {
+    /// Starts `attituded run --config <file>` like systemd: stdin /dev/null, no terminal,
+    /// an environment of PATH alone.
+    pub fn start(cfg: &Config, dir: &Path) -> Self {
+        let config_path = dir.join("attituded.toml");
+        std::fs::write(&config_path, toml::to_string(cfg).unwrap()).unwrap();
+        Self::start_with_file(&config_path)
+    }
+
+    pub fn start_with_file(config_path: &Path) -> Self {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_attituded"))
+            .args(["run", "--config"])
+            .arg(config_path)
+            .env_clear()
+            .env("PATH", "/usr/bin:/bin")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let stderr = Arc::new(Mutex::new(String::new()));
+        let mut pipe = child.stderr.take().unwrap();
+        let sink = stderr.clone();
+        std::thread::spawn(move || {
+            let mut buf = [0u8; 4096];
+            while let Ok(n) = pipe.read(&mut buf) {
+                if n == 0 {
+                    break;
+                }
+                sink.lock()
+                    .unwrap()
+                    .push_str(&String::from_utf8_lossy(&buf[..n]));
+            }
+        });
+        Self {
+            child: Some(child),
+            stderr,
+        }
+    }
+
+    pub fn stderr(&self) -> String {
+        self.stderr.lock().unwrap().clone()
+    }
+
+    pub fn pid(&self) -> i32 {
+        self.child.as_ref().unwrap().id() as i32
+    }
+
+    /// Sends SIGTERM and waits for the exit; returns the status and how long it took.
+    pub fn terminate(&mut self) -> (ExitStatus, Duration) {
+        let pid = nix::unistd::Pid::from_raw(self.pid());
+        let t0 = Instant::now();
+        nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).unwrap();
+        let mut child = self.child.take().unwrap();
+        loop {
+            if let Some(st) = child.try_wait().unwrap() {
+                return (st, t0.elapsed());
+            }
+            if t0.elapsed() > Duration::from_secs(10) {
+                let _ = child.kill();
+                panic!("daemon did not stop within 10 s after SIGTERM");
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("--- daemon stderr ---\n{}", self.stderr());
+        }
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// One received message.
+#[derive(Clone, Debug)]
+pub struct Msg {
+    pub key: String,
+    pub json: Value,
+    pub encoding: String,
+}
+
+/// A zenoh subscriber to everything under the prefix.
+pub struct Subscriber {
+    pub rt: tokio::runtime::Runtime,
+    pub session: zenoh::Session,
+    pub msgs: Arc<Mutex<Vec<Msg>>>,
+    _sub: zenoh::pubsub::Subscriber<()>,
+}
+
+pub fn peer_config(port: u16) -> zenoh::Config {
+    let mut zc = zenoh::Config::default();
+    zc.insert_json5("mode", "\"peer\"").unwrap();
+    zc.insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
+        .unwrap();
+    zc.insert_json5("listen/endpoints", "[]").unwrap();
+    zc.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    zc
+}
+
+impl Subscriber {
+    pub fn new(port: u16, key: &str) -> Self {
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()
+            .unwrap();
+        let session = rt
+            .block_on(async { zenoh::open(peer_config(port)).await })
+            .unwrap();
+        let msgs: Arc<Mutex<Vec<Msg>>> = Arc::default();
+        let sink = msgs.clone();
+        let sub = rt
+            .block_on(async {
+                session
+                    .declare_subscriber(key.to_string())
+                    .callback(move |s: zenoh::sample::Sample| {
+                        let Ok(text) = s.payload().try_to_string() else {
+                            return;
+                        };
+                        let Ok(json) = serde_json::from_str::<Value>(&text) else {
+                            return;
+                        };
+                        sink.lock().unwrap().push(Msg {
+                            key: s.key_expr().as_str().to_string(),
+                            json,
+                            encoding: s.encoding().to_string(),
+                        });
+                    })
+                    .await
+            })
+            .unwrap();
+        Self {
+            rt,
+            session,
+            msgs,
+            _sub: sub,
+        }
+    }
+
+    pub fn all(&self) -> Vec<Msg> {
+        self.msgs.lock().unwrap().clone()
+    }
+
+    pub fn of(&self, suffix: &str) -> Vec<Msg> {
+        self.msgs
+            .lock()
+            .unwrap()
+            .iter()
+            .filter(|m| m.key.ends_with(suffix))
+            .cloned()
+            .collect()
+    }
+
+    /// Waits until `pred` holds on the messages so far, or panics after `timeout`.
+    pub fn wait_for(&self, timeout: Duration, what: &str, pred: impl Fn(&[Msg]) -> bool) {
+        let t0 = Instant::now();
+        while t0.elapsed() < timeout {
+            if pred(&self.msgs.lock().unwrap()) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        panic!("timed out after {timeout:?} waiting for {what}");
+    }
+
+    /// A zenoh `get` on `selector`: the replies' keys and payloads.
+    pub fn get(&self, selector: &str) -> Vec<(String, Value, String)> {
+        self.rt.block_on(async {
+            let replies = self.session.get(selector.to_string()).await.unwrap();
+            let mut out = Vec::new();
+            while let Ok(r) = replies.recv_async().await {
+                if let Ok(s) = r.result() {
+                    let text = s.payload().try_to_string().unwrap().to_string();
+                    out.push((
+                        s.key_expr().as_str().to_string(),
+                        serde_json::from_str(&text).unwrap(),
+                        s.encoding().to_string(),
+                    ));
+                }
+            }
+            out
+        })
+    }
+
+    /// Whether a liveliness token matches `key`.
+    pub fn alive(&self, key: &str) -> bool {
+        self.rt.block_on(async {
+            let replies = self
+                .session
+                .liveliness()
+                .get(key.to_string())
+                .await
+                .unwrap();
+            let mut n = 0;
+            while let Ok(r) = replies.recv_async().await {
+                if r.result().is_ok() {
+                    n += 1;
+                }
+            }
+            n > 0
+        })
+    }
+}
+
+/// Feeds simulated chunks into the sensors in a thread.
+pub fn feed_in_background(
+    chunks: Vec<attituded::sim::Chunk>,
+    imu: &Pty,
+    compass: &Pty,
+    speed: f64,
+) -> std::thread::JoinHandle<attituded::feeder::FeedStats> {
+    let (i, c) = (
+        imu.master().try_clone().unwrap(),
+        compass.master().try_clone().unwrap(),
+    );
+    std::thread::spawn(move || {
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        attituded::feeder::feed(chunks, &i, &c, speed, &stop, |_, _| {}).unwrap()
+    })
+}
+
+/// Splits a simulation into its chunks and truth rows.
+pub fn simulate(
+    cfg: attituded::sim::SimConfig,
+) -> (Vec<attituded::sim::Chunk>, Vec<attituded::sim::TruthRow>) {
+    let (mut chunks, mut truth) = (Vec::new(), Vec::new());
+    for ev in attituded::sim::Simulator::new(cfg) {
+        match ev {
+            attituded::sim::SimEvent::Chunk(c) => chunks.push(c),
+            attituded::sim::SimEvent::Truth(t) => truth.push(t),
+        }
+    }
+    (chunks, truth)
+}
