@@ -88,11 +88,17 @@ impl Daemon {
     }
 
     pub fn start_with_file(config_path: &Path) -> Self {
+        Self::start_with_env(config_path, &[])
+    }
+
+    /// `start_with_file` with extra environment variables (NOTIFY_SOCKET, WATCHDOG_USEC, …).
+    pub fn start_with_env(config_path: &Path, env: &[(&str, String)]) -> Self {
         let mut child = Command::new(env!("CARGO_BIN_EXE_attituded"))
             .args(["run", "--config"])
             .arg(config_path)
             .env_clear()
             .env("PATH", "/usr/bin:/bin")
+            .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::piped())

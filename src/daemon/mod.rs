@@ -7,12 +7,14 @@
 //! - `filter_thread`: pipeline, decimation in IMU time, status;
 //! - `publish`: zenoh session, publishers, liveliness token, queryable;
 //! - `messages`: the JSON payloads (the contract of SPEC §4);
+//! - `notify`: systemd's READY=1 / WATCHDOG=1 / STOPPING=1;
 //! - `health`, `ratelimit`, `realtime`: port state, log rate limits, SCHED_FIFO and pinning.
 
 pub mod config;
 pub mod filter_thread;
 pub mod health;
 pub mod messages;
+pub mod notify;
 pub mod publish;
 pub mod queue;
 pub mod ratelimit;
@@ -58,6 +60,7 @@ pub async fn run(
 ) -> Result<(), DaemonError> {
     let epoch = Instant::now();
     let prefix = cfg.key_prefix();
+    let notifier = notify::Notifier::from_env();
     let z = publish::open(&cfg).await?;
     tracing::info!(
         "zenoh session {} up; publishing under {prefix}/",
@@ -79,7 +82,7 @@ pub async fn run(
         imu_health: imu_health.clone(),
         compass_health: compass_health.clone(),
         epoch,
-        on_frame: hooks.on_frame,
+        on_frame: with_watchdog(hooks.on_frame, &notifier),
         recorder: hooks.recorder,
     };
     let filter = std::thread::Builder::new()
@@ -105,11 +108,18 @@ pub async fn run(
             stop_rx,
         )),
     ];
-    if let Some(ready) = hooks.on_ready {
-        ready();
-    }
+    let readiness = tokio::spawn(announce_ready(
+        notifier.try_clone(),
+        imu_health.clone(),
+        compass_health.clone(),
+        hooks.on_ready,
+    ));
     shutdown.await;
     tracing::info!("stopping");
+    readiness.abort();
+    if let Err(e) = notifier.notify("STOPPING=1") {
+        tracing::warn!("sd_notify STOPPING=1: {e}");
+    }
     let _ = stop_tx.send(true);
     for t in tasks {
         let _ = t.await;
@@ -126,6 +136,53 @@ pub async fn run(
     }
     tracing::info!("stopped");
     Ok(())
+}
+
+/// Tells systemd (and the embedding hook) that the service is up, once both ports are open;
+/// zenoh is already up when this runs.
+async fn announce_ready(
+    notifier: notify::Notifier,
+    imu: Arc<PortHealth>,
+    compass: Arc<PortHealth>,
+    on_ready: Option<Box<dyn FnOnce() + Send>>,
+) {
+    use health::PortState::Open;
+    while imu.state() != Open || compass.state() != Open {
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    }
+    let status = format!(
+        "READY=1\nSTATUS=imu {} and compass {} open; publishing",
+        imu.path, compass.path
+    );
+    match notifier.notify(&status) {
+        Ok(()) if notifier.enabled() => tracing::info!("sd_notify: READY=1"),
+        Ok(()) => {}
+        Err(e) => tracing::warn!("sd_notify READY=1: {e}"),
+    }
+    if let Some(f) = on_ready {
+        f();
+    }
+}
+
+/// Adds the systemd watchdog ping to the per-frame hook of the filter thread.
+fn with_watchdog(
+    hook: Option<Box<dyn FnMut(f64) + Send>>,
+    notifier: &notify::Notifier,
+) -> Option<Box<dyn FnMut(f64) + Send>> {
+    let Some(mut pinger) = notify::WatchdogPinger::new(notifier.try_clone()) else {
+        return hook;
+    };
+    tracing::info!(
+        "systemd watchdog: pinging every {:.1} s while IMU frames flow",
+        notifier.watchdog().map_or(0.0, |d| d.as_secs_f64() / 2.0)
+    );
+    let mut hook = hook;
+    Some(Box::new(move |t| {
+        pinger.on_frame(t);
+        if let Some(h) = hook.as_mut() {
+            h(t);
+        }
+    }))
 }
 
 /// Completes on SIGINT or SIGTERM.

@@ -1,0 +1,888 @@
+//! End-to-end latency benchmark (a bench binary, not a timed test; `harness = false`).
+//!
+//! Runs the built daemon (`target/release/attituded run`) on two pseudo-terminals, feeds it the
+//! simulator's byte streams in real time (1000 Hz IMU, 10 Hz compass) and measures, for every
+//! IMU frame, the time from writing its last byte into the pty master to its attitude sample
+//! arriving at a zenoh subscriber on loopback. Also reports the daemon's CPU (% of one core)
+//! over the measured window and its peak RSS (VmHWM).
+//!
+//!     cargo build --release                  # the daemon binary under test
+//!     cargo bench --bench latency            # LATENCY_SECONDS=60 by default
+//!     LATENCY_SECONDS=10 cargo bench --bench latency
+//!
+//! Frame mapping: the daemon's `imu_time_s` is 0 at the first frame it decoded, so sample n
+//! belongs to written frame n + j, where j is the number of frames the daemon never saw. The
+//! feeder starts only once the daemon holds both ptys open, so j should be 0; j is measured
+//! anyway as the most common value over samples of (last frame written before arrival − n),
+//! which is j whenever a sample arrives before the next frame is written, and printed.
+//!
+//! Also printed, to tell the daemon's latency from the machine's: the split at the daemon's
+//! read stamp (`time_unix_s`), the daemon's own counters from `{prefix}/status`, the CPU of
+//! every other process during the run, and a jitter probe (1 ms sleeps in this process) that
+//! shows how long the host stalls runnable threads. The feeder thread runs SCHED_FIFO when
+//! allowed (a real IMU writes on time whatever the host does); LATENCY_FEEDER_RT=0 turns that
+//! off. LATENCY_DUMP=DIR writes the raw stamps as CSV.
+//!
+//! Targets (issue): p99 ≤ 1 ms, CPU ≤ 10 %, RSS ≤ 50 MB; aim p99 ≤ 300 µs, CPU ≤ 5 %, RSS ≤ 30 MB.
+
+use std::collections::HashMap;
+use std::io::{Read, Write};
+use std::net::{TcpListener, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+
+use attituded::feeder;
+use attituded::pty::Pty;
+use attituded::sim::{Chunk, Port, SimConfig, SimEvent, Simulator};
+
+/// Frames before the measured window (start-up window of ~2 s plus settling).
+const WARMUP_S: f64 = 5.0;
+/// Frames fed after the window so the last measured samples still arrive.
+const TAIL_S: f64 = 1.0;
+const IMU_RATE_HZ: f64 = 1000.0;
+/// Poll period of the main thread (daemon alive, other processes' CPU).
+const POLL_MS: u64 = 100;
+const ATTITUDE_KEY: &str = "umv/umv1/nav/attitude";
+const ALIVE_KEY: &str = "umv/umv1/nav/alive";
+const STATUS_KEY: &str = "umv/umv1/nav/status";
+
+/// One attitude sample as the subscriber saw it.
+struct Arrival {
+    at: Instant,
+    imu_time_s: f64,
+    /// The daemon's host stamp of the read that brought the frame (its `time_unix_s`).
+    time_unix_s: f64,
+    status: String,
+}
+
+/// utime + stime of a process, clock ticks (/proc/<pid>/stat fields 14 and 15).
+fn cpu_ticks(pid: u32) -> Result<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat"))?;
+    // The command name (field 2) is in parentheses and may hold spaces: split after it.
+    let rest = &stat[stat.rfind(')').ok_or_else(|| anyhow!("bad /proc stat"))? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // rest starts at field 3, so field 14 is f[11] and field 15 is f[12].
+    Ok(f[11].parse::<u64>()? + f[12].parse::<u64>()?)
+}
+
+/// A `VmXXX:` line of /proc/<pid>/status, kB.
+fn status_kb(pid: u32, key: &str) -> Result<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status"))?;
+    let line = s
+        .lines()
+        .find(|l| l.starts_with(key))
+        .ok_or_else(|| anyhow!("{key} not in /proc/{pid}/status"))?;
+    Ok(line
+        .split_whitespace()
+        .nth(1)
+        .ok_or_else(|| anyhow!("bad {key} line"))?
+        .parse()?)
+}
+
+/// utime+stime of every process but `skip`, by pid.
+fn all_ticks(skip: &[u32]) -> HashMap<u32, u64> {
+    let mut m = HashMap::new();
+    if let Ok(dir) = std::fs::read_dir("/proc") {
+        for e in dir.flatten() {
+            let Some(pid) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
+                continue;
+            };
+            if skip.contains(&pid) {
+                continue;
+            }
+            if let Ok(t) = cpu_ticks(pid) {
+                m.insert(pid, t);
+            }
+        }
+    }
+    m
+}
+
+/// Host scheduling probe: a normal-priority thread sleeping 1 ms at a time, recording how
+/// late each wake-up is. Stalls here have nothing to do with the daemon.
+fn jitter_probe(stop: Arc<AtomicBool>) -> std::thread::JoinHandle<Vec<u64>> {
+    std::thread::spawn(move || {
+        let mut late_ns = Vec::with_capacity(200_000);
+        while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+            let t = Instant::now();
+            std::thread::sleep(Duration::from_millis(1));
+            late_ns.push((t.elapsed().as_nanos() as u64).saturating_sub(1_000_000));
+        }
+        late_ns
+    })
+}
+
+/// CPU sample at one edge of the window.
+#[derive(Clone, Copy)]
+struct CpuMark {
+    at: Instant,
+    daemon: u64,
+    bench: u64,
+}
+
+fn cpu_mark(pid: u32) -> Result<CpuMark> {
+    Ok(CpuMark {
+        at: Instant::now(),
+        daemon: cpu_ticks(pid)?,
+        bench: cpu_ticks(std::process::id())?,
+    })
+}
+
+/// Context switches (voluntary + involuntary) summed over a process's threads.
+fn ctxt_switches(pid: u32) -> u64 {
+    let mut n = 0;
+    if let Ok(dir) = std::fs::read_dir(format!("/proc/{pid}/task")) {
+        for e in dir.flatten() {
+            if let Ok(s) = std::fs::read_to_string(e.path().join("status")) {
+                n += s
+                    .lines()
+                    .filter(|l| l.contains("ctxt_switches:"))
+                    .filter_map(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+                    .sum::<u64>();
+            }
+        }
+    }
+    n
+}
+
+fn clk_tck() -> f64 {
+    // SAFETY: sysconf has no preconditions.
+    (unsafe { libc::sysconf(libc::_SC_CLK_TCK) }) as f64
+}
+
+fn free_port() -> Result<u16> {
+    let l = TcpListener::bind("127.0.0.1:0")?;
+    Ok(l.local_addr()?.port())
+}
+
+/// True once the process holds every path open (its /proc/<pid>/fd links point at them).
+fn holds_open(pid: u32, paths: &[&Path]) -> bool {
+    let Ok(dir) = std::fs::read_dir(format!("/proc/{pid}/fd")) else {
+        return false;
+    };
+    let open: Vec<PathBuf> = dir
+        .flatten()
+        .filter_map(|e| std::fs::read_link(e.path()).ok())
+        .collect();
+    paths.iter().all(|p| open.iter().any(|o| o == p))
+}
+
+fn write_config(dir: &Path, imu: &Path, compass: &Path, port: u16) -> Result<PathBuf> {
+    let manifest = env!("CARGO_MANIFEST_DIR");
+    let base = std::fs::read_to_string(format!("{manifest}/config/attituded.toml"))
+        .context("reading config/attituded.toml")?;
+    let mut t: toml::Table = base.parse().context("parsing config/attituded.toml")?;
+    t.insert("log_level".into(), "warn".into());
+    let sect = |t: &mut toml::Table, name: &str| -> Result<toml::Table> {
+        t.remove(name)
+            .and_then(|v| v.as_table().cloned())
+            .ok_or_else(|| anyhow!("config has no [{name}]"))
+    };
+    let mut imu_t = sect(&mut t, "imu")?;
+    imu_t.insert("port".into(), imu.display().to_string().into());
+    t.insert("imu".into(), imu_t.into());
+    let mut compass_t = sect(&mut t, "compass")?;
+    compass_t.insert("port".into(), compass.display().to_string().into());
+    t.insert("compass".into(), compass_t.into());
+    let mut z = sect(&mut t, "zenoh")?;
+    z.insert(
+        "listen".into(),
+        toml::Value::Array(vec![format!("tcp/127.0.0.1:{port}").into()]),
+    );
+    z.insert("connect".into(), toml::Value::Array(vec![]));
+    z.insert("multicast_scouting".into(), false.into());
+    t.insert("zenoh".into(), z.into());
+    let mut p = sect(&mut t, "publish")?;
+    p.insert("attitude_rate_hz".into(), IMU_RATE_HZ.into());
+    t.insert("publish".into(), p.into());
+    let path = dir.join("attituded.toml");
+    std::fs::write(&path, toml::to_string(&t)?)?;
+    Ok(path)
+}
+
+/// Nearest-rank percentile of sorted values.
+fn pct(sorted: &[u64], p: f64) -> u64 {
+    let n = sorted.len();
+    let rank = ((p / 100.0) * n as f64).ceil() as usize;
+    sorted[rank.clamp(1, n) - 1]
+}
+
+fn daemon_log(path: &Path) -> String {
+    let mut s = String::new();
+    if let Ok(mut f) = std::fs::File::open(path) {
+        let _ = f.read_to_string(&mut s);
+    }
+    s
+}
+
+fn fail_if_exited(child: &mut Child, log: &Path) -> Result<()> {
+    if let Some(st) = child.try_wait()? {
+        bail!("daemon exited early ({st}); its log:\n{}", daemon_log(log));
+    }
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    // `cargo bench` passes `--bench` (and maybe a filter); nothing to parse.
+    let window_s: f64 = match std::env::var("LATENCY_SECONDS") {
+        Ok(v) => v
+            .parse()
+            .with_context(|| format!("LATENCY_SECONDS={v:?} is not a number"))?,
+        Err(_) => 60.0,
+    };
+    if window_s.is_nan() || window_s <= 0.0 {
+        bail!("LATENCY_SECONDS must be > 0");
+    }
+    let daemon = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/target/release/attituded"
+    ));
+    if !daemon.is_file() {
+        bail!(
+            "daemon binary {} is missing: run `cargo build --release` first",
+            daemon.display()
+        );
+    }
+
+    // Byte streams, generated up front so the feeder only writes.
+    let sim = Simulator::new(SimConfig {
+        duration_s: WARMUP_S + window_s + TAIL_S,
+        ..SimConfig::default()
+    });
+    let chunks: Vec<Chunk> = sim
+        .filter_map(|e| match e {
+            SimEvent::Chunk(c) => Some(c),
+            SimEvent::Truth(_) => None,
+        })
+        .collect();
+    let imu_frames = chunks.iter().filter(|c| c.port == Port::Imu).count();
+    let first_measured = (WARMUP_S * IMU_RATE_HZ).round() as usize;
+    let end_measured = ((WARMUP_S + window_s) * IMU_RATE_HZ).round() as usize; // exclusive
+    if end_measured > imu_frames {
+        bail!("simulator gave {imu_frames} IMU frames, need {end_measured}");
+    }
+
+    let imu = Arc::new(Pty::open().context("opening IMU pty")?);
+    let compass = Arc::new(Pty::open().context("opening compass pty")?);
+    let dir = tempfile::tempdir()?;
+    let zport = free_port()?;
+    let cfg_path = write_config(dir.path(), imu.path(), compass.path(), zport)?;
+    let log_path = dir.path().join("daemon.log");
+
+    eprintln!(
+        "latency: daemon {} on {} / {}, zenoh tcp/127.0.0.1:{zport}; {WARMUP_S} s warm-up + \
+         {window_s} s measured at {IMU_RATE_HZ} Hz",
+        daemon.display(),
+        imu.path().display(),
+        compass.path().display()
+    );
+    let log_file = std::fs::File::create(&log_path)?;
+    let spawned_at = Instant::now();
+    let mut child = Command::new(&daemon)
+        .arg("run")
+        .arg("--config")
+        .arg(&cfg_path)
+        .env_remove("RUST_LOG")
+        .stdin(Stdio::null())
+        .stdout(log_file.try_clone()?)
+        .stderr(log_file)
+        .spawn()
+        .with_context(|| format!("spawning {}", daemon.display()))?;
+    let result = run(
+        &mut child,
+        &log_path,
+        zport,
+        spawned_at,
+        chunks,
+        imu,
+        compass,
+        window_s,
+        first_measured,
+        end_measured,
+    );
+    if result.is_err() {
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+    result
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run(
+    child: &mut Child,
+    log_path: &Path,
+    zport: u16,
+    spawned_at: Instant,
+    chunks: Vec<Chunk>,
+    imu: Arc<Pty>,
+    compass: Arc<Pty>,
+    window_s: f64,
+    first_measured: usize,
+    end_measured: usize,
+) -> Result<()> {
+    let pid = child.id();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+
+    // 1. Daemon up: its zenoh listener accepts, then we connect and see its liveliness token.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while TcpStream::connect(("127.0.0.1", zport)).is_err() {
+        fail_if_exited(child, log_path)?;
+        if Instant::now() > deadline {
+            bail!(
+                "daemon's zenoh listener never came up; log:\n{}",
+                daemon_log(log_path)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let arrivals: Arc<Mutex<Vec<Arrival>>> = Arc::new(Mutex::new(Vec::with_capacity(
+        (end_measured + 10_000).max(100_000),
+    )));
+    let bad_payloads = Arc::new(Mutex::new(0u64));
+    let last_status: Arc<Mutex<Option<serde_json::Value>>> = Arc::new(Mutex::new(None));
+    let (session, _subscriber, _status_sub) = rt.block_on(async {
+        let mut zc = zenoh::Config::default();
+        let ins = |zc: &mut zenoh::Config, k: &str, v: &str| {
+            zc.insert_json5(k, v)
+                .map_err(|e| anyhow!("zenoh config {k}: {e}"))
+        };
+        ins(&mut zc, "mode", "\"peer\"")?;
+        ins(
+            &mut zc,
+            "connect/endpoints",
+            &format!("[\"tcp/127.0.0.1:{zport}\"]"),
+        )?;
+        ins(&mut zc, "listen/endpoints", "[]")?;
+        ins(&mut zc, "scouting/multicast/enabled", "false")?;
+        let session = zenoh::open(zc)
+            .await
+            .map_err(|e| anyhow!("zenoh open: {e}"))?;
+        let arr = arrivals.clone();
+        let bad = bad_payloads.clone();
+        let sub = session
+            .declare_subscriber(ATTITUDE_KEY)
+            .callback(move |sample| {
+                let at = Instant::now();
+                let parsed = sample
+                    .payload()
+                    .try_to_string()
+                    .ok()
+                    .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+                    .and_then(|v| {
+                        Some((
+                            v.get("imu_time_s")?.as_f64()?,
+                            v.get("time_unix_s")
+                                .and_then(|x| x.as_f64())
+                                .unwrap_or(f64::NAN),
+                            v.get("status")
+                                .and_then(|s| s.as_str())
+                                .unwrap_or("")
+                                .to_string(),
+                        ))
+                    });
+                match parsed {
+                    Some((imu_time_s, time_unix_s, status)) => arr.lock().unwrap().push(Arrival {
+                        at,
+                        imu_time_s,
+                        time_unix_s,
+                        status,
+                    }),
+                    None => *bad.lock().unwrap() += 1,
+                }
+            })
+            .await
+            .map_err(|e| anyhow!("declare subscriber: {e}"))?;
+        let ls = last_status.clone();
+        let status_sub = session
+            .declare_subscriber(STATUS_KEY)
+            .callback(move |sample| {
+                if let Some(v) = sample
+                    .payload()
+                    .try_to_string()
+                    .ok()
+                    .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+                {
+                    *ls.lock().unwrap() = Some(v);
+                }
+            })
+            .await
+            .map_err(|e| anyhow!("declare status subscriber: {e}"))?;
+        // Liveliness: the daemon's token is visible through our session.
+        loop {
+            let replies = session
+                .liveliness()
+                .get(ALIVE_KEY)
+                .timeout(Duration::from_millis(500))
+                .await
+                .map_err(|e| anyhow!("liveliness get: {e}"))?;
+            let mut alive = false;
+            while let Ok(r) = replies.recv_async().await {
+                alive |= r.result().is_ok();
+            }
+            if alive {
+                break;
+            }
+            if Instant::now() > deadline {
+                bail!("no liveliness token {ALIVE_KEY} from the daemon");
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        anyhow::Ok((session, sub, status_sub))
+    })?;
+    // 2. Both ports open in the daemon (so no frame is flushed by its serial open).
+    while !holds_open(pid, &[imu.path(), compass.path()]) {
+        fail_if_exited(child, log_path)?;
+        if Instant::now() > deadline {
+            bail!(
+                "daemon never opened the ptys; log:\n{}",
+                daemon_log(log_path)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let up_s = spawned_at.elapsed().as_secs_f64();
+    eprintln!("latency: daemon pid {pid} up after {up_s:.2} s; feeding");
+
+    // Instant <-> Unix time, to split latency at the daemon's read stamp (same host clock).
+    let anchor = (Instant::now(), attituded::daemon::serial::unix_now_s());
+    // 3. Feed in real time; stamp every IMU frame; sample CPU at the window's edges.
+    let stop = Arc::new(AtomicBool::new(false));
+    let feeder = {
+        let (imu, compass, stop) = (imu.clone(), compass.clone(), stop.clone());
+        std::thread::Builder::new().name("feeder".into()).spawn(
+            move || -> Result<(Vec<Instant>, [Option<CpuMark>; 2], String)> {
+                let sched = feeder_realtime();
+                let mut written: Vec<Instant> = Vec::with_capacity(end_measured + 2000);
+                let mut cpu = [None; 2];
+                let mut cpu_err = None;
+                let mut bad_t = 0usize;
+                feeder::feed(
+                    chunks,
+                    imu.master(),
+                    compass.master(),
+                    1.0,
+                    &stop,
+                    |c, at| {
+                        if c.port != Port::Imu {
+                            return;
+                        }
+                        let k = written.len();
+                        if ((c.t_s * IMU_RATE_HZ).round() as usize) != k {
+                            bad_t += 1;
+                        }
+                        written.push(at);
+                        // Read after stamping: it only delays the next write, not this frame.
+                        if k + 1 == first_measured || k + 1 == end_measured {
+                            let i = usize::from(k + 1 == end_measured);
+                            match cpu_mark(pid) {
+                                Ok(m) => cpu[i] = Some(m),
+                                Err(e) => cpu_err = Some(e),
+                            }
+                        }
+                    },
+                )?;
+                if let Some(e) = cpu_err {
+                    return Err(e.context("reading daemon CPU"));
+                }
+                if bad_t > 0 {
+                    bail!("{bad_t} IMU chunks off the 1 kHz grid: frame index mapping invalid");
+                }
+                Ok((written, cpu, sched))
+            },
+        )?
+    };
+    // Meanwhile: CPU of every other process (the machine is shared) and the jitter probe.
+    let probe_stop = Arc::new(AtomicBool::new(false));
+    let probe = jitter_probe(probe_stop.clone());
+    let skip = [pid, std::process::id()];
+    let feed_t0 = Instant::now();
+    let mut prev = all_ticks(&skip);
+    let mut other_ticks = 0u64;
+    let mut busiest: HashMap<String, u64> = HashMap::new();
+    while !feeder.is_finished() {
+        std::thread::sleep(Duration::from_millis(POLL_MS));
+        let now = all_ticks(&skip);
+        for (p, t) in &now {
+            let d = t.saturating_sub(prev.get(p).copied().unwrap_or(0));
+            if d > 0 {
+                other_ticks += d;
+                let comm = std::fs::read_to_string(format!("/proc/{p}/comm")).unwrap_or_default();
+                *busiest.entry(comm.trim().to_string()).or_default() += d;
+            }
+        }
+        prev = now;
+        if let Some(st) = child.try_wait()? {
+            // The feeder may block on a full pty; report and leave.
+            eprintln!(
+                "daemon exited during the run ({st}); log:\n{}",
+                daemon_log(log_path)
+            );
+            std::process::exit(1);
+        }
+    }
+    let others_pct = other_ticks as f64 / clk_tck() / feed_t0.elapsed().as_secs_f64() * 100.0;
+    let mut busiest: Vec<(String, u64)> = busiest.into_iter().collect();
+    busiest.sort_by_key(|b| std::cmp::Reverse(b.1));
+    busiest.truncate(3);
+    let busiest = busiest
+        .iter()
+        .map(|(c, t)| {
+            format!(
+                "{c} {:.0} %",
+                *t as f64 / clk_tck() / feed_t0.elapsed().as_secs_f64() * 100.0
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    probe_stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let mut probe_late = probe.join().map_err(|_| anyhow!("probe panicked"))?;
+    let probe_stalled_pct = probe_late.iter().filter(|&&l| l > 1_000_000).sum::<u64>() as f64
+        / 1e9
+        / feed_t0.elapsed().as_secs_f64()
+        * 100.0;
+    probe_late.sort_unstable();
+    let (written, cpu, feeder_sched) = feeder.join().map_err(|_| anyhow!("feeder panicked"))??;
+    // Let the last samples in.
+    std::thread::sleep(Duration::from_millis(200));
+    let hwm_kb = status_kb(pid, "VmHWM:")?;
+    let rss_kb = status_kb(pid, "VmRSS:")?;
+    let switches = ctxt_switches(pid);
+    let threads = std::fs::read_dir(format!("/proc/{pid}/task")).map_or(0, |d| d.count());
+
+    // 4. Stop the daemon.
+    let term_at = Instant::now();
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(pid as i32),
+        nix::sys::signal::Signal::SIGTERM,
+    )?;
+    let mut exit = None;
+    while term_at.elapsed() < Duration::from_secs(10) {
+        if let Some(st) = child.try_wait()? {
+            exit = Some(st);
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let exit_ms = term_at.elapsed().as_secs_f64() * 1e3;
+    let exit_desc = match exit {
+        Some(st) => format!("{st}"),
+        None => {
+            let _ = child.kill();
+            let _ = child.wait();
+            "did not exit within 10 s of SIGTERM, killed".into()
+        }
+    };
+    rt.block_on(async {
+        let _ = session.close().await;
+    });
+    drop(_subscriber);
+    drop(_status_sub);
+    let last_status = last_status.lock().unwrap().take();
+
+    // 5. Match samples to frames.
+    let arrivals = std::mem::take(&mut *arrivals.lock().unwrap());
+    let bad_payloads = *bad_payloads.lock().unwrap();
+    if arrivals.is_empty() {
+        bail!(
+            "no attitude samples arrived; daemon log:\n{}",
+            daemon_log(log_path)
+        );
+    }
+    // LATENCY_DUMP=DIR writes the raw stamps (ns since the first IMU write) for analysis.
+    if let Ok(d) = std::env::var("LATENCY_DUMP") {
+        let d = PathBuf::from(d);
+        std::fs::create_dir_all(&d)?;
+        let t0 = written[0];
+        let ns = |t: Instant| {
+            if t >= t0 {
+                (t - t0).as_nanos() as i64
+            } else {
+                -((t0 - t).as_nanos() as i64)
+            }
+        };
+        let mut w = String::from("k,written_ns\n");
+        for (k, t) in written.iter().enumerate() {
+            w += &format!("{k},{}\n", ns(*t));
+        }
+        std::fs::write(d.join("written.csv"), w)?;
+        let mut a = String::from("imu_time_s,arrival_ns,read_ns,status\n");
+        for x in &arrivals {
+            let read_ns = ((x.time_unix_s - anchor.1) * 1e9) as i64 - ns(anchor.0);
+            a += &format!("{},{},{read_ns},{}\n", x.imu_time_s, ns(x.at), x.status);
+        }
+        std::fs::write(d.join("arrivals.csv"), a)?;
+        eprintln!("latency: raw stamps written to {}", d.display());
+    }
+    // Offset j (frames the daemon never decoded): the most common value of
+    // (last frame stamped before arrival − n). Not the minimum: a feeder preempted between
+    // its write and its stamp makes one sample look as if it came before its frame.
+    let latest = |at: Instant| written.partition_point(|w| *w <= at) as i64 - 1;
+    let mut votes: HashMap<i64, u64> = HashMap::new();
+    for a in &arrivals {
+        *votes
+            .entry(latest(a.at) - (a.imu_time_s * IMU_RATE_HZ).round() as i64)
+            .or_default() += 1;
+    }
+    let (offset, offset_votes) = votes
+        .iter()
+        .map(|(&o, &n)| (o, n))
+        .max_by_key(|&(o, n)| (n, -o))
+        .unwrap();
+    let mut early = 0u64; // arrived before its frame's write stamp (stamp delayed by preemption)
+    let mut off_grid = 0u64; // imu_time_s not a whole number of frames
+    let mut seen: HashMap<usize, u32> = HashMap::new();
+    let mut lat_ns: Vec<u64> = Vec::with_capacity(end_measured - first_measured);
+    let mut out_of_order = 0u64;
+    let mut last_k: i64 = -1;
+    let mut statuses: HashMap<String, u64> = HashMap::new();
+    let (mut to_read_us, mut read_to_sub_us) = (Vec::new(), Vec::new());
+    let mut worst: Vec<(u64, usize)> = Vec::with_capacity(end_measured - first_measured);
+    for a in &arrivals {
+        let x = a.imu_time_s * IMU_RATE_HZ;
+        if (x - x.round()).abs() > 0.01 {
+            off_grid += 1;
+        }
+        let k = x.round() as i64 + offset;
+        if k < last_k {
+            out_of_order += 1;
+        }
+        last_k = last_k.max(k);
+        if k < 0 || k as usize >= written.len() {
+            continue;
+        }
+        let k = k as usize;
+        if !(first_measured..end_measured).contains(&k) {
+            continue;
+        }
+        *statuses.entry(a.status.clone()).or_default() += 1;
+        let n = seen.entry(k).or_default();
+        *n += 1;
+        if *n > 1 {
+            continue;
+        }
+        if a.at < written[k] {
+            early += 1;
+        }
+        let l = a.at.saturating_duration_since(written[k]).as_nanos() as u64;
+        lat_ns.push(l);
+        // Daemon read stamp relative to the write and to the arrival, µs.
+        let read_us =
+            (a.time_unix_s - anchor.1) * 1e6 - (written[k] - anchor.0).as_secs_f64() * 1e6;
+        if read_us.is_finite() {
+            to_read_us.push(read_us);
+            read_to_sub_us.push(l as f64 / 1e3 - read_us);
+        }
+        worst.push((l, k));
+    }
+    let expected = end_measured - first_measured;
+    let received = lat_ns.len();
+    let duplicates: u64 = seen.values().map(|&n| u64::from(n - 1)).sum();
+    let missing = expected - received;
+    if received == 0 {
+        bail!("no samples in the measured window");
+    }
+    lat_ns.sort_unstable();
+    let us = |ns: u64| ns as f64 / 1e3;
+    let (p50, p99, p999, max) = (
+        us(pct(&lat_ns, 50.0)),
+        us(pct(&lat_ns, 99.0)),
+        us(pct(&lat_ns, 99.9)),
+        us(*lat_ns.last().unwrap()),
+    );
+    let mean = lat_ns.iter().sum::<u64>() as f64 / received as f64 / 1e3;
+    let over = |t_us: u64| lat_ns.iter().filter(|&&l| l > t_us * 1000).count();
+    let measured_s = (written[end_measured - 1] - written[first_measured]).as_secs_f64();
+    let (Some(c0), Some(c1)) = (cpu[0], cpu[1]) else {
+        bail!("CPU was not sampled at the window's edges");
+    };
+    let cpu_wall = (c1.at - c0.at).as_secs_f64();
+    let cpu_pct = (c1.daemon - c0.daemon) as f64 / clk_tck() / cpu_wall * 100.0;
+    let bench_pct = (c1.bench - c0.bench) as f64 / clk_tck() / cpu_wall * 100.0;
+    let ncpu = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let hwm_mb = hwm_kb as f64 / 1024.0;
+    // Worst samples, to see whether the tail clusters.
+    worst.sort_unstable_by(|a, b| b.cmp(a));
+    worst.truncate(5);
+
+    println!("attituded end-to-end latency (pty write of last byte -> zenoh subscriber, loopback)");
+    println!(
+        "  measured window     {measured_s:.2} s ({window_s} s requested, after {WARMUP_S} s warm-up)"
+    );
+    println!(
+        "  samples             {received} of {expected} frames (missing {missing}, duplicates {duplicates}, \
+         out of order {out_of_order}, bad payloads {bad_payloads}, off-grid imu_time {off_grid})"
+    );
+    println!(
+        "  frame offset j      {offset} (frames before the daemon's first decoded one; expect 0), \
+         agreed by {:.1} % of samples; {early} sample(s) arrived before their frame's write \
+         stamp (feeder preempted between write and stamp; counted as 0 µs)",
+        offset_votes as f64 / arrivals.len() as f64 * 100.0
+    );
+    println!("  feeder scheduling   {feeder_sched}");
+    println!("  latency p50         {p50:.1} µs");
+    println!("  latency p99         {p99:.1} µs");
+    println!("  latency p99.9       {p999:.1} µs");
+    println!("  latency max         {max:.1} µs   (mean {mean:.1} µs)");
+    println!(
+        "  tail                {} > 300 µs, {} > 1 ms, {} > 5 ms",
+        over(300),
+        over(1000),
+        over(5000)
+    );
+    println!(
+        "  worst (µs @ frame)  {}",
+        worst
+            .iter()
+            .map(|(l, k)| format!("{:.0} @ {k}", us(*l)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if !to_read_us.is_empty() {
+        let fpct = |v: &mut Vec<f64>, p: f64| {
+            v.sort_by(|a, b| a.total_cmp(b));
+            let r = ((p / 100.0) * v.len() as f64).ceil() as usize;
+            v[r.clamp(1, v.len()) - 1]
+        };
+        println!(
+            "  split at daemon read  write->read p50 {:.0} / p99 {:.0} / max {:.0} µs; \
+             read->subscriber p50 {:.0} / p99 {:.0} / max {:.0} µs (read stamp = time_unix_s; \
+             a read carrying several frames stamps them all)",
+            fpct(&mut to_read_us, 50.0),
+            fpct(&mut to_read_us, 99.0),
+            fpct(&mut to_read_us, 100.0),
+            fpct(&mut read_to_sub_us, 50.0),
+            fpct(&mut read_to_sub_us, 99.0),
+            fpct(&mut read_to_sub_us, 100.0)
+        );
+    }
+    if let Some(st) = &last_status {
+        let g = |path: &str| st.pointer(path).cloned().unwrap_or(serde_json::Value::Null);
+        println!(
+            "  daemon's last status imu frames {}, seq_gaps {}, frames_lost {}, crc errors {}; \
+             queue drops {}, max depth {}; health {}",
+            g("/imu/frames"),
+            g("/imu/seq_gaps"),
+            g("/imu/frames_lost"),
+            g("/imu/checksum_errors"),
+            g("/queue/drops"),
+            g("/queue/max_depth"),
+            g("/health")
+        );
+    } else {
+        println!("  daemon's last status (none received)");
+    }
+    println!("  statuses in window  {statuses:?}");
+    println!("  daemon CPU          {cpu_pct:.2} % of one core over {cpu_wall:.2} s");
+    println!(
+        "  machine CPU         ({ncpu} cores, % of one core) daemon {cpu_pct:.1}, this bench \
+         {bench_pct:.1}, all other processes {others_pct:.1} (top: {busiest}){}",
+        if others_pct > 20.0 {
+            "  <- other load during the run"
+        } else {
+            ""
+        }
+    );
+    println!(
+        "  host jitter probe   1 ms sleeps in this process woke late by p50 {:.0} / p99 {:.0} / \
+         p99.9 {:.0} / max {:.0} µs ({} wake-ups > 1 ms late); stalls here are the host's, not the daemon's",
+        us(pct(&probe_late, 50.0)),
+        us(pct(&probe_late, 99.0)),
+        us(pct(&probe_late, 99.9)),
+        us(*probe_late.last().unwrap_or(&0)),
+        probe_late.iter().filter(|&&l| l > 1_000_000).count()
+    );
+    println!(
+        "                      time lost in wake-ups > 1 ms late: {:.2} % of the run \
+         (compare: {:.2} % of samples > 1 ms)",
+        probe_stalled_pct,
+        over(1000) as f64 / received as f64 * 100.0
+    );
+    println!(
+        "  daemon threads      {threads}; {:.1} context switches per IMU frame over the run \
+         ({switches} in all)",
+        switches as f64 / written.len().max(1) as f64
+    );
+    println!(
+        "  daemon peak RSS     {hwm_mb:.1} MB (VmHWM; VmRSS at end {:.1} MB)",
+        rss_kb as f64 / 1024.0
+    );
+    println!("  daemon start-up     {up_s:.2} s to zenoh + both ports open");
+    println!("  daemon exit         {exit_ms:.1} ms after SIGTERM: {exit_desc}");
+    println!(
+        "  targets             p99 ≤ 1000 µs: {}, CPU ≤ 10 %: {}, RSS ≤ 50 MB: {}; \
+         aim p99 ≤ 300 µs: {}, CPU ≤ 5 %: {}, RSS ≤ 30 MB: {}",
+        ok(p99 <= 1000.0),
+        ok(cpu_pct <= 10.0),
+        ok(hwm_mb <= 50.0),
+        ok(p99 <= 300.0),
+        ok(cpu_pct <= 5.0),
+        ok(hwm_mb <= 30.0)
+    );
+    let log = daemon_log(log_path);
+    if !log.trim().is_empty() {
+        println!("  daemon log (warn and above):");
+        for l in log.lines().take(40) {
+            println!("    {l}");
+        }
+    }
+    let json = serde_json::json!({
+        "bench": "latency",
+        "rate_hz": IMU_RATE_HZ,
+        "duration_s": (measured_s * 1000.0).round() / 1000.0,
+        "samples": received,
+        "expected": expected,
+        "missing": missing,
+        "duplicates": duplicates,
+        "frame_offset": offset,
+        "early_stamps": early,
+        "p50_us": (p50 * 10.0).round() / 10.0,
+        "p99_us": (p99 * 10.0).round() / 10.0,
+        "p999_us": (p999 * 10.0).round() / 10.0,
+        "max_us": (max * 10.0).round() / 10.0,
+        "mean_us": (mean * 10.0).round() / 10.0,
+        "cpu_pct": (cpu_pct * 100.0).round() / 100.0,
+        "other_load_pct": others_pct.round(),
+        "probe_p99_us": (us(pct(&probe_late, 99.0)) * 10.0).round() / 10.0,
+        "probe_stalled_pct": (probe_stalled_pct * 100.0).round() / 100.0,
+        "probe_max_us": (us(*probe_late.last().unwrap_or(&0)) * 10.0).round() / 10.0,
+        "ctxt_switches_per_frame": (switches as f64 / written.len().max(1) as f64 * 10.0).round() / 10.0,
+        "peak_rss_mb": (hwm_mb * 10.0).round() / 10.0,
+        "exit_ms": (exit_ms * 10.0).round() / 10.0,
+        "exit_clean": exit.map(|s| s.success()).unwrap_or(false),
+    });
+    println!("{json}");
+    let _ = std::io::stdout().flush();
+    Ok(())
+}
+
+/// The simulated device should write on time whatever the host's load (a real IMU does), so
+/// the feeder thread asks for SCHED_FIFO 10 (root or CAP_SYS_NICE); LATENCY_FEEDER_RT=0 keeps
+/// it at normal priority. The daemon's own scheduling is left as configured.
+fn feeder_realtime() -> String {
+    if std::env::var("LATENCY_FEEDER_RT").is_ok_and(|v| v == "0") {
+        return "normal (LATENCY_FEEDER_RT=0)".into();
+    }
+    let param = libc::sched_param { sched_priority: 10 };
+    // SAFETY: plain syscall on the calling thread with a valid parameter.
+    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        "SCHED_FIFO 10 (the simulated device writes on time under load)".into()
+    } else {
+        format!(
+            "normal (SCHED_FIFO refused: {})",
+            std::io::Error::from_raw_os_error(rc)
+        )
+    }
+}
+
+fn ok(b: bool) -> &'static str {
+    if b { "ok" } else { "MISSED" }
+}
