@@ -75,9 +75,43 @@ pub struct Capture {
     pub truncated: bool,
 }
 
+/// The segment directories under a recording root (each a capture), oldest first.
+pub fn segments(root: &Path) -> Result<Vec<PathBuf>, CaptureError> {
+    let rd = fs::read_dir(root).map_err(io_err(root))?;
+    let mut v: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join(TIMELINE_FILE).exists())
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
 impl Capture {
-    /// Reads a capture directory.
+    /// Reads a capture directory, or a recording root of segments (concatenated in order).
     pub fn load(dir: &Path) -> Result<Self, CaptureError> {
+        if dir.join(TIMELINE_FILE).exists() {
+            return Self::load_one(dir);
+        }
+        let segs = match segments(dir) {
+            Ok(s) if !s.is_empty() => s,
+            // Neither a capture nor a recording: report the capture file that is missing.
+            _ => return Self::load_one(dir),
+        };
+        let mut all = Self::default();
+        for seg in segs {
+            let c = Self::load_one(&seg)?;
+            all.imu.extend_from_slice(&c.imu);
+            all.compass.extend_from_slice(&c.compass);
+            all.timeline.extend_from_slice(&c.timeline);
+            all.truth.extend_from_slice(&c.truth);
+            all.estimator_toml = all.estimator_toml.or(c.estimator_toml);
+            all.truncated |= c.truncated;
+        }
+        Ok(all)
+    }
+
+    /// Reads one capture directory.
+    fn load_one(dir: &Path) -> Result<Self, CaptureError> {
         let read = |name: &str| {
             let p = dir.join(name);
             fs::read(&p).map_err(io_err(&p))
@@ -282,7 +316,7 @@ impl CaptureWriter {
             Port::Compass => (&mut self.compass, COMPASS_FILE),
         };
         w.write_all(bytes).map_err(io_err(&self.dir.join(name)))?;
-        writeln!(self.timeline, "{t_s:.6},{},{}", port.as_str(), bytes.len())
+        writeln!(self.timeline, "{t_s:.9},{},{}", port.as_str(), bytes.len())
             .map_err(io_err(&self.dir.join(TIMELINE_FILE)))
     }
 

@@ -69,6 +69,9 @@ pub struct OverrideArgs {
     /// Disable zenoh multicast scouting.
     #[arg(long)]
     pub no_multicast_scouting: bool,
+    /// Record both ports' raw bytes with arrival times under DIR (segments, size-bounded).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
 }
 
 impl OverrideArgs {
@@ -83,6 +86,7 @@ impl OverrideArgs {
             listen: self.listen.clone(),
             connect: self.connect.clone(),
             no_multicast_scouting: self.no_multicast_scouting,
+            record_dir: self.record.clone(),
         }
     }
 }
@@ -170,6 +174,20 @@ pub struct ReplayArgs {
     /// Estimate sampling rate for the CSV and the accuracy figures, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub sample_rate: f64,
+    /// Instead of computing, feed the capture into two pseudo-terminals at its recorded
+    /// timing (like gpsfake), for `attituded run` to read.
+    #[arg(long)]
+    pub pty: bool,
+    /// With --pty: playback speed (1 = recorded timing).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// With --pty: also link the ptys as DIR/imu and DIR/compass.
+    #[arg(long)]
+    pub link_dir: Option<PathBuf>,
+    /// With --pty: seconds to wait before feeding, so the daemon can open the ports (an open
+    /// flushes what was written before).
+    #[arg(long, default_value_t = 3.0)]
+    pub start_after: f64,
 }
 
 fn parse_pair_f64(s: &str) -> Result<(f64, f64), String> {

@@ -4,7 +4,8 @@
 //! - `faults`: damaged byte streams and silent sensors;
 //! - `cli`: the `simulate` and `replay` subcommands of the built binary;
 //! - `daemon`: the built daemon on pty sensors with a zenoh subscriber (`fixture` has the rig);
-//! - `notify`: systemd's READY=1 / WATCHDOG=1 protocol against a socket the test owns.
+//! - `notify`: systemd's READY=1 / WATCHDOG=1 protocol against a socket the test owns;
+//! - `record`: a recorded run replayed offline (identical) and through ptys.
 
 mod accuracy;
 mod cli;
@@ -13,3 +14,4 @@ mod daemon;
 mod faults;
 mod fixture;
 mod notify;
+mod record;

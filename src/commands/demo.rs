@@ -112,16 +112,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         .build()?;
     let result = rt.block_on(async {
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-        let hooks = Hooks {
-            recorder: match std::env::var_os("ATTITUDED_DEMO_RECORD") {
-                Some(d) => Some(attituded::capture::CaptureWriter::create(
-                    std::path::Path::new(&d),
-                    false,
-                )?),
-                None => None,
-            },
-            ..Hooks::default()
-        };
+        let hooks = Hooks::default();
         let daemon = tokio::spawn(daemon::run(
             cfg,
             async {

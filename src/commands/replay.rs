@@ -15,6 +15,9 @@ use crate::cli::ReplayArgs;
 
 pub fn run(args: &ReplayArgs) -> Result<()> {
     let capture = Capture::load(&args.dir)?;
+    if args.pty {
+        return run_pty(args, &capture);
+    }
     let settings = match (&args.config, &capture.estimator_toml) {
         (Some(path), _) => {
             let text = std::fs::read_to_string(path)
@@ -156,4 +159,66 @@ fn print_accuracy(a: &Accuracy) {
         100.0 * a.att_within_3sigma,
         100.0 * a.bias_within_3sigma
     );
+}
+
+/// `replay --pty`: the capture's chunks into two ptys at recorded timing × speed.
+fn run_pty(args: &ReplayArgs, capture: &Capture) -> Result<()> {
+    use attituded::pty::{self, Pty};
+    anyhow::ensure!(
+        args.speed.is_finite() && args.speed > 0.0,
+        "replay: --speed {}: must be > 0",
+        args.speed
+    );
+    let imu = Pty::open().context("replay: opening a pseudo-terminal")?;
+    let compass = Pty::open().context("replay: opening a pseudo-terminal")?;
+    println!("imu pty: {}", imu.path().display());
+    println!("compass pty: {}", compass.path().display());
+    if let Some(dir) = &args.link_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("replay: {}", dir.display()))?;
+        pty::link(imu.path(), &dir.join("imu"))
+            .with_context(|| format!("replay: linking {}/imu", dir.display()))?;
+        pty::link(compass.path(), &dir.join("compass"))
+            .with_context(|| format!("replay: linking {}/compass", dir.display()))?;
+        println!("linked as {0}/imu and {0}/compass", dir.display());
+    }
+    let span = match (capture.timeline.first(), capture.timeline.last()) {
+        (Some(a), Some(b)) => b.t_s - a.t_s,
+        _ => 0.0,
+    };
+    println!(
+        "feeding {} chunks ({:.1} s recorded) at {}x in {:.1} s{}",
+        capture.timeline.len(),
+        span,
+        args.speed,
+        args.start_after,
+        if capture.truncated {
+            " [capture cut short: up to the cut]"
+        } else {
+            ""
+        }
+    );
+    let _ = std::io::Write::flush(&mut std::io::stdout());
+    std::thread::sleep(std::time::Duration::from_secs_f64(
+        args.start_after.max(0.0),
+    ));
+    let chunks = capture.chunks().map(|(row, bytes)| attituded::sim::Chunk {
+        t_s: row.t_s,
+        port: row.port,
+        bytes: bytes.to_vec(),
+    });
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let stats = attituded::feeder::feed(
+        chunks,
+        imu.master(),
+        compass.master(),
+        args.speed,
+        &stop,
+        |_, _| {},
+    )
+    .context("replay: writing to the pseudo-terminals")?;
+    println!(
+        "done: {} IMU bytes, {} compass bytes",
+        stats.imu_bytes, stats.compass_bytes
+    );
+    Ok(())
 }

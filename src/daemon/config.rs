@@ -234,6 +234,28 @@ impl Default for FilterThreadSection {
     }
 }
 
+/// `[record]`: raw recording of both ports (for replay of a sea trial).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecordSection {
+    /// Recording root (None: no recording). `run --record DIR` sets it.
+    pub dir: Option<PathBuf>,
+    /// A segment is closed at this size, MiB.
+    pub segment_mib: u64,
+    /// The oldest segments are removed beyond this total, MiB.
+    pub max_mib: u64,
+}
+
+impl Default for RecordSection {
+    fn default() -> Self {
+        Self {
+            dir: None,
+            segment_mib: 64,
+            max_mib: 2048,
+        }
+    }
+}
+
 /// The whole file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -248,6 +270,7 @@ pub struct Config {
     pub publish: PublishSection,
     pub zenoh: ZenohSection,
     pub filter_thread: FilterThreadSection,
+    pub record: RecordSection,
 }
 
 impl Default for Config {
@@ -261,6 +284,7 @@ impl Default for Config {
             publish: PublishSection::default(),
             zenoh: ZenohSection::default(),
             filter_thread: FilterThreadSection::default(),
+            record: RecordSection::default(),
         }
     }
 }
@@ -277,6 +301,7 @@ pub struct Overrides {
     pub listen: Vec<String>,
     pub connect: Vec<String>,
     pub no_multicast_scouting: bool,
+    pub record_dir: Option<PathBuf>,
 }
 
 impl Config {
@@ -342,8 +367,21 @@ impl Config {
         if o.no_multicast_scouting {
             self.zenoh.multicast_scouting = Some(false);
         }
+        if let Some(d) = &o.record_dir {
+            self.record.dir = Some(d.clone());
+        }
         self.validate(origin)?;
         Ok(self)
+    }
+
+    /// What the offline replay needs to compute exactly what this daemon computes.
+    pub fn replay_settings(&self) -> crate::settings::ReplaySettings {
+        crate::settings::ReplaySettings {
+            imu_format: self.imu.format,
+            compass_deviation_deg: self.compass.deviation_deg,
+            compass_declination_deg: self.compass.declination_deg,
+            estimator: self.estimator.clone(),
+        }
     }
 
     /// The key prefix with the vehicle id filled in.
@@ -483,6 +521,16 @@ impl Config {
                     ));
                 }
             }
+        }
+        let r = &self.record;
+        if r.segment_mib == 0 || r.max_mib < r.segment_mib {
+            return Err(bad(
+                "record.max_mib",
+                format!(
+                    "{} MiB: must be >= segment_mib ({}) and segment_mib > 0",
+                    r.max_mib, r.segment_mib
+                ),
+            ));
         }
         let ft = &self.filter_thread;
         if !(16..=1_000_000).contains(&ft.queue_capacity) {

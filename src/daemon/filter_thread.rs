@@ -59,7 +59,7 @@ pub struct FilterThread {
     /// Called after each frame with the latest frame time (monotonic s); the watchdog uses it.
     pub on_frame: Option<Box<dyn FnMut(f64) + Send>>,
     /// Every chunk, in the order the filter takes them, is also written here.
-    pub recorder: Option<crate::capture::CaptureWriter>,
+    pub recorder: Option<super::recorder::Recorder>,
 }
 
 struct Counters {

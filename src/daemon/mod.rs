@@ -19,6 +19,7 @@ pub mod publish;
 pub mod queue;
 pub mod ratelimit;
 pub mod realtime;
+pub mod recorder;
 pub mod serial;
 
 use std::future::Future;
@@ -49,7 +50,7 @@ pub enum DaemonError {
 pub struct Hooks {
     pub on_ready: Option<Box<dyn FnOnce() + Send>>,
     pub on_frame: Option<Box<dyn FnMut(f64) + Send>>,
-    pub recorder: Option<crate::capture::CaptureWriter>,
+    pub recorder: Option<recorder::Recorder>,
 }
 
 /// Runs the service until `shutdown` completes.
@@ -68,6 +69,22 @@ pub async fn run(
     );
 
     let queue = Arc::new(DropOldestQueue::new(cfg.filter_thread.queue_capacity));
+    let recorder = match (hooks.recorder, &cfg.record.dir) {
+        (Some(r), _) => Some(r),
+        (None, Some(dir)) => match recorder::Recorder::create(
+            dir,
+            cfg.replay_settings().to_toml(),
+            cfg.record.segment_mib * 1024 * 1024,
+            cfg.record.max_mib * 1024 * 1024,
+        ) {
+            Ok(r) => Some(r),
+            Err(e) => {
+                tracing::error!("recording disabled: {e}");
+                None
+            }
+        },
+        (None, None) => None,
+    };
     let imu_health = Arc::new(PortHealth::new("imu", cfg.imu.port.display().to_string()));
     let compass_health = Arc::new(PortHealth::new(
         "compass",
@@ -83,7 +100,7 @@ pub async fn run(
         compass_health: compass_health.clone(),
         epoch,
         on_frame: with_watchdog(hooks.on_frame, &notifier),
-        recorder: hooks.recorder,
+        recorder,
     };
     let filter = std::thread::Builder::new()
         .name("filter".into())

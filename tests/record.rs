@@ -1,0 +1,148 @@
+//! Recording: a daemon run on pty sensors with `[record]` on, replayed offline, gives the same
+//! estimates as were published live; the recording fed back through ptys with
+//! `replay --pty` drives a second daemon to the same biases.
+
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use attituded::capture::Capture;
+use attituded::pipeline::Pipeline;
+use attituded::replay;
+use attituded::settings::ReplaySettings;
+use attituded::sim::SimConfig;
+
+use crate::fixture::{
+    Daemon, Sensors, Subscriber, config_for, feed_in_background, free_port, simulate,
+};
+
+const PREFIX: &str = "umv/umv1/nav";
+
+#[test]
+fn recorded_run_replays_to_identical_estimates_and_drives_a_pty_replay() {
+    let sensors = Sensors::new();
+    let port = free_port();
+    let rec = sensors.dir.path().join("rec");
+    let mut cfg = config_for(&sensors, port);
+    cfg.record.dir = Some(rec.clone());
+    let mut daemon = Daemon::start(&cfg, sensors.dir.path());
+    let sub = Subscriber::new(port, &format!("{PREFIX}/**"));
+    sub.wait_for(Duration::from_secs(15), "ports open", |m| {
+        m.iter().any(|m| {
+            m.key.ends_with("/status")
+                && m.json["imu"]["state"] == "open"
+                && m.json["compass"]["state"] == "open"
+        })
+    });
+    let (chunks, _) = simulate(SimConfig {
+        seed: 31,
+        duration_s: 30.0,
+        ..SimConfig::default()
+    });
+    feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 3.0)
+        .join()
+        .unwrap();
+    sub.wait_for(Duration::from_secs(10), "attitude at 30 s", |m| {
+        m.iter().any(|m| {
+            m.key.ends_with("/attitude") && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 29.9
+        })
+    });
+    let (st, _) = daemon.terminate();
+    assert!(st.success(), "{}", daemon.stderr());
+    let live = sub.of("/attitude");
+
+    // Offline: the same chunks, in the same order, with the same settings.
+    let capture = Capture::load(&rec).unwrap();
+    assert!(!capture.truncated);
+    let settings = ReplaySettings::parse(
+        capture
+            .estimator_toml
+            .as_deref()
+            .expect("settings in the recording"),
+    )
+    .unwrap();
+    let pipeline = Pipeline::new(
+        settings.imu_format,
+        settings.compass_correction(),
+        settings.estimator.clone(),
+    );
+    let run = replay::run(&capture, pipeline, cfg.publish.attitude_rate_hz);
+    let by_time: std::collections::HashMap<u64, &attituded::estimator::Estimate> = run
+        .estimates
+        .iter()
+        .map(|e| (e.imu_time_s.to_bits(), e))
+        .collect();
+    let mut matched = 0;
+    for m in &live {
+        let t = m.json["imu_time_s"].as_f64().unwrap();
+        let Some(e) = by_time.get(&t.to_bits()) else {
+            continue;
+        };
+        matched += 1;
+        for (field, value) in [
+            ("roll_deg", e.roll_deg),
+            ("pitch_deg", e.pitch_deg),
+            ("yaw_deg", e.yaw_deg),
+        ] {
+            let got = m.json[field].as_f64().unwrap();
+            assert!(
+                (got - value).abs() <= 1e-9,
+                "t {t} {field}: live {got} replay {value}"
+            );
+        }
+    }
+    assert!(
+        matched as f64 >= 0.99 * live.len() as f64,
+        "{matched} of {} live samples matched",
+        live.len()
+    );
+    assert!(matched > 2500, "{matched}");
+
+    // Yesterday's trial through ptys into a second daemon.
+    let links = tempfile::tempdir().unwrap();
+    let mut feeder = Command::new(env!("CARGO_BIN_EXE_attituded"))
+        .args([
+            "replay",
+            "--pty",
+            "--speed",
+            "3",
+            "--start-after",
+            "2",
+            "--link-dir",
+        ])
+        .arg(links.path())
+        .arg(&rec)
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + Duration::from_secs(5);
+    while !links.path().join("compass").exists() && std::time::Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let port2 = free_port();
+    let mut cfg2 = cfg.clone();
+    cfg2.record.dir = None;
+    cfg2.imu.port = links.path().join("imu");
+    cfg2.compass.port = links.path().join("compass");
+    cfg2.zenoh.listen = vec![format!("tcp/127.0.0.1:{port2}")];
+    let second = Daemon::start(&cfg2, links.path());
+    let sub2 = Subscriber::new(port2, &format!("{PREFIX}/gyro_bias"));
+    sub2.wait_for(
+        Duration::from_secs(30),
+        "gyro_bias at 29 s from the pty replay",
+        |m| {
+            m.iter()
+                .any(|m| m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 29.0)
+        },
+    );
+    assert!(feeder.wait().unwrap().success());
+    let live_bias = sub.of("/gyro_bias").last().unwrap().json["bias_dps"].clone();
+    let replayed = sub2.of("/gyro_bias").last().unwrap().json["bias_dps"].clone();
+    for i in 0..3 {
+        let (a, b) = (
+            live_bias[i].as_f64().unwrap(),
+            replayed[i].as_f64().unwrap(),
+        );
+        assert!((a - b).abs() < 0.01, "axis {i}: live {a} pty replay {b}");
+    }
+    drop(second);
+}
