@@ -407,3 +407,26 @@ mod tests {
         assert!(err.contains("gps"), "{err}");
     }
 }
+
+#[cfg(test)]
+mod segment_tests {
+    use super::*;
+
+    #[test]
+    fn a_recording_root_concatenates_its_segments_in_order() {
+        let root = tempfile::tempdir().unwrap();
+        for (i, (t, bytes)) in [(0.1, vec![1u8, 2]), (0.2, vec![3u8, 4, 5])]
+            .iter()
+            .enumerate()
+        {
+            let mut w =
+                CaptureWriter::create(&root.path().join(format!("seg-{i:04}")), false).unwrap();
+            w.chunk(*t, Port::Imu, bytes).unwrap();
+            w.flush().unwrap();
+        }
+        let c = Capture::load(root.path()).unwrap();
+        assert_eq!(c.imu, vec![1, 2, 3, 4, 5]);
+        let lens: Vec<_> = c.chunks().map(|(r, b)| (r.t_s, b.len())).collect();
+        assert_eq!(lens, vec![(0.1, 2), (0.2, 3)]);
+    }
+}

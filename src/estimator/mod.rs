@@ -98,6 +98,9 @@ pub struct Estimator {
     compass_reject_run: u32,
     last_accel_applied_s: f64,
     last_gyro_invalid_s: f64,
+    /// The bias learnt before a re-initialisation: the gyro did not change, only the attitude
+    /// was lost, so the next start begins from it (with the prior σ).
+    carried_bias: Vector3<f64>,
 }
 
 impl Estimator {
@@ -126,6 +129,7 @@ impl Estimator {
             compass_reject_run: 0,
             last_accel_applied_s: 0.0,
             last_gyro_invalid_s: f64::NEG_INFINITY,
+            carried_bias: Vector3::zeros(),
             cfg,
         }
     }
@@ -391,9 +395,125 @@ impl Estimator {
 
     fn restart(&mut self) {
         self.stats.reinitializations += 1;
+        if let Some(b) = self
+            .ekf
+            .as_ref()
+            .map(Ekf::bias)
+            .filter(|b| b.iter().all(|v| v.is_finite()))
+        {
+            self.carried_bias = b;
+        }
         self.ekf = None;
         self.init.reset();
         self.convergence.reset();
         self.earth_body = Vector3::zeros();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::filter::model::{Trig, gravity_specific_force};
+    use crate::protocol::kvh::STATUS_ALL_VALID;
+
+    fn frame(k: u64, gyro: [f32; 3], accel_g: [f32; 3], status: u8) -> ImuFrame {
+        ImuFrame {
+            gyro,
+            accel_g,
+            status,
+            seq: (k % 128) as u8,
+            temperature_c: 25.0,
+        }
+    }
+
+    fn level_accel_g() -> [f32; 3] {
+        [0.0, 0.0, -1.0]
+    }
+
+    /// Runs `n` frames from `make(k)` with a heading every 100 frames.
+    fn run(est: &mut Estimator, n: u64, make: impl Fn(u64) -> ImuFrame) {
+        for k in 0..n {
+            est.on_imu(&make(k), k as f64 * 0.001);
+            if k % 100 == 0 {
+                est.on_heading(45.0);
+            }
+        }
+    }
+
+    #[test]
+    fn invalid_and_non_finite_axes_never_reach_the_estimate() {
+        let mut est = Estimator::new(EstimatorConfig::default());
+        let bias = 0.01f32;
+        // Every 10th frame has a NaN gyro x flagged invalid (as the framer does) and a bogus
+        // accel y flagged invalid.
+        run(&mut est, 20_000, |k| {
+            if k % 10 == 0 {
+                frame(
+                    k,
+                    [f32::NAN, bias, 0.0],
+                    [0.0, 5.0, -1.0],
+                    STATUS_ALL_VALID & !0x01 & !0x20,
+                )
+            } else {
+                frame(k, [bias, bias, 0.0], level_accel_g(), STATUS_ALL_VALID)
+            }
+        });
+        let e = est.estimate().expect("started");
+        assert!(e.roll_deg.is_finite() && e.pitch_deg.is_finite() && e.yaw_deg.is_finite());
+        assert!(e.roll_deg.abs() < 0.2 && e.pitch_deg.abs() < 0.2, "{e:?}");
+        assert!(
+            (e.bias_dps[0] - f64::from(bias).to_degrees()).abs() < 0.05,
+            "{e:?}"
+        );
+        let s = est.stats();
+        assert_eq!(s.gyro_invalid_frames, 2000);
+        assert_eq!(s.accel_invalid_frames, 2000);
+    }
+
+    #[test]
+    fn pitch_near_ninety_degrees_reinitialises_without_nan() {
+        let mut est = Estimator::new(EstimatorConfig::default());
+        run(&mut est, 5000, |k| {
+            frame(k, [0.0; 3], level_accel_g(), STATUS_ALL_VALID)
+        });
+        assert!(est.estimate().is_some());
+        // Pitch up at 60 deg/s, the accelerometer agreeing, until past the guard.
+        let rate = 60f64.to_radians();
+        for k in 5000..7000u64 {
+            let pitch = (rate * (k - 5000) as f64 * 0.001).min(89.0f64.to_radians());
+            let a = gravity_specific_force(&Trig::new(0.0, pitch), 9.80665) / 9.80665;
+            let f = frame(
+                k,
+                [0.0, rate as f32, 0.0],
+                [a.x as f32, a.y as f32, a.z as f32],
+                STATUS_ALL_VALID,
+            );
+            est.on_imu(&f, k as f64 * 0.001);
+            if let Some(e) = est.estimate() {
+                assert!(e.pitch_deg.is_finite() && e.roll_deg.is_finite() && e.yaw_deg.is_finite());
+            }
+        }
+        assert!(est.stats().reinitializations >= 1, "{:?}", est.stats());
+    }
+
+    #[test]
+    fn status_goes_degraded_without_compass_and_back() {
+        let cfg = EstimatorConfig::default();
+        let timeout = cfg.compass_timeout_s;
+        let mut est = Estimator::new(cfg);
+        run(&mut est, 4000, |k| {
+            frame(k, [0.0; 3], level_accel_g(), STATUS_ALL_VALID)
+        });
+        assert_ne!(est.status(), FilterStatus::Degraded);
+        let silent = ((timeout + 1.0) * 1000.0) as u64;
+        for k in 4000..4000 + silent {
+            est.on_imu(
+                &frame(k, [0.0; 3], level_accel_g(), STATUS_ALL_VALID),
+                k as f64 * 0.001,
+            );
+        }
+        assert_eq!(est.status(), FilterStatus::Degraded);
+        est.on_heading(45.0);
+        assert_ne!(est.status(), FilterStatus::Degraded);
     }
 }
