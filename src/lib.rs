@@ -10,6 +10,7 @@ pub mod estimator;
 pub mod feeder;
 pub mod filter;
 pub mod logging;
+pub mod monitor;
 pub mod pipeline;
 pub mod protocol;
 pub mod pty;

@@ -1,0 +1,815 @@
+//! The live view of `attituded monitor`: what the monitor has received from a daemon
+//! (`MonitorState`, fed one zenoh payload at a time by `apply`) and the screen drawn from it
+//! (`render`, a pure function of the state and the time, at most 80 columns × 24 lines).
+//! No I/O here: the zenoh session, the terminal and the keys are in the binary's
+//! `commands/monitor.rs`.
+
+use std::fmt::Write as _;
+use std::time::{Duration, Instant};
+
+use crate::daemon::messages::{AttitudeMsg, GyroBiasMsg, SensorStatus, StatusMsg, TelemetryMsg};
+
+/// Attitude is published on every filter output, up to 100 Hz (SPEC §4): a second without
+/// one means the filter or the link has stopped.
+pub const ATTITUDE_STALE_AFTER: Duration = Duration::from_secs(1);
+/// gyro_bias, status and telemetry come at 1 Hz by default (SPEC §4): three periods missed.
+pub const SLOW_STALE_AFTER: Duration = Duration::from_secs(3);
+/// Width of the screen `render` draws (the classic terminal; cgps fits the same).
+pub const SCREEN_COLS: usize = 80;
+/// Over how long the message rates are measured.
+const RATE_WINDOW: Duration = Duration::from_secs(2);
+
+/// The four keys the daemon publishes under its prefix (SPEC §4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Topic {
+    Attitude,
+    GyroBias,
+    Status,
+    Telemetry,
+}
+
+impl Topic {
+    pub const ALL: [Topic; 4] = [
+        Topic::Attitude,
+        Topic::GyroBias,
+        Topic::Status,
+        Topic::Telemetry,
+    ];
+
+    /// The last element of the key.
+    pub fn name(self) -> &'static str {
+        match self {
+            Topic::Attitude => "attitude",
+            Topic::GyroBias => "gyro_bias",
+            Topic::Status => "status",
+            Topic::Telemetry => "telemetry",
+        }
+    }
+
+    /// How long without a message before its values are marked stale.
+    pub fn stale_after(self) -> Duration {
+        match self {
+            Topic::Attitude => ATTITUDE_STALE_AFTER,
+            _ => SLOW_STALE_AFTER,
+        }
+    }
+
+    /// The topic of `key` under `prefix`, or None for any other key.
+    pub fn from_key(prefix: &str, key: &str) -> Option<Topic> {
+        let rest = key.strip_prefix(prefix)?.strip_prefix('/')?;
+        Topic::ALL.into_iter().find(|t| t.name() == rest)
+    }
+
+    fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// How a payload reached the monitor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Source {
+    /// Published while we were subscribed.
+    Live,
+    /// The daemon's queryable answering the start-up `get` (its latest value).
+    Query,
+}
+
+/// A message with when it arrived.
+#[derive(Clone, Debug)]
+pub struct Received<T> {
+    pub msg: T,
+    /// Host (monitor) time of reception.
+    pub at: Instant,
+    /// Monitor's UNIX time at reception minus the daemon's stamp, s (clock offset included
+    /// when the daemon is on another host).
+    pub lag_s: Option<f64>,
+    pub source: Source,
+}
+
+impl<T> Received<T> {
+    fn new(msg: T, (at, lag_s, source): (Instant, Option<f64>, Source)) -> Self {
+        Self {
+            msg,
+            at,
+            lag_s,
+            source,
+        }
+    }
+}
+
+/// Counts of one key.
+#[derive(Clone, Debug, Default)]
+pub struct KeyStats {
+    /// Live messages received.
+    pub count: u64,
+    /// Live messages per host second over the last window (None until one has passed).
+    pub rate_hz: Option<f64>,
+    /// Reception time of the last message, live or queried.
+    pub last_at: Option<Instant>,
+    pub last_source: Option<Source>,
+    pub last_lag_s: Option<f64>,
+    window_start: Option<Instant>,
+    window_count: u64,
+}
+
+impl KeyStats {
+    fn record(&mut self, source: Source, at: Instant, lag_s: Option<f64>) {
+        self.last_at = Some(at);
+        self.last_source = Some(source);
+        self.last_lag_s = lag_s;
+        if source == Source::Query {
+            return;
+        }
+        self.count += 1;
+        // The message that opens a window only marks its start.
+        let Some(start) = self.window_start else {
+            self.window_start = Some(at);
+            return;
+        };
+        self.window_count += 1;
+        let span = at.saturating_duration_since(start);
+        if span >= RATE_WINDOW {
+            self.rate_hz = Some(self.window_count as f64 / span.as_secs_f64());
+            self.window_start = Some(at);
+            self.window_count = 0;
+        }
+    }
+}
+
+/// A payload the monitor could not use; it is counted and shown, never fatal.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{key}: bad payload: {reason}")]
+pub struct ApplyError {
+    pub key: String,
+    pub reason: String,
+}
+
+/// Everything the monitor knows about the daemon.
+#[derive(Clone, Debug)]
+pub struct MonitorState {
+    /// Key prefix watched, e.g. umv/umv1/nav.
+    pub prefix: String,
+    /// How the session reaches the daemon, for the title line ("tcp/10.0.0.2:7447 (client)").
+    pub via: String,
+    pub attitude: Option<Received<AttitudeMsg>>,
+    pub gyro_bias: Option<Received<GyroBiasMsg>>,
+    pub status: Option<Received<StatusMsg>>,
+    pub telemetry: Option<Received<TelemetryMsg>>,
+    /// Indexed by `Topic as usize`.
+    pub stats: [KeyStats; 4],
+    /// The liveliness token `{prefix}/alive`: None until known.
+    pub alive: Option<bool>,
+    pub bad_payloads: u64,
+    pub last_error: Option<String>,
+}
+
+impl MonitorState {
+    pub fn new(prefix: &str, via: &str) -> Self {
+        Self {
+            prefix: prefix.to_string(),
+            via: via.to_string(),
+            attitude: None,
+            gyro_bias: None,
+            status: None,
+            telemetry: None,
+            stats: Default::default(),
+            alive: None,
+            bad_payloads: 0,
+            last_error: None,
+        }
+    }
+
+    /// Takes in one payload of `key`. Keys that are not the daemon's four are ignored
+    /// (Ok(None)); added fields are ignored; a payload that does not decode is counted,
+    /// remembered and returned.
+    pub fn apply(
+        &mut self,
+        key: &str,
+        payload: &[u8],
+        source: Source,
+        at: Instant,
+        now_unix_s: f64,
+    ) -> Result<Option<Topic>, ApplyError> {
+        let Some(topic) = Topic::from_key(&self.prefix, key) else {
+            return Ok(None);
+        };
+        let decoded = self.decode(topic, payload, source, at, now_unix_s);
+        match decoded {
+            Ok(lag_s) => {
+                self.stats[topic.index()].record(source, at, lag_s);
+                Ok(Some(topic))
+            }
+            Err(reason) => {
+                let e = ApplyError {
+                    key: key.to_string(),
+                    reason,
+                };
+                self.bad_payloads += 1;
+                self.last_error = Some(e.to_string());
+                Err(e)
+            }
+        }
+    }
+
+    fn decode(
+        &mut self,
+        topic: Topic,
+        payload: &[u8],
+        source: Source,
+        at: Instant,
+        now_unix_s: f64,
+    ) -> Result<Option<f64>, String> {
+        fn parse<T: serde::de::DeserializeOwned>(p: &[u8]) -> Result<T, String> {
+            serde_json::from_slice(p).map_err(|e| e.to_string())
+        }
+        let lag = |stamp: f64| (stamp.is_finite() && stamp > 0.0).then(|| now_unix_s - stamp);
+        let wrap = |lag_s| (at, lag_s, source);
+        Ok(match topic {
+            Topic::Attitude => {
+                let m: AttitudeMsg = parse(payload)?;
+                let l = lag(m.time_unix_s);
+                self.attitude = Some(Received::new(m, wrap(l)));
+                l
+            }
+            Topic::GyroBias => {
+                let m: GyroBiasMsg = parse(payload)?;
+                let l = lag(m.time_unix_s);
+                self.gyro_bias = Some(Received::new(m, wrap(l)));
+                l
+            }
+            Topic::Status => {
+                let m: StatusMsg = parse(payload)?;
+                let l = lag(m.time_unix_s);
+                self.status = Some(Received::new(m, wrap(l)));
+                l
+            }
+            Topic::Telemetry => {
+                let m: TelemetryMsg = parse(payload)?;
+                let l = lag(m.utc);
+                self.telemetry = Some(Received::new(m, wrap(l)));
+                l
+            }
+        })
+    }
+
+    /// Whether both an attitude and a status have arrived (enough for a snapshot).
+    pub fn complete(&self) -> bool {
+        self.attitude.is_some() && self.status.is_some()
+    }
+
+    /// Whether anything at all has arrived.
+    pub fn any(&self) -> bool {
+        self.stats.iter().any(|s| s.last_at.is_some())
+    }
+
+    /// Whether the last message of `topic` is older than it should be (or never came).
+    pub fn stale(&self, topic: Topic, now: Instant) -> bool {
+        match self.stats[topic.index()].last_at {
+            Some(at) => now.saturating_duration_since(at) > topic.stale_after(),
+            None => true,
+        }
+    }
+}
+
+/// ANSI SGR colours used by `render`.
+#[derive(Clone, Copy)]
+enum Paint {
+    Good,
+    Warn,
+    Bad,
+    Bold,
+}
+
+fn paint(text: &str, p: Paint, colour: bool) -> String {
+    if !colour {
+        return text.to_string();
+    }
+    let code = match p {
+        Paint::Good => "32",
+        Paint::Warn => "33",
+        Paint::Bad => "1;31",
+        Paint::Bold => "1",
+    };
+    format!("\x1b[{code}m{text}\x1b[0m")
+}
+
+/// The colour of a filter status or health word.
+fn status_paint(s: &str) -> Paint {
+    match s {
+        "converged" | "ok" => Paint::Good,
+        "initializing" | "converging" => Paint::Warn,
+        _ => Paint::Bad,
+    }
+}
+
+/// Pads `plain` (no escapes) to `width` chars on the right, then paints it.
+fn cell(plain: &str, width: usize, p: Option<Paint>, colour: bool) -> String {
+    let padded = format!("{plain:<width$}");
+    match p {
+        Some(p) => paint(&padded, p, colour),
+        None => padded,
+    }
+}
+
+/// "0.4 s ago" or "STALE 12.3 s" or "none yet", and whether it is stale.
+fn age_text(state: &MonitorState, topic: Topic, now: Instant) -> (String, bool) {
+    let st = &state.stats[topic.index()];
+    match st.last_at {
+        None => ("none yet".into(), true),
+        Some(at) => {
+            let age = now.saturating_duration_since(at).as_secs_f64();
+            let stale = state.stale(topic, now);
+            let via = if st.last_source == Some(Source::Query) {
+                " (get)"
+            } else {
+                ""
+            };
+            if stale {
+                (format!("STALE {age:.1} s ago{via}"), true)
+            } else {
+                (format!("{age:.1} s ago{via}"), false)
+            }
+        }
+    }
+}
+
+fn age_cell(state: &MonitorState, topic: Topic, now: Instant, colour: bool) -> String {
+    let (text, stale) = age_text(state, topic, now);
+    if stale {
+        paint(&text, Paint::Bad, colour)
+    } else {
+        text
+    }
+}
+
+fn opt<T>(v: Option<T>, f: impl Fn(T) -> String, width: usize) -> String {
+    match v {
+        Some(v) => format!("{:>width$}", f(v)),
+        None => format!("{:>width$}", "-"),
+    }
+}
+
+fn sensor_row(out: &mut String, name: &str, s: Option<&SensorStatus>, imu: bool, colour: bool) {
+    let Some(s) = s else {
+        let _ = writeln!(out, "{name:<9} -");
+        return;
+    };
+    let state_paint = match s.state.as_str() {
+        "open" => Paint::Good,
+        "opening" => Paint::Warn,
+        _ => Paint::Bad,
+    };
+    // IMU samples come at hundreds of Hz, compass headings at 1-20 Hz.
+    let late_after_s = if imu { 0.1 } else { 2.0 };
+    let age = match s.last_sample_age_s {
+        Some(a) => {
+            let t = format!("{a:>7.3}");
+            if a > late_after_s {
+                paint(&t, Paint::Warn, colour)
+            } else {
+                t
+            }
+        }
+        None => format!("{:>7}", "-"),
+    };
+    let (gaps, lost) = if imu {
+        (s.seq_gaps.to_string(), s.frames_lost.to_string())
+    } else {
+        ("-".into(), "-".into())
+    };
+    let _ = writeln!(
+        out,
+        "{name:<9} {} {:>10} {:>8.1} {:>6} {:>6} {:>6} {:>6} {age} {:>6}",
+        cell(&s.state, 7, Some(state_paint), colour),
+        s.frames,
+        s.rate_hz,
+        s.checksum_errors,
+        s.bad_input,
+        gaps,
+        lost,
+        s.opens
+    );
+}
+
+/// The screen: lines of at most `SCREEN_COLS` visible characters, 24 lines at most, each
+/// ending in '\n'. `colour` adds ANSI colours (and nothing else).
+pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
+    let mut out = String::new();
+    let bold = |s: &str| paint(s, Paint::Bold, colour);
+
+    // Title: prefix and route on the left, the liveliness token on the right.
+    let left = format!("attituded monitor  {}  via {}", state.prefix, state.via);
+    let (alive, alive_paint) = match state.alive {
+        Some(true) => ("daemon: alive", Paint::Good),
+        Some(false) => ("daemon: gone", Paint::Bad),
+        None => ("daemon: ?", Paint::Warn),
+    };
+    let room = SCREEN_COLS.saturating_sub(alive.len() + 1);
+    let left: String = left.chars().take(room).collect();
+    let _ = writeln!(
+        out,
+        "{}{:pad$} {}",
+        bold(&left),
+        "",
+        paint(alive, alive_paint, colour),
+        pad = room - left.chars().count()
+    );
+    out.push('\n');
+
+    // Attitude and gyro bias side by side.
+    let att = state.attitude.as_ref().map(|r| &r.msg);
+    let bias = state.gyro_bias.as_ref().map(|r| &r.msg);
+    let att_status = att.map(|a| a.status.as_str()).unwrap_or("-");
+    let bias_conv = match bias.map(|b| b.converged) {
+        Some(true) => cell("converged", 13, Some(Paint::Good), colour),
+        Some(false) => cell("not converged", 13, Some(Paint::Warn), colour),
+        None => cell("-", 13, None, colour),
+    };
+    let _ = writeln!(
+        out,
+        "{} {} {}",
+        bold("ATTITUDE "),
+        cell(att_status, 13, Some(status_paint(att_status)), colour),
+        age_cell(state, Topic::Attitude, now, colour),
+    );
+    let _ = writeln!(
+        out,
+        "{} {} {}",
+        bold("GYRO BIAS"),
+        bias_conv,
+        age_cell(state, Topic::GyroBias, now, colour),
+    );
+    let _ = writeln!(
+        out,
+        "{:9}{:>10}{:>8}{:>14}{:>18}{:>11}",
+        "", "angle deg", "σ deg", "rate deg/s", "bias deg/s", "σ deg/s"
+    );
+    let rows = [
+        ("roll", "p", "b_r"),
+        ("pitch", "q", "b_p"),
+        ("yaw", "r", "b_y"),
+    ];
+    for (i, (angle, rate, b)) in rows.into_iter().enumerate() {
+        let value = att.map(|a| [a.roll_deg, a.pitch_deg, a.yaw_deg][i]);
+        // Yaw is a heading in [0, 360) (SPEC §4): no sign.
+        let angle_text = |v: f64| {
+            if i == 2 {
+                format!("{v:.3}")
+            } else {
+                format!("{v:+.3}")
+            }
+        };
+        let _ = writeln!(
+            out,
+            "{angle:<9}{}{}   {rate} {}       {b} {}{}",
+            opt(value, angle_text, 10),
+            opt(att.map(|a| a.std_deg[i]), |v| format!("{v:.3}"), 8),
+            opt(att.map(|a| a.rate_dps[i]), |v| format!("{v:+.3}"), 9),
+            opt(bias.map(|b| b.bias_dps[i]), |v| format!("{v:+.5}"), 10),
+            opt(bias.map(|b| b.std_dps[i]), |v| format!("{v:.5}"), 11),
+        );
+    }
+    out.push('\n');
+
+    // Status: health, filter counters, sensors, queue.
+    let status = state.status.as_ref().map(|r| &r.msg);
+    let health = status.map(|s| s.health.as_str()).unwrap_or("-");
+    let _ = writeln!(
+        out,
+        "{} health {} up {}  imu t {}  {}",
+        bold("STATUS   "),
+        cell(health, 12, Some(status_paint(health)), colour),
+        opt(status.map(|s| s.uptime_s), |v| format!("{v:.0} s"), 7),
+        opt(status.map(|s| s.imu_time_s), |v| format!("{v:.1} s"), 8),
+        age_cell(state, Topic::Status, now, colour),
+    );
+    match status {
+        Some(s) => {
+            let f = &s.filter;
+            let _ = writeln!(
+                out,
+                "filter    {} accel {} ({} rej)  compass {} ({} rej)  reinit {}",
+                cell(&f.status, 12, Some(status_paint(&f.status)), colour),
+                f.accel_updates,
+                f.accel_rejected,
+                f.compass_updates,
+                f.compass_rejected,
+                f.reinitializations
+            );
+        }
+        None => out.push_str("filter    -\n"),
+    }
+    out.push_str(
+        "sensor    state       frames  rate Hz  cksum    bad   gaps   lost   age s  opens\n",
+    );
+    sensor_row(&mut out, "imu", status.map(|s| &s.imu), true, colour);
+    sensor_row(
+        &mut out,
+        "compass",
+        status.map(|s| &s.compass),
+        false,
+        colour,
+    );
+    match status {
+        Some(s) => {
+            let drops = format!("{}", s.queue.drops);
+            let _ = writeln!(
+                out,
+                "queue     drops {}  max depth {} of {}   invalid gyro {} accel {}",
+                if s.queue.drops > 0 {
+                    paint(&drops, Paint::Warn, colour)
+                } else {
+                    drops
+                },
+                s.queue.max_depth,
+                s.queue.capacity,
+                s.filter.gyro_invalid_frames,
+                s.filter.accel_invalid_frames,
+            );
+        }
+        None => out.push_str("queue     -\n"),
+    }
+    out.push('\n');
+
+    // Messages: count, rate, age, lag per key.
+    let _ = writeln!(
+        out,
+        "{}{:>9} {:>8} {:>7}   last",
+        bold("MESSAGES  "),
+        "count",
+        "rate/s",
+        "lag s"
+    );
+    for t in Topic::ALL {
+        let st = &state.stats[t.index()];
+        let _ = writeln!(
+            out,
+            "{:<10}{:>9} {} {}   {}",
+            t.name(),
+            st.count,
+            opt(st.rate_hz, |v| format!("{v:.1}"), 8),
+            opt(st.last_lag_s, |v| format!("{v:.3}"), 7),
+            age_cell(state, t, now, colour),
+        );
+    }
+
+    // One line of trouble, if any: a sensor's last error, or a payload we could not read.
+    let trouble = status
+        .and_then(|s| {
+            [("imu", &s.imu), ("compass", &s.compass)]
+                .into_iter()
+                .find(|(_, p)| !p.last_error.is_empty())
+                .map(|(n, p)| format!("{n} {}: {}", p.port, p.last_error))
+        })
+        .or_else(|| {
+            state
+                .last_error
+                .as_ref()
+                .map(|e| format!("{} bad payloads; last: {e}", state.bad_payloads))
+        });
+    match trouble {
+        Some(t) => {
+            let t: String = t.chars().take(SCREEN_COLS).collect();
+            let _ = writeln!(out, "{}", paint(&t, Paint::Warn, colour));
+        }
+        None => out.push('\n'),
+    }
+    out.push_str("q or Ctrl-C quits\n");
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::daemon::messages::{FilterStatusMsg, QueueStatus};
+
+    const PREFIX: &str = "umv/umv1/nav";
+
+    fn attitude() -> AttitudeMsg {
+        AttitudeMsg {
+            imu_time_s: 42.5,
+            time_unix_s: 1_700_000_000.0,
+            roll_deg: 12.345,
+            pitch_deg: -1.234,
+            yaw_deg: 271.5,
+            rate_dps: [1.5, -0.25, 0.125],
+            std_deg: [0.045, 0.046, 0.512],
+            status: "converged".into(),
+        }
+    }
+
+    fn bias() -> GyroBiasMsg {
+        GyroBiasMsg {
+            imu_time_s: 42.0,
+            time_unix_s: 1_700_000_000.0,
+            bias_dps: [0.01234, -0.00345, 0.001],
+            std_dps: [0.001, 0.0011, 0.003],
+            converged: true,
+        }
+    }
+
+    fn status() -> StatusMsg {
+        StatusMsg {
+            time_unix_s: 1_700_000_000.0,
+            imu_time_s: 42.0,
+            uptime_s: 50.0,
+            health: "ok".into(),
+            imu: SensorStatus {
+                port: "/dev/umv-imu".into(),
+                state: "open".into(),
+                frames: 42_000,
+                rate_hz: 1000.0,
+                checksum_errors: 7,
+                bad_input: 3,
+                seq_gaps: 2,
+                frames_lost: 5,
+                last_sample_age_s: Some(0.002),
+                opens: 1,
+                ..SensorStatus::default()
+            },
+            compass: SensorStatus {
+                port: "/dev/umv-compass".into(),
+                state: "lost".into(),
+                frames: 420,
+                rate_hz: 10.0,
+                last_sample_age_s: Some(3.5),
+                opens: 2,
+                losses: 1,
+                last_error: "no bytes for 5 s".into(),
+                ..SensorStatus::default()
+            },
+            filter: FilterStatusMsg {
+                status: "converged".into(),
+                converged: true,
+                accel_updates: 4200,
+                accel_rejected: 12,
+                compass_updates: 400,
+                compass_rejected: 1,
+                ..FilterStatusMsg::default()
+            },
+            queue: QueueStatus {
+                capacity: 4096,
+                drops: 9,
+                max_depth: 3,
+            },
+        }
+    }
+
+    /// A state fed one of each message at `t0`.
+    fn full_state(t0: Instant) -> MonitorState {
+        let mut s = MonitorState::new(PREFIX, "tcp/127.0.0.1:7447 (peer)");
+        s.alive = Some(true);
+        let msgs: [(&str, Vec<u8>); 3] = [
+            ("attitude", serde_json::to_vec(&attitude()).unwrap()),
+            ("gyro_bias", serde_json::to_vec(&bias()).unwrap()),
+            ("status", serde_json::to_vec(&status()).unwrap()),
+        ];
+        for (k, p) in msgs {
+            let key = format!("{PREFIX}/{k}");
+            s.apply(&key, &p, Source::Live, t0, 1_700_000_000.01)
+                .unwrap();
+        }
+        s
+    }
+
+    #[test]
+    fn known_values_are_rendered() {
+        let t0 = Instant::now();
+        let s = full_state(t0);
+        let screen = render(&s, t0 + Duration::from_millis(300), false);
+        for needle in [
+            "umv/umv1/nav",
+            "daemon: alive",
+            "+12.345",
+            "-1.234",
+            "271.500",
+            "0.045",
+            "0.512",
+            "+1.500",
+            "-0.250",
+            "+0.01234",
+            "-0.00345",
+            "0.00300",
+            "converged",
+            "health ok",
+            "42000",
+            "1000.0",
+            "/dev/umv-compass: no bytes for 5 s",
+            "drops 9",
+            "0.3 s ago",
+        ] {
+            assert!(screen.contains(needle), "{needle:?} not in\n{screen}");
+        }
+        assert!(!screen.contains("STALE"), "{screen}");
+        assert!(!screen.contains('\x1b'), "escapes without colour");
+        // The imu row: state, frames, rate, cksum, bad, gaps, lost.
+        let imu = screen.lines().find(|l| l.starts_with("imu ")).unwrap();
+        let cols: Vec<&str> = imu.split_whitespace().collect();
+        assert_eq!(
+            &cols[..8],
+            ["imu", "open", "42000", "1000.0", "7", "3", "2", "5"]
+        );
+        // lag = reception's UNIX time minus the daemon's stamp.
+        let att_row = screen.lines().find(|l| l.starts_with("attitude ")).unwrap();
+        assert!(att_row.contains("0.010"), "{att_row}");
+    }
+
+    #[test]
+    fn fits_in_80_by_24() {
+        let t0 = Instant::now();
+        for s in [MonitorState::new(PREFIX, "x"), full_state(t0)] {
+            let screen = render(&s, t0 + Duration::from_secs(100), false);
+            assert!(screen.lines().count() <= 24, "{screen}");
+            for l in screen.lines() {
+                assert!(l.chars().count() <= SCREEN_COLS, "{} chars: {l}", l.len());
+            }
+        }
+    }
+
+    #[test]
+    fn stale_messages_are_marked() {
+        let t0 = Instant::now();
+        let mut s = full_state(t0);
+        // 2 s later a fresh status arrives but no attitude: attitude alone is stale.
+        let t1 = t0 + Duration::from_secs(2);
+        let p = serde_json::to_vec(&status()).unwrap();
+        s.apply(&format!("{PREFIX}/status"), &p, Source::Live, t1, 0.0)
+            .unwrap();
+        let screen = render(&s, t1, false);
+        let line = |start: &str| screen.lines().find(|l| l.starts_with(start)).unwrap();
+        assert!(line("ATTITUDE").contains("STALE 2.0 s ago"), "{screen}");
+        assert!(line("attitude ").contains("STALE"), "{screen}");
+        assert!(!line("STATUS").contains("STALE"), "{screen}");
+        assert!(!line("GYRO BIAS").contains("STALE"), "{screen}");
+        assert!(line("telemetry").contains("none yet"), "{screen}");
+        // In colour the stale age is red.
+        let coloured = render(&s, t1, true);
+        assert!(coloured.contains("\x1b[1;31mSTALE 2.0 s ago"), "{coloured}");
+        assert!(s.stale(Topic::Attitude, t1) && !s.stale(Topic::Status, t1));
+    }
+
+    #[test]
+    fn an_empty_state_renders_placeholders() {
+        let s = MonitorState::new(PREFIX, "tcp/10.0.0.2:7447 (client)");
+        let screen = render(&s, Instant::now(), false);
+        assert!(screen.contains("daemon: ?"), "{screen}");
+        assert!(screen.contains("none yet"), "{screen}");
+        assert!(!s.any() && !s.complete());
+    }
+
+    #[test]
+    fn payloads_are_decoded_tolerantly_and_bad_ones_counted() {
+        let t0 = Instant::now();
+        let mut s = MonitorState::new(PREFIX, "x");
+        // An added field is ignored.
+        let mut v = serde_json::to_value(attitude()).unwrap();
+        v["new_field"] = serde_json::json!(1);
+        let p = serde_json::to_vec(&v).unwrap();
+        let key = format!("{PREFIX}/attitude");
+        assert_eq!(
+            s.apply(&key, &p, Source::Query, t0, 0.0),
+            Ok(Some(Topic::Attitude))
+        );
+        // A queried value is shown but not counted as a live message.
+        assert_eq!(s.stats[0].count, 0);
+        assert!(render(&s, t0, false).contains("(get)"));
+        // Other keys are ignored; a broken payload is an error, counted.
+        assert_eq!(
+            s.apply("umv/umv1/navx/attitude", b"{}", Source::Live, t0, 0.0),
+            Ok(None)
+        );
+        assert_eq!(
+            s.apply(&format!("{PREFIX}/other"), b"{}", Source::Live, t0, 0.0),
+            Ok(None)
+        );
+        let e = s
+            .apply(&key, b"{\"roll_deg\": 1}", Source::Live, t0, 0.0)
+            .unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("umv/umv1/nav/attitude: bad payload: "),
+            "{e}"
+        );
+        assert_eq!(s.bad_payloads, 1);
+        assert!(
+            s.attitude
+                .as_ref()
+                .is_some_and(|a| a.msg.roll_deg == 12.345)
+        );
+    }
+
+    #[test]
+    fn rates_are_measured_over_the_window() {
+        let t0 = Instant::now();
+        let mut s = MonitorState::new(PREFIX, "x");
+        let p = serde_json::to_vec(&bias()).unwrap();
+        let key = format!("{PREFIX}/gyro_bias");
+        for i in 0..=20 {
+            let at = t0 + Duration::from_millis(100 * i);
+            s.apply(&key, &p, Source::Live, at, 0.0).unwrap();
+        }
+        let r = s.stats[Topic::GyroBias as usize].rate_hz.unwrap();
+        assert!((r - 10.0).abs() < 0.01, "{r}");
+        assert_eq!(s.stats[Topic::GyroBias as usize].count, 21);
+    }
+}
