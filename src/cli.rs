@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use attituded::protocol::kvh::ImuFormat;
 
@@ -28,6 +28,8 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Replay a capture offline through the parsers and the filter, as fast as possible.
     Replay(ReplayArgs),
+    /// A live terminal view of a running daemon, local or remote (q or Ctrl-C quits).
+    Monitor(MonitorArgs),
 }
 
 #[derive(Debug, Args)]
@@ -170,6 +172,41 @@ pub struct ReplayArgs {
     /// Estimate sampling rate for the CSV and the accuracy figures, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub sample_rate: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct MonitorArgs {
+    /// Zenoh endpoint of the daemon (repeatable), e.g. tcp/192.168.1.10:7447.
+    #[arg(short = 'e', long = "connect")]
+    pub connect: Vec<String>,
+    /// Zenoh session mode (client: through a router).
+    #[arg(long, value_enum, default_value_t = SessionMode::Peer)]
+    pub mode: SessionMode,
+    /// Disable zenoh multicast scouting.
+    #[arg(long)]
+    pub no_multicast_scouting: bool,
+    /// Vehicle id (key prefix umv/<ID>/nav).
+    #[arg(long, conflicts_with = "prefix")]
+    pub vehicle: Option<String>,
+    /// Key prefix [default: umv/umv1/nav].
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// A zenoh JSON5 configuration file (TLS, credentials); the flags above override it.
+    #[arg(long)]
+    pub zenoh_config: Option<PathBuf>,
+    /// Print one snapshot once attitude and status are in (or at --timeout) and exit.
+    #[arg(long)]
+    pub once: bool,
+    /// With --once: how long to wait, s.
+    #[arg(long, default_value_t = 5.0)]
+    pub timeout: f64,
+}
+
+/// Zenoh session modes that make sense for a viewer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SessionMode {
+    Peer,
+    Client,
 }
 
 fn parse_pair_f64(s: &str) -> Result<(f64, f64), String> {

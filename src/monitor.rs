@@ -14,8 +14,9 @@ use crate::daemon::messages::{AttitudeMsg, GyroBiasMsg, SensorStatus, StatusMsg,
 pub const ATTITUDE_STALE_AFTER: Duration = Duration::from_secs(1);
 /// gyro_bias, status and telemetry come at 1 Hz by default (SPEC §4): three periods missed.
 pub const SLOW_STALE_AFTER: Duration = Duration::from_secs(3);
-/// Width of the screen `render` draws (the classic terminal; cgps fits the same).
-pub const SCREEN_COLS: usize = 80;
+/// Widest line `render` draws: one less than the classic 80-column terminal, so that no line
+/// ends in the last column (where autowrap or erase-to-end would eat the last character).
+pub const SCREEN_COLS: usize = 79;
 /// Over how long the message rates are measured.
 const RATE_WINDOW: Duration = Duration::from_secs(2);
 
@@ -193,6 +194,10 @@ impl MonitorState {
         let Some(topic) = Topic::from_key(&self.prefix, key) else {
             return Ok(None);
         };
+        // A reply to the start-up query that comes after a live message is older than it.
+        if source == Source::Query && self.stats[topic.index()].last_at.is_some() {
+            return Ok(Some(topic));
+        }
         let decoded = self.decode(topic, payload, source, at, now_unix_s);
         match decoded {
             Ok(lag_s) => {
@@ -222,7 +227,7 @@ impl MonitorState {
         fn parse<T: serde::de::DeserializeOwned>(p: &[u8]) -> Result<T, String> {
             serde_json::from_slice(p).map_err(|e| e.to_string())
         }
-        let lag = |stamp: f64| (stamp.is_finite() && stamp > 0.0).then(|| now_unix_s - stamp);
+        let lag = |stamp: f64| (stamp.is_finite() && stamp > 0.0).then_some(now_unix_s - stamp);
         let wrap = |lag_s| (at, lag_s, source);
         Ok(match topic {
             Topic::Attitude => {
@@ -379,7 +384,7 @@ fn sensor_row(out: &mut String, name: &str, s: Option<&SensorStatus>, imu: bool,
     };
     let _ = writeln!(
         out,
-        "{name:<9} {} {:>10} {:>8.1} {:>6} {:>6} {:>6} {:>6} {age} {:>6}",
+        "{name:<9} {} {:>9} {:>8.1} {:>6} {:>6} {:>6} {:>6} {age} {:>6}",
         cell(&s.state, 7, Some(state_paint), colour),
         s.frames,
         s.rate_hz,
@@ -391,7 +396,8 @@ fn sensor_row(out: &mut String, name: &str, s: Option<&SensorStatus>, imu: bool,
     );
 }
 
-/// The screen: lines of at most `SCREEN_COLS` visible characters, 24 lines at most, each
+/// The screen: lines of at most `SCREEN_COLS` visible characters, 23 lines at most (a 24th
+/// is left for the caller's key help), each
 /// ending in '\n'. `colour` adds ANSI colours (and nothing else).
 pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
     let mut out = String::new();
@@ -500,7 +506,7 @@ pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
         None => out.push_str("filter    -\n"),
     }
     out.push_str(
-        "sensor    state       frames  rate Hz  cksum    bad   gaps   lost   age s  opens\n",
+        "sensor    state      frames  rate Hz  cksum    bad   gaps   lost   age s  opens\n",
     );
     sensor_row(&mut out, "imu", status.map(|s| &s.imu), true, colour);
     sensor_row(
@@ -574,7 +580,6 @@ pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
         }
         None => out.push('\n'),
     }
-    out.push_str("q or Ctrl-C quits\n");
     out
 }
 
@@ -715,11 +720,11 @@ mod tests {
     }
 
     #[test]
-    fn fits_in_80_by_24() {
+    fn fits_in_79_by_23() {
         let t0 = Instant::now();
         for s in [MonitorState::new(PREFIX, "x"), full_state(t0)] {
             let screen = render(&s, t0 + Duration::from_secs(100), false);
-            assert!(screen.lines().count() <= 24, "{screen}");
+            assert!(screen.lines().count() <= 23, "{screen}");
             for l in screen.lines() {
                 assert!(l.chars().count() <= SCREEN_COLS, "{} chars: {l}", l.len());
             }
@@ -773,6 +778,12 @@ mod tests {
         // A queried value is shown but not counted as a live message.
         assert_eq!(s.stats[0].count, 0);
         assert!(render(&s, t0, false).contains("(get)"));
+        // A queried value never replaces one already received.
+        let mut old = attitude();
+        old.roll_deg = -99.0;
+        let p_old = serde_json::to_vec(&old).unwrap();
+        s.apply(&key, &p_old, Source::Query, t0, 0.0).unwrap();
+        assert_eq!(s.attitude.as_ref().unwrap().msg.roll_deg, 12.345);
         // Other keys are ignored; a broken payload is an error, counted.
         assert_eq!(
             s.apply("umv/umv1/navx/attitude", b"{}", Source::Live, t0, 0.0),

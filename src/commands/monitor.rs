@@ -1,0 +1,419 @@
+//! `attituded monitor`: a live terminal view of a running daemon, local or remote, like
+//! gpsd's cgps. The I/O shell around `attituded::monitor`: the zenoh session (a `get` on the
+//! prefix for the daemon's latest values, a subscriber, the liveliness token), the terminal
+//! (raw mode and cursor restored by a `Drop` guard on every exit path), the keys (q, Q,
+//! Ctrl-C), SIGINT/SIGTERM, and a redraw at 5 Hz. `--once` prints one snapshot instead.
+
+use std::io::{IsTerminal, Read, Write};
+use std::os::fd::AsFd;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context, Result, anyhow};
+use nix::sys::termios::{self, LocalFlags, SetArg, SpecialCharacterIndices, Termios};
+use tokio::signal::unix::{SignalKind, signal};
+use tokio::sync::mpsc;
+use zenoh::sample::SampleKind;
+
+use attituded::daemon::config::{ZenohMode, ZenohSection};
+use attituded::daemon::publish::zenoh_config;
+use attituded::monitor::{MonitorState, Source, render};
+
+use crate::cli::{MonitorArgs, SessionMode};
+
+/// Redraw period: 5 Hz is smooth to read and cheap over a 3G link (the screen is local).
+const REDRAW: Duration = Duration::from_millis(200);
+
+/// Off a terminal (stdout to a file or pipe), a screen a second is plenty.
+const PLAIN_EVERY: Duration = Duration::from_secs(1);
+/// The last line of the live screen.
+const KEY_HELP: &str = "q or Ctrl-C quits";
+
+/// What the zenoh callbacks, the key reader and the start-up query tell the main loop.
+enum Event {
+    Sample {
+        key: String,
+        payload: Vec<u8>,
+        source: Source,
+        at: Instant,
+        unix_s: f64,
+    },
+    /// The liveliness subscriber: the token appeared (true) or went (false).
+    Alive(bool),
+    /// The start-up liveliness get: whether a token answered (used only until the
+    /// subscriber has said something).
+    AliveAtStart(bool),
+    /// The start-up `get` on the prefix has delivered all its replies.
+    QueryDone,
+    Key(u8),
+}
+
+fn unix_now_s() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
+}
+
+pub fn run(args: &MonitorArgs) -> Result<()> {
+    // Log lines would scroll the screen away: silent unless RUST_LOG asks.
+    attituded::logging::init(if args.once { "error" } else { "off" });
+    anyhow::ensure!(
+        args.timeout.is_finite() && args.timeout > 0.0,
+        "monitor: --timeout {}: must be > 0",
+        args.timeout
+    );
+    let prefix = match (&args.prefix, &args.vehicle) {
+        (Some(p), _) => p.trim_end_matches('/').to_string(),
+        (None, Some(v)) => format!("umv/{v}/nav"),
+        (None, None) => "umv/umv1/nav".to_string(),
+    };
+    anyhow::ensure!(
+        !prefix.is_empty() && !prefix.contains(['*', '$', '?', '#']),
+        "monitor: key prefix {prefix:?}: must be a plain key expression"
+    );
+    let mode = match args.mode {
+        SessionMode::Peer => ZenohMode::Peer,
+        SessionMode::Client => ZenohMode::Client,
+    };
+    let section = ZenohSection {
+        mode,
+        listen: Vec::new(),
+        connect: args.connect.clone(),
+        multicast_scouting: args.no_multicast_scouting.then_some(false),
+        config_file: args.zenoh_config.clone(),
+    };
+    let mut zc = zenoh_config(&section).context("monitor")?;
+    if args.zenoh_config.is_none() {
+        // A viewer only connects out; it listens on nothing.
+        zc.insert_json5("listen/endpoints", "[]")
+            .map_err(|e| anyhow!("monitor: zenoh config listen/endpoints: {e}"))?;
+    }
+    let via = match (args.connect.is_empty(), &args.zenoh_config) {
+        (false, _) => format!("{} ({})", args.connect.join(","), mode.as_str()),
+        (true, Some(f)) => format!("{} ({})", f.display(), mode.as_str()),
+        (true, None) => format!("scouting ({})", mode.as_str()),
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("monitor: tokio runtime")?;
+    let state = MonitorState::new(&prefix, &via);
+    if args.once {
+        rt.block_on(once(zc, state, Duration::from_secs_f64(args.timeout)))
+    } else {
+        rt.block_on(live(zc, state))
+    }
+}
+
+/// The zenoh side: the session with the subscriber, the liveliness watch and the start-up
+/// queries, all feeding `tx`. Dropping it undeclares everything.
+struct Watch {
+    session: zenoh::Session,
+    _sub: zenoh::pubsub::Subscriber<()>,
+    _alive: zenoh::pubsub::Subscriber<()>,
+}
+
+async fn open(zc: zenoh::Config, prefix: &str, tx: mpsc::UnboundedSender<Event>) -> Result<Watch> {
+    let zerr = |step: &'static str| move |e: zenoh::Error| anyhow!("monitor: zenoh: {step}: {e}");
+    let session = zenoh::open(zc).await.map_err(zerr("open session"))?;
+    let all = format!("{prefix}/**");
+    let alive_key = format!("{prefix}/alive");
+    let sample_tx = tx.clone();
+    let sub = session
+        .declare_subscriber(all.clone())
+        .callback(move |s: zenoh::sample::Sample| {
+            let _ = sample_tx.send(Event::Sample {
+                key: s.key_expr().as_str().to_string(),
+                payload: s.payload().to_bytes().into_owned(),
+                source: Source::Live,
+                at: Instant::now(),
+                unix_s: unix_now_s(),
+            });
+        })
+        .await
+        .map_err(zerr("subscribe"))?;
+    let alive_tx = tx.clone();
+    let alive = session
+        .liveliness()
+        .declare_subscriber(alive_key.clone())
+        .history(true)
+        .callback(move |s: zenoh::sample::Sample| {
+            let _ = alive_tx.send(Event::Alive(s.kind() == SampleKind::Put));
+        })
+        .await
+        .map_err(zerr("liveliness subscriber"))?;
+    // The daemon's queryable answers with its latest values: the screen fills at once.
+    let replies = session.get(all).await.map_err(zerr("get"))?;
+    let query_tx = tx.clone();
+    tokio::spawn(async move {
+        while let Ok(reply) = replies.recv_async().await {
+            if let Ok(s) = reply.result() {
+                let _ = query_tx.send(Event::Sample {
+                    key: s.key_expr().as_str().to_string(),
+                    payload: s.payload().to_bytes().into_owned(),
+                    source: Source::Query,
+                    at: Instant::now(),
+                    unix_s: unix_now_s(),
+                });
+            }
+        }
+        let _ = query_tx.send(Event::QueryDone);
+    });
+    let tokens = session
+        .liveliness()
+        .get(alive_key)
+        .await
+        .map_err(zerr("liveliness get"))?;
+    tokio::spawn(async move {
+        let mut any = false;
+        while let Ok(reply) = tokens.recv_async().await {
+            any |= reply.result().is_ok();
+        }
+        let _ = tx.send(Event::AliveAtStart(any));
+    });
+    Ok(Watch {
+        session,
+        _sub: sub,
+        _alive: alive,
+    })
+}
+
+/// Applies one event to the state; returns the key byte for the caller to act on.
+fn apply(state: &mut MonitorState, ev: Event, query_done: &mut bool) -> Option<u8> {
+    match ev {
+        Event::Sample {
+            key,
+            payload,
+            source,
+            at,
+            unix_s,
+        } => {
+            // A bad payload is counted and shown on the screen by the state itself.
+            let _ = state.apply(&key, &payload, source, at, unix_s);
+        }
+        Event::Alive(a) => state.alive = Some(a),
+        Event::AliveAtStart(a) => {
+            state.alive.get_or_insert(a);
+        }
+        Event::QueryDone => *query_done = true,
+        Event::Key(k) => return Some(k),
+    }
+    None
+}
+
+fn colour_ok() -> bool {
+    std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none()
+}
+
+/// `--once`: one snapshot when attitude and status are in (and the start-up query has
+/// answered or all four keys came), or at the timeout; an error if nothing came at all.
+async fn once(zc: zenoh::Config, mut state: MonitorState, timeout: Duration) -> Result<()> {
+    let (tx, mut rx) = mpsc::unbounded_channel();
+    let mut sigint = signal(SignalKind::interrupt()).context("monitor: SIGINT handler")?;
+    let mut sigterm = signal(SignalKind::terminate()).context("monitor: SIGTERM handler")?;
+    let deadline = tokio::time::Instant::now() + timeout;
+    let prefix = state.prefix.clone();
+    let watch = tokio::select! {
+        w = open(zc, &prefix, tx) => w?,
+        _ = tokio::time::sleep_until(deadline) => {
+            anyhow::bail!("monitor: zenoh session not open within {:.1} s", timeout.as_secs_f64())
+        }
+        _ = sigint.recv() => return Ok(()),
+        _ = sigterm.recv() => return Ok(()),
+    };
+    let mut query_done = false;
+    loop {
+        let all_four = state.stats.iter().all(|s| s.last_at.is_some());
+        if state.complete() && (query_done || all_four) {
+            break;
+        }
+        tokio::select! {
+            ev = rx.recv() => match ev {
+                Some(ev) => { apply(&mut state, ev, &mut query_done); }
+                None => break,
+            },
+            _ = tokio::time::sleep_until(deadline) => break,
+            _ = sigint.recv() => break,
+            _ = sigterm.recv() => break,
+        }
+    }
+    let mut out = std::io::stdout().lock();
+    out.write_all(render(&state, Instant::now(), colour_ok()).as_bytes())
+        .and_then(|()| out.flush())
+        .context("monitor: stdout")?;
+    let _ = watch.session.close().await;
+    anyhow::ensure!(
+        state.any(),
+        "monitor: nothing on {}/** within {:.1} s (daemon running? endpoint right?)",
+        state.prefix,
+        timeout.as_secs_f64()
+    );
+    Ok(())
+}
+
+/// The live screen until q, Ctrl-C, SIGINT or SIGTERM.
+async fn live(zc: zenoh::Config, mut state: MonitorState) -> Result<()> {
+    let (tx, mut rx) = mpsc::unbounded_channel();
+    let mut sigint = signal(SignalKind::interrupt()).context("monitor: SIGINT handler")?;
+    let mut sigterm = signal(SignalKind::terminate()).context("monitor: SIGTERM handler")?;
+    let mut screen = Screen::enter()?;
+    spawn_key_reader(tx.clone());
+    screen.draw(&render(&state, Instant::now(), screen.colour))?;
+
+    let prefix = state.prefix.clone();
+    let opening = open(zc, &prefix, tx);
+    tokio::pin!(opening);
+    let mut watch = None;
+    let mut tick = tokio::time::interval(REDRAW);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut query_done = false;
+    loop {
+        tokio::select! {
+            w = &mut opening, if watch.is_none() => watch = Some(w?),
+            ev = rx.recv() => {
+                let Some(ev) = ev else { break };
+                if let Some(k) = apply(&mut state, ev, &mut query_done) {
+                    // q, Q, Ctrl-C (a byte in raw mode), Ctrl-D.
+                    if matches!(k, b'q' | b'Q' | 0x03 | 0x04) {
+                        break;
+                    }
+                }
+            }
+            _ = tick.tick() => screen.draw(&render(&state, Instant::now(), screen.colour))?,
+            _ = sigint.recv() => break,
+            _ = sigterm.recv() => break,
+        }
+    }
+    screen.draw(&render(&state, Instant::now(), screen.colour))?;
+    drop(screen);
+    if let Some(w) = watch {
+        let _ = tokio::time::timeout(Duration::from_millis(500), w.session.close()).await;
+    }
+    Ok(())
+}
+
+/// Reads stdin in a thread and sends each byte. At end of input it just stops: a monitor
+/// started with stdin on /dev/null runs until a signal.
+fn spawn_key_reader(tx: mpsc::UnboundedSender<Event>) {
+    std::thread::spawn(move || {
+        let mut stdin = std::io::stdin();
+        let mut buf = [0u8; 64];
+        loop {
+            match stdin.read(&mut buf) {
+                Ok(0) => return,
+                Ok(n) => {
+                    for &b in &buf[..n] {
+                        if tx.send(Event::Key(b)).is_err() {
+                            return;
+                        }
+                    }
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(_) => return,
+            }
+        }
+    });
+}
+
+/// The terminal while the live screen is up: stdin in raw mode (when it is a terminal), the
+/// cursor hidden and line wrap off (when stdout is one). `Drop` puts everything back and
+/// ends with a newline below the last screen, which stays visible.
+struct Screen {
+    saved: Option<Termios>,
+    tty_out: bool,
+    colour: bool,
+    rows: usize,
+    /// Off a terminal: when the last screen was written.
+    last_plain: Option<Instant>,
+}
+
+impl Screen {
+    fn enter() -> Result<Self> {
+        let stdin = std::io::stdin();
+        let saved = if stdin.is_terminal() {
+            let saved = termios::tcgetattr(stdin.as_fd()).context("monitor: stdin termios")?;
+            let mut raw = saved.clone();
+            // Keys one at a time, unechoed, ^C as a byte; output processing left alone.
+            raw.local_flags.remove(
+                LocalFlags::ICANON | LocalFlags::ECHO | LocalFlags::ISIG | LocalFlags::IEXTEN,
+            );
+            raw.control_chars[SpecialCharacterIndices::VMIN as usize] = 1;
+            raw.control_chars[SpecialCharacterIndices::VTIME as usize] = 0;
+            termios::tcsetattr(stdin.as_fd(), SetArg::TCSANOW, &raw)
+                .context("monitor: stdin raw mode")?;
+            Some(saved)
+        } else {
+            None
+        };
+        let tty_out = std::io::stdout().is_terminal();
+        let s = Self {
+            saved,
+            tty_out,
+            colour: colour_ok(),
+            rows: window_rows().unwrap_or(24),
+            last_plain: None,
+        };
+        if tty_out {
+            // Hide the cursor, no autowrap (a narrow terminal clips), clear.
+            s.write("\x1b[?25l\x1b[?7l\x1b[H\x1b[2J")?;
+        }
+        Ok(s)
+    }
+
+    fn write(&self, text: &str) -> Result<()> {
+        let mut out = std::io::stdout().lock();
+        out.write_all(text.as_bytes())
+            .and_then(|()| out.flush())
+            .context("monitor: stdout")
+    }
+
+    /// Redraws in place: home, each line then erase-to-end, erase below. Off a terminal
+    /// each screen is written plainly, separated by a blank line.
+    fn draw(&mut self, screen: &str) -> Result<()> {
+        if !self.tty_out {
+            let now = Instant::now();
+            if self.last_plain.is_some_and(|t| now - t < PLAIN_EVERY) {
+                return Ok(());
+            }
+            self.last_plain = Some(now);
+            return self.write(&format!("{screen}\n"));
+        }
+        self.rows = window_rows().unwrap_or(self.rows);
+        let mut frame = String::from("\x1b[H");
+        let lines = screen.lines().chain(std::iter::once(KEY_HELP));
+        for (i, line) in lines.take(self.rows).enumerate() {
+            if i > 0 {
+                frame.push('\n');
+            }
+            frame.push_str(line);
+            frame.push_str("\x1b[K");
+        }
+        frame.push_str("\x1b[J");
+        self.write(&frame)
+    }
+}
+
+impl Drop for Screen {
+    fn drop(&mut self) {
+        if self.tty_out {
+            let _ = self.write("\x1b[0m\x1b[?7h\x1b[?25h\n");
+        }
+        if let Some(saved) = &self.saved {
+            let _ = termios::tcsetattr(std::io::stdin().as_fd(), SetArg::TCSANOW, saved);
+        }
+    }
+}
+
+/// The terminal's height, from TIOCGWINSZ on stdout.
+fn window_rows() -> Option<usize> {
+    let mut ws = libc::winsize {
+        ws_row: 0,
+        ws_col: 0,
+        ws_xpixel: 0,
+        ws_ypixel: 0,
+    };
+    // SAFETY: TIOCGWINSZ writes one `winsize` through the pointer, which is valid for it.
+    let r = unsafe { libc::ioctl(libc::STDOUT_FILENO, libc::TIOCGWINSZ, &mut ws) };
+    (r == 0 && ws.ws_row > 0).then_some(ws.ws_row as usize)
+}
