@@ -565,7 +565,7 @@ pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
             [("imu", &s.imu), ("compass", &s.compass)]
                 .into_iter()
                 .find(|(_, p)| !p.last_error.is_empty())
-                .map(|(n, p)| format!("{n} {}: {}", p.port, p.last_error))
+                .map(|(n, p)| format!("{n} {} last error: {}", p.port, p.last_error))
         })
         .or_else(|| {
             state
@@ -699,7 +699,7 @@ mod tests {
             "health ok",
             "42000",
             "1000.0",
-            "/dev/umv-compass: no bytes for 5 s",
+            "/dev/umv-compass last error: no bytes for 5 s",
             "drops 9",
             "0.3 s ago",
         ] {

@@ -3,7 +3,8 @@
 //! - `accuracy`: the seed scenario replayed through the estimator, against the seed's target;
 //! - `faults`: damaged byte streams and silent sensors;
 //! - `cli`: the `simulate` and `replay` subcommands of the built binary;
-//! - `daemon`: the built daemon on pty sensors with a zenoh subscriber (`fixture` has the rig).
+//! - `daemon`: the built daemon on pty sensors with a zenoh subscriber (`fixture` has the rig);
+//! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe.
 
 mod accuracy;
 mod cli;
@@ -11,3 +12,4 @@ mod common;
 mod daemon;
 mod faults;
 mod fixture;
+mod monitor;

@@ -1,0 +1,296 @@
+//! `attituded monitor` against the built daemon on pty sensors: the live screen on a
+//! pseudo-terminal (fields and numbers shown, q quits at once, the terminal mode restored),
+//! `--once` on a pipe, and `--once` with no daemon.
+
+use std::fs::{File, OpenOptions};
+use std::io::{Read, Write};
+use std::os::fd::AsFd;
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use attituded::pty::Pty;
+use attituded::sim::SimConfig;
+use nix::sys::termios::{self, InputFlags, LocalFlags, OutputFlags, SetArg};
+
+use crate::fixture::{
+    Daemon, Msg, Sensors, Subscriber, config_for, feed_in_background, free_port, simulate,
+};
+
+const PREFIX: &str = "umv/umv1/nav";
+
+/// A daemon on fresh sensors, both ports open, `duration_s` of simulated trial being fed at
+/// `speed`× in the background.
+fn rig(
+    duration_s: f64,
+    speed: f64,
+) -> (
+    Sensors,
+    Daemon,
+    u16,
+    std::thread::JoinHandle<attituded::feeder::FeedStats>,
+) {
+    let sensors = Sensors::new();
+    let port = free_port();
+    let daemon = Daemon::start(&config_for(&sensors, port), sensors.dir.path());
+    let sub = Subscriber::new(port, &format!("{PREFIX}/**"));
+    sub.wait_for(Duration::from_secs(15), "both ports open", |m: &[Msg]| {
+        m.iter().any(|m| {
+            m.key.ends_with("/status")
+                && m.json["imu"]["state"] == "open"
+                && m.json["compass"]["state"] == "open"
+        })
+    });
+    let (chunks, _) = simulate(SimConfig {
+        seed: 3,
+        duration_s,
+        ..SimConfig::default()
+    });
+    let feeder = feed_in_background(
+        chunks,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        speed,
+    );
+    (sensors, daemon, port, feeder)
+}
+
+fn monitor(port: u16) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_attituded"));
+    c.args([
+        "monitor",
+        "-e",
+        &format!("tcp/127.0.0.1:{port}"),
+        "--no-multicast-scouting",
+    ])
+    .env_remove("NO_COLOR")
+    .env_remove("RUST_LOG");
+    c
+}
+
+/// The text of the last screen drawn (after the last cursor-home), escapes and CRs removed.
+fn last_frame(bytes: &[u8]) -> String {
+    let text = String::from_utf8_lossy(bytes);
+    let frame = text.rsplit("\x1b[H").next().unwrap_or("");
+    strip_escapes(frame).replace('\r', "")
+}
+
+fn strip_escapes(s: &str) -> String {
+    let mut out = String::new();
+    let mut chars = s.chars();
+    while let Some(c) = chars.next() {
+        if c == '\x1b' {
+            if chars.next() == Some('[') {
+                for c in chars.by_ref() {
+                    if ('\x40'..='\x7e').contains(&c) {
+                        break;
+                    }
+                }
+            }
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+fn line<'a>(screen: &'a str, start: &str) -> Result<&'a str, String> {
+    screen
+        .lines()
+        .find(|l| l.starts_with(start))
+        .ok_or_else(|| format!("no line starting {start:?}"))
+}
+
+fn num(tok: Option<&str>) -> Result<f64, String> {
+    let t = tok.ok_or("missing number")?;
+    t.parse::<f64>().map_err(|e| format!("{t:?}: {e}"))
+}
+
+/// What a screen of a running, fed daemon must show.
+fn screen_is_live(s: &str) -> Result<(), String> {
+    if !s.contains("daemon: alive") {
+        return Err("daemon not alive".into());
+    }
+    for (angle, rate, bias) in [
+        ("roll", "p", "b_r"),
+        ("pitch", "q", "b_p"),
+        ("yaw", "r", "b_y"),
+    ] {
+        let t: Vec<&str> = line(s, angle)?.split_whitespace().collect();
+        num(t.get(1).copied())?;
+        num(t.get(2).copied())?;
+        if t.get(3) != Some(&rate) || t.get(5) != Some(&bias) {
+            return Err(format!("{angle} row: {t:?}"));
+        }
+        num(t.get(4).copied())?;
+        num(t.get(6).copied())?;
+        num(t.get(7).copied())?;
+    }
+    let att = line(s, "ATTITUDE")?;
+    if !att.contains("s ago") || att.contains("STALE") {
+        return Err(format!("attitude age: {att}"));
+    }
+    line(s, "GYRO BIAS")?;
+    line(s, "STATUS")?;
+    let imu: Vec<&str> = line(s, "imu ")?.split_whitespace().collect();
+    if imu.get(1) != Some(&"open") || num(imu.get(2).copied())? <= 0.0 {
+        return Err(format!("imu row: {imu:?}"));
+    }
+    let count: Vec<&str> = line(s, "attitude ")?.split_whitespace().collect();
+    if num(count.get(1).copied())? < 10.0 {
+        return Err(format!("attitude count: {count:?}"));
+    }
+    Ok(())
+}
+
+/// Kills the child if a test fails half-way.
+struct Reap(Option<Child>);
+
+impl Drop for Reap {
+    fn drop(&mut self) {
+        if let Some(c) = self.0.as_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+#[test]
+fn live_screen_on_a_terminal_quits_on_q_and_restores_the_terminal() {
+    let (_sensors, _daemon, port, _feeder) = rig(20.0, 4.0);
+    let pty = Pty::open().unwrap();
+    let slave: File = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(pty.path())
+        .unwrap();
+    // Pty::open leaves the slave raw; make it a terminal as a shell would have it.
+    let mut cooked = termios::tcgetattr(slave.as_fd()).unwrap();
+    cooked.local_flags |=
+        LocalFlags::ICANON | LocalFlags::ECHO | LocalFlags::ISIG | LocalFlags::IEXTEN;
+    cooked.output_flags |= OutputFlags::OPOST | OutputFlags::ONLCR;
+    cooked.input_flags |= InputFlags::ICRNL;
+    termios::tcsetattr(slave.as_fd(), SetArg::TCSANOW, &cooked).unwrap();
+
+    let screen: Arc<Mutex<Vec<u8>>> = Arc::default();
+    let mut master = pty.master().try_clone().unwrap();
+    let sink = screen.clone();
+    std::thread::spawn(move || {
+        let mut buf = [0u8; 8192];
+        while let Ok(n) = master.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            sink.lock().unwrap().extend_from_slice(&buf[..n]);
+        }
+    });
+    let child = monitor(port)
+        .stdin(Stdio::from(slave.try_clone().unwrap()))
+        .stdout(Stdio::from(slave.try_clone().unwrap()))
+        .stderr(Stdio::from(slave.try_clone().unwrap()))
+        .spawn()
+        .unwrap();
+    let mut child = Reap(Some(child));
+
+    let t0 = Instant::now();
+    let mut verdict = Err("no screen yet".to_string());
+    while t0.elapsed() < Duration::from_secs(15) {
+        verdict = screen_is_live(&last_frame(&screen.lock().unwrap()));
+        if verdict.is_ok() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let frame = last_frame(&screen.lock().unwrap());
+    if let Err(e) = verdict {
+        panic!("{e}; last screen:\n{frame}");
+    }
+    println!("{frame}");
+    // Raw mode while it runs: no echo, keys one at a time.
+    let during = termios::tcgetattr(slave.as_fd()).unwrap();
+    assert!(
+        !during
+            .local_flags
+            .intersects(LocalFlags::ICANON | LocalFlags::ECHO)
+    );
+
+    pty.master().write_all(b"q").unwrap();
+    let t_q = Instant::now();
+    let status = loop {
+        if let Some(st) = child.0.as_mut().unwrap().try_wait().unwrap() {
+            break st;
+        }
+        assert!(
+            t_q.elapsed() < Duration::from_secs(1),
+            "monitor still running 1 s after q"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    child.0 = None;
+    assert!(status.success(), "{status}");
+    let after = termios::tcgetattr(slave.as_fd()).unwrap();
+    assert_eq!(
+        after.local_flags, cooked.local_flags,
+        "local modes not restored"
+    );
+    assert_eq!(after.input_flags, cooked.input_flags);
+    std::thread::sleep(Duration::from_millis(100));
+    let bytes = screen.lock().unwrap().clone();
+    let tail = String::from_utf8_lossy(&bytes[bytes.len().saturating_sub(64)..]).to_string();
+    assert!(
+        tail.ends_with("\x1b[?25h\r\n"),
+        "cursor and newline at exit: {tail:?}"
+    );
+}
+
+#[test]
+fn once_prints_one_plain_snapshot_on_a_pipe() {
+    let (_sensors, _daemon, port, feeder) = rig(10.0, 5.0);
+    feeder.join().unwrap();
+    let t0 = Instant::now();
+    let out = monitor(port)
+        .arg("--once")
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}\n{text}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        t0.elapsed() < Duration::from_secs(4),
+        "took {:?}",
+        t0.elapsed()
+    );
+    assert!(!text.contains('\x1b'), "escapes on a pipe:\n{text}");
+    assert!(
+        text.contains(PREFIX) && text.contains("daemon: alive"),
+        "{text}"
+    );
+    // The latest values came from the daemon's queryable at once.
+    for start in ["ATTITUDE", "GYRO BIAS", "STATUS"] {
+        let l = line(&text, start).unwrap();
+        assert!(l.contains("s ago"), "{l}");
+    }
+    let roll: Vec<&str> = line(&text, "roll").unwrap().split_whitespace().collect();
+    num(roll.get(1).copied()).unwrap();
+    let imu: Vec<&str> = line(&text, "imu ").unwrap().split_whitespace().collect();
+    assert!(num(imu.get(2).copied()).unwrap() >= 9000.0, "{imu:?}");
+}
+
+#[test]
+fn once_without_a_daemon_says_so_and_fails() {
+    let out = monitor(free_port())
+        .args(["--once", "--timeout", "1"])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("nothing on umv/umv1/nav/** within 1.0 s"),
+        "{err}"
+    );
+}
