@@ -553,7 +553,12 @@ pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
             "{:<10}{:>9} {} {}   {}",
             t.name(),
             st.count,
-            opt(st.rate_hz, |v| format!("{v:.1}"), 8),
+            // A rate measured before the key went quiet is no longer its rate.
+            opt(
+                st.rate_hz.filter(|_| !state.stale(t, now)),
+                |v| format!("{v:.1}"),
+                8
+            ),
             opt(st.last_lag_s, |v| format!("{v:.3}"), 7),
             age_cell(state, t, now, colour),
         );
@@ -747,6 +752,15 @@ mod tests {
         assert!(!line("STATUS").contains("STALE"), "{screen}");
         assert!(!line("GYRO BIAS").contains("STALE"), "{screen}");
         assert!(line("telemetry").contains("none yet"), "{screen}");
+        s.stats[Topic::Attitude as usize].rate_hz = Some(100.0);
+        let quiet = render(&s, t1, false);
+        let cols: Vec<&str> = quiet
+            .lines()
+            .find(|l| l.starts_with("attitude "))
+            .unwrap()
+            .split_whitespace()
+            .collect();
+        assert_eq!(cols[2], "-", "the rate of a stale key: {cols:?}");
         // In colour the stale age is red.
         let coloured = render(&s, t1, true);
         assert!(coloured.contains("\x1b[1;31mSTALE 2.0 s ago"), "{coloured}");
