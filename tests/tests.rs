@@ -5,7 +5,8 @@
 //! - `cli`: the `simulate` and `replay` subcommands of the built binary;
 //! - `daemon`: the built daemon on pty sensors with a zenoh subscriber (`fixture` has the rig);
 //! - `notify`: systemd's READY=1 / WATCHDOG=1 protocol against a socket the test owns;
-//! - `record`: a recorded run replayed offline (identical) and through ptys.
+//! - `record`: a recorded run replayed offline (identical) and through ptys;
+//! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe.
 
 mod accuracy;
 mod cli;
@@ -13,5 +14,6 @@ mod common;
 mod daemon;
 mod faults;
 mod fixture;
+mod monitor;
 mod notify;
 mod record;
