@@ -7,7 +7,9 @@
 # into the certificate's subjectAltName, which the vehicle checks). Writes into OUTDIR:
 #   ca.pem, ca.key          the CA (keep ca.key offline; copy ca.pem to every vehicle)
 #   server.pem, server.key  the router's certificate and key (for /etc/zenoh/tls/)
-# Optionally, for mutual TLS, CLIENT=umv1 also makes client-umv1.pem/.key (common name umv1).
+#   NAME.pem, NAME.key      a client certificate with common name NAME for each NAME in
+#                           CLIENTS (default "umv1 shore"): the identities the router's ACL uses
+# Re-running keeps an existing CA and makes new server and client certificates.
 # The certificates are ECDSA P-256, valid for DAYS days (default 825).
 set -euo pipefail
 if [ $# -lt 2 ]; then
@@ -52,10 +54,11 @@ basicConstraints=CA:FALSE
 keyUsage=critical,digitalSignature
 extendedKeyUsage=serverAuth"
 
-if [ -n "${CLIENT:-}" ]; then
-  sign "client-$CLIENT" "$CLIENT" "basicConstraints=CA:FALSE
+clients=${CLIENTS-umv1 shore}
+for c in $clients; do
+  sign "$c" "$c" "basicConstraints=CA:FALSE
 keyUsage=critical,digitalSignature
 extendedKeyUsage=clientAuth"
-fi
-chmod 644 ca.pem server.pem
-echo "wrote $(pwd)/{ca.pem,ca.key,server.pem,server.key}${CLIENT:+ and client-$CLIENT.pem/.key}" >&2
+done
+chmod 644 ./*.pem
+echo "wrote in $(pwd): ca, server${clients:+, $clients} (.pem certificate, .key private key)" >&2
