@@ -4,6 +4,7 @@
 //! - `faults`: damaged byte streams and silent sensors;
 //! - `cli`: the `simulate` and `replay` subcommands of the built binary;
 //! - `daemon`: the built daemon on pty sensors with a zenoh subscriber (`fixture` has the rig).
+//! - `link`: the TLS telemetry link (config/zenoh): ACL, credentials, downsampling.
 
 mod accuracy;
 mod cli;
@@ -11,3 +12,4 @@ mod common;
 mod daemon;
 mod faults;
 mod fixture;
+mod link;
