@@ -1,9 +1,9 @@
 //! The secure telemetry link (config/zenoh): the committed shore-router.json5 run as an
 //! in-process zenoh router on a loopback TLS port, the built daemon connected to it with the
 //! committed vehicle-link.json5 (paths replaced), and shore and vehicle sessions with their
-//! client certificates (mutual TLS). Proves that sessions without the right certificates are refused, that
-//! the shore reads the vehicle's keys (subscribe, query, liveliness) with attitude downsampled,
-//! and that the ACL refuses a shore put or delete into the vehicle's prefix while a vehicle put
+//! client certificates (mutual TLS). Proves that sessions without the right certificates are
+//! refused, that the shore reads the vehicle's keys (subscribe, query, liveliness) with attitude
+//! downsampled, and that the ACL refuses a shore put or delete into the vehicle's prefix while a vehicle put
 //! on the same key passes.
 
 use std::path::{Path, PathBuf};
