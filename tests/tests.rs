@@ -6,7 +6,8 @@
 //! - `daemon`: the built daemon on pty sensors with a zenoh subscriber (`fixture` has the rig);
 //! - `notify`: systemd's READY=1 / WATCHDOG=1 protocol against a socket the test owns;
 //! - `record`: a recorded run replayed offline (identical) and through ptys;
-//! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe.
+//! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe;
+//! - `link`: the TLS telemetry link (config/zenoh): ACL, credentials, downsampling.
 
 mod accuracy;
 mod cli;
@@ -14,6 +15,7 @@ mod common;
 mod daemon;
 mod faults;
 mod fixture;
+mod link;
 mod monitor;
 mod notify;
 mod record;
