@@ -14,5 +14,6 @@ pub mod pipeline;
 pub mod protocol;
 pub mod pty;
 pub mod replay;
+pub mod report;
 pub mod settings;
 pub mod sim;
