@@ -28,6 +28,9 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Replay a capture offline through the parsers and the filter, as fast as possible.
     Replay(ReplayArgs),
+    /// Plot a capture's (or an estimates CSV's) bias estimates with ±σ bands, truth when
+    /// known, and the roll/pitch/yaw traces into one SVG or PNG.
+    Report(ReportArgs),
 }
 
 #[derive(Debug, Args)]
@@ -170,6 +173,24 @@ pub struct ReplayArgs {
     /// Estimate sampling rate for the CSV and the accuracy figures, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub sample_rate: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// Capture directory (replayed), or an estimates CSV from `replay --out`.
+    pub log: PathBuf,
+    /// Image to write: .svg or .png.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Settings TOML for the replay, as for `replay` (default: the capture's estimator.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Estimate sampling rate of the replay, Hz.
+    #[arg(long, default_value_t = 20.0)]
+    pub sample_rate: f64,
+    /// Figure title (default: names LOG).
+    #[arg(long)]
+    pub title: Option<String>,
 }
 
 fn parse_pair_f64(s: &str) -> Result<(f64, f64), String> {

@@ -14,6 +14,7 @@ fn main() -> ExitCode {
         cli::Command::Demo(a) => commands::demo::run(a),
         cli::Command::Simulate(a) => commands::simulate::run(a),
         cli::Command::Replay(a) => commands::replay::run(a),
+        cli::Command::Report(a) => commands::report::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
