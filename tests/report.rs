@@ -43,8 +43,11 @@ fn simulate(dir: &Path, seconds: u32) {
         .unwrap());
 }
 
-/// `(stroke, opacity, points)` of every `<polyline>` in an SVG written by plotters.
-fn polylines(svg: &str) -> Vec<(String, String, Vec<(f64, f64)>)> {
+/// A `<polyline>`'s stroke colour, opacity and points, px.
+type Polyline = (String, String, Vec<(f64, f64)>);
+
+/// Every `<polyline>` in an SVG written by plotters.
+fn polylines(svg: &str) -> Vec<Polyline> {
     let attr = |el: &str, name: &str| -> String {
         let key = format!(" {name}=\"");
         el.find(&key)
