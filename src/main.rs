@@ -15,6 +15,7 @@ fn main() -> ExitCode {
         cli::Command::Simulate(a) => commands::simulate::run(a),
         cli::Command::Replay(a) => commands::replay::run(a),
         cli::Command::Monitor(a) => commands::monitor::run(a),
+        cli::Command::Report(a) => commands::report::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

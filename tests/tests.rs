@@ -7,7 +7,8 @@
 //! - `notify`: systemd's READY=1 / WATCHDOG=1 protocol against a socket the test owns;
 //! - `record`: a recorded run replayed offline (identical) and through ptys;
 //! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe;
-//! - `link`: the TLS telemetry link (config/zenoh): ACL, credentials, downsampling.
+//! - `link`: the TLS telemetry link (config/zenoh): ACL, credentials, downsampling;
+//! - `report`: the `report` subcommand's figure (SVG/PNG) and its series.
 
 mod accuracy;
 mod cli;
@@ -19,3 +20,4 @@ mod link;
 mod monitor;
 mod notify;
 mod record;
+mod report;

@@ -3,5 +3,6 @@
 pub mod demo;
 pub mod monitor;
 pub mod replay;
+pub mod report;
 pub mod run;
 pub mod simulate;
