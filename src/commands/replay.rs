@@ -13,21 +13,31 @@ use attituded::settings::ReplaySettings;
 
 use crate::cli::ReplayArgs;
 
+/// The settings to replay `capture` (read from `dir`) with: `--config FILE` when given, else
+/// the capture's own estimator.toml, else the built-in defaults.
+pub fn capture_settings(
+    config: Option<&std::path::Path>,
+    capture: &Capture,
+    dir: &std::path::Path,
+) -> Result<ReplaySettings> {
+    Ok(match (config, &capture.estimator_toml) {
+        (Some(path), _) => {
+            let text =
+                std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+            ReplaySettings::parse(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+        }
+        (None, Some(text)) => ReplaySettings::parse(text)
+            .map_err(|e| anyhow::anyhow!("{}/estimator.toml: {e}", dir.display()))?,
+        (None, None) => ReplaySettings::default(),
+    })
+}
+
 pub fn run(args: &ReplayArgs) -> Result<()> {
     let capture = Capture::load(&args.dir)?;
     if args.pty {
         return run_pty(args, &capture);
     }
-    let settings = match (&args.config, &capture.estimator_toml) {
-        (Some(path), _) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("replay: {}", path.display()))?;
-            ReplaySettings::parse(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
-        }
-        (None, Some(text)) => ReplaySettings::parse(text)
-            .map_err(|e| anyhow::anyhow!("{}/estimator.toml: {e}", args.dir.display()))?,
-        (None, None) => ReplaySettings::default(),
-    };
+    let settings = capture_settings(args.config.as_deref(), &capture, &args.dir)?;
     let pipeline = Pipeline::new(
         settings.imu_format,
         settings.compass_correction(),

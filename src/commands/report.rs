@@ -13,7 +13,6 @@ use attituded::capture::Capture;
 use attituded::pipeline::Pipeline;
 use attituded::replay;
 use attituded::report::{self, Figure, Format, Sample};
-use attituded::settings::ReplaySettings;
 use attituded::sim::TruthRow;
 
 use crate::cli::ReportArgs;
@@ -68,16 +67,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
 fn load_capture(args: &ReportArgs) -> Result<(Vec<Sample>, Vec<TruthRow>)> {
     let dir: &Path = &args.log;
     let capture = Capture::load(dir)?;
-    let settings = match (&args.config, &capture.estimator_toml) {
-        (Some(path), _) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("report: {}", path.display()))?;
-            ReplaySettings::parse(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
-        }
-        (None, Some(text)) => ReplaySettings::parse(text)
-            .map_err(|e| anyhow::anyhow!("{}/estimator.toml: {e}", dir.display()))?,
-        (None, None) => ReplaySettings::default(),
-    };
+    let settings = super::replay::capture_settings(args.config.as_deref(), &capture, dir)?;
     let pipeline = Pipeline::new(
         settings.imu_format,
         settings.compass_correction(),

@@ -315,8 +315,7 @@ impl Ekf {
         gate_chi2: f64,
     ) -> UpdateOutcome {
         let w = gyro_rps - self.bias;
-        let e = model::euler_rate_matrix(&self.trig);
-        let j = model::euler_rate_jacobian(&self.trig, &w);
+        let (e, j) = model::euler_rate_matrix_and_jacobian(&self.trig, &w);
         let e_row = e.row(2).transpose();
         let yaw_rate = e_row.dot(&w);
         // h = ψ − τ ψ'(φ, θ, b)

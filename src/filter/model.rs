@@ -57,11 +57,15 @@ impl Trig {
     }
 }
 
-/// Euler-rate matrix E(φ, θ) of SPEC §2.2: (φ', θ', ψ')ᵀ = E ω.
+/// sec θ and tan θ.
 #[inline]
-pub fn euler_rate_matrix(t: &Trig) -> Matrix3<f64> {
+fn sec_tan(t: &Trig) -> (f64, f64) {
     let sec = 1.0 / t.cos_pitch;
-    let tan = t.sin_pitch * sec;
+    (sec, t.sin_pitch * sec)
+}
+
+#[inline]
+fn rate_matrix(t: &Trig, sec: f64, tan: f64) -> Matrix3<f64> {
     Matrix3::new(
         1.0,
         t.sin_roll * tan,
@@ -75,11 +79,8 @@ pub fn euler_rate_matrix(t: &Trig) -> Matrix3<f64> {
     )
 }
 
-/// ∂(E ω)/∂(φ, θ, ψ): the attitude block of the process Jacobian (third column is zero).
 #[inline]
-pub fn euler_rate_jacobian(t: &Trig, w: &Vector3<f64>) -> Matrix3<f64> {
-    let sec = 1.0 / t.cos_pitch;
-    let tan = t.sin_pitch * sec;
+fn rate_jacobian(t: &Trig, w: &Vector3<f64>, sec: f64, tan: f64) -> Matrix3<f64> {
     // a = cosφ ω2 − sinφ ω3, b = sinφ ω2 + cosφ ω3
     let a = t.cos_roll * w.y - t.sin_roll * w.z;
     let b = t.sin_roll * w.y + t.cos_roll * w.z;
@@ -96,36 +97,25 @@ pub fn euler_rate_jacobian(t: &Trig, w: &Vector3<f64>) -> Matrix3<f64> {
     )
 }
 
+/// Euler-rate matrix E(φ, θ) of SPEC §2.2: (φ', θ', ψ')ᵀ = E ω.
+#[inline]
+pub fn euler_rate_matrix(t: &Trig) -> Matrix3<f64> {
+    let (sec, tan) = sec_tan(t);
+    rate_matrix(t, sec, tan)
+}
+
+/// ∂(E ω)/∂(φ, θ, ψ): the attitude block of the process Jacobian (third column is zero).
+#[inline]
+pub fn euler_rate_jacobian(t: &Trig, w: &Vector3<f64>) -> Matrix3<f64> {
+    let (sec, tan) = sec_tan(t);
+    rate_jacobian(t, w, sec, tan)
+}
+
 /// `euler_rate_matrix` and `euler_rate_jacobian` together, sharing sec θ and tan θ.
 #[inline]
 pub fn euler_rate_matrix_and_jacobian(t: &Trig, w: &Vector3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
-    let sec = 1.0 / t.cos_pitch;
-    let tan = t.sin_pitch * sec;
-    let a = t.cos_roll * w.y - t.sin_roll * w.z;
-    let b = t.sin_roll * w.y + t.cos_roll * w.z;
-    let e = Matrix3::new(
-        1.0,
-        t.sin_roll * tan,
-        t.cos_roll * tan,
-        0.0,
-        t.cos_roll,
-        -t.sin_roll,
-        0.0,
-        t.sin_roll * sec,
-        t.cos_roll * sec,
-    );
-    let j = Matrix3::new(
-        a * tan,
-        b * sec * sec,
-        0.0,
-        -b,
-        0.0,
-        0.0,
-        a * sec,
-        b * tan * sec,
-        0.0,
-    );
-    (e, j)
+    let (sec, tan) = sec_tan(t);
+    (rate_matrix(t, sec, tan), rate_jacobian(t, w, sec, tan))
 }
 
 /// Predicted specific force of SPEC §2.3 for a vehicle at rest in gravity `g` (m/s²).
