@@ -12,14 +12,6 @@ use crate::fixture::{
 
 const PREFIX: &str = "umv/umv1/nav";
 
-fn ports_open(msgs: &[Msg]) -> bool {
-    msgs.iter().any(|m| {
-        m.key.ends_with("/status")
-            && m.json["imu"]["state"] == "open"
-            && m.json["compass"]["state"] == "open"
-    })
-}
-
 fn has_fields(v: &Value, fields: &[&str]) -> Result<(), String> {
     for f in fields {
         if v.get(*f).is_none() {
@@ -46,11 +38,7 @@ fn rig() -> (Sensors, Daemon, Subscriber) {
     let cfg = config_for(&sensors, port);
     let daemon = Daemon::start(&cfg, sensors.dir.path());
     let sub = Subscriber::new(port, &format!("{PREFIX}/**"));
-    sub.wait_for(
-        Duration::from_secs(15),
-        "both ports open in status",
-        ports_open,
-    );
+    sub.wait_ports_open();
     (sensors, daemon, sub)
 }
 

@@ -256,6 +256,18 @@ impl Subscriber {
         panic!("timed out after {timeout:?} waiting for {what}");
     }
 
+    /// Waits until a status message shows both serial ports open (feed only then: the
+    /// daemon's open flushes what was written before, and a silent IMU is reopened after 1 s).
+    pub fn wait_ports_open(&self) {
+        self.wait_for(Duration::from_secs(15), "both ports open in status", |m| {
+            m.iter().any(|m| {
+                m.key.ends_with("/status")
+                    && m.json["imu"]["state"] == "open"
+                    && m.json["compass"]["state"] == "open"
+            })
+        });
+    }
+
     /// A zenoh `get` on `selector`: the replies' keys and payloads.
     pub fn get(&self, selector: &str) -> Vec<(String, Value, String)> {
         self.rt.block_on(async {

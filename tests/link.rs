@@ -315,13 +315,7 @@ fn tls_link_refuses_strangers_and_shore_writes_and_downsamples_attitude() {
     let on_boat = Subscriber::new(local_port, &format!("{PREFIX}/**"));
 
     // Feed as soon as both ports are open (an IMU silent for 1 s is reopened).
-    on_boat.wait_for(Duration::from_secs(15), "both ports open", |m| {
-        m.iter().any(|m| {
-            m.key.ends_with("/status")
-                && m.json["imu"]["state"] == "open"
-                && m.json["compass"]["state"] == "open"
-        })
-    });
+    on_boat.wait_ports_open();
     // 1. 20 s of IMU time at 2x real time: 100 Hz on the boat, <= 2 Hz over the link.
     let (chunks, _) = simulate(SimConfig {
         seed: 21,

@@ -14,7 +14,7 @@ use attituded::sim::SimConfig;
 use nix::sys::termios::{self, InputFlags, LocalFlags, OutputFlags, SetArg};
 
 use crate::fixture::{
-    Daemon, Msg, Sensors, Subscriber, config_for, feed_in_background, free_port, simulate,
+    Daemon, Sensors, Subscriber, config_for, feed_in_background, free_port, simulate,
 };
 
 const PREFIX: &str = "umv/umv1/nav";
@@ -34,13 +34,7 @@ fn rig(
     let port = free_port();
     let daemon = Daemon::start(&config_for(&sensors, port), sensors.dir.path());
     let sub = Subscriber::new(port, &format!("{PREFIX}/**"));
-    sub.wait_for(Duration::from_secs(15), "both ports open", |m: &[Msg]| {
-        m.iter().any(|m| {
-            m.key.ends_with("/status")
-                && m.json["imu"]["state"] == "open"
-                && m.json["compass"]["state"] == "open"
-        })
-    });
+    sub.wait_ports_open();
     let (chunks, _) = simulate(SimConfig {
         seed: 3,
         duration_s,

@@ -26,13 +26,7 @@ fn recorded_run_replays_to_identical_estimates_and_drives_a_pty_replay() {
     cfg.record.dir = Some(rec.clone());
     let mut daemon = Daemon::start(&cfg, sensors.dir.path());
     let sub = Subscriber::new(port, &format!("{PREFIX}/**"));
-    sub.wait_for(Duration::from_secs(15), "ports open", |m| {
-        m.iter().any(|m| {
-            m.key.ends_with("/status")
-                && m.json["imu"]["state"] == "open"
-                && m.json["compass"]["state"] == "open"
-        })
-    });
+    sub.wait_ports_open();
     let (chunks, _) = simulate(SimConfig {
         seed: 31,
         duration_s: 30.0,
