@@ -284,6 +284,10 @@ fn same_estimates_at_one_and_five_times_real_time() {
     // arrived, which can move by a read's worth of frames between runs.
     for t in [20.0, 30.0, 40.0] {
         let (a, b) = (bias_at(&runs[0], t), bias_at(&runs[1], t));
+        println!(
+            "1x vs 5x at {t} s: bias differences {:?} deg/s",
+            [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+        );
         for i in 0..3 {
             assert!(
                 (a[i] - b[i]).abs() < 0.002,
@@ -311,6 +315,10 @@ fn same_estimates_at_one_and_five_times_real_time() {
         .iter()
         .map(|k| (a1[k] - a5[k]).abs())
         .fold(0.0f64, f64::max);
+    println!(
+        "1x vs 5x: worst roll difference {worst:.6} deg over {} samples",
+        common.len()
+    );
     assert!(
         worst < 0.05,
         "roll differs by {worst} deg between 1x and 5x"

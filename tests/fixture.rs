@@ -13,10 +13,19 @@ use attituded::daemon::config::Config;
 use attituded::pty::{self, Pty};
 use serde_json::Value;
 
-/// A free TCP port on 127.0.0.1.
+/// A free TCP port on 127.0.0.1, never the same twice in this test process (the kernel may
+/// hand a just-released ephemeral port out again, and tests run in parallel).
 pub fn free_port() -> u16 {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    l.local_addr().unwrap().port()
+    static GIVEN: Mutex<Vec<u16>> = Mutex::new(Vec::new());
+    let mut given = GIVEN.lock().unwrap();
+    loop {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = l.local_addr().unwrap().port();
+        if !given.contains(&port) {
+            given.push(port);
+            return port;
+        }
+    }
 }
 
 /// Two pty sensors linked as `dir/imu` and `dir/compass`.
