@@ -118,6 +118,9 @@ fn recorded_run_replays_to_identical_estimates_and_drives_a_pty_replay() {
     cfg2.imu.port = links.path().join("imu");
     cfg2.compass.port = links.path().join("compass");
     cfg2.zenoh.listen = vec![format!("tcp/127.0.0.1:{port2}")];
+    // The feed starts after --start-after: do not reopen (and flush) a port silent till then.
+    cfg2.imu.silence_timeout_s = 30.0;
+    cfg2.compass.silence_timeout_s = 30.0;
     let second = Daemon::start(&cfg2, links.path());
     let sub2 = Subscriber::new(port2, &format!("{PREFIX}/gyro_bias"));
     sub2.wait_for(
@@ -129,14 +132,38 @@ fn recorded_run_replays_to_identical_estimates_and_drives_a_pty_replay() {
         },
     );
     assert!(feeder.wait().unwrap().success());
-    let live_bias = sub.of("/gyro_bias").last().unwrap().json["bias_dps"].clone();
-    let replayed = sub2.of("/gyro_bias").last().unwrap().json["bias_dps"].clone();
+    // Compare at the same IMU time: the last gyro_bias both runs published.
+    let bias_at = |msgs: &[crate::fixture::Msg], t: f64| {
+        msgs.iter()
+            .find(|m| (m.json["imu_time_s"].as_f64().unwrap() - t).abs() < 1e-6)
+            .map(|m| m.json["bias_dps"].clone())
+    };
+    let replayed_all = sub2.of("/gyro_bias");
+    let live_all = sub.of("/gyro_bias");
+    let t = replayed_all
+        .iter()
+        .rev()
+        .map(|m| m.json["imu_time_s"].as_f64().unwrap())
+        .find(|t| bias_at(&live_all, *t).is_some())
+        .expect("a gyro_bias time common to both runs");
+    assert!(t >= 28.0, "last common gyro_bias time {t}");
+    let (live_bias, replayed) = (
+        bias_at(&live_all, t).unwrap(),
+        bias_at(&replayed_all, t).unwrap(),
+    );
     for i in 0..3 {
         let (a, b) = (
             live_bias[i].as_f64().unwrap(),
             replayed[i].as_f64().unwrap(),
         );
-        assert!((a - b).abs() < 0.01, "axis {i}: live {a} pty replay {b}");
+        println!(
+            "pty replay minus live, axis {i} at {t} s: {:+.6} deg/s",
+            b - a
+        );
+        assert!(
+            (a - b).abs() < 0.001,
+            "axis {i} at {t} s: live {a} pty replay {b}"
+        );
     }
     drop(second);
 }
