@@ -11,11 +11,20 @@
 //!
 //! A host gap is only evidence of lost frames if the sensor then carries on at its own pace:
 //! after a reader or writer stall the queued frames come in a burst. So a suspected wrap is
-//! confirmed only when the next `CONFIRM_FRAMES` frames take at least half their nominal time;
-//! a burst discards it. Until then (32 ms at 1 kHz) those frames carry the unwrapped time.
+//! confirmed only when the next `CONFIRM_FRAMES` frames take about their nominal time
+//! (`CONFIRM_PACE`); a burst or a further stall discards it. Until then (64 ms at 1 kHz) those
+//! frames carry the unwrapped time. And a stream that has been arriving faster than real time
+//! (a replay at 5×, `MAX_REAL_TIME_PACE`) never has wraps inferred at all.
 
 /// Frames watched after a suspected wrap before it is confirmed or discarded.
-pub const CONFIRM_FRAMES: u64 = 32;
+pub const CONFIRM_FRAMES: u64 = 64;
+/// A suspected wrap is confirmed when the watched frames' host time is within this factor of
+/// their nominal time (a burst is faster, a stalled reader slower).
+pub const CONFIRM_PACE: (f64, f64) = (0.5, 2.0);
+/// Window over which the stream's pace (IMU time per host time) is measured, s of host time.
+pub const PACE_WINDOW_S: f64 = 2.0;
+/// A stream arriving faster than this many times real time is a replay: no wrap inference.
+pub const MAX_REAL_TIME_PACE: f64 = 1.5;
 
 /// A wrap count the host clock suggested, awaiting confirmation.
 #[derive(Clone, Copy, Debug)]
@@ -44,6 +53,10 @@ pub struct ImuClock {
     last_seq: Option<u8>,
     last_host_s: f64,
     suspect: Option<Suspect>,
+    /// Start of the current pace window: (host s, ticks).
+    pace_ref: (f64, u64),
+    /// IMU seconds per host second over the last full window (1 until measured).
+    pace: f64,
     /// Gap events (a jump of more than one frame).
     pub gaps: u64,
     /// Frames lost inside those gaps.
@@ -60,6 +73,8 @@ impl ImuClock {
             last_seq: None,
             last_host_s: 0.0,
             suspect: None,
+            pace_ref: (0.0, 0),
+            pace: 1.0,
             gaps: 0,
             lost_frames: 0,
             duplicates: 0,
@@ -82,6 +97,7 @@ impl ImuClock {
         let Some(last) = self.last_seq else {
             self.last_seq = Some(seq);
             self.last_host_s = host_s;
+            self.pace_ref = (host_s, 0);
             return Some(ClockStep {
                 ticks: 0,
                 imu_time_s: 0.0,
@@ -96,8 +112,8 @@ impl ImuClock {
         if let Some(s) = self.suspect.as_mut() {
             s.frames += d;
             if s.frames >= CONFIRM_FRAMES {
-                let paced_ticks = (host_s - s.host_s) * self.rate_hz;
-                if paced_ticks >= 0.5 * s.frames as f64 {
+                let ratio = (host_s - s.host_s) * self.rate_hz / s.frames as f64;
+                if (CONFIRM_PACE.0..=CONFIRM_PACE.1).contains(&ratio) {
                     confirmed = 128 * s.wraps;
                     self.lost_frames += confirmed;
                     if !s.counted {
@@ -106,7 +122,11 @@ impl ImuClock {
                 }
                 self.suspect = None;
             }
-        } else if trust_host && excess.is_finite() && excess > 64.0 {
+        } else if trust_host
+            && self.pace <= MAX_REAL_TIME_PACE
+            && excess.is_finite()
+            && excess > 64.0
+        {
             let wraps = ((excess + 64.0) / 128.0).floor() as u64;
             if d == 0 {
                 // A repeated counter after a long silence is exactly 128·k frames lost, not a
@@ -131,6 +151,11 @@ impl ImuClock {
         }
         self.ticks += step + confirmed;
         self.last_seq = Some(seq);
+        let window = host_s - self.pace_ref.0;
+        if window >= PACE_WINDOW_S {
+            self.pace = (self.ticks - self.pace_ref.1) as f64 / self.rate_hz / window;
+            self.pace_ref = (host_s, self.ticks);
+        }
         Some(ClockStep {
             ticks: step + confirmed,
             imu_time_s: self.ticks as f64 / self.rate_hz,
@@ -167,9 +192,9 @@ mod tests {
         for lost in [1u64, 5, 127, 128, 129, 300, 1000] {
             let mut frames: Vec<_> = (0..200).map(|k| (k, k as f64 / 1000.0)).collect();
             let resume = 200 + lost;
-            frames.extend((resume..resume + 50).map(|k| (k, k as f64 / 1000.0 + 0.0004)));
+            frames.extend((resume..resume + 100).map(|k| (k, k as f64 / 1000.0 + 0.0004)));
             let (c, _) = run(&frames, 1000.0);
-            assert_eq!(c.ticks(), resume + 49, "lost {lost}");
+            assert_eq!(c.ticks(), resume + 99, "lost {lost}");
             assert_eq!(c.lost_frames, lost, "lost {lost}");
             assert_eq!(c.gaps, 1);
         }
@@ -215,6 +240,17 @@ mod tests {
         // A trusted frame right after is measured from the untrusted one, not from before.
         let s = c.on_frame(2, 0.501, true).unwrap();
         assert_eq!(s.ticks, 1);
+    }
+
+    #[test]
+    fn a_fast_replay_never_infers_wraps_even_after_a_long_writer_stall() {
+        // 5× real time for 3 s of host time, a 200 ms writer stall, then real-time-looking
+        // arrival for a while: still counted frame by frame.
+        let mut frames: Vec<_> = (0..15_000u64).map(|k| (k, k as f64 * 0.0002)).collect();
+        frames.extend((15_000..15_200u64).map(|k| (k, 3.2 + (k - 15_000) as f64 * 0.001)));
+        let (c, _) = run(&frames, 1000.0);
+        assert_eq!(c.gaps, 0);
+        assert_eq!(c.ticks(), 15_199);
     }
 
     #[test]
