@@ -11,6 +11,9 @@ use crate::protocol::kvh::{FrameError, ImuFormat, ImuFrame, KvhFramer};
 /// used to detect sensor outages, s.
 pub const BACKLOG_S: f64 = 0.05;
 
+/// Headings held for their IMU frame at most (a silent IMU must not grow the queue).
+pub const MAX_PENDING_HEADINGS: usize = 16;
+
 /// What a push produced, one at a time.
 pub enum Event<'a> {
     /// An IMU frame went through the estimator (which the callback may read).
@@ -26,6 +29,10 @@ pub struct Pipeline {
     pub estimator: Estimator,
     /// Frames of the chunk being processed (reused buffer).
     frames: Vec<Result<ImuFrame, FrameError>>,
+    /// Headings waiting for the IMU frame they arrived after: (host arrival s, true heading deg).
+    pending_headings: std::collections::VecDeque<(f64, f64)>,
+    /// Host stamp of the latest IMU frame processed.
+    last_imu_stamp_s: f64,
 }
 
 impl Pipeline {
@@ -35,6 +42,8 @@ impl Pipeline {
             compass: CompassReader::new(correction),
             estimator: Estimator::new(cfg),
             frames: Vec::new(),
+            pending_headings: std::collections::VecDeque::new(),
+            last_imu_stamp_s: f64::NEG_INFINITY,
         }
     }
 
@@ -57,6 +66,15 @@ impl Pipeline {
                 Ok(frame) => {
                     after -= 1;
                     let stamp = arrival_s - after as f64 * period;
+                    // Headings that arrived before this frame belong to the frame before it.
+                    while let Some(&(h_arrival, heading)) = self.pending_headings.front() {
+                        if h_arrival >= stamp {
+                            break;
+                        }
+                        self.pending_headings.pop_front();
+                        self.estimator.on_heading(heading);
+                    }
+                    self.last_imu_stamp_s = stamp;
                     if self
                         .estimator
                         .on_imu_stamped(&frame, stamp, trust)
@@ -70,11 +88,27 @@ impl Pipeline {
         }
     }
 
-    /// Compass port bytes; each heading is tied to the IMU time at which it arrived.
-    pub fn compass_bytes(&mut self, bytes: &[u8], mut on: impl FnMut(Event<'_>)) {
-        let est = &mut self.estimator;
+    /// Compass port bytes that arrived at `arrival_s` (host monotonic seconds). Each heading is
+    /// tied to the IMU time at which it arrived (SPEC §5): it is applied just after the last IMU
+    /// frame stamped before it, so an IMU read that is still queued behind the compass line does
+    /// not move it, whatever the interleaving of the two ports' reads.
+    pub fn compass_bytes(&mut self, bytes: &[u8], arrival_s: f64, mut on: impl FnMut(Event<'_>)) {
+        let (est, pending, last) = (
+            &mut self.estimator,
+            &mut self.pending_headings,
+            self.last_imu_stamp_s,
+        );
         self.compass.push(bytes, |r| match r {
-            Ok(h) => est.on_heading(h.true_deg),
+            // The IMU is already past this line's arrival: this is its frame.
+            Ok(h) if arrival_s < last && pending.is_empty() => est.on_heading(h.true_deg),
+            Ok(h) => {
+                if pending.len() >= MAX_PENDING_HEADINGS {
+                    if let Some((_, old)) = pending.pop_front() {
+                        est.on_heading(old);
+                    }
+                }
+                pending.push_back((arrival_s, h.true_deg));
+            }
             Err(e) => on(Event::CompassError(e)),
         });
     }

@@ -56,7 +56,7 @@ pub fn run(capture: &Capture, mut pipeline: Pipeline, sample_rate_hz: f64) -> Re
                 Event::ImuError(_) => imu_errors += 1,
                 Event::CompassError(_) => compass_errors += 1,
             }),
-            Port::Compass => pipeline.compass_bytes(bytes, |e| {
+            Port::Compass => pipeline.compass_bytes(bytes, row.t_s, |e| {
                 if let Event::CompassError(_) = e {
                     compass_errors += 1;
                 }

@@ -218,7 +218,7 @@ impl FilterThread {
             }),
             Port::Compass => {
                 let before = pipeline.compass.stats().sentences;
-                pipeline.compass_bytes(&chunk.bytes, |ev| {
+                pipeline.compass_bytes(&chunk.bytes, chunk.mono_s, |ev| {
                     if let Event::CompassError(e) = ev {
                         if let Some(held) = c.compass_errors.allow(Instant::now()) {
                             tracing::warn!(
