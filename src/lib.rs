@@ -18,3 +18,4 @@ pub mod replay;
 pub mod report;
 pub mod settings;
 pub mod sim;
+pub mod validate;

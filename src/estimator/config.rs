@@ -105,10 +105,8 @@ impl EstimatorConfig {
             ("compass_timeout_s", self.compass_timeout_s),
             ("accel_timeout_s", self.accel_timeout_s),
         ];
-        for (k, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(bad(k, v, "must be finite and > 0"));
-            }
+        if let Some((k, v)) = crate::validate::first_not_positive(&positive) {
+            return Err(bad(k, v, "must be finite and > 0"));
         }
         if !(self.compass_latency_s.is_finite() && (0.0..=2.0).contains(&self.compass_latency_s)) {
             return Err(bad(

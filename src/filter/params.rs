@@ -84,14 +84,12 @@ impl NoiseParams {
             ("init_yaw_std_deg", self.init_yaw_std_deg),
             ("init_bias_std_dps", self.init_bias_std_dps),
         ];
-        for (name, value) in positive {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(NoiseParamError {
-                    name,
-                    value,
-                    rule: "finite and > 0",
-                });
-            }
+        if let Some((name, value)) = crate::validate::first_not_positive(&positive) {
+            return Err(NoiseParamError {
+                name,
+                value,
+                rule: "finite and > 0",
+            });
         }
         let non_negative = [
             ("gyro_bias_rw_dps_rt_s", self.gyro_bias_rw_dps_rt_s),
@@ -101,14 +99,12 @@ impl NoiseParams {
                 self.accel_rate_gain_mps2_per_rps,
             ),
         ];
-        for (name, value) in non_negative {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(NoiseParamError {
-                    name,
-                    value,
-                    rule: "finite and >= 0",
-                });
-            }
+        if let Some((name, value)) = crate::validate::first_negative(&non_negative) {
+            return Err(NoiseParamError {
+                name,
+                value,
+                rule: "finite and >= 0",
+            });
         }
         Ok(())
     }

@@ -119,10 +119,8 @@ impl SimConfig {
             ("truth_rate_hz", self.truth_rate_hz),
             ("gravity_mps2", self.gravity_mps2),
         ];
-        for (name, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} = {v}: must be finite and > 0"));
-            }
+        if let Some((name, v)) = crate::validate::first_not_positive(&positive) {
+            return Err(format!("{name} = {v}: must be finite and > 0"));
         }
         if self.imu_baud == 0 {
             return Err("imu_baud = 0: must be > 0".into());
