@@ -120,31 +120,31 @@ impl Default for CompassSection {
     }
 }
 
+/// The serial line settings of a section that has the seven serial keys (`[imu]`,
+/// `[compass]`: serde cannot flatten a shared struct and still reject unknown keys).
+macro_rules! serial_config {
+    ($s:expr) => {
+        SerialConfig {
+            port: $s.port.clone(),
+            baud: $s.baud,
+            parity: $s.parity,
+            data_bits: $s.data_bits,
+            stop_bits: $s.stop_bits,
+            silence_timeout_s: $s.silence_timeout_s,
+            reopen_interval_s: $s.reopen_interval_s,
+        }
+    };
+}
+
 impl ImuSection {
     pub fn serial(&self) -> SerialConfig {
-        SerialConfig {
-            port: self.port.clone(),
-            baud: self.baud,
-            parity: self.parity,
-            data_bits: self.data_bits,
-            stop_bits: self.stop_bits,
-            silence_timeout_s: self.silence_timeout_s,
-            reopen_interval_s: self.reopen_interval_s,
-        }
+        serial_config!(self)
     }
 }
 
 impl CompassSection {
     pub fn serial(&self) -> SerialConfig {
-        SerialConfig {
-            port: self.port.clone(),
-            baud: self.baud,
-            parity: self.parity,
-            data_bits: self.data_bits,
-            stop_bits: self.stop_bits,
-            silence_timeout_s: self.silence_timeout_s,
-            reopen_interval_s: self.reopen_interval_s,
-        }
+        serial_config!(self)
     }
 
     pub fn correction(&self) -> CompassCorrection {
