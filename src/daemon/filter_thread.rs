@@ -68,6 +68,8 @@ struct Counters {
     imu_frames_at_status: u64,
     headings_at_status: u64,
     status_mono: f64,
+    /// Re-initialisations already logged.
+    reinits_logged: u64,
     imu_errors: RateLimit,
     compass_errors: RateLimit,
     publish_errors: RateLimit,
@@ -113,6 +115,7 @@ impl FilterThread {
             imu_frames_at_status: 0,
             headings_at_status: 0,
             status_mono: 0.0,
+            reinits_logged: 0,
             imu_errors: RateLimit::default(),
             compass_errors: RateLimit::default(),
             publish_errors: RateLimit::default(),
@@ -201,6 +204,7 @@ impl FilterThread {
             Port::Imu => pipeline.imu_bytes(&chunk.bytes, chunk.mono_s, |ev| match ev {
                 Event::Frame(est) => {
                     c.last_imu_mono = Some(chunk.mono_s);
+                    log_reinit(est, c);
                     if let Some(w) = watchdog.as_mut() {
                         w(chunk.mono_s);
                     }
@@ -293,6 +297,10 @@ impl FilterThread {
                 compass_updates: stats.compass_updates,
                 compass_rejected: stats.compass_rejected,
                 reinitializations: stats.reinitializations,
+                numerical_reinitializations: stats.numerical_reinitializations,
+                carried_bias_starts: stats.carried_bias_starts,
+                warm_starts: stats.warm_starts,
+                warm_start_rejected: stats.warm_start_rejected,
                 gyro_invalid_frames: stats.gyro_invalid_frames,
                 accel_invalid_frames: stats.accel_invalid_frames,
             },
@@ -306,6 +314,28 @@ impl FilterThread {
         c.headings_at_status = cs.sentences;
         c.status_mono = now;
         publish(&self.publishers, Which::Status, &msg, c);
+    }
+}
+
+/// Logs a re-initialisation once, with the state that caused it (at most one a frame).
+fn log_reinit(est: &crate::estimator::Estimator, c: &mut Counters) {
+    let n = est.stats().reinitializations;
+    if n == c.reinits_logged {
+        return;
+    }
+    c.reinits_logged = n;
+    if let Some(r) = est.last_reinit() {
+        let what = match r.cause {
+            crate::estimator::ReinitCause::PitchGuard => "pitch past the guard",
+            crate::estimator::ReinitCause::Numerical => "numerical fault (a defect: please report)",
+        };
+        tracing::warn!(
+            "filter re-initialised at imu_time {:.3} s: {what}; attitude {:?} deg, bias {:?} deg/s, P diagonal {:?}",
+            r.imu_time_s,
+            r.attitude_deg,
+            r.bias_dps,
+            r.covariance_diagonal
+        );
     }
 }
 

@@ -90,6 +90,14 @@ pub struct FilterStatusMsg {
     pub compass_updates: u64,
     pub compass_rejected: u64,
     pub reinitializations: u64,
+    /// Re-initialisations for a numerical reason (never expected: each is logged).
+    pub numerical_reinitializations: u64,
+    /// Filters started from the bias carried across a re-initialisation.
+    pub carried_bias_starts: u64,
+    /// Filters started from the state file's bias.
+    pub warm_starts: u64,
+    /// Warm or carried biases the data contradicted (the filter then started cold).
+    pub warm_start_rejected: u64,
     pub gyro_invalid_frames: u64,
     pub accel_invalid_frames: u64,
 }

@@ -55,6 +55,9 @@ pub struct EstimatorConfig {
     pub accel_timeout_s: f64,
     /// Re-initialise when |pitch| exceeds this, deg (Euler singularity guard).
     pub max_pitch_deg: f64,
+    /// σ added (root-sum-square) to a bias carried across a re-initialisation, deg/s: what
+    /// the event that lost the attitude may have done to the bias estimate too.
+    pub reinit_bias_allowance_dps: f64,
     pub noise: NoiseParams,
 }
 
@@ -75,6 +78,7 @@ impl Default for EstimatorConfig {
             compass_timeout_s: 5.0,
             accel_timeout_s: 5.0,
             max_pitch_deg: 80.0,
+            reinit_bias_allowance_dps: 0.01,
             noise: NoiseParams::default(),
         }
     }
@@ -104,6 +108,7 @@ impl EstimatorConfig {
             ("converged_bias_std_dps", self.converged_bias_std_dps),
             ("compass_timeout_s", self.compass_timeout_s),
             ("accel_timeout_s", self.accel_timeout_s),
+            ("reinit_bias_allowance_dps", self.reinit_bias_allowance_dps),
         ];
         if let Some((k, v)) = crate::validate::first_not_positive(&positive) {
             return Err(bad(k, v, "must be finite and > 0"));

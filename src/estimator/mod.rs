@@ -6,6 +6,7 @@
 //! (`compensation`), adaptive accelerometer noise, χ² gating, start-up, the pitch guard and
 //! the published status. It reads no clock: every call carries the host arrival time.
 
+pub mod bias_memory;
 pub mod clock;
 pub mod compensation;
 pub mod config;
@@ -19,6 +20,8 @@ use crate::filter::model::STANDARD_GRAVITY;
 use crate::filter::status::{self, ConvergenceTracker};
 use crate::filter::{Ekf, FilterStatus, UpdateOutcome};
 use crate::protocol::kvh::ImuFrame;
+pub use bias_memory::BiasBelief;
+use bias_memory::BiasMemory;
 use clock::ImuClock;
 use compensation::{LowPass, lever_arm_accel, turn_accel};
 pub use config::EstimatorConfig;
@@ -55,6 +58,36 @@ pub struct EstimatorStats {
     pub compass_rejected: u64,
     pub compass_forced: u64,
     pub reinitializations: u64,
+    /// Re-initialisations because the filter's state or covariance stopped being a valid
+    /// one (non-finite, or a variance ≤ 0): never expected; each is a defect to report.
+    pub numerical_reinitializations: u64,
+    /// Filters started from a bias carried across a re-initialisation.
+    pub carried_bias_starts: u64,
+    /// Filters started from a bias handed in by `warm_start` (the daemon's state file).
+    pub warm_starts: u64,
+    /// Warm or carried biases that the data then contradicted: the filter started cold.
+    pub warm_start_rejected: u64,
+}
+
+/// Why the filter was last re-initialised.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReinitCause {
+    /// |pitch| passed `max_pitch_deg` (the Euler singularity guard).
+    PitchGuard,
+    /// A non-finite state or a covariance diagonal ≤ 0 / non-finite.
+    Numerical,
+}
+
+/// What the filter looked like when it was re-initialised (for the log).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ReinitRecord {
+    pub imu_time_s: f64,
+    pub cause: ReinitCause,
+    pub attitude_deg: [f64; 3],
+    pub bias_dps: [f64; 3],
+    /// The 6×6 covariance diagonal (rad², (rad/s)²).
+    pub covariance_diagonal: [f64; 6],
 }
 
 /// The estimate at one IMU frame, in the published units (SPEC §4).
@@ -98,9 +131,12 @@ pub struct Estimator {
     compass_reject_run: u32,
     last_accel_applied_s: f64,
     last_gyro_invalid_s: f64,
-    /// The bias learnt before a re-initialisation: the gyro did not change, only the attitude
-    /// was lost, so the next start begins from it (with the prior σ).
-    carried_bias: Vector3<f64>,
+    /// Snapshots of the healthy filter's bias, carried into the filter after a
+    /// re-initialisation.
+    memory: BiasMemory,
+    /// A belief handed in by `warm_start`, used by the next start.
+    warm: Option<BiasBelief>,
+    last_reinit: Option<ReinitRecord>,
 }
 
 impl Estimator {
@@ -129,7 +165,9 @@ impl Estimator {
             compass_reject_run: 0,
             last_accel_applied_s: 0.0,
             last_gyro_invalid_s: f64::NEG_INFINITY,
-            carried_bias: Vector3::zeros(),
+            memory: BiasMemory::default(),
+            warm: None,
+            last_reinit: None,
             cfg,
         }
     }
@@ -150,6 +188,26 @@ impl Estimator {
     /// IMU time of the latest frame, s since the first.
     pub fn imu_time_s(&self) -> f64 {
         self.imu_time_s
+    }
+
+    /// Starts the next filter (the first, or the next after a re-initialisation) from
+    /// `belief` instead of a zero bias with the prior σ: a bias learnt before a restart.
+    /// An unusable belief (non-finite, σ ≤ 0) is ignored.
+    pub fn warm_start(&mut self, belief: BiasBelief) {
+        if belief.is_usable() {
+            self.warm = Some(belief);
+        }
+    }
+
+    /// The current bias and its σ, while the filter runs and is healthy.
+    pub fn bias_belief(&self) -> Option<BiasBelief> {
+        let ekf = self.ekf.as_ref().filter(|e| e.is_healthy())?;
+        Some(belief_of(ekf))
+    }
+
+    /// The state at the latest re-initialisation, if any.
+    pub fn last_reinit(&self) -> Option<&ReinitRecord> {
+        self.last_reinit.as_ref()
     }
 
     /// The filter, once started.
@@ -270,11 +328,15 @@ impl Estimator {
         }
 
         let pitch_limit = self.cfg.max_pitch_deg.to_radians();
-        if !ekf.is_healthy() || ekf.attitude().y.abs() > pitch_limit {
-            self.restart();
+        if !ekf.is_healthy() {
+            self.restart(ReinitCause::Numerical);
+        } else if ekf.attitude().y.abs() > pitch_limit {
+            self.restart(ReinitCause::PitchGuard);
         } else {
             let max_std = ekf.bias_std().amax().to_degrees();
             self.convergence.update(max_std);
+            let ekf = &*ekf;
+            self.memory.offer(self.imu_time_s, || belief_of(ekf));
         }
         Some(self.imu_time_s)
     }
@@ -382,31 +444,64 @@ impl Estimator {
         }
         // Carry the heading to now with the (uncorrected) yaw rate; the bias σ covers the rest.
         let yaw = heading + gyro.z * (age + self.cfg.compass_latency_s);
-        self.ekf = Some(Ekf::new(
-            Vector3::new(roll, pitch, yaw),
-            Vector3::zeros(),
-            &self.cfg.noise,
-        ));
+        let att = Vector3::new(roll, pitch, yaw);
+        let noise = &self.cfg.noise;
+        let carried = self.memory.carried(
+            self.imu_time_s,
+            noise.gyro_bias_rw_dps_rt_s,
+            self.cfg.reinit_bias_allowance_dps,
+        );
+        let prior = if let Some(w) = self.warm.take() {
+            self.stats.warm_starts += 1;
+            Some(w)
+        } else if let Some(c) = carried {
+            self.stats.carried_bias_starts += 1;
+            Some(c)
+        } else {
+            None
+        };
+        self.ekf = Some(match prior {
+            Some(b) => Ekf::with_bias_std(
+                att,
+                Vector3::from(b.bias_dps).map(f64::to_radians),
+                Vector3::from(b.std_dps).map(f64::to_radians),
+                noise,
+            ),
+            None => Ekf::new(att, Vector3::zeros(), noise),
+        });
         self.last_compass_applied_s = self.imu_time_s;
         self.last_accel_applied_s = self.imu_time_s;
         self.prev_rate = None;
         self.earth_countdown = 0;
     }
 
-    fn restart(&mut self) {
+    fn restart(&mut self, cause: ReinitCause) {
         self.stats.reinitializations += 1;
-        if let Some(b) = self
-            .ekf
-            .as_ref()
-            .map(Ekf::bias)
-            .filter(|b| b.iter().all(|v| v.is_finite()))
-        {
-            self.carried_bias = b;
+        if cause == ReinitCause::Numerical {
+            self.stats.numerical_reinitializations += 1;
+        }
+        if let Some(ekf) = self.ekf.as_ref() {
+            let p = ekf.covariance();
+            self.last_reinit = Some(ReinitRecord {
+                imu_time_s: self.imu_time_s,
+                cause,
+                attitude_deg: ekf.attitude().map(f64::to_degrees).into(),
+                bias_dps: ekf.bias().map(f64::to_degrees).into(),
+                covariance_diagonal: std::array::from_fn(|i| p[(i, i)]),
+            });
         }
         self.ekf = None;
         self.init.reset();
         self.convergence.reset();
         self.earth_body = Vector3::zeros();
+    }
+}
+
+/// The filter's bias and σ in deg/s.
+fn belief_of(ekf: &Ekf) -> BiasBelief {
+    BiasBelief {
+        bias_dps: ekf.bias().map(f64::to_degrees).into(),
+        std_dps: ekf.bias_std().map(f64::to_degrees).into(),
     }
 }
 

@@ -45,15 +45,26 @@ const TRIG_REFRESH: u32 = 1024;
 impl Ekf {
     /// A filter at `att_rad` with bias `bias_rps`, with the initial σ from `noise`.
     pub fn new(att_rad: Vector3<f64>, bias_rps: Vector3<f64>, noise: &NoiseParams) -> Self {
+        let std = Vector3::repeat(noise.init_bias_std_dps.to_radians());
+        Self::with_bias_std(att_rad, bias_rps, std, noise)
+    }
+
+    /// A filter at `att_rad` whose bias starts at `bias_rps` with σ `bias_std_rps` per axis
+    /// (a bias carried across a re-initialisation or a restart); attitude σ from `noise`.
+    pub fn with_bias_std(
+        att_rad: Vector3<f64>,
+        bias_rps: Vector3<f64>,
+        bias_std_rps: Vector3<f64>,
+        noise: &NoiseParams,
+    ) -> Self {
         let tilt = noise.init_tilt_std_deg.to_radians().powi(2);
         let yaw = noise.init_yaw_std_deg.to_radians().powi(2);
-        let bias = noise.init_bias_std_dps.to_radians().powi(2);
         Self {
             att: Vector3::new(att_rad.x, att_rad.y, model::wrap_pi(att_rad.z)),
             bias: bias_rps,
             p_aa: Matrix3::from_diagonal(&Vector3::new(tilt, tilt, yaw)),
             p_ab: Matrix3::zeros(),
-            p_bb: Matrix3::from_diagonal_element(bias),
+            p_bb: Matrix3::from_diagonal(&bias_std_rps.map(|v| v * v)),
             trig: Trig::new(att_rad.x, att_rad.y),
             trig_steps: 0,
             gyro_psd: noise.gyro_psd(),
