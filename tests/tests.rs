@@ -21,3 +21,4 @@ mod monitor;
 mod notify;
 mod record;
 mod report;
+mod seas;

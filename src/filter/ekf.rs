@@ -37,6 +37,9 @@ pub struct Ekf {
     trig_steps: u32,
     gyro_psd: f64,
     bias_psd: f64,
+    /// Variance floors (rad², (rad/s)²).
+    att_var_floor: f64,
+    bias_var_floor: f64,
 }
 
 /// `trig` is recomputed exactly at least this often (bounds the rounding drift of `advance`).
@@ -69,6 +72,8 @@ impl Ekf {
             trig_steps: 0,
             gyro_psd: noise.gyro_psd(),
             bias_psd: noise.bias_psd(),
+            att_var_floor: noise.attitude_std_floor_deg.to_radians().powi(2),
+            bias_var_floor: noise.bias_std_floor_dps.to_radians().powi(2),
         }
     }
 
@@ -132,9 +137,14 @@ impl Ekf {
 
     /// Propagates over `dt_s` with the gyro sample `gyro_rps` (ω_m, Earth rate already removed).
     ///
-    /// The covariance takes one Euler step of the continuous Riccati equation
-    /// Ṗ = F P + P Fᵀ + G Qω Gᵀ with F = [[J, −E], [0, 0]], G = [E; 0] (SPEC §2.2): at IMU
-    /// rates this equals the discrete F P Fᵀ + Q to O(dt²) and costs half as much.
+    /// The covariance takes the discrete step P ← Φ P Φᵀ + Q with Φ = I + F dt,
+    /// F = [[J, −E], [0, 0]], and Q = [E Eᵀ qω dt, 0; 0, q_b dt I]. A congruence plus a
+    /// positive semi-definite Q keeps P positive semi-definite for any dt and rate; the Euler
+    /// step of the Riccati equation used before (Φ P Φᵀ less its dt² F P Fᵀ term) did not, and
+    /// lost definiteness at 100-200 Hz on a rough sea. Block form: with a = J Paa − E Pabᵀ and
+    /// c = J Pab − E Pbb, Paa ← Paa + (a + aᵀ) dt + (a Jᵀ − c Eᵀ) dt² + Qa, Pab ← Pab + c dt.
+    /// Only the upper triangle is computed and mirrored (the update rows keep P exactly
+    /// symmetric too), and the variances are held at their floors.
     #[inline]
     pub fn predict(&mut self, gyro_rps: &Vector3<f64>, dt_s: f64) {
         let w = gyro_rps - self.bias;
@@ -143,16 +153,43 @@ impl Ekf {
         self.att += d_att;
         self.att.z = model::wrap_pi(self.att.z);
 
-        let a = jacobian_mul(&j, &self.p_aa) - e * self.p_ab.transpose();
-        let mut q = e * e.transpose();
-        q *= self.gyro_psd * dt_s;
-        self.p_aa += (a + a.transpose()) * dt_s + q;
-        self.p_ab += (jacobian_mul(&j, &self.p_ab) - e * self.p_bb) * dt_s;
+        let a = jacobian_mul(&j, &self.p_aa) - euler_mul(&e, &self.p_ab.transpose());
+        let c = jacobian_mul(&j, &self.p_ab) - euler_mul(&e, &self.p_bb);
+        let q = euler_gram(&e) * (self.gyro_psd * dt_s);
+        // a Jᵀ = (J aᵀ)ᵀ and c Eᵀ = (E cᵀ)ᵀ use the zeros of J and E.
+        let second = (jacobian_mul(&j, &a.transpose()) - euler_mul(&e, &c.transpose())).transpose();
+        // Upper triangle, mirrored: the result is exactly symmetric.
+        let dt2 = dt_s * dt_s;
+        for (i, k) in [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)] {
+            let v = self.p_aa[(i, k)]
+                + (a[(i, k)] + a[(k, i)]) * dt_s
+                + second[(i, k)] * dt2
+                + q[(i, k)];
+            self.p_aa[(i, k)] = v;
+            self.p_aa[(k, i)] = v;
+        }
+        self.p_ab += c * dt_s;
         let q_b = self.bias_psd * dt_s;
         self.p_bb[(0, 0)] += q_b;
         self.p_bb[(1, 1)] += q_b;
         self.p_bb[(2, 2)] += q_b;
+        self.hold_floors();
         self.advance_trig(d_att.x, d_att.y);
+    }
+
+    /// Raises any variance below its floor to the floor. Adding to a diagonal element keeps P
+    /// positive semi-definite; the floors stand for model error the filter does not carry
+    /// (the bias is never known better than its in-run stability over the wave band).
+    #[inline]
+    fn hold_floors(&mut self) {
+        for i in 0..3 {
+            if self.p_aa[(i, i)] < self.att_var_floor {
+                self.p_aa[(i, i)] = self.att_var_floor;
+            }
+            if self.p_bb[(i, i)] < self.bias_var_floor {
+                self.p_bb[(i, i)] = self.bias_var_floor;
+            }
+        }
     }
 
     /// Adds `var_rad2` to the roll, pitch and yaw variances: the motion during an IMU outage
@@ -373,6 +410,44 @@ fn within_gate(nis: f64, gate_chi2: f64) -> bool {
     )
 }
 
+/// E · M for the Euler-rate matrix's structure (first column (1, 0, 0)ᵀ).
+#[inline]
+fn euler_mul(e: &Matrix3<f64>, m: &Matrix3<f64>) -> Matrix3<f64> {
+    let (r0, r1, r2) = (m.row(0), m.row(1), m.row(2));
+    let mut out = Matrix3::zeros();
+    out.set_row(0, &(r0 + r1 * e[(0, 1)] + r2 * e[(0, 2)]));
+    out.set_row(1, &(r1 * e[(1, 1)] + r2 * e[(1, 2)]));
+    out.set_row(2, &(r1 * e[(2, 1)] + r2 * e[(2, 2)]));
+    out
+}
+
+/// E · Eᵀ for the same structure, exactly symmetric.
+#[inline]
+fn euler_gram(e: &Matrix3<f64>) -> Matrix3<f64> {
+    let (e01, e02, e11, e12, e21, e22) = (
+        e[(0, 1)],
+        e[(0, 2)],
+        e[(1, 1)],
+        e[(1, 2)],
+        e[(2, 1)],
+        e[(2, 2)],
+    );
+    let g01 = e01 * e11 + e02 * e12;
+    let g02 = e01 * e21 + e02 * e22;
+    let g12 = e11 * e21 + e12 * e22;
+    Matrix3::new(
+        1.0 + e01 * e01 + e02 * e02,
+        g01,
+        g02,
+        g01,
+        e11 * e11 + e12 * e12,
+        g12,
+        g02,
+        g12,
+        e21 * e21 + e22 * e22,
+    )
+}
+
 /// J · M for the attitude Jacobian's sparsity (third column zero, row 1 only in column 0).
 #[inline]
 fn jacobian_mul(j: &Matrix3<f64>, m: &Matrix3<f64>) -> Matrix3<f64> {
@@ -506,6 +581,9 @@ mod tests {
         let j = model::euler_rate_jacobian(&t, &Vector3::new(0.5, -0.2, 0.9));
         let m = Matrix3::new(1.0, 2.0, 3.0, -4.0, 5.0, 0.5, 0.25, -1.5, 7.0);
         assert!((jacobian_mul(&j, &m) - j * m).amax() < 1e-15);
+        let e = model::euler_rate_matrix(&t);
+        assert!((euler_mul(&e, &m) - e * m).amax() < 1e-14);
+        assert!((euler_gram(&e) - e * e.transpose()).amax() < 1e-14);
     }
 
     #[test]
@@ -533,14 +611,14 @@ mod tests {
         let discrete = f * p0 * f.transpose() + q;
         ekf.predict(&Vector3::new(0.8, 0.4, -0.3), dt);
         let p1 = ekf.covariance();
-        // They differ by the O(dt²) term F_c P F_cᵀ dt².
+        // The block form is the discrete propagation itself, to rounding.
         let scale = p0.amax();
         assert!(
-            (p1 - discrete).amax() < 1e-5 * scale,
+            (p1 - discrete).amax() < 1e-13 * scale,
             "{}",
             (p1 - discrete).amax() / scale
         );
-        assert!((p1 - p1.transpose()).amax() < 1e-18);
+        assert_eq!(p1, p1.transpose());
     }
 
     fn check_against_batch(valid: [bool; 3]) {

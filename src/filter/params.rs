@@ -41,6 +41,12 @@ pub struct NoiseParams {
     pub init_yaw_std_deg: f64,
     /// Prior σ of each gyro bias, deg/s (the seed's gyro: |bias| < 1 deg/s).
     pub init_bias_std_dps: f64,
+    /// The bias σ never falls below this, deg/s: the model error the filter does not carry
+    /// (wave-correlated accelerometer error, in-run bias instability). Also what stops a
+    /// covariance from collapsing over hours.
+    pub bias_std_floor_dps: f64,
+    /// The attitude σ never falls below this, deg.
+    pub attitude_std_floor_deg: f64,
 }
 
 impl Default for NoiseParams {
@@ -58,6 +64,8 @@ impl Default for NoiseParams {
             init_tilt_std_deg: 5.0,
             init_yaw_std_deg: 3.0,
             init_bias_std_dps: 1.0,
+            bias_std_floor_dps: 2e-4,
+            attitude_std_floor_deg: 0.005,
         }
     }
 }
@@ -83,6 +91,8 @@ impl NoiseParams {
             ("init_tilt_std_deg", self.init_tilt_std_deg),
             ("init_yaw_std_deg", self.init_yaw_std_deg),
             ("init_bias_std_dps", self.init_bias_std_dps),
+            ("bias_std_floor_dps", self.bias_std_floor_dps),
+            ("attitude_std_floor_deg", self.attitude_std_floor_deg),
         ];
         if let Some((name, value)) = crate::validate::first_not_positive(&positive) {
             return Err(NoiseParamError {
