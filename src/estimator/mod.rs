@@ -592,6 +592,65 @@ mod tests {
     }
 
     #[test]
+    fn a_reinitialisation_keeps_the_learnt_bias_with_an_inflated_sigma() {
+        let cfg = EstimatorConfig::default();
+        let allowance = cfg.reinit_bias_allowance_dps;
+        let mut est = Estimator::new(cfg);
+        let bias = [0.004f32, -0.006, 0.008]; // rad/s: 0.23, −0.34, 0.46 deg/s
+        run(&mut est, 120_000, |k| {
+            frame(k, bias, level_accel_g(), STATUS_ALL_VALID)
+        });
+        let learnt = est.bias_belief().expect("running");
+        for (b, truth) in learnt.bias_dps.iter().zip(bias) {
+            assert!(
+                (b - f64::from(truth).to_degrees()).abs() < 0.01,
+                "{learnt:?}"
+            );
+        }
+        // Pitch up past the guard with the accelerometer agreeing.
+        let rate = 60f64.to_radians();
+        let mut k = 120_000u64;
+        while est.stats().reinitializations == 0 {
+            let pitch = (rate * (k - 120_000) as f64 * 0.001).min(89.0f64.to_radians());
+            let a = gravity_specific_force(&Trig::new(0.0, pitch), 9.80665) / 9.80665;
+            let g = [bias[0], bias[1] + rate as f32, bias[2]];
+            est.on_imu(
+                &frame(k, g, [a.x as f32, a.y as f32, a.z as f32], STATUS_ALL_VALID),
+                k as f64 * 0.001,
+            );
+            k += 1;
+            assert!(k < 125_000, "the guard never fired");
+        }
+        assert_eq!(
+            est.last_reinit().map(|r| r.cause),
+            Some(ReinitCause::PitchGuard)
+        );
+        assert_eq!(est.stats().numerical_reinitializations, 0);
+        // Level again: the next filter starts from the carried bias, σ ≈ the allowance.
+        for j in k..k + 4000 {
+            est.on_imu(
+                &frame(j, bias, level_accel_g(), STATUS_ALL_VALID),
+                j as f64 * 0.001,
+            );
+            if j % 100 == 0 {
+                est.on_heading(45.0);
+            }
+        }
+        let again = est.bias_belief().expect("restarted");
+        assert_eq!(est.stats().carried_bias_starts, 1);
+        for i in 0..3 {
+            assert!(
+                (again.bias_dps[i] - learnt.bias_dps[i]).abs() < 0.01,
+                "{again:?} vs {learnt:?}"
+            );
+            assert!(
+                again.std_dps[i] < 2.0 * allowance && again.std_dps[i] > 0.2 * allowance,
+                "{again:?}"
+            );
+        }
+    }
+
+    #[test]
     fn status_goes_degraded_without_compass_and_back() {
         let cfg = EstimatorConfig::default();
         let timeout = cfg.compass_timeout_s;
