@@ -10,6 +10,7 @@ pub mod bias_memory;
 pub mod clock;
 pub mod compensation;
 pub mod config;
+pub mod probation;
 
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
@@ -25,6 +26,7 @@ use bias_memory::BiasMemory;
 use clock::ImuClock;
 use compensation::{LowPass, lever_arm_accel, turn_accel};
 pub use config::EstimatorConfig;
+use probation::{Probation, Verdict};
 
 /// Earth rate in body axes is refreshed every this many IMU frames (it changes with attitude
 /// slowly next to its 7e-5 rad/s size).
@@ -136,6 +138,8 @@ pub struct Estimator {
     memory: BiasMemory,
     /// A belief handed in by `warm_start`, used by the next start.
     warm: Option<BiasBelief>,
+    /// The cold shadow that checks a warm or carried bias (see `probation`).
+    probation: Option<Probation>,
     last_reinit: Option<ReinitRecord>,
 }
 
@@ -167,6 +171,7 @@ impl Estimator {
             last_gyro_invalid_s: f64::NEG_INFINITY,
             memory: BiasMemory::default(),
             warm: None,
+            probation: None,
             last_reinit: None,
             cfg,
         }
@@ -294,8 +299,15 @@ impl Estimator {
         };
 
         ekf.predict(&gyro, dt);
+        if let Some(p) = self.probation.as_mut() {
+            p.shadow.predict(&gyro, dt);
+        }
         if dt > OUTAGE_S {
-            ekf.inflate_attitude((OUTAGE_RATE_RPS * dt).powi(2));
+            let var = (OUTAGE_RATE_RPS * dt).powi(2);
+            ekf.inflate_attitude(var);
+            if let Some(p) = self.probation.as_mut() {
+                p.shadow.inflate_attitude(var);
+            }
             self.prev_rate = None;
         }
 
@@ -318,7 +330,11 @@ impl Estimator {
             .noise
             .accel_variance((y.norm() - g).abs(), rate.norm());
         if accel_valid.iter().any(|v| *v) {
-            match ekf.update_accel(&y, accel_valid, var, g, self.cfg.noise.accel_gate_chi2) {
+            let gate = self.cfg.noise.accel_gate_chi2;
+            if let Some(p) = self.probation.as_mut() {
+                p.shadow.update_accel(&y, accel_valid, var, g, gate);
+            }
+            match ekf.update_accel(&y, accel_valid, var, g, gate) {
                 UpdateOutcome::Applied { .. } => {
                     self.stats.accel_updates += 1;
                     self.last_accel_applied_s = self.imu_time_s;
@@ -333,9 +349,12 @@ impl Estimator {
         } else if ekf.attitude().y.abs() > pitch_limit {
             self.restart(ReinitCause::PitchGuard);
         } else {
+            self.judge_probation();
+            let Some(ekf) = self.ekf.as_ref() else {
+                return Some(self.imu_time_s);
+            };
             let max_std = ekf.bias_std().amax().to_degrees();
             self.convergence.update(max_std);
-            let ekf = &*ekf;
             self.memory.offer(self.imu_time_s, || belief_of(ekf));
         }
         Some(self.imu_time_s)
@@ -358,6 +377,15 @@ impl Estimator {
         } else {
             n.compass_gate_chi2
         };
+        if let Some(p) = self.probation.as_mut() {
+            p.shadow.update_heading(
+                heading,
+                self.cfg.compass_latency_s,
+                &self.gyro,
+                n.compass_variance(),
+                n.compass_gate_chi2,
+            );
+        }
         let out = ekf.update_heading(
             heading,
             self.cfg.compass_latency_s,
@@ -460,19 +488,53 @@ impl Estimator {
         } else {
             None
         };
+        let cold = Ekf::new(att, Vector3::zeros(), noise);
         self.ekf = Some(match prior {
-            Some(b) => Ekf::with_bias_std(
-                att,
-                Vector3::from(b.bias_dps).map(f64::to_radians),
-                Vector3::from(b.std_dps).map(f64::to_radians),
-                noise,
-            ),
-            None => Ekf::new(att, Vector3::zeros(), noise),
+            Some(b) => {
+                self.probation = Some(Probation::new(cold.clone(), self.imu_time_s));
+                Ekf::with_bias_std(
+                    att,
+                    Vector3::from(b.bias_dps).map(f64::to_radians),
+                    Vector3::from(b.std_dps).map(f64::to_radians),
+                    noise,
+                )
+            }
+            None => cold,
         });
         self.last_compass_applied_s = self.imu_time_s;
         self.last_accel_applied_s = self.imu_time_s;
         self.prev_rate = None;
         self.earth_countdown = 0;
+    }
+
+    /// Ends the probation of a warm or carried bias when it is decided; a rejected bias
+    /// gives way to the shadow that started cold, and the bias memory (which held snapshots
+    /// of the rejected filter) is cleared.
+    fn judge_probation(&mut self) {
+        let (Some(p), Some(ekf)) = (self.probation.as_ref(), self.ekf.as_ref()) else {
+            return;
+        };
+        if !p.shadow.is_healthy() {
+            self.probation = None;
+            return;
+        }
+        match p.check(ekf, self.imu_time_s) {
+            Verdict::Pending => {}
+            Verdict::Kept => self.probation = None,
+            Verdict::Rejected { .. } => {
+                self.stats.warm_start_rejected += 1;
+                if let Some(p) = self.probation.take() {
+                    self.ekf = Some(p.shadow);
+                }
+                self.convergence.reset();
+                self.memory.clear();
+            }
+        }
+    }
+
+    /// True while a warm or carried bias is on probation.
+    pub fn on_probation(&self) -> bool {
+        self.probation.is_some()
     }
 
     fn restart(&mut self, cause: ReinitCause) {
@@ -491,6 +553,7 @@ impl Estimator {
             });
         }
         self.ekf = None;
+        self.probation = None;
         self.init.reset();
         self.convergence.reset();
         self.earth_body = Vector3::zeros();
@@ -647,6 +710,48 @@ mod tests {
                 again.std_dps[i] < 2.0 * allowance && again.std_dps[i] > 0.2 * allowance,
                 "{again:?}"
             );
+        }
+    }
+
+    fn warm_run(belief: BiasBelief, truth_rps: [f32; 3], seconds: u64) -> Estimator {
+        let mut est = Estimator::new(EstimatorConfig::default());
+        est.warm_start(belief);
+        run(&mut est, seconds * 1000, |k| {
+            frame(k, truth_rps, level_accel_g(), STATUS_ALL_VALID)
+        });
+        est
+    }
+
+    #[test]
+    fn a_right_warm_bias_is_kept_and_converged_at_once() {
+        let truth = [0.004f32, -0.006, 0.008];
+        let belief = BiasBelief {
+            bias_dps: truth.map(|v| f64::from(v).to_degrees() + 0.003),
+            std_dps: [0.008; 3],
+        };
+        let est = warm_run(belief, truth, 5);
+        assert_eq!(est.stats().warm_starts, 1);
+        assert!(est.estimate().expect("running").converged);
+        let est = warm_run(belief, truth, 120);
+        assert_eq!(est.stats().warm_start_rejected, 0, "{:?}", est.stats());
+        assert!(!est.on_probation());
+    }
+
+    #[test]
+    fn a_wrong_warm_bias_is_rejected_and_the_cold_shadow_takes_over() {
+        let truth = [0.004f32, -0.006, 0.008];
+        let mut wrong = truth.map(|v| f64::from(v).to_degrees());
+        wrong[2] += 0.3;
+        let belief = BiasBelief {
+            bias_dps: wrong,
+            std_dps: [0.008; 3],
+        };
+        let est = warm_run(belief, truth, 120);
+        let s = est.stats();
+        assert_eq!((s.warm_starts, s.warm_start_rejected), (1, 1), "{s:?}");
+        let e = est.estimate().expect("running");
+        for (b, t) in e.bias_dps.iter().zip(truth) {
+            assert!((b - f64::from(t).to_degrees()).abs() < 0.05, "{e:?}");
         }
     }
 

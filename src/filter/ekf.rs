@@ -97,6 +97,11 @@ impl Ekf {
         self.p_bb.diagonal().map(|v| v.max(0.0).sqrt())
     }
 
+    /// The 3×3 bias covariance ((rad/s)²).
+    pub fn bias_covariance(&self) -> Matrix3<f64> {
+        self.p_bb
+    }
+
     /// The full 6×6 covariance (for tests and diagnostics).
     pub fn covariance(&self) -> Matrix6<f64> {
         let mut p = Matrix6::zeros();
