@@ -77,6 +77,10 @@ pub struct OverrideArgs {
     /// Record both ports' raw bytes with arrival times under DIR (segments, size-bounded).
     #[arg(long)]
     pub record: Option<PathBuf>,
+    /// Keep the learnt gyro bias in DIR across restarts (warm start); default: the config's
+    /// `[state] dir`, else systemd's $STATE_DIRECTORY, else none.
+    #[arg(long)]
+    pub state_dir: Option<PathBuf>,
 }
 
 impl OverrideArgs {
@@ -92,6 +96,7 @@ impl OverrideArgs {
             connect: self.connect.clone(),
             no_multicast_scouting: self.no_multicast_scouting,
             record_dir: self.record.clone(),
+            state_dir: self.state_dir.clone(),
         }
     }
 }

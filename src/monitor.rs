@@ -662,6 +662,7 @@ mod tests {
                 drops: 9,
                 max_depth: 3,
             },
+            ..StatusMsg::default()
         }
     }
 

@@ -499,7 +499,8 @@ mod tests {
     #[test]
     fn each_installation_key_is_compared() {
         let now = installation();
-        let changes: [(&str, fn(&mut Installation)); 8] = [
+        type Change = (&'static str, fn(&mut Installation));
+        let changes: [Change; 8] = [
             ("vehicle", |i| i.vehicle = "umv2".into()),
             ("imu_format", |i| i.imu_format = ImuFormat::C),
             ("imu_rate_hz", |i| i.imu_rate_hz = 500.0),

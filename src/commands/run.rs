@@ -24,7 +24,11 @@ pub fn load_config(args: &RunArgs) -> Result<Config> {
 }
 
 pub fn run(args: &RunArgs) -> Result<()> {
-    let cfg = load_config(args)?;
+    let mut cfg = load_config(args)?;
+    // Under systemd (`StateDirectory=`), $STATE_DIRECTORY is the default state directory.
+    cfg.state.dir = cfg
+        .state
+        .resolve_dir(std::env::var_os("STATE_DIRECTORY").as_deref());
     attituded::logging::init(&cfg.log_level);
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)

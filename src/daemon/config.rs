@@ -256,6 +256,45 @@ impl Default for RecordSection {
     }
 }
 
+/// `[state]`: the warm-start state file (the learnt gyro bias kept across restarts).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StateSection {
+    /// State directory. None: `$STATE_DIRECTORY` when systemd set it (`StateDirectory=`),
+    /// else no state is kept. `run --state-dir DIR` overrides both.
+    pub dir: Option<PathBuf>,
+    /// While converged, the bias is written every this many seconds of IMU time, s.
+    pub write_interval_s: f64,
+    /// A file older than this (wall clock) gives a cold start, h.
+    pub max_age_h: f64,
+    /// σ added root-sum-square to a loaded bias for the gyro's turn-on bias repeatability,
+    /// deg/s (a FOG: a few thousandths; a MEMS gyro: 0.05 or more).
+    pub turn_on_repeatability_dps: f64,
+}
+
+impl Default for StateSection {
+    fn default() -> Self {
+        Self {
+            dir: None,
+            write_interval_s: 10.0,
+            max_age_h: 72.0,
+            turn_on_repeatability_dps: 0.005,
+        }
+    }
+}
+
+impl StateSection {
+    /// The state directory in use: the configured one (file or flag), else systemd's
+    /// `$STATE_DIRECTORY` (its first entry: systemd separates several with ':'), else none.
+    pub fn resolve_dir(&self, state_directory_env: Option<&std::ffi::OsStr>) -> Option<PathBuf> {
+        if let Some(d) = &self.dir {
+            return Some(d.clone());
+        }
+        let env = state_directory_env?.to_str()?;
+        env.split(':').find(|d| !d.is_empty()).map(PathBuf::from)
+    }
+}
+
 /// The whole file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -271,6 +310,7 @@ pub struct Config {
     pub zenoh: ZenohSection,
     pub filter_thread: FilterThreadSection,
     pub record: RecordSection,
+    pub state: StateSection,
 }
 
 impl Default for Config {
@@ -285,6 +325,7 @@ impl Default for Config {
             zenoh: ZenohSection::default(),
             filter_thread: FilterThreadSection::default(),
             record: RecordSection::default(),
+            state: StateSection::default(),
         }
     }
 }
@@ -302,6 +343,7 @@ pub struct Overrides {
     pub connect: Vec<String>,
     pub no_multicast_scouting: bool,
     pub record_dir: Option<PathBuf>,
+    pub state_dir: Option<PathBuf>,
 }
 
 impl Config {
@@ -369,6 +411,9 @@ impl Config {
         }
         if let Some(d) = &o.record_dir {
             self.record.dir = Some(d.clone());
+        }
+        if let Some(d) = &o.state_dir {
+            self.state.dir = Some(d.clone());
         }
         self.validate(origin)?;
         Ok(self)
@@ -532,6 +577,30 @@ impl Config {
                 ),
             ));
         }
+        let st = &self.state;
+        if st.dir.as_ref().is_some_and(|d| d.as_os_str().is_empty()) {
+            return Err(bad("state.dir", "must not be empty".into()));
+        }
+        let wi = st.write_interval_s;
+        if !(wi.is_finite() && (1.0..=3600.0).contains(&wi)) {
+            return Err(bad(
+                "state.write_interval_s",
+                format!("{wi}: must be in [1, 3600] s"),
+            ));
+        }
+        if !(st.max_age_h.is_finite() && st.max_age_h > 0.0 && st.max_age_h <= 8760.0) {
+            return Err(bad(
+                "state.max_age_h",
+                format!("{}: must be in (0, 8760] h", st.max_age_h),
+            ));
+        }
+        let rep = st.turn_on_repeatability_dps;
+        if !(rep.is_finite() && (0.0..=10.0).contains(&rep)) {
+            return Err(bad(
+                "state.turn_on_repeatability_dps",
+                format!("{rep}: must be in [0, 10] deg/s"),
+            ));
+        }
         let ft = &self.filter_thread;
         if !(16..=1_000_000).contains(&ft.queue_capacity) {
             return Err(bad(
@@ -622,6 +691,26 @@ mod tests {
                 "1-99",
             ),
             ("bogus = true", "bogus", "unknown field"),
+            (
+                "[state]\ndirectory = \"/x\"",
+                "state.directory",
+                "unknown field",
+            ),
+            (
+                "[state]\nmax_age_h = 0",
+                "state.max_age_h",
+                "must be in (0, 8760]",
+            ),
+            (
+                "[state]\nwrite_interval_s = 0.5",
+                "state.write_interval_s",
+                "must be in [1, 3600]",
+            ),
+            (
+                "[state]\nturn_on_repeatability_dps = -1",
+                "state.turn_on_repeatability_dps",
+                "[0, 10]",
+            ),
         ];
         for (text, key, reason) in table {
             let err = Config::parse(text, "test.toml").unwrap_err();
@@ -633,6 +722,27 @@ mod tests {
             );
             assert!(msg.contains(reason), "{text:?}: {msg}");
         }
+    }
+
+    #[test]
+    fn state_dir_is_the_configured_one_else_systemds() {
+        use std::ffi::OsStr;
+        let mut s = StateSection::default();
+        assert_eq!(s.resolve_dir(None), None);
+        assert_eq!(
+            s.resolve_dir(Some(OsStr::new("/var/lib/attituded"))),
+            Some(PathBuf::from("/var/lib/attituded"))
+        );
+        assert_eq!(
+            s.resolve_dir(Some(OsStr::new("/var/lib/a:/var/lib/b"))),
+            Some(PathBuf::from("/var/lib/a"))
+        );
+        assert_eq!(s.resolve_dir(Some(OsStr::new(""))), None);
+        s.dir = Some("/srv/state".into());
+        assert_eq!(
+            s.resolve_dir(Some(OsStr::new("/var/lib/attituded"))),
+            Some(PathBuf::from("/srv/state"))
+        );
     }
 
     #[test]
@@ -663,6 +773,17 @@ mod tests {
         assert_eq!(c.estimator.latitude_deg, Some(35.0));
         assert_eq!(c.zenoh.listen, vec!["tcp/127.0.0.1:7999".to_string()]);
         assert_eq!(c.zenoh.multicast_scouting, Some(false));
+        assert_eq!(c.state.dir, None);
+        let c = c
+            .with_overrides(
+                &Overrides {
+                    state_dir: Some("/tmp/st".into()),
+                    ..Overrides::default()
+                },
+                "t",
+            )
+            .unwrap();
+        assert_eq!(c.state.dir, Some(PathBuf::from("/tmp/st")));
         let bad = Overrides {
             latitude_deg: Some(f64::NAN),
             ..Overrides::default()

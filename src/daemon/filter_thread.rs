@@ -60,6 +60,8 @@ pub struct FilterThread {
     pub on_frame: Option<Box<dyn FnMut(f64) + Send>>,
     /// Every chunk, in the order the filter takes them, is also written here.
     pub recorder: Option<super::recorder::Recorder>,
+    /// The warm-start state file (None: not kept, and no `state` status beyond defaults).
+    pub state: Option<super::state_file::Persistence>,
 }
 
 struct Counters {
@@ -99,6 +101,10 @@ impl FilterThread {
             self.cfg.compass.correction(),
             self.cfg.estimator.clone(),
         );
+        let mut keeper = self.state.take();
+        if let Some(b) = keeper.as_mut().and_then(|k| k.take_warm()) {
+            pipeline.estimator.warm_start(b);
+        }
         let p = &self.cfg.publish;
         let slack = 0.5 / self.cfg.estimator.imu_rate_hz;
         let (mut att, mut bias, mut status, mut telem) = (
@@ -138,6 +144,9 @@ impl FilterThread {
                             due_status |= status.due(t, slack);
                             return;
                         };
+                        if let Some(k) = keeper.as_mut() {
+                            k.on_frame(est, &e, chunk.utc_s);
+                        }
                         let st = e.status.as_str();
                         if att.due(t, slack) {
                             publish(
@@ -171,7 +180,7 @@ impl FilterThread {
                         due_status |= status.due(t, slack);
                     });
                     if due_status {
-                        self.publish_status(&pipeline, &mut c, status_period_s);
+                        self.publish_status(&pipeline, &mut c, status_period_s, keeper.as_mut());
                     }
                 }
                 None => {}
@@ -180,13 +189,16 @@ impl FilterThread {
             let now = self.epoch.elapsed().as_secs_f64();
             let imu_silent = c.last_imu_mono.is_none_or(|t| now - t > status_period_s);
             if imu_silent && now - c.status_mono >= status_period_s {
-                self.publish_status(&pipeline, &mut c, status_period_s);
+                self.publish_status(&pipeline, &mut c, status_period_s, keeper.as_mut());
             }
         }
         if let Some(mut r) = self.recorder.take() {
             if let Err(e) = r.flush() {
                 tracing::error!("recording: {e}");
             }
+        }
+        if let Some(k) = keeper {
+            k.finish(&pipeline.estimator);
         }
         tracing::info!("filter thread: stopped");
     }
@@ -239,10 +251,20 @@ impl FilterThread {
         }
     }
 
-    fn publish_status(&self, pipeline: &Pipeline, c: &mut Counters, period_s: f64) {
+    fn publish_status(
+        &self,
+        pipeline: &Pipeline,
+        c: &mut Counters,
+        period_s: f64,
+        keeper: Option<&mut super::state_file::Persistence>,
+    ) {
         let now = self.epoch.elapsed().as_secs_f64();
         let est = &pipeline.estimator;
         let stats = est.stats();
+        let state = keeper.map(|k| {
+            k.on_stats(&stats);
+            k.status(now)
+        });
         let kvh = pipeline.kvh.stats();
         let cs = pipeline.compass.stats();
         let elapsed = (now - c.status_mono).max(period_s * 0.5);
@@ -309,6 +331,7 @@ impl FilterThread {
                 drops: self.queue.dropped(),
                 max_depth: self.queue.max_depth(),
             },
+            state: state.unwrap_or_default(),
         };
         c.imu_frames_at_status = kvh.frames;
         c.headings_at_status = cs.sentences;

@@ -110,6 +110,29 @@ pub struct QueueStatus {
     pub max_depth: u64,
 }
 
+/// The warm-start state file in `{prefix}/status`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct StateStatus {
+    /// The state directory (null: no state kept).
+    pub dir: Option<String>,
+    /// The filter was handed the file's bias at this start.
+    pub loaded: bool,
+    /// Wall-clock age of the loaded file at the start, s.
+    pub loaded_age_s: Option<f64>,
+    /// Why this start was cold (null after a warm start): "no_state_dir", "no_file",
+    /// "unreadable", "corrupt", "version", "stale", "future", "installation", "rejected".
+    pub cold_start_reason: Option<String>,
+    /// The same, in words (the log has it too).
+    pub cold_start_detail: Option<String>,
+    /// Cold starts in spite of a state file (every reason but no_state_dir and no_file).
+    pub cold_starts: u64,
+    pub writes: u64,
+    pub write_errors: u64,
+    /// Host seconds since the last successful write (null before the first).
+    pub last_write_age_s: Option<f64>,
+}
+
 /// `{prefix}/status`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StatusMsg {
@@ -122,6 +145,8 @@ pub struct StatusMsg {
     pub compass: SensorStatus,
     pub filter: FilterStatusMsg,
     pub queue: QueueStatus,
+    #[serde(default)]
+    pub state: StateStatus,
 }
 
 /// `{prefix}/telemetry`: compact and rounded, for the 3G / wireless-LAN link.

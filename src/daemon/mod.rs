@@ -7,6 +7,8 @@
 //! - `filter_thread`: pipeline, decimation in IMU time, status;
 //! - `publish`: zenoh session, publishers, liveliness token, queryable;
 //! - `messages`: the JSON payloads (the contract of SPEC §4);
+//! - `state_file`: the warm-start state file (load at start, atomic writes off the filter
+//!   thread);
 //! - `notify`: systemd's READY=1 / WATCHDOG=1 / STOPPING=1;
 //! - `health`, `ratelimit`, `realtime`: port state, log rate limits, SCHED_FIFO and pinning.
 
@@ -21,6 +23,7 @@ pub mod ratelimit;
 pub mod realtime;
 pub mod recorder;
 pub mod serial;
+pub mod state_file;
 
 use std::future::Future;
 use std::sync::Arc;
@@ -91,6 +94,7 @@ pub async fn run(
         cfg.compass.port.display().to_string(),
     ));
     let (stop_tx, stop_rx) = watch::channel(false);
+    let state = state_file::Persistence::start(cfg.state.dir.clone(), &cfg, epoch);
 
     let thread = FilterThread {
         cfg: cfg.clone(),
@@ -101,6 +105,7 @@ pub async fn run(
         epoch,
         on_frame: with_watchdog(hooks.on_frame, &notifier),
         recorder,
+        state: Some(state),
     };
     let filter = std::thread::Builder::new()
         .name("filter".into())

@@ -1,0 +1,445 @@
+//! The warm-start state file on disk: reading it once at start, and a writer thread that
+//! replaces it atomically (temporary file in the same directory, fsync, rename, fsync of the
+//! directory) whenever the filter thread hands it a belief. The format and every decision
+//! about a file are in `crate::state`; this module only moves bytes and counts.
+//!
+//! The writer is a plain thread fed by a one-slot channel: the filter thread never waits on
+//! the disk (a write still in progress makes it skip that belief; the next one comes 10 s
+//! later), and fsync, which can take long on an SD card, stays off the tokio workers too.
+//! Write errors (read-only or full file system) are counted and logged rate-limited; they
+//! never stop the daemon.
+
+use std::fs::{self, File, OpenOptions};
+use std::io::{self, Write};
+use std::os::unix::fs::{DirBuilderExt, OpenOptionsExt};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{self, SyncSender, TrySendError};
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+use super::config::Config;
+use super::messages::StateStatus;
+use super::ratelimit::RateLimit;
+use super::serial::unix_now_s;
+use crate::estimator::{BiasBelief, Estimate, Estimator, EstimatorStats};
+use crate::state::{
+    self, Accepted, ColdReason, Installation, LoadPolicy, StateFile, WriteSchedule,
+};
+
+/// The file's name inside the state directory.
+pub const FILE_NAME: &str = "bias-state.toml";
+/// The temporary file a write goes to before the rename.
+const TEMP_NAME: &str = ".bias-state.toml.tmp";
+/// Mode of a state directory this daemon creates (systemd's `StateDirectory=` creates its own).
+const DIR_MODE: u32 = 0o750;
+
+/// The path of the state file in `dir`.
+pub fn path_in(dir: &Path) -> PathBuf {
+    dir.join(FILE_NAME)
+}
+
+/// Reads and judges the state file in `dir` (a missing file is `ColdReason::NoFile`).
+pub fn load(
+    dir: &Path,
+    installation: &Installation,
+    now_unix_s: f64,
+    policy: &LoadPolicy,
+) -> Result<Accepted, ColdReason> {
+    let bytes = match fs::read(path_in(dir)) {
+        Ok(b) => b,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Err(ColdReason::NoFile),
+        Err(e) => return Err(ColdReason::Unreadable(e.to_string())),
+    };
+    let Ok(text) = String::from_utf8(bytes) else {
+        return Err(ColdReason::Corrupt(state::StateFileError::Syntax(
+            "not UTF-8 text".into(),
+        )));
+    };
+    state::load(&text, installation, now_unix_s, policy)
+}
+
+/// Replaces the state file in `dir` with `text`, atomically: a reader (or a power cut) sees
+/// the old file or the new one, never a part. Creates `dir` when missing.
+pub fn write_atomic(dir: &Path, text: &str) -> io::Result<()> {
+    fs::DirBuilder::new()
+        .recursive(true)
+        .mode(DIR_MODE)
+        .create(dir)?;
+    let temp = dir.join(TEMP_NAME);
+    let mut f = OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o640)
+        .open(&temp)?;
+    f.write_all(text.as_bytes())?;
+    f.sync_all()?;
+    drop(f);
+    fs::rename(&temp, path_in(dir))?;
+    File::open(dir)?.sync_all()
+}
+
+/// What the writer did, shared with the status message.
+#[derive(Debug)]
+pub struct WriterStats {
+    pub writes: AtomicU64,
+    pub write_errors: AtomicU64,
+    /// Beliefs skipped because the previous write was still in progress.
+    pub skipped: AtomicU64,
+    /// Monotonic time of the last successful write (s since the daemon's epoch, f64 bits;
+    /// NaN before the first).
+    last_write_mono: AtomicU64,
+}
+
+impl WriterStats {
+    fn new() -> Self {
+        Self {
+            writes: AtomicU64::new(0),
+            write_errors: AtomicU64::new(0),
+            skipped: AtomicU64::new(0),
+            last_write_mono: AtomicU64::new(f64::NAN.to_bits()),
+        }
+    }
+
+    /// Monotonic time of the last successful write, if any.
+    pub fn last_write_mono_s(&self) -> Option<f64> {
+        let t = f64::from_bits(self.last_write_mono.load(Ordering::Relaxed));
+        t.is_finite().then_some(t)
+    }
+}
+
+/// The writer thread and the channel to it.
+pub struct Writer {
+    dir: PathBuf,
+    tx: Option<SyncSender<StateFile>>,
+    handle: Option<JoinHandle<()>>,
+    pub stats: Arc<WriterStats>,
+}
+
+impl Writer {
+    /// Starts the writer for `dir`; `epoch` is the daemon's monotonic epoch.
+    pub fn spawn(dir: PathBuf, epoch: Instant) -> io::Result<Self> {
+        let (tx, rx) = mpsc::sync_channel::<StateFile>(1);
+        let stats = Arc::new(WriterStats::new());
+        let shared = stats.clone();
+        let target = dir.clone();
+        let handle = std::thread::Builder::new()
+            .name("state-writer".into())
+            .spawn(move || {
+                let mut errors = RateLimit::default();
+                for file in rx {
+                    let result = file
+                        .to_text()
+                        .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e.to_string()))
+                        .and_then(|text| write_atomic(&target, &text));
+                    match result {
+                        Ok(()) => {
+                            shared.writes.fetch_add(1, Ordering::Relaxed);
+                            let t = epoch.elapsed().as_secs_f64();
+                            shared.last_write_mono.store(t.to_bits(), Ordering::Relaxed);
+                        }
+                        Err(e) => {
+                            shared.write_errors.fetch_add(1, Ordering::Relaxed);
+                            if let Some(held) = errors.allow(Instant::now()) {
+                                tracing::warn!(
+                                    "state file {}: cannot write: {e} ({held} similar held back)",
+                                    path_in(&target).display()
+                                );
+                            }
+                        }
+                    }
+                }
+            })?;
+        Ok(Self {
+            dir,
+            tx: Some(tx),
+            handle: Some(handle),
+            stats,
+        })
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Hands a record to the writer without waiting; skipped (and counted) when the previous
+    /// write is still in progress.
+    pub fn offer(&self, file: StateFile) {
+        let Some(tx) = &self.tx else { return };
+        match tx.try_send(file) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) => {
+                self.stats.skipped.fetch_add(1, Ordering::Relaxed);
+            }
+            Err(TrySendError::Disconnected(_)) => {
+                self.stats.write_errors.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
+
+    /// Writes `last` (waiting for the writer), then stops the thread: the shutdown write.
+    pub fn finish(mut self, last: Option<StateFile>) {
+        if let Some(tx) = self.tx.take() {
+            if let Some(f) = last {
+                if tx.send(f).is_err() {
+                    self.stats.write_errors.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        }
+        if let Some(h) = self.handle.take() {
+            if h.join().is_err() {
+                tracing::error!("state writer thread panicked");
+            }
+        }
+    }
+}
+
+impl Drop for Writer {
+    fn drop(&mut self) {
+        self.tx = None;
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+/// The filter thread's side of the state file: what was loaded at start, the write schedule,
+/// the writer, and the `state` part of the status message.
+pub struct Persistence {
+    file: Option<PathBuf>,
+    installation: Installation,
+    schedule: WriteSchedule,
+    writer: Option<Writer>,
+    /// The belief to hand the estimator before its first start.
+    warm: Option<BiasBelief>,
+    epoch: Instant,
+    status: StateStatus,
+    /// `warm_start_rejected` already looked at.
+    rejected_seen: u64,
+}
+
+impl Persistence {
+    /// Loads the state file of `dir` (None: no state kept), logs the outcome and starts the
+    /// writer. Nothing here can fail the daemon: every problem is a cold start.
+    pub fn start(dir: Option<PathBuf>, cfg: &Config, epoch: Instant) -> Self {
+        let installation = Installation::of(&cfg.vehicle, cfg.imu.format, &cfg.estimator);
+        let policy = LoadPolicy {
+            max_age_s: cfg.state.max_age_h * 3600.0,
+            rw_dps_rt_s: cfg.estimator.noise.gyro_bias_rw_dps_rt_s,
+            turn_on_repeatability_dps: cfg.state.turn_on_repeatability_dps,
+        };
+        let mut status = StateStatus {
+            dir: dir.as_ref().map(|d| d.display().to_string()),
+            ..StateStatus::default()
+        };
+        let outcome = match &dir {
+            None => Err(ColdReason::NoStateDir),
+            Some(d) => load(d, &installation, unix_now_s(), &policy),
+        };
+        let file = dir.as_deref().map(path_in);
+        let shown = file
+            .as_ref()
+            .map_or_else(String::new, |f| f.display().to_string());
+        let warm = match outcome {
+            Ok(a) => {
+                tracing::info!(
+                    "warm start from {shown}: gyro bias {:?} deg/s, σ {:?} deg/s (written {:.0} s ago with σ {:?})",
+                    a.belief.bias_dps,
+                    a.belief.std_dps,
+                    a.age_s,
+                    a.file.std_dps
+                );
+                status.loaded = true;
+                status.loaded_age_s = Some(a.age_s);
+                Some(a.belief)
+            }
+            Err(reason) => {
+                match &reason {
+                    ColdReason::NoStateDir => tracing::info!(
+                        "no state directory ([state] dir, --state-dir or $STATE_DIRECTORY): the gyro bias is not kept across restarts"
+                    ),
+                    ColdReason::NoFile => {
+                        tracing::info!("no state file {shown} yet: cold start")
+                    }
+                    r => tracing::warn!("cold start: state file {shown}: {r}"),
+                }
+                note_cold(&mut status, &reason);
+                None
+            }
+        };
+        let writer = dir.and_then(|d| match Writer::spawn(d, epoch) {
+            Ok(w) => Some(w),
+            Err(e) => {
+                tracing::error!("state writer thread: {e}; the bias will not be kept");
+                None
+            }
+        });
+        Self {
+            file,
+            installation,
+            schedule: WriteSchedule::new(cfg.state.write_interval_s),
+            writer,
+            warm,
+            epoch,
+            status,
+            rejected_seen: 0,
+        }
+    }
+
+    /// The loaded belief, once: for `Estimator::warm_start` before the first frame.
+    pub fn take_warm(&mut self) -> Option<BiasBelief> {
+        self.warm.take()
+    }
+
+    /// After each frame with an estimate: hands the belief to the writer when due.
+    pub fn on_frame(&mut self, est: &Estimator, e: &Estimate, utc_s: f64) {
+        if self.writer.is_none() || !self.schedule.due(e.imu_time_s, e.converged) {
+            return;
+        }
+        if let Some(rec) = self.record(est, utc_s) {
+            if let Some(w) = &self.writer {
+                w.offer(rec);
+            }
+        }
+    }
+
+    /// Notes a warm bias the estimator's first innovations rejected (logged, counted).
+    pub fn on_stats(&mut self, stats: &EstimatorStats) {
+        if stats.warm_start_rejected <= self.rejected_seen {
+            return;
+        }
+        self.rejected_seen = stats.warm_start_rejected;
+        // Before any re-initialisation, a rejection can only be of the file's bias.
+        if self.status.loaded && stats.reinitializations == 0 {
+            let shown = self
+                .file
+                .as_ref()
+                .map_or_else(String::new, |f| f.display().to_string());
+            tracing::warn!("cold start: state file {shown}: {}", ColdReason::Rejected);
+            self.status.loaded = false;
+            note_cold(&mut self.status, &ColdReason::Rejected);
+        }
+    }
+
+    /// The `state` part of the status message at monotonic time `now_s`.
+    pub fn status(&self, now_s: f64) -> StateStatus {
+        let mut s = self.status.clone();
+        if let Some(w) = &self.writer {
+            s.writes = w.stats.writes.load(Ordering::Relaxed);
+            s.write_errors = w.stats.write_errors.load(Ordering::Relaxed);
+            s.last_write_age_s = w.stats.last_write_mono_s().map(|t| now_s - t);
+        }
+        s
+    }
+
+    /// The shutdown write (when the filter converged at some point and is healthy), then
+    /// stops the writer.
+    pub fn finish(mut self, est: &Estimator) {
+        let Some(w) = self.writer.take() else { return };
+        let last = if self.schedule.write_at_shutdown() {
+            self.record(est, unix_now_s())
+        } else {
+            None
+        };
+        let wanted = last.is_some();
+        let path = path_in(w.dir());
+        let stats = w.stats.clone();
+        let before = stats.writes.load(Ordering::Relaxed);
+        w.finish(last);
+        if wanted && stats.writes.load(Ordering::Relaxed) > before {
+            tracing::info!("state file {}: bias written at shutdown", path.display());
+        }
+    }
+
+    fn record(&self, est: &Estimator, utc_s: f64) -> Option<StateFile> {
+        let belief = est.bias_belief()?;
+        Some(StateFile::new(
+            belief,
+            self.installation.clone(),
+            utc_s,
+            est.imu_time_s(),
+            self.epoch.elapsed().as_secs_f64(),
+        ))
+    }
+}
+
+fn note_cold(status: &mut StateStatus, reason: &ColdReason) {
+    status.cold_start_reason = Some(reason.code().to_string());
+    status.cold_start_detail = Some(reason.to_string());
+    if reason.counts() {
+        status.cold_starts += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimator::{BiasBelief, EstimatorConfig};
+    use crate::protocol::kvh::ImuFormat;
+
+    fn record(bias: f64) -> StateFile {
+        StateFile::new(
+            BiasBelief {
+                bias_dps: [bias; 3],
+                std_dps: [0.01; 3],
+            },
+            Installation::of("umv1", ImuFormat::A, &EstimatorConfig::default()),
+            1_700_000_000.0,
+            10.0,
+            12.0,
+        )
+    }
+
+    fn policy() -> LoadPolicy {
+        LoadPolicy {
+            max_age_s: 1e12,
+            rw_dps_rt_s: 0.0,
+            turn_on_repeatability_dps: 0.0,
+        }
+    }
+
+    #[test]
+    fn atomic_write_creates_the_directory_and_replaces_the_file() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("a/b");
+        let inst = Installation::of("umv1", ImuFormat::A, &EstimatorConfig::default());
+        assert_eq!(
+            load(&dir, &inst, 1_700_000_000.0, &policy()),
+            Err(ColdReason::NoFile)
+        );
+        write_atomic(&dir, &record(0.1).to_text().unwrap()).unwrap();
+        write_atomic(&dir, &record(0.2).to_text().unwrap()).unwrap();
+        let a = load(&dir, &inst, 1_700_000_000.0, &policy()).unwrap();
+        assert_eq!(a.belief.bias_dps, [0.2; 3]);
+        assert!(!dir.join(TEMP_NAME).exists());
+        use std::os::unix::fs::PermissionsExt;
+        let mode = fs::metadata(&dir).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode & !DIR_MODE, 0, "{mode:o}");
+        fs::write(path_in(&dir), b"\xff\xfe garbage").unwrap();
+        let err = load(&dir, &inst, 1_700_000_000.0, &policy()).unwrap_err();
+        assert_eq!(err.code(), "corrupt", "{err}");
+    }
+
+    #[test]
+    fn writer_counts_writes_and_errors() {
+        let tmp = tempfile::tempdir().unwrap();
+        let w = Writer::spawn(tmp.path().to_path_buf(), Instant::now()).unwrap();
+        let stats = w.stats.clone();
+        w.finish(Some(record(0.3)));
+        assert_eq!(stats.writes.load(Ordering::Relaxed), 1);
+        assert!(stats.last_write_mono_s().is_some());
+        assert!(path_in(tmp.path()).exists());
+
+        // A "directory" that is a file: every write fails, counted, never a panic.
+        let blocked = tmp.path().join("plain-file");
+        fs::write(&blocked, b"x").unwrap();
+        let w = Writer::spawn(blocked, Instant::now()).unwrap();
+        let stats = w.stats.clone();
+        w.finish(Some(record(0.3)));
+        assert_eq!(stats.writes.load(Ordering::Relaxed), 0);
+        assert_eq!(stats.write_errors.load(Ordering::Relaxed), 1);
+        assert!(stats.last_write_mono_s().is_none());
+    }
+}
