@@ -102,9 +102,15 @@ impl Daemon {
 
     /// `start_with_file` with extra environment variables (NOTIFY_SOCKET, WATCHDOG_USEC, …).
     pub fn start_with_env(config_path: &Path, env: &[(&str, String)]) -> Self {
+        Self::spawn(config_path, &[], env)
+    }
+
+    /// `attituded run --config <file> <args>` with a bare environment plus `env`.
+    pub fn spawn(config_path: &Path, args: &[&std::ffi::OsStr], env: &[(&str, String)]) -> Self {
         let mut child = Command::new(env!("CARGO_BIN_EXE_attituded"))
             .args(["run", "--config"])
             .arg(config_path)
+            .args(args)
             .env_clear()
             .env("PATH", "/usr/bin:/bin")
             .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
@@ -157,6 +163,23 @@ impl Daemon {
             }
             std::thread::sleep(Duration::from_millis(5));
         }
+    }
+}
+
+impl Daemon {
+    /// SIGKILL (a crash: no shutdown code runs) and reap.
+    pub fn kill9(&mut self) -> ExitStatus {
+        let mut child = self.child.take().unwrap();
+        let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+        nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGKILL).unwrap();
+        child.wait().unwrap()
+    }
+
+    /// Whether the process is still running.
+    pub fn running(&mut self) -> bool {
+        self.child
+            .as_mut()
+            .is_some_and(|c| c.try_wait().unwrap().is_none())
     }
 }
 

@@ -8,7 +8,9 @@
 //! - `record`: a recorded run replayed offline (identical) and through ptys;
 //! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe;
 //! - `link`: the TLS telemetry link (config/zenoh): ACL, credentials, downsampling;
-//! - `report`: the `report` subcommand's figure (SVG/PNG) and its series.
+//! - `report`: the `report` subcommand's figure (SVG/PNG) and its series;
+//! - `warm_start`: the state file across a `kill -9` and restart; corrupt and
+//!   other-installation files give a counted cold start.
 
 mod accuracy;
 mod cli;
@@ -21,3 +23,4 @@ mod monitor;
 mod notify;
 mod record;
 mod report;
+mod warm_start;

@@ -1,0 +1,309 @@
+//! Warm start across restarts, on the built daemon with pty sensors: a converged daemon is
+//! killed with SIGKILL mid-trial and restarted on the same state directory while the boat
+//! keeps moving (the feed resumes at the sim time where it stopped); a corrupt file and a
+//! file from another installation give a cold start that status counts and the log names.
+
+use std::ffi::OsStr;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use attituded::daemon::state_file::{FILE_NAME, path_in};
+use attituded::estimator::BiasBelief;
+use attituded::sim::{Chunk, SimConfig};
+use attituded::state::{Installation, StateFile};
+use serde_json::Value;
+
+use crate::fixture::{Daemon, Msg, Sensors, Subscriber, config_for, free_port, simulate};
+
+const PREFIX: &str = "umv/umv1/nav";
+
+fn arr3(v: &Value) -> [f64; 3] {
+    let a = v.as_array().expect("array");
+    [
+        a[0].as_f64().unwrap(),
+        a[1].as_f64().unwrap(),
+        a[2].as_f64().unwrap(),
+    ]
+}
+
+fn imu_t(m: &Msg) -> f64 {
+    m.json["imu_time_s"].as_f64().unwrap_or(0.0)
+}
+
+/// A feed that can be stopped, remembering the sim time of the last chunk it wrote.
+struct Feed {
+    stop: Arc<AtomicBool>,
+    last_t: Arc<AtomicU64>,
+    handle: std::thread::JoinHandle<()>,
+}
+
+impl Feed {
+    fn start(chunks: Vec<Chunk>, sensors: &Sensors, speed: f64) -> Self {
+        let imu = sensors.imu.as_ref().unwrap().master().try_clone().unwrap();
+        let compass = sensors.compass.master().try_clone().unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let last_t = Arc::new(AtomicU64::new(f64::NAN.to_bits()));
+        let (s, l) = (stop.clone(), last_t.clone());
+        let handle = std::thread::spawn(move || {
+            attituded::feeder::feed(chunks, &imu, &compass, speed, &s, |c, _| {
+                l.store(c.t_s.to_bits(), Ordering::Relaxed)
+            })
+            .unwrap();
+        });
+        Self {
+            stop,
+            last_t,
+            handle,
+        }
+    }
+
+    /// Stops the feed; the sim time of the last chunk written.
+    fn stop(self) -> f64 {
+        self.stop.store(true, Ordering::Relaxed);
+        self.handle.join().unwrap();
+        f64::from_bits(self.last_t.load(Ordering::Relaxed))
+    }
+}
+
+/// A daemon on `sensors` with a fresh zenoh port, its subscriber, both ports open.
+fn start(
+    sensors: &Sensors,
+    edit: impl FnOnce(&mut attituded::daemon::config::Config),
+    args: &[&OsStr],
+    env: &[(&str, String)],
+) -> (Daemon, Subscriber) {
+    let port = free_port();
+    let mut cfg = config_for(sensors, port);
+    edit(&mut cfg);
+    let path = sensors.dir.path().join(format!("attituded-{port}.toml"));
+    std::fs::write(&path, toml::to_string(&cfg).unwrap()).unwrap();
+    let daemon = Daemon::spawn(&path, args, env);
+    let sub = Subscriber::new(port, &format!("{PREFIX}/**"));
+    sub.wait_ports_open();
+    (daemon, sub)
+}
+
+fn last_status(sub: &Subscriber) -> Value {
+    sub.of("/status").last().expect("a status").json.clone()
+}
+
+#[test]
+fn kill_9_and_restart_on_a_moving_boat_starts_warm() {
+    let sensors = Sensors::new();
+    let state = tempfile::tempdir().unwrap();
+    let dir_arg = [OsStr::new("--state-dir"), state.path().as_os_str()];
+    let sim = SimConfig {
+        seed: 21,
+        duration_s: 110.0,
+        ..SimConfig::default()
+    };
+    let truth = sim.gyro_bias_dps;
+    let (chunks, _) = simulate(sim);
+
+    // First run: cold (no file yet), fed at 5× until converged for 10 s of IMU time with at
+    // least two writes (one at convergence, one 10 s later).
+    let (mut first, sub) = start(&sensors, |_| {}, &dir_arg, &[]);
+    let feed = Feed::start(chunks.clone(), &sensors, 5.0);
+    sub.wait_for(
+        Duration::from_secs(40),
+        "converged for 10 s and two state writes",
+        |m| {
+            let conv = m
+                .iter()
+                .find(|m| m.key.ends_with("/gyro_bias") && m.json["converged"] == true)
+                .map(imu_t);
+            let writes = m
+                .iter()
+                .rev()
+                .find(|m| m.key.ends_with("/status"))
+                .and_then(|m| m.json["state"]["writes"].as_u64())
+                .unwrap_or(0);
+            let now = m
+                .iter()
+                .rev()
+                .find(|m| m.key.ends_with("/gyro_bias"))
+                .map_or(0.0, imu_t);
+            conv.is_some_and(|c| now >= c + 10.5) && writes >= 2
+        },
+    );
+    let st = last_status(&sub);
+    assert_eq!(st["state"]["loaded"], false, "{st}");
+    assert_eq!(st["state"]["cold_start_reason"], "no_file", "{st}");
+    assert_eq!(st["state"]["cold_starts"], 0, "{st}");
+    assert_eq!(st["state"]["write_errors"], 0, "{st}");
+    assert!(
+        first.stderr().contains("no state file"),
+        "{}",
+        first.stderr()
+    );
+    let converged_at = sub
+        .of("/gyro_bias")
+        .iter()
+        .find(|m| m.json["converged"] == true)
+        .map(imu_t)
+        .unwrap();
+
+    // The crash: no shutdown write. The feed stops first (a pty nobody reads fills up and
+    // blocks the writer) and resumes after the restart at the sim time where it stopped.
+    let t_kill = feed.stop();
+    let killed = first.kill9();
+    assert!(!killed.success());
+    let down = Instant::now();
+    drop(sub);
+    let file = std::fs::read_to_string(path_in(state.path())).unwrap();
+    let saved = StateFile::parse(&file).unwrap();
+    println!(
+        "first run converged at imu {converged_at:.1} s; killed at sim {t_kill:.1} s; file bias {:?} σ {:?}",
+        saved.bias_dps, saved.std_dps
+    );
+
+    // Second run on the same state directory, fed from where the feed stopped.
+    let (mut second, sub) = start(&sensors, |_| {}, &dir_arg, &[]);
+    let rest: Vec<Chunk> = chunks.into_iter().filter(|c| c.t_s > t_kill).collect();
+    let fed = Instant::now();
+    let feed = Feed::start(rest, &sensors, 5.0);
+    sub.wait_for(Duration::from_secs(10), "gyro_bias at 8 s", |m| {
+        m.iter()
+            .any(|m| m.key.ends_with("/gyro_bias") && imu_t(m) >= 8.0)
+    });
+    let to_converged = sub
+        .of("/gyro_bias")
+        .iter()
+        .find(|m| m.json["converged"] == true)
+        .map(|_| fed.elapsed());
+    feed.stop();
+    let biases = sub.of("/gyro_bias");
+    let first_msg = &biases[0].json;
+    let b = arr3(&first_msg["bias_dps"]);
+    let err: Vec<f64> = (0..3).map(|i| b[i] - truth[i]).collect();
+    println!(
+        "restart: {:.1} s host from kill to the second feed; first gyro_bias at imu {:.3} s: bias {b:?}, error {err:?} deg/s, σ {}, converged {}",
+        (fed - down).as_secs_f64(),
+        imu_t(&biases[0]),
+        first_msg["std_dps"],
+        first_msg["converged"]
+    );
+    for (i, e) in err.iter().enumerate() {
+        assert!(
+            e.abs() <= 0.05,
+            "axis {i}: first bias {b:?} vs truth {truth:?}"
+        );
+    }
+    // `converged` within 5 s of IMU time from the daemon's first frame (5 s of host time at
+    // 1×; here at 5× it is also well under 5 s of host time from the first byte).
+    let conv = biases
+        .iter()
+        .find(|m| m.json["converged"] == true)
+        .expect("converged after the restart");
+    println!(
+        "restart: converged at imu {:.3} s ({:?} host after the feed started)",
+        imu_t(conv),
+        to_converged
+    );
+    assert!(imu_t(conv) <= 5.0, "converged only at imu {}", imu_t(conv));
+    for m in biases.iter().filter(|m| imu_t(m) <= 8.0) {
+        let b = arr3(&m.json["bias_dps"]);
+        for i in 0..3 {
+            assert!((b[i] - truth[i]).abs() <= 0.05, "{}", m.json);
+        }
+    }
+
+    let st = last_status(&sub);
+    assert_eq!(st["filter"]["warm_starts"], 1, "{st}");
+    assert_eq!(st["state"]["loaded"], true, "{st}");
+    assert_eq!(st["state"]["cold_start_reason"], Value::Null, "{st}");
+    assert_eq!(st["state"]["cold_starts"], 0, "{st}");
+    assert!(st["state"]["loaded_age_s"].as_f64().unwrap() < 30.0, "{st}");
+    let log = second.stderr();
+    assert!(log.contains("warm start from"), "{log}");
+    assert!(log.contains(FILE_NAME), "{log}");
+
+    // SIGTERM: the shutdown write replaces the file.
+    let writes_before = st["state"]["writes"].as_u64().unwrap();
+    let (exit, _) = second.terminate();
+    assert!(exit.success(), "{exit:?}");
+    let after = StateFile::parse(&std::fs::read_to_string(path_in(state.path())).unwrap()).unwrap();
+    assert!(after.written_unix_s > saved.written_unix_s);
+    assert!(
+        second.stderr().contains("bias written at shutdown"),
+        "{} (writes before SIGTERM {writes_before})",
+        second.stderr()
+    );
+}
+
+#[test]
+fn corrupt_state_file_is_a_counted_cold_start() {
+    let sensors = Sensors::new();
+    let state = tempfile::tempdir().unwrap();
+    std::fs::write(path_in(state.path()), b"\x00\x9f\xffgarbage = [").unwrap();
+    // The directory from systemd's $STATE_DIRECTORY (no flag, no config key).
+    let env = [("STATE_DIRECTORY", state.path().display().to_string())];
+    let (mut daemon, sub) = start(&sensors, |_| {}, &[], &env);
+    let st = last_status(&sub);
+    assert_eq!(
+        st["state"]["dir"],
+        state.path().display().to_string(),
+        "{st}"
+    );
+    assert_eq!(st["state"]["loaded"], false, "{st}");
+    assert_eq!(st["state"]["cold_start_reason"], "corrupt", "{st}");
+    assert_eq!(st["state"]["cold_starts"], 1, "{st}");
+    assert!(daemon.running(), "the daemon must start anyway");
+    let log = daemon.stderr();
+    let file = path_in(state.path()).display().to_string();
+    assert!(
+        log.contains(&format!("cold start: state file {file}: not a state file")),
+        "{log}"
+    );
+}
+
+#[test]
+fn state_file_of_another_installation_is_a_counted_cold_start() {
+    let sensors = Sensors::new();
+    let state = tempfile::tempdir().unwrap();
+    // A good, fresh file learnt with the example's installation...
+    let example = config_for(&sensors, 1);
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64();
+    let rec = StateFile::new(
+        BiasBelief {
+            bias_dps: [0.5, -0.7, 0.9],
+            std_dps: [0.01; 3],
+        },
+        Installation::of(&example.vehicle, example.imu.format, &example.estimator),
+        now - 5.0,
+        60.0,
+        61.0,
+    );
+    std::fs::write(path_in(state.path()), rec.to_text().unwrap()).unwrap();
+    // ...read by a daemon whose IMU was moved.
+    let dir_arg = [OsStr::new("--state-dir"), state.path().as_os_str()];
+    let (daemon, sub) = start(
+        &sensors,
+        |c| c.estimator.lever_arm_m = [0.6, 0.0, -0.3],
+        &dir_arg,
+        &[],
+    );
+    let st = last_status(&sub);
+    assert_eq!(st["state"]["cold_start_reason"], "installation", "{st}");
+    assert_eq!(st["state"]["cold_starts"], 1, "{st}");
+    assert_eq!(st["state"]["loaded"], false, "{st}");
+    let detail = st["state"]["cold_start_detail"].as_str().unwrap();
+    assert!(detail.contains("lever_arm_m"), "{detail}");
+    assert!(
+        daemon
+            .stderr()
+            .contains("different installation: lever_arm_m"),
+        "{}",
+        daemon.stderr()
+    );
+    // The same file with the example's own lever arm is used (the key really was the cause).
+    drop((daemon, sub));
+    let (daemon, sub) = start(&sensors, |_| {}, &dir_arg, &[]);
+    let st = last_status(&sub);
+    assert_eq!(st["state"]["loaded"], true, "{st}");
+    drop(daemon);
+}
