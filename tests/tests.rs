@@ -8,7 +8,10 @@
 //! - `record`: a recorded run replayed offline (identical) and through ptys;
 //! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe;
 //! - `link`: the TLS telemetry link (config/zenoh): ACL, credentials, downsampling;
-//! - `report`: the `report` subcommand's figure (SVG/PNG) and its series.
+//! - `report`: the `report` subcommand's figure (SVG/PNG) and its series;
+//! - `seas`: seas beyond the report's (rough beam sea at 100-1000 Hz) without a re-initialisation;
+//! - `warm_start`: the state file across a `kill -9` and restart; corrupt and
+//!   other-installation files give a counted cold start.
 
 mod accuracy;
 mod cli;
@@ -22,3 +25,4 @@ mod notify;
 mod record;
 mod report;
 mod seas;
+mod warm_start;
