@@ -501,6 +501,10 @@ impl Estimator {
             }
             None => cold,
         });
+        // A warm filter may be converged from its first frame.
+        if let Some(ekf) = &self.ekf {
+            self.convergence.update(ekf.bias_std().amax().to_degrees());
+        }
         self.last_compass_applied_s = self.imu_time_s;
         self.last_accel_applied_s = self.imu_time_s;
         self.prev_rate = None;
