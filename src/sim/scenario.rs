@@ -338,3 +338,66 @@ impl Iterator for Simulator {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// FNV-1a over every event of a trial: chunk times, ports and bytes, and truth rows.
+    fn stream_hash(cfg: SimConfig) -> (u64, usize) {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |bytes: &[u8]| {
+            for b in bytes {
+                h ^= u64::from(*b);
+                h = h.wrapping_mul(0x0100_0000_01b3);
+            }
+        };
+        let mut n = 0;
+        for ev in Simulator::new(cfg) {
+            n += 1;
+            match ev {
+                SimEvent::Chunk(c) => {
+                    eat(&c.t_s.to_bits().to_le_bytes());
+                    eat(&[c.port as u8]);
+                    eat(&c.bytes);
+                }
+                SimEvent::Truth(t) => {
+                    let vals = [
+                        t.t_s,
+                        t.roll_deg,
+                        t.pitch_deg,
+                        t.yaw_deg,
+                        t.rate_dps[0],
+                        t.rate_dps[1],
+                        t.rate_dps[2],
+                        t.bias_dps[0],
+                        t.bias_dps[1],
+                        t.bias_dps[2],
+                    ];
+                    for v in vals {
+                        eat(&v.to_bits().to_le_bytes());
+                    }
+                }
+            }
+        }
+        (h, n)
+    }
+
+    #[test]
+    fn default_trial_is_the_stream_it_always_was() {
+        // Computed on the simulator before sea-state options existed: the default trial
+        // (and so the README's accuracy table) must not move.
+        let (h, n) = stream_hash(SimConfig::default());
+        println!("default: {h:#018x} {n}");
+        let (h2, n2) = stream_hash(SimConfig {
+            seed: 7,
+            duration_s: 20.0,
+            imu_format: crate::protocol::kvh::ImuFormat::C,
+            imu_rate_hz: 200.0,
+            ..SimConfig::default()
+        });
+        println!("seed 7: {h2:#018x} {n2}");
+        assert_eq!((h, n), (0xc0a2_7355_c412_9349, 333_002));
+        assert_eq!((h2, n2), (0x6491_90f6_229e_6169, 6_202));
+    }
+}
