@@ -30,19 +30,7 @@ pub fn config_from_args(a: &SimulateArgs) -> SimConfig {
 
 /// The replay settings that match a simulated trial (what the boat's config would say).
 pub fn matching_settings(cfg: &SimConfig) -> ReplaySettings {
-    let mut s = ReplaySettings {
-        imu_format: cfg.imu_format,
-        ..ReplaySettings::default()
-    };
-    let e = &mut s.estimator;
-    e.imu_rate_hz = cfg.imu_rate_hz;
-    e.latitude_deg = cfg.latitude_deg;
-    e.lever_arm_m = cfg.lever_arm_m;
-    e.mount_rpy_deg = cfg.mount_rpy_deg;
-    e.speed_mps = Some(cfg.speed_mps);
-    e.gravity_mps2 = cfg.gravity_mps2;
-    e.compass_latency_s = cfg.compass_lag_s;
-    s
+    ReplaySettings::for_simulation(cfg)
 }
 
 pub fn run(args: &SimulateArgs) -> Result<()> {

@@ -1,4 +1,7 @@
-//! Simulator settings: the seed's scenario (SPEC §1, Table 1) by default, and fault options.
+//! Simulator settings: the seed's scenario (SPEC §1, Table 1) by default, sea-state presets
+//! (`SeaState`), gyro classes (`GyroClass`), compass sentence and deviation options, and
+//! fault options. Every option added after the seed's scenario is zero or off by default, so
+//! the default trial is the same byte stream it always was.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -22,6 +25,197 @@ pub struct Faults {
     pub garbage_every_s: Option<f64>,
 }
 
+/// Which heading sentence the simulated compass sends.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CompassSentence {
+    /// Magnetic heading with the deviation and variation fields filled in (the default).
+    #[default]
+    Hdg,
+    /// True heading (the compass applies its deviation table and the variation itself).
+    Hdt,
+    /// Magnetic heading, deviation-compensated by the compass; the receiver adds the
+    /// variation it is configured with.
+    Hdm,
+}
+
+impl CompassSentence {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Hdg => "hdg",
+            Self::Hdt => "hdt",
+            Self::Hdm => "hdm",
+        }
+    }
+}
+
+/// Gyro classes: angle random walk and bias instability presets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GyroClass {
+    /// The seed's fibre-optic gyro: ARW 0.05 deg/√h, constant bias.
+    Fog,
+    /// An industrial MEMS gyro: ARW 0.2 deg/√h, bias wandering as a Gauss-Markov process
+    /// (σ 0.003 deg/s ≈ 11 deg/h, correlation time 100 s) plus a rate random walk of
+    /// 5e-5 deg/s per √s.
+    Mems,
+}
+
+impl GyroClass {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Fog => "fog",
+            Self::Mems => "mems",
+        }
+    }
+
+    /// Sets the gyro noise and bias-instability settings of `cfg` to this class.
+    pub fn apply(self, cfg: &mut SimConfig) {
+        let (arw, rw, gm, tau) = match self {
+            Self::Fog => (0.05, 0.0, 0.0, 100.0),
+            Self::Mems => (0.2, 5e-5, 0.003, 100.0),
+        };
+        cfg.gyro_arw_deg_rt_h = arw;
+        cfg.gyro_bias_rw_dps_rt_s = rw;
+        cfg.gyro_bias_gm_dps = gm;
+        cfg.gyro_bias_gm_tau_s = tau;
+    }
+}
+
+/// Named sea states. `Seed` is the default trial (the report's Table 1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SeaState {
+    /// Harbour: mean |roll rate| 5 deg/s at 3 s, heave 0.2 m/s².
+    Calm,
+    /// The seed's trial (Table 1): mean |roll rate| 15 deg/s at 0.8-1.4 s.
+    Seed,
+    /// Mean |roll rate| 20 deg/s at 2.5 s, heave 1 m/s².
+    Moderate,
+    /// Mean |roll rate| 40 deg/s at 2 s (roll peaks about ±40°), heave 3 m/s².
+    Rough,
+    /// Beam seas: mean |roll rate| 35 deg/s at 2.5 s, little pitch, heave 2 m/s².
+    Beam,
+}
+
+/// `FromStr` for the option enums, by the names `as_str` gives.
+macro_rules! from_name {
+    ($t:ty, $what:literal, [$($v:expr),+]) => {
+        impl std::str::FromStr for $t {
+            type Err = String;
+            fn from_str(s: &str) -> Result<Self, String> {
+                let all = [$($v),+];
+                all.iter()
+                    .copied()
+                    .find(|v| v.as_str().eq_ignore_ascii_case(s.trim()))
+                    .ok_or_else(|| {
+                        let names: Vec<_> = all.iter().map(|v| v.as_str()).collect();
+                        format!("{s:?}: not a {}; one of {}", $what, names.join(", "))
+                    })
+            }
+        }
+    };
+}
+
+from_name!(
+    CompassSentence,
+    "compass sentence",
+    [Self::Hdg, Self::Hdt, Self::Hdm]
+);
+from_name!(GyroClass, "gyro class", [Self::Fog, Self::Mems]);
+from_name!(
+    SeaState,
+    "sea state",
+    [
+        Self::Calm,
+        Self::Seed,
+        Self::Moderate,
+        Self::Rough,
+        Self::Beam
+    ]
+);
+
+/// Mean |x| of a zero-mean Gaussian over its RMS, √(2/π) ≈ 0.80 (a sum of a few
+/// random-phase sinusoids is close to Gaussian).
+pub const MEAN_ABS_OVER_RMS: f64 = 0.797_884_560_802_865_4;
+
+/// The period range (`peak` × (1 − `spread`), `peak` × (1 + `spread`)), s.
+pub fn period_range(peak_s: f64, spread: f64) -> (f64, f64) {
+    (peak_s * (1.0 - spread), peak_s * (1.0 + spread))
+}
+
+/// One sea: wave motion given as mean |rate| and a peak period (± 25 %).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Sea {
+    pub roll_rate_mean_dps: f64,
+    pub roll_period_s: f64,
+    pub pitch_rate_mean_dps: f64,
+    pub pitch_period_s: f64,
+    pub yaw_rate_rms_dps: f64,
+    pub yaw_period_s: f64,
+    pub heave_rms_mps2: f64,
+    pub heave_period_s: f64,
+}
+
+/// Spread of the presets' wave periods about their peak period.
+pub const PRESET_SPREAD: f64 = 0.25;
+
+impl Sea {
+    /// Writes the sea into `cfg` (periods `PRESET_SPREAD` either side of the peak).
+    pub fn apply(&self, cfg: &mut SimConfig) {
+        cfg.roll_rate_rms_dps = self.roll_rate_mean_dps / MEAN_ABS_OVER_RMS;
+        cfg.roll_period_s = period_range(self.roll_period_s, PRESET_SPREAD);
+        cfg.pitch_rate_rms_dps = self.pitch_rate_mean_dps / MEAN_ABS_OVER_RMS;
+        cfg.pitch_period_s = period_range(self.pitch_period_s, PRESET_SPREAD);
+        cfg.yaw_rate_rms_dps = self.yaw_rate_rms_dps;
+        cfg.yaw_period_s = period_range(self.yaw_period_s, PRESET_SPREAD);
+        cfg.heave_accel_rms_mps2 = self.heave_rms_mps2;
+        cfg.heave_period_s = period_range(self.heave_period_s, PRESET_SPREAD);
+    }
+}
+
+impl SeaState {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Calm => "calm",
+            Self::Seed => "seed",
+            Self::Moderate => "moderate",
+            Self::Rough => "rough",
+            Self::Beam => "beam",
+        }
+    }
+
+    /// The sea (None for `Seed`, whose periods are the seed's own ranges).
+    pub fn sea(self) -> Option<Sea> {
+        let sea = |r, rp, p, pp, y, yp, h, hp| Sea {
+            roll_rate_mean_dps: r,
+            roll_period_s: rp,
+            pitch_rate_mean_dps: p,
+            pitch_period_s: pp,
+            yaw_rate_rms_dps: y,
+            yaw_period_s: yp,
+            heave_rms_mps2: h,
+            heave_period_s: hp,
+        };
+        match self {
+            Self::Seed => None,
+            Self::Calm => Some(sea(5.0, 3.0, 2.5, 2.5, 0.5, 5.0, 0.2, 3.0)),
+            Self::Moderate => Some(sea(20.0, 2.5, 10.0, 2.5, 2.0, 4.0, 1.0, 3.0)),
+            Self::Rough => Some(sea(40.0, 2.0, 20.0, 2.5, 4.0, 4.0, 3.0, 4.0)),
+            Self::Beam => Some(sea(35.0, 2.5, 5.0, 2.0, 2.0, 4.0, 2.0, 5.0)),
+        }
+    }
+
+    /// The default trial in this sea.
+    pub fn config(self) -> SimConfig {
+        let mut cfg = SimConfig::default();
+        if let Some(sea) = self.sea() {
+            sea.apply(&mut cfg);
+        }
+        cfg
+    }
+}
+
 /// The sea trial.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -35,6 +229,13 @@ pub struct SimConfig {
     pub gyro_bias_dps: [f64; 3],
     /// Gyro angle random walk, deg/√h.
     pub gyro_arw_deg_rt_h: f64,
+    /// Bias instability, part 1: rate random walk of the true bias, deg/s per √s (0: none).
+    pub gyro_bias_rw_dps_rt_s: f64,
+    /// Bias instability, part 2: first-order Gauss-Markov wander, steady-state σ in deg/s
+    /// (0: none); it starts at zero, so the bias at t = 0 is `gyro_bias_dps`.
+    pub gyro_bias_gm_dps: f64,
+    /// Correlation time of the Gauss-Markov wander, s.
+    pub gyro_bias_gm_tau_s: f64,
     pub accel_bias_mg: [f64; 3],
     /// Accelerometer white noise per sample, mg.
     pub accel_noise_mg: f64,
@@ -46,22 +247,45 @@ pub struct SimConfig {
     pub mount_rpy_deg: [f64; 3],
     pub speed_mps: f64,
     pub initial_course_deg: f64,
+    /// Length of each straight leg, s.
     pub leg_s: f64,
+    /// Duration of each 180° turn, s (used unless `turn_rate_dps` or `turn_radius_m` is set).
     pub turn_s: f64,
-    /// RMS wave roll and pitch rates, deg/s (Table 1's mean |rate| 15.0 and 7.1 are ≈ 0.8 RMS).
+    /// Mean yaw rate through a 180° turn, deg/s (the turn lasts 180 / rate s; the
+    /// raised-cosine profile peaks at twice this).
+    pub turn_rate_dps: Option<f64>,
+    /// Turn radius at `speed_mps`, m: the mean turn rate is speed / radius.
+    pub turn_radius_m: Option<f64>,
+    /// RMS wave roll and pitch rates, deg/s (mean |rate| ≈ 0.8 RMS: Table 1's 15.0 and 7.1).
     pub roll_rate_rms_dps: f64,
     pub pitch_rate_rms_dps: f64,
+    /// Wave periods (min, max), s: each wave is a sum of sinusoids with periods uniform in
+    /// the range, so the peak period is about the middle.
     pub roll_period_s: (f64, f64),
     pub pitch_period_s: (f64, f64),
+    /// RMS yaw rate of the waves (on top of the track), deg/s.
     pub yaw_rate_rms_dps: f64,
+    pub yaw_period_s: (f64, f64),
+    /// RMS vertical acceleration of the roll centre, m/s².
     pub heave_accel_rms_mps2: f64,
+    pub heave_period_s: (f64, f64),
     pub gravity_mps2: f64,
     pub compass_rate_hz: f64,
+    /// Delay from the heading's instant to the sentence's arrival, s.
     pub compass_lag_s: f64,
+    /// White heading noise, deg.
     pub compass_noise_deg: f64,
+    /// Local magnetic variation, deg (E positive).
     pub compass_variation_deg: f64,
+    /// Amplitude of the deviation the compass knows and reports in HDG (d sin ψ + d/2 cos 2ψ).
     pub compass_deviation_deg: f64,
+    /// Amplitude of a small residual the compass does not know (sin(ψ + 1)), deg.
     pub compass_residual_deg: f64,
+    /// Uncompensated deviation curve (A, B, C), deg: every reading is off by
+    /// A + B sin ψ + C cos ψ (ψ the true heading), unreported (a steel or motor boat).
+    pub compass_uncompensated_deg: [f64; 3],
+    /// Which sentence the compass sends.
+    pub compass_sentence: CompassSentence,
     /// Rate of truth rows, Hz.
     pub truth_rate_hz: f64,
     pub faults: Faults,
@@ -77,6 +301,9 @@ impl Default for SimConfig {
             imu_baud: 921_600,
             gyro_bias_dps: [0.5, -0.7, 0.9],
             gyro_arw_deg_rt_h: 0.05,
+            gyro_bias_rw_dps_rt_s: 0.0,
+            gyro_bias_gm_dps: 0.0,
+            gyro_bias_gm_tau_s: 100.0,
             accel_bias_mg: [0.5, -0.3, 0.4],
             accel_noise_mg: 3.0,
             latitude_deg: Some(34.7),
@@ -86,12 +313,16 @@ impl Default for SimConfig {
             initial_course_deg: 30.0,
             leg_s: 60.0,
             turn_s: 30.0,
+            turn_rate_dps: None,
+            turn_radius_m: None,
             roll_rate_rms_dps: 18.8,
             pitch_rate_rms_dps: 8.9,
             roll_period_s: (0.8, 1.4),
             pitch_period_s: (1.0, 1.8),
             yaw_rate_rms_dps: 1.5,
+            yaw_period_s: (2.0, 5.0),
             heave_accel_rms_mps2: 0.5,
+            heave_period_s: (1.0, 3.0),
             gravity_mps2: 9.80665,
             compass_rate_hz: 10.0,
             compass_lag_s: 0.05,
@@ -99,13 +330,45 @@ impl Default for SimConfig {
             compass_variation_deg: -7.1,
             compass_deviation_deg: 2.0,
             compass_residual_deg: 0.2,
+            compass_uncompensated_deg: [0.0; 3],
+            compass_sentence: CompassSentence::Hdg,
             truth_rate_hz: 100.0,
             faults: Faults::default(),
         }
     }
 }
 
+/// Largest RMS wave roll angle accepted, deg (peaks reach about 2.5 times this).
+pub const MAX_ROLL_RMS_DEG: f64 = 25.0;
+/// Largest RMS wave pitch angle accepted, deg.
+pub const MAX_PITCH_RMS_DEG: f64 = 15.0;
+
+/// RMS angle of a wave with RMS rate `rate_rms` and periods in `period_s`, deg (for the
+/// middle period: rate / ω).
+pub fn angle_rms_deg(rate_rms: f64, period_s: (f64, f64)) -> f64 {
+    rate_rms * 0.5 * (period_s.0 + period_s.1) / std::f64::consts::TAU
+}
+
+/// Mean turn rate for a turn of `radius_m` at `speed_mps`, deg/s (rate = speed / radius).
+pub fn turn_rate_for_radius_dps(speed_mps: f64, radius_m: f64) -> f64 {
+    (speed_mps / radius_m).to_degrees()
+}
+
 impl SimConfig {
+    /// Duration of each 180° turn, s: from the turn rate or radius when set.
+    pub fn turn_duration_s(&self) -> f64 {
+        match (self.turn_rate_dps, self.turn_radius_m) {
+            (Some(rate), _) => 180.0 / rate,
+            (None, Some(radius)) => 180.0 / turn_rate_for_radius_dps(self.speed_mps, radius),
+            (None, None) => self.turn_s,
+        }
+    }
+
+    /// Parses a whole trial from TOML (missing keys take the default trial's values).
+    pub fn from_toml(text: &str) -> Result<Self, String> {
+        toml::from_str(text).map_err(|e| e.to_string())
+    }
+
     pub fn lever_arm(&self) -> Vector3<f64> {
         Vector3::from(self.lever_arm_m)
     }
@@ -121,6 +384,96 @@ impl SimConfig {
         ];
         if let Some((name, v)) = crate::validate::first_not_positive(&positive) {
             return Err(format!("{name} = {v}: must be finite and > 0"));
+        }
+        let non_negative = [
+            ("gyro_arw_deg_rt_h", self.gyro_arw_deg_rt_h),
+            ("gyro_bias_rw_dps_rt_s", self.gyro_bias_rw_dps_rt_s),
+            ("gyro_bias_gm_dps", self.gyro_bias_gm_dps),
+            ("accel_noise_mg", self.accel_noise_mg),
+            ("speed_mps", self.speed_mps),
+            ("leg_s", self.leg_s),
+            ("turn_s", self.turn_s),
+            ("roll_rate_rms_dps", self.roll_rate_rms_dps),
+            ("pitch_rate_rms_dps", self.pitch_rate_rms_dps),
+            ("yaw_rate_rms_dps", self.yaw_rate_rms_dps),
+            ("heave_accel_rms_mps2", self.heave_accel_rms_mps2),
+            ("compass_lag_s", self.compass_lag_s),
+            ("compass_noise_deg", self.compass_noise_deg),
+        ];
+        if let Some((name, v)) = crate::validate::first_negative(&non_negative) {
+            return Err(format!("{name} = {v}: must be finite and >= 0"));
+        }
+        if let Some((name, v)) = crate::validate::first_not_positive(&[
+            ("gyro_bias_gm_tau_s", self.gyro_bias_gm_tau_s),
+            ("turn_rate_dps", self.turn_rate_dps.unwrap_or(1.0)),
+            ("turn_radius_m", self.turn_radius_m.unwrap_or(1.0)),
+        ]) {
+            return Err(format!("{name} = {v}: must be finite and > 0"));
+        }
+        let finite = [
+            ("initial_course_deg", self.initial_course_deg),
+            ("compass_variation_deg", self.compass_variation_deg),
+            ("compass_deviation_deg", self.compass_deviation_deg),
+            ("compass_residual_deg", self.compass_residual_deg),
+            (
+                "compass_uncompensated_deg[0]",
+                self.compass_uncompensated_deg[0],
+            ),
+            (
+                "compass_uncompensated_deg[1]",
+                self.compass_uncompensated_deg[1],
+            ),
+            (
+                "compass_uncompensated_deg[2]",
+                self.compass_uncompensated_deg[2],
+            ),
+        ];
+        if let Some((name, v)) = finite.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(format!("{name} = {v}: must be finite"));
+        }
+        if self.turn_rate_dps.is_some() && self.turn_radius_m.is_some() {
+            return Err("turn_rate_dps and turn_radius_m: give one, not both".into());
+        }
+        if self.turn_radius_m.is_some() && self.speed_mps <= 0.0 {
+            return Err(format!(
+                "turn_radius_m needs speed_mps > 0 (speed_mps = {})",
+                self.speed_mps
+            ));
+        }
+        for (name, (lo, hi)) in [
+            ("roll_period_s", self.roll_period_s),
+            ("pitch_period_s", self.pitch_period_s),
+            ("yaw_period_s", self.yaw_period_s),
+            ("heave_period_s", self.heave_period_s),
+        ] {
+            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi >= lo) {
+                return Err(format!(
+                    "{name} = ({lo}, {hi}): want 0 < min <= max, finite"
+                ));
+            }
+        }
+        // Keep the waves inside what an Euler-angle filter (and a boat) can live with.
+        for (name, rate, period, max) in [
+            (
+                "roll_rate_rms_dps",
+                self.roll_rate_rms_dps,
+                self.roll_period_s,
+                MAX_ROLL_RMS_DEG,
+            ),
+            (
+                "pitch_rate_rms_dps",
+                self.pitch_rate_rms_dps,
+                self.pitch_period_s,
+                MAX_PITCH_RMS_DEG,
+            ),
+        ] {
+            let angle_rms = angle_rms_deg(rate, period);
+            if angle_rms > max {
+                return Err(format!(
+                    "{name} = {rate} at periods {period:?} s: an RMS angle of {angle_rms:.1}° \
+                     (over {max}°); lower the rate or the period"
+                ));
+            }
         }
         if self.imu_baud == 0 {
             return Err("imu_baud = 0: must be > 0".into());

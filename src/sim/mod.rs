@@ -1,13 +1,15 @@
-//! Sea-trial simulator (pure: no I/O): the seed's scenario as the byte streams the serial
+//! Sea-trial simulator (pure: no I/O): the seed's scenario, or another sea, as the byte streams the serial
 //! ports would carry, with truth.
 //!
 //! - `config`: the scenario and fault settings;
 //! - `motion`: survey track and wave motion, analytic in time;
-//! - `sensors`: FOG/accelerometer and compass models;
+//! - `sensors`: FOG/MEMS gyro, accelerometer and compass models;
+//! - `bias`: the gyro bias's wander (bias instability);
 //! - `scenario`: the time-ordered stream of port chunks and truth rows;
 //! - `stats`: achieved motion statistics next to the seed's Table 1;
 //! - `rng`: the deterministic random number generator.
 
+pub mod bias;
 pub mod config;
 pub mod motion;
 pub mod rng;
@@ -15,5 +17,5 @@ pub mod scenario;
 pub mod sensors;
 pub mod stats;
 
-pub use config::{Faults, SimConfig};
+pub use config::{CompassSentence, Faults, GyroClass, Sea, SeaState, SimConfig};
 pub use scenario::{Chunk, Port, SimEvent, Simulator, TruthRow};

@@ -6,7 +6,8 @@
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::Serialize;
 
-use super::config::SimConfig;
+use super::bias::BiasDrift;
+use super::config::{CompassSentence, SimConfig};
 use super::motion::{Motion, Spectrum, SurveyTrack};
 use super::rng::Rng;
 use super::sensors::{self, CompassErrors, ImuErrors};
@@ -62,6 +63,7 @@ pub struct Simulator {
     motion: Motion,
     imu_errors: ImuErrors,
     compass_errors: CompassErrors,
+    bias_drift: BiasDrift,
     lever_arm: Vector3<f64>,
     rng: Rng,
     fault_rng: Rng,
@@ -78,6 +80,8 @@ pub struct Simulator {
 
 /// Offset of compass sampling instants from the IMU's, so the two are not phase-locked.
 const COMPASS_PHASE_S: f64 = 0.0123;
+/// Seed offset of the bias-instability stream (its own, so the main stream is unchanged).
+const BIAS_STREAM: u64 = 0xB1A5_D21F_7B1A_5D21;
 /// Faults start after this time (see `Faults`).
 const FAULT_FREE_S: f64 = 1.0;
 
@@ -96,13 +100,19 @@ impl Simulator {
             cfg.pitch_period_s,
             cfg.pitch_rate_rms_dps.to_radians(),
         );
-        let yaw = Spectrum::random(&mut rng, 4, (2.0, 5.0), cfg.yaw_rate_rms_dps.to_radians());
-        let heave = Spectrum::random_value(&mut rng, 5, (1.0, 3.0), cfg.heave_accel_rms_mps2);
+        let yaw = Spectrum::random(
+            &mut rng,
+            4,
+            cfg.yaw_period_s,
+            cfg.yaw_rate_rms_dps.to_radians(),
+        );
+        let heave =
+            Spectrum::random_value(&mut rng, 5, cfg.heave_period_s, cfg.heave_accel_rms_mps2);
         let motion = Motion {
             track: SurveyTrack {
                 initial_course_rad: cfg.initial_course_deg.to_radians(),
                 leg_s: cfg.leg_s,
-                turn_s: cfg.turn_s,
+                turn_s: cfg.turn_duration_s(),
             },
             roll,
             pitch,
@@ -126,8 +136,16 @@ impl Simulator {
             variation_deg: cfg.compass_variation_deg,
             deviation_amp_deg: cfg.compass_deviation_deg,
             residual_amp_deg: cfg.compass_residual_deg,
+            uncompensated_deg: cfg.compass_uncompensated_deg,
             noise_std_deg: cfg.compass_noise_deg,
         };
+        let bias_drift = BiasDrift::new(
+            &mut Rng::new(cfg.seed ^ BIAS_STREAM),
+            cfg.duration_s + 1.0,
+            cfg.gyro_bias_rw_dps_rt_s,
+            cfg.gyro_bias_gm_dps,
+            cfg.gyro_bias_gm_tau_s,
+        );
         // Both ends are included: a 300 s trial has frames at 0 and at 300 s.
         let imu_frames = (cfg.duration_s * cfg.imu_rate_hz + 1e-9).floor() as u64 + 1;
         let compass_frames = (cfg.duration_s * cfg.compass_rate_hz).floor() as u64;
@@ -144,6 +162,7 @@ impl Simulator {
             motion,
             imu_errors,
             compass_errors,
+            bias_drift,
             rng,
             fault_rng,
             imu_k: 0,
@@ -179,6 +198,16 @@ impl Simulator {
         self.truth_k as f64 / self.cfg.truth_rate_hz
     }
 
+    /// The true gyro bias at `t_s` (IMU axes), deg/s: the configured constant plus the
+    /// instability's wander.
+    pub fn bias_at(&self, t_s: f64) -> [f64; 3] {
+        if self.bias_drift.is_zero() {
+            return self.cfg.gyro_bias_dps;
+        }
+        let d = self.bias_drift.at(t_s);
+        std::array::from_fn(|i| self.cfg.gyro_bias_dps[i] + d[i])
+    }
+
     /// The truth row at `t_s`.
     pub fn truth_at(&self, t_s: f64) -> TruthRow {
         let s = self.motion.state(t_s);
@@ -192,7 +221,7 @@ impl Simulator {
                 s.omega.y.to_degrees(),
                 s.omega.z.to_degrees(),
             ],
-            bias_dps: self.cfg.gyro_bias_dps,
+            bias_dps: self.bias_at(t_s),
         }
     }
 
@@ -212,8 +241,9 @@ impl Simulator {
             self.cfg.speed_mps,
             self.cfg.gravity_mps2,
         );
-        let (gyro, _) = sensors::imu_sample(&mid, &f, &self.imu_errors, &mut self.rng);
-        let (_, accel_g) = sensors::imu_sample(&now, &f, &self.imu_errors, &mut self.rng);
+        let drift = Vector3::from(self.bias_drift.at(t)).map(f64::to_radians);
+        let (gyro, _) = sensors::imu_sample(&mid, &f, &self.imu_errors, &drift, &mut self.rng);
+        let (_, accel_g) = sensors::imu_sample(&now, &f, &self.imu_errors, &drift, &mut self.rng);
         let frame = kvh::ImuFrame {
             gyro,
             accel_g,
@@ -256,12 +286,17 @@ impl Simulator {
         let truth = self.motion.state(t).att.z.to_degrees().rem_euclid(360.0);
         let (magnetic, deviation) =
             sensors::compass_reading(truth, &self.compass_errors, &mut self.rng);
-        let line = compass::encode_hdg(
-            "HC",
-            magnetic,
-            Some(deviation),
-            Some(self.cfg.compass_variation_deg),
-        );
+        let variation = self.cfg.compass_variation_deg;
+        let line = match self.cfg.compass_sentence {
+            CompassSentence::Hdg => {
+                compass::encode_hdg("HC", magnetic, Some(deviation), Some(variation))
+            }
+            // The compass applies the deviation it knows; the receiver adds the variation.
+            CompassSentence::Hdm => compass::encode_hdm("HC", tenth_wrap(magnetic + deviation)),
+            CompassSentence::Hdt => {
+                compass::encode_hdt("HC", tenth_wrap(magnetic + deviation + variation))
+            }
+        };
         Some(Chunk {
             t_s: t + self.cfg.compass_lag_s,
             port: Port::Compass,
@@ -274,6 +309,12 @@ impl Simulator {
         let bytes = (0..n).map(|_| self.fault_rng.next_u64() as u8).collect();
         Chunk { t_s, port, bytes }
     }
+}
+
+/// Wraps into [0, 360) so that the one-decimal field never reads 360.0.
+fn tenth_wrap(deg: f64) -> f64 {
+    let d = deg.rem_euclid(360.0);
+    if d >= 359.95 { 0.0 } else { d }
 }
 
 impl Iterator for Simulator {
@@ -399,5 +440,142 @@ mod tests {
         println!("seed 7: {h2:#018x} {n2}");
         assert_eq!((h, n), (0xc0a2_7355_c412_9349, 333_002));
         assert_eq!((h2, n2), (0x6491_90f6_229e_6169, 6_202));
+    }
+
+    /// Headings decoded from a trial's compass stream with the matching corrections, beside
+    /// the true heading at each sentence's sampling instant.
+    fn decoded_headings(cfg: &SimConfig) -> Vec<(f64, f64)> {
+        let settings = crate::settings::ReplaySettings::for_simulation(cfg);
+        let mut reader = compass::CompassReader::new(settings.compass_correction());
+        let sim = Simulator::new(cfg.clone());
+        let motion = sim.motion().clone();
+        let lag = cfg.compass_lag_s;
+        let mut out = Vec::new();
+        for ev in sim {
+            if let SimEvent::Chunk(c) = ev {
+                if c.port == Port::Compass {
+                    let truth = motion.state(c.t_s - lag).att.z.to_degrees();
+                    reader.push(&c.bytes, |r| {
+                        let h = r.expect("a valid sentence");
+                        out.push((h.true_deg, truth.rem_euclid(360.0)));
+                    });
+                }
+            }
+        }
+        assert_eq!(reader.stats().checksum_errors, 0);
+        out
+    }
+
+    fn wrapped_diff(a: f64, b: f64) -> f64 {
+        (a - b + 540.0).rem_euclid(360.0) - 180.0
+    }
+
+    #[test]
+    fn hdt_and_hdm_round_trip_through_the_reader() {
+        for sentence in [
+            CompassSentence::Hdg,
+            CompassSentence::Hdt,
+            CompassSentence::Hdm,
+        ] {
+            let cfg = SimConfig {
+                duration_s: 60.0,
+                imu_rate_hz: 100.0,
+                compass_sentence: sentence,
+                compass_noise_deg: 0.0,
+                compass_residual_deg: 0.0,
+                ..SimConfig::default()
+            };
+            let got = decoded_headings(&cfg);
+            assert_eq!(got.len(), 600, "{sentence:?}");
+            // One decimal per field: HDG rounds three fields, HDT/HDM one.
+            let tol = if sentence == CompassSentence::Hdg {
+                0.16
+            } else {
+                0.06
+            };
+            for (decoded, truth) in got {
+                let d = wrapped_diff(decoded, truth);
+                assert!(d.abs() <= tol, "{sentence:?}: {decoded} vs {truth}");
+            }
+        }
+    }
+
+    #[test]
+    fn unreported_deviation_curve_offsets_the_decoded_heading() {
+        let base = SimConfig {
+            duration_s: 30.0,
+            imu_rate_hz: 100.0,
+            compass_sentence: CompassSentence::Hdm,
+            compass_noise_deg: 0.0,
+            compass_residual_deg: 0.0,
+            compass_uncompensated_deg: [1.0, 2.0, -1.5],
+            ..SimConfig::default()
+        };
+        for (decoded, truth) in decoded_headings(&base) {
+            let want = super::sensors::deviation_curve_deg(&base.compass_uncompensated_deg, truth);
+            assert!((wrapped_diff(decoded, truth) - want).abs() < 0.1);
+        }
+    }
+
+    #[test]
+    fn truth_carries_the_moving_bias_the_gyro_sees() {
+        let mut cfg = SimConfig {
+            duration_s: 200.0,
+            imu_rate_hz: 50.0,
+            ..SimConfig::default()
+        };
+        crate::sim::GyroClass::Mems.apply(&mut cfg);
+        let sim = Simulator::new(cfg.clone());
+        let first = sim.truth_at(0.0).bias_dps;
+        assert_eq!(first, cfg.gyro_bias_dps);
+        let last = sim.truth_at(200.0).bias_dps;
+        assert!(
+            (0..3).any(|i| (last[i] - first[i]).abs() > 1e-4),
+            "{first:?} -> {last:?}"
+        );
+        // The drift has its own random stream: the compass bytes (drawn from the main stream
+        // after the IMU's noise) are the same with and without it.
+        let compass = |c: SimConfig| -> Vec<Vec<u8>> {
+            Simulator::new(c)
+                .filter_map(|e| match e {
+                    SimEvent::Chunk(c) if c.port == Port::Compass => Some(c.bytes),
+                    _ => None,
+                })
+                .collect()
+        };
+        let plain = SimConfig {
+            gyro_bias_rw_dps_rt_s: 0.0,
+            gyro_bias_gm_dps: 0.0,
+            ..cfg.clone()
+        };
+        let (a, b) = (compass(plain), compass(cfg));
+        assert_eq!(a.len(), 2000);
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn turn_radius_sets_the_turn_rate() {
+        let cfg = SimConfig {
+            speed_mps: 2.0,
+            turn_radius_m: Some(20.0),
+            ..SimConfig::default()
+        };
+        // 2 m/s on a 20 m radius is 0.1 rad/s: a 180° turn in 10π s.
+        assert!((cfg.turn_duration_s() - 10.0 * std::f64::consts::PI).abs() < 1e-12);
+        let track = Simulator::new(cfg).motion().track;
+        let mid_turn = track.leg_s + 0.5 * track.turn_s;
+        // The raised-cosine rate peaks at twice the mean, mid-turn.
+        assert!((track.eval(mid_turn).1 - 0.2).abs() < 1e-9);
+        let by_rate = SimConfig {
+            turn_rate_dps: Some(6.0),
+            ..SimConfig::default()
+        };
+        assert!((by_rate.turn_duration_s() - 30.0).abs() < 1e-12);
+        let both = SimConfig {
+            turn_rate_dps: Some(6.0),
+            turn_radius_m: Some(5.0),
+            ..SimConfig::default()
+        };
+        assert!(both.validate().unwrap_err().contains("turn_rate_dps"));
     }
 }

@@ -1,5 +1,6 @@
 //! Sensor models: what the FOG/accelerometer unit and the compass would report for a true
-//! motion state, with their errors (bias, noise, Earth rate, lever arm, deviation, lag).
+//! motion state, with their errors (bias and its drift, noise, Earth rate, lever arm,
+//! reported and unreported deviation).
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -45,11 +46,13 @@ pub struct ImuErrors {
     pub mount: Matrix3<f64>,
 }
 
-/// One IMU sample in the IMU's own axes: gyro rad/s, accel in g.
+/// One IMU sample in the IMU's own axes: gyro rad/s, accel in g. `drift_rps` is the bias's
+/// wander at this instant, added to `e.gyro_bias_rps`.
 pub fn imu_sample(
     m: &MotionState,
     f_body: &Vector3<f64>,
     e: &ImuErrors,
+    drift_rps: &Vector3<f64>,
     rng: &mut Rng,
 ) -> ([f32; 3], [f32; 3]) {
     let earth = e
@@ -57,7 +60,9 @@ pub fn imu_sample(
         .map(|lat| earth_rate_body(lat, &m.att))
         .unwrap_or_else(Vector3::zeros);
     let to_imu = e.mount.transpose();
-    let gyro = to_imu * (m.omega + earth) + e.gyro_bias_rps + noise3(rng, e.gyro_noise_std_rps);
+    let gyro = to_imu * (m.omega + earth)
+        + (e.gyro_bias_rps + drift_rps)
+        + noise3(rng, e.gyro_noise_std_rps);
     let accel = (to_imu * f_body + e.accel_bias_mps2 + noise3(rng, e.accel_noise_std_mps2))
         / STANDARD_GRAVITY;
     (
@@ -79,16 +84,29 @@ pub struct CompassErrors {
     pub deviation_amp_deg: f64,
     /// Amplitude of the residual deviation the compass does not know about (deg, sin(ψ + 1)).
     pub residual_amp_deg: f64,
+    /// Unreported deviation curve (A, B, C), deg: A + B sin ψ + C cos ψ.
+    pub uncompensated_deg: [f64; 3],
     pub noise_std_deg: f64,
 }
 
+/// The unreported deviation A + B sin ψ + C cos ψ at true heading `heading_deg`, deg.
+pub fn deviation_curve_deg(abc: &[f64; 3], heading_deg: f64) -> f64 {
+    let (s, c) = heading_deg.to_radians().sin_cos();
+    abc[0] + abc[1] * s + abc[2] * c
+}
+
 /// What the compass reports for a true heading: (magnetic reading, deviation field) in deg.
+/// The reading is off by the residual, the unreported curve and the noise.
 pub fn compass_reading(true_heading_deg: f64, e: &CompassErrors, rng: &mut Rng) -> (f64, f64) {
     let psi = true_heading_deg.to_radians();
     let deviation = e.deviation_amp_deg * (psi.sin() + 0.5 * (2.0 * psi).cos());
     let residual = e.residual_amp_deg * (psi + 1.0).sin();
-    let magnetic =
-        true_heading_deg - e.variation_deg - deviation + residual + rng.normal() * e.noise_std_deg;
+    // Exactly zero by default, so the default trial's readings are unchanged.
+    let unreported = deviation_curve_deg(&e.uncompensated_deg, true_heading_deg);
+    let magnetic = true_heading_deg - e.variation_deg - deviation
+        + residual
+        + unreported
+        + rng.normal() * e.noise_std_deg;
     (magnetic.rem_euclid(360.0), deviation)
 }
 
@@ -149,6 +167,7 @@ mod tests {
             variation_deg: -7.1,
             deviation_amp_deg: 2.0,
             residual_amp_deg: 0.0,
+            uncompensated_deg: [0.0; 3],
             noise_std_deg: 0.0,
         };
         let mut rng = Rng::new(1);
@@ -156,6 +175,38 @@ mod tests {
             let (mag, dev) = compass_reading(truth, &e, &mut rng);
             let back = (mag + dev + e.variation_deg).rem_euclid(360.0);
             assert!((back - truth).abs() < 1e-9, "{truth} -> {back}");
+        }
+    }
+
+    #[test]
+    fn deviation_curve_is_a_plus_b_sin_plus_c_cos_and_offsets_the_reading() {
+        let abc = [1.0, 2.0, -3.0];
+        assert!((deviation_curve_deg(&abc, 0.0) - (1.0 - 3.0)).abs() < 1e-12);
+        assert!((deviation_curve_deg(&abc, 90.0) - (1.0 + 2.0)).abs() < 1e-12);
+        assert!((deviation_curve_deg(&abc, 180.0) - (1.0 + 3.0)).abs() < 1e-12);
+        assert!((deviation_curve_deg(&abc, 270.0) - (1.0 - 2.0)).abs() < 1e-12);
+        let plain = CompassErrors {
+            variation_deg: -7.1,
+            deviation_amp_deg: 2.0,
+            residual_amp_deg: 0.2,
+            uncompensated_deg: [0.0; 3],
+            noise_std_deg: 0.0,
+        };
+        let curved = CompassErrors {
+            uncompensated_deg: abc,
+            ..plain
+        };
+        let mut rng = Rng::new(1);
+        for truth in [10.0, 95.0, 200.0, 300.0] {
+            let (a, da) = compass_reading(truth, &plain, &mut rng);
+            let (b, db) = compass_reading(truth, &curved, &mut rng);
+            // Not reported: the deviation field is unchanged, the reading moves by the curve.
+            assert_eq!(da, db);
+            let moved = (b - a + 540.0).rem_euclid(360.0) - 180.0;
+            assert!(
+                (moved - deviation_curve_deg(&abc, truth)).abs() < 1e-9,
+                "{truth}"
+            );
         }
     }
 }
