@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 
 use attituded::capture::{CaptureWriter, ESTIMATOR_FILE};
 use attituded::settings::ReplaySettings;
-use attituded::sim::stats::{format_table, motion_stats};
+use attituded::sim::stats::{asked, format_table, motion_stats};
 use attituded::sim::{Faults, SimConfig, SimEvent, Simulator};
 
 use crate::cli::SimulateArgs;
@@ -64,6 +64,6 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         compass_bytes,
         args.out.display()
     );
-    print!("{}", format_table(&stats));
+    print!("{}", format_table(&stats, &asked(&cfg)));
     Ok(())
 }

@@ -92,9 +92,9 @@ pub enum SeaState {
     Seed,
     /// Mean |roll rate| 20 deg/s at 2.5 s, heave 1 m/s².
     Moderate,
-    /// Mean |roll rate| 40 deg/s at 2 s (roll peaks about ±40°), heave 3 m/s².
+    /// Mean |roll rate| 40 deg/s at 1.5 s (roll peaks about ±40°), heave 3 m/s².
     Rough,
-    /// Beam seas: mean |roll rate| 35 deg/s at 2.5 s, little pitch, heave 2 m/s².
+    /// Beam seas: mean |roll rate| 35 deg/s at 1.6 s, little pitch, heave 2 m/s².
     Beam,
 }
 
@@ -171,6 +171,7 @@ impl Sea {
         cfg.yaw_period_s = period_range(self.yaw_period_s, PRESET_SPREAD);
         cfg.heave_accel_rms_mps2 = self.heave_rms_mps2;
         cfg.heave_period_s = period_range(self.heave_period_s, PRESET_SPREAD);
+        cfg.wave_rms_over_trial = true;
     }
 }
 
@@ -201,8 +202,8 @@ impl SeaState {
             Self::Seed => None,
             Self::Calm => Some(sea(5.0, 3.0, 2.5, 2.5, 0.5, 5.0, 0.2, 3.0)),
             Self::Moderate => Some(sea(20.0, 2.5, 10.0, 2.5, 2.0, 4.0, 1.0, 3.0)),
-            Self::Rough => Some(sea(40.0, 2.0, 20.0, 2.5, 4.0, 4.0, 3.0, 4.0)),
-            Self::Beam => Some(sea(35.0, 2.5, 5.0, 2.0, 2.0, 4.0, 2.0, 5.0)),
+            Self::Rough => Some(sea(40.0, 1.5, 20.0, 2.5, 4.0, 4.0, 3.0, 4.0)),
+            Self::Beam => Some(sea(35.0, 1.6, 5.0, 2.0, 2.0, 4.0, 2.0, 5.0)),
         }
     }
 
@@ -269,6 +270,10 @@ pub struct SimConfig {
     /// RMS vertical acceleration of the roll centre, m/s².
     pub heave_accel_rms_mps2: f64,
     pub heave_period_s: (f64, f64),
+    /// Scale the waves so that the RMS values above hold over this trial exactly (beats of
+    /// close periods need not average out in a few minutes). Off in the seed's trial, which
+    /// predates it; on in the other sea states and whenever `simulate` is given a wave.
+    pub wave_rms_over_trial: bool,
     pub gravity_mps2: f64,
     pub compass_rate_hz: f64,
     /// Delay from the heading's instant to the sentence's arrival, s.
@@ -323,6 +328,7 @@ impl Default for SimConfig {
             yaw_period_s: (2.0, 5.0),
             heave_accel_rms_mps2: 0.5,
             heave_period_s: (1.0, 3.0),
+            wave_rms_over_trial: false,
             gravity_mps2: 9.80665,
             compass_rate_hz: 10.0,
             compass_lag_s: 0.05,

@@ -53,6 +53,32 @@ impl Spectrum {
         s
     }
 
+    /// Rescales the amplitudes so that over [0, `duration_s`] the value (`derivative` false)
+    /// or its rate (`derivative` true) has RMS exactly `rms`: with few components of close
+    /// periods, the beats do not average out over a short trial. Sampled at 20 points per
+    /// shortest period.
+    pub fn normalise_over(&mut self, duration_s: f64, rms: f64, derivative: bool) {
+        let omega_max = self.0.iter().map(|c| c.omega).fold(0.0, f64::max);
+        if omega_max <= 0.0 || duration_s <= 0.0 {
+            return;
+        }
+        let dt = std::f64::consts::TAU / omega_max / 20.0;
+        let n = ((duration_s / dt).ceil() as usize).max(1);
+        let ms = (0..n)
+            .map(|k| {
+                let (x, v, _) = self.eval(k as f64 * duration_s / n as f64);
+                if derivative { v * v } else { x * x }
+            })
+            .sum::<f64>()
+            / n as f64;
+        if ms > 0.0 {
+            let scale = rms / ms.sqrt();
+            for c in &mut self.0 {
+                c.amp *= scale;
+            }
+        }
+    }
+
     /// Value, first and second derivative at `t`.
     pub fn eval(&self, t: f64) -> (f64, f64, f64) {
         let (mut x, mut v, mut a) = (0.0, 0.0, 0.0);

@@ -88,26 +88,33 @@ const FAULT_FREE_S: f64 = 1.0;
 impl Simulator {
     pub fn new(cfg: SimConfig) -> Self {
         let mut rng = Rng::new(cfg.seed);
-        let roll = Spectrum::random(
+        let mut roll = Spectrum::random(
             &mut rng,
             6,
             cfg.roll_period_s,
             cfg.roll_rate_rms_dps.to_radians(),
         );
-        let pitch = Spectrum::random(
+        let mut pitch = Spectrum::random(
             &mut rng,
             6,
             cfg.pitch_period_s,
             cfg.pitch_rate_rms_dps.to_radians(),
         );
-        let yaw = Spectrum::random(
+        let mut yaw = Spectrum::random(
             &mut rng,
             4,
             cfg.yaw_period_s,
             cfg.yaw_rate_rms_dps.to_radians(),
         );
-        let heave =
+        let mut heave =
             Spectrum::random_value(&mut rng, 5, cfg.heave_period_s, cfg.heave_accel_rms_mps2);
+        if cfg.wave_rms_over_trial {
+            let d = cfg.duration_s;
+            roll.normalise_over(d, cfg.roll_rate_rms_dps.to_radians(), true);
+            pitch.normalise_over(d, cfg.pitch_rate_rms_dps.to_radians(), true);
+            yaw.normalise_over(d, cfg.yaw_rate_rms_dps.to_radians(), true);
+            heave.normalise_over(d, cfg.heave_accel_rms_mps2, false);
+        }
         let motion = Motion {
             track: SurveyTrack {
                 initial_course_rad: cfg.initial_course_deg.to_radians(),
