@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use attituded::protocol::kvh::ImuFormat;
+use attituded::sim::{CompassSentence, GyroClass, SeaState};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -24,8 +25,12 @@ pub enum Command {
     /// The whole system on a simulated sea trial: simulator → pseudo-terminals → daemon →
     /// zenoh → a live line, and the errors against truth at the end.
     Demo(DemoArgs),
-    /// Simulate the seed's sea trial and write the two byte streams, timeline and truth.
+    /// Simulate a sea trial (the seed's by default) and write the two byte streams, timeline
+    /// and truth.
     Simulate(SimulateArgs),
+    /// Run a grid of simulated sea states through the offline replay and print, per trial,
+    /// bias and attitude errors and how honest the published σ is.
+    Sweep(SweepArgs),
     /// Replay a capture offline through the parsers and the filter, as fast as possible.
     Replay(ReplayArgs),
     /// A live terminal view of a running daemon, local or remote (q or Ctrl-C quits).
@@ -121,29 +126,159 @@ pub struct DemoArgs {
 
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
-    /// Length of the trial, s.
-    #[arg(long, default_value_t = 300.0)]
-    pub duration: f64,
-    /// Random seed (waves, noise, faults).
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// IMU output rate, Hz.
-    #[arg(long, default_value_t = 1000.0)]
-    pub rate: f64,
-    /// IMU frame format.
-    #[arg(long, default_value = "a")]
-    pub format: ImuFormat,
     /// Output directory (created).
     #[arg(long)]
     pub out: PathBuf,
-    /// Latitude for the Earth rate, deg.
-    #[arg(long, default_value_t = 34.7)]
-    pub latitude: f64,
+    /// A whole trial as TOML (SimConfig keys; missing keys take the defaults); the flags
+    /// below override it.
+    #[arg(long, conflicts_with = "sea_state")]
+    pub sea: Option<PathBuf>,
+    /// A named sea: calm, seed (the default trial), moderate, rough, beam.
+    #[arg(long)]
+    pub sea_state: Option<SeaState>,
+    /// Length of the trial, s [default: 300].
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Random seed (waves, noise, faults) [default: 1].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// IMU output rate, Hz [default: 1000].
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// IMU frame format [default: a].
+    #[arg(long)]
+    pub format: Option<ImuFormat>,
+    /// Latitude for the Earth rate, deg [default: 34.7].
+    #[arg(long, allow_negative_numbers = true)]
+    pub latitude: Option<f64>,
     /// Leave the Earth rate out of the gyro.
     #[arg(long)]
     pub no_earth_rate: bool,
     #[command(flatten)]
+    pub sea_flags: SeaArgs,
+    #[command(flatten)]
     pub faults: FaultArgs,
+}
+
+/// Sea state and sensor realism for `simulate` (each overrides --sea / --sea-state).
+#[derive(Debug, Args, Default)]
+pub struct SeaArgs {
+    /// Mean |roll rate| of the waves, deg/s (RMS = mean / 0.80).
+    #[arg(long, conflicts_with = "roll_rate_rms_dps")]
+    pub roll_rate_mean_dps: Option<f64>,
+    /// RMS roll rate of the waves, deg/s.
+    #[arg(long)]
+    pub roll_rate_rms_dps: Option<f64>,
+    /// Roll period: PEAK (spread by --wave-spread) or MIN,MAX, s.
+    #[arg(long, value_parser = parse_period)]
+    pub roll_period_s: Option<Period>,
+    /// Mean |pitch rate| of the waves, deg/s.
+    #[arg(long, conflicts_with = "pitch_rate_rms_dps")]
+    pub pitch_rate_mean_dps: Option<f64>,
+    /// RMS pitch rate of the waves, deg/s.
+    #[arg(long)]
+    pub pitch_rate_rms_dps: Option<f64>,
+    /// Pitch period: PEAK or MIN,MAX, s.
+    #[arg(long, value_parser = parse_period)]
+    pub pitch_period_s: Option<Period>,
+    /// RMS yaw rate of the waves (on top of the track), deg/s.
+    #[arg(long)]
+    pub yaw_rate_rms_dps: Option<f64>,
+    /// Yaw wave period: PEAK or MIN,MAX, s.
+    #[arg(long, value_parser = parse_period)]
+    pub yaw_period_s: Option<Period>,
+    /// RMS heave acceleration, m/s².
+    #[arg(long)]
+    pub heave_rms_mps2: Option<f64>,
+    /// Heave period: PEAK or MIN,MAX, s.
+    #[arg(long, value_parser = parse_period)]
+    pub heave_period_s: Option<Period>,
+    /// Relative spread of a period given as PEAK: periods in PEAK × (1 ± SPREAD).
+    #[arg(long, default_value_t = 0.25)]
+    pub wave_spread: f64,
+    /// Unreported compass deviation curve A,B,C (deg): reading off by A + B sin ψ + C cos ψ.
+    #[arg(long, value_parser = parse_triple, allow_negative_numbers = true)]
+    pub compass_deviation: Option<[f64; 3]>,
+    /// Heading sentence the compass sends: hdg, hdt or hdm.
+    #[arg(long)]
+    pub compass_sentence: Option<CompassSentence>,
+    /// Compass delay from heading instant to arrival, s.
+    #[arg(long)]
+    pub compass_lag_s: Option<f64>,
+    /// Compass white heading noise, deg.
+    #[arg(long)]
+    pub compass_noise_deg: Option<f64>,
+    /// Magnetic variation, deg (E positive).
+    #[arg(long, allow_negative_numbers = true)]
+    pub compass_variation_deg: Option<f64>,
+    /// Gyro class preset: fog (the seed's) or mems (ARW and bias instability).
+    #[arg(long)]
+    pub gyro: Option<GyroClass>,
+    /// Gyro angle random walk, deg/√h.
+    #[arg(long)]
+    pub gyro_arw_deg_rt_h: Option<f64>,
+    /// Gyro bias instability: Gauss-Markov σ, deg/s.
+    #[arg(long)]
+    pub gyro_bias_instability_dps: Option<f64>,
+    /// Correlation time of the bias instability, s.
+    #[arg(long)]
+    pub gyro_bias_tau_s: Option<f64>,
+    /// Gyro bias rate random walk, deg/s per √s.
+    #[arg(long)]
+    pub gyro_bias_rw_dps_rt_s: Option<f64>,
+    /// Constant gyro biases X,Y,Z at t = 0, deg/s.
+    #[arg(long, value_parser = parse_triple, allow_negative_numbers = true)]
+    pub gyro_bias_dps: Option<[f64; 3]>,
+    /// Boat speed, m/s.
+    #[arg(long)]
+    pub speed_mps: Option<f64>,
+    /// Length of each straight leg, s.
+    #[arg(long)]
+    pub leg_s: Option<f64>,
+    /// Mean yaw rate through each 180° turn, deg/s.
+    #[arg(long, conflicts_with = "turn_radius_m")]
+    pub turn_rate_dps: Option<f64>,
+    /// Turn radius, m (turn rate = speed / radius).
+    #[arg(long)]
+    pub turn_radius_m: Option<f64>,
+    /// IMU lever arm X,Y,Z from the roll centre, m.
+    #[arg(long, value_parser = parse_triple, allow_negative_numbers = true)]
+    pub lever_arm_m: Option<[f64; 3]>,
+}
+
+/// A wave period flag: one peak period or an explicit range.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Period {
+    Peak(f64),
+    Range(f64, f64),
+}
+
+impl Period {
+    pub fn range(self, spread: f64) -> (f64, f64) {
+        match self {
+            Self::Peak(p) => attituded::sim::config::period_range(p, spread),
+            Self::Range(lo, hi) => (lo, hi),
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// The small grid (a minute or so on two cores) instead of the full one.
+    #[arg(long)]
+    pub short: bool,
+    /// Seeds per grid point [default: 1 with --short, 3 otherwise].
+    #[arg(long)]
+    pub seeds: Option<u32>,
+    /// Length of each trial, s.
+    #[arg(long, default_value_t = 300.0)]
+    pub duration: f64,
+    /// Worker threads [default: the available cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Also write the Markdown table to this file.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -151,12 +286,12 @@ pub struct FaultArgs {
     /// Compass silent: START,LENGTH in s.
     #[arg(long, value_parser = parse_pair_f64)]
     pub compass_dropout: Option<(f64, f64)>,
-    /// Probability that an IMU frame has a corrupted byte.
-    #[arg(long, default_value_t = 0.0)]
-    pub corrupt_prob: f64,
-    /// Probability that an IMU frame is lost.
-    #[arg(long, default_value_t = 0.0)]
-    pub lost_prob: f64,
+    /// Probability that an IMU frame has a corrupted byte [default: 0].
+    #[arg(long)]
+    pub corrupt_prob: Option<f64>,
+    /// Probability that an IMU frame is lost [default: 0].
+    #[arg(long)]
+    pub lost_prob: Option<f64>,
     /// IMU outage: START_S,FRAMES.
     #[arg(long, value_parser = parse_outage)]
     pub imu_outage: Option<(f64, u32)>,
@@ -264,4 +399,27 @@ fn parse_outage(s: &str) -> Result<(f64, u32), String> {
     let a = a.trim().parse::<f64>().map_err(|e| format!("{a:?}: {e}"))?;
     let b = b.trim().parse::<u32>().map_err(|e| format!("{b:?}: {e}"))?;
     Ok((a, b))
+}
+
+fn parse_period(s: &str) -> Result<Period, String> {
+    match s.split_once(',') {
+        Some(_) => parse_pair_f64(s).map(|(a, b)| Period::Range(a, b)),
+        None => s
+            .trim()
+            .parse::<f64>()
+            .map(Period::Peak)
+            .map_err(|e| format!("{s:?}: {e} (want PEAK or MIN,MAX)")),
+    }
+}
+
+fn parse_triple(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    if parts.len() != 3 {
+        return Err(format!("{s:?}: want three numbers A,B,C"));
+    }
+    let mut out = [0.0; 3];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        *o = p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}"))?;
+    }
+    Ok(out)
 }

@@ -18,4 +18,5 @@ pub mod replay;
 pub mod report;
 pub mod settings;
 pub mod sim;
+pub mod sweep;
 pub mod validate;

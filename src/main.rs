@@ -13,6 +13,7 @@ fn main() -> ExitCode {
         cli::Command::Run(a) => commands::run::run(a),
         cli::Command::Demo(a) => commands::demo::run(a),
         cli::Command::Simulate(a) => commands::simulate::run(a),
+        cli::Command::Sweep(a) => commands::sweep::run(a),
         cli::Command::Replay(a) => commands::replay::run(a),
         cli::Command::Monitor(a) => commands::monitor::run(a),
         cli::Command::Report(a) => commands::report::run(a),

@@ -7,6 +7,7 @@ use serde::Serialize;
 
 use crate::capture::Capture;
 use crate::estimator::{Estimate, EstimatorStats};
+use crate::filter::status::FilterStatus;
 use crate::pipeline::{Event, Pipeline};
 use crate::protocol::compass::CompassStats;
 use crate::protocol::kvh::KvhStats;
@@ -86,6 +87,19 @@ pub struct Accuracy {
     pub att_within_3sigma: f64,
     /// The same for the three biases.
     pub bias_within_3sigma: f64,
+    /// Bias error per axis at the last sample, deg/s (NaN with no samples).
+    pub bias_err_end_dps: [f64; 3],
+    /// Bias RMS error per axis from `RMS_FROM_S` on, deg/s.
+    pub bias_rms_dps: [f64; 3],
+    /// Attitude RMS error over the mean published σ, per axis, from `RMS_FROM_S` on: an
+    /// honest σ gives about 1 (NaN with no samples).
+    pub att_err_over_sigma: [f64; 3],
+    /// The same for the biases.
+    pub bias_err_over_sigma: [f64; 3],
+    /// Samples whose status was `converged` while some bias error exceeded `TARGET_DPS`.
+    pub converged_over_target: u64,
+    /// Samples matched to truth from `RMS_FROM_S` on.
+    pub samples: u64,
 }
 
 /// Matches estimates to truth rows by IMU time and computes the figures.
@@ -122,7 +136,21 @@ pub fn accuracy(estimates: &[Estimate], truth: &[TruthRow]) -> Accuracy {
         }
     }
     acc.reach_s = reach;
+    acc.bias_err_end_dps = [f64::NAN; 3];
+    acc.att_err_over_sigma = [f64::NAN; 3];
+    acc.bias_err_over_sigma = [f64::NAN; 3];
+    if let Some((e, t)) = pairs.last() {
+        acc.bias_err_end_dps = bias_err(e, t);
+    }
+    acc.converged_over_target = pairs
+        .iter()
+        .filter(|(e, t)| {
+            e.status == FilterStatus::Converged
+                && bias_err(e, t).iter().any(|v| v.abs() > TARGET_DPS)
+        })
+        .count() as u64;
     let (mut sq, mut n) = ([0.0f64; 3], 0usize);
+    let (mut bias_sq, mut att_sigma, mut bias_sigma) = ([0.0f64; 3], [0.0f64; 3], [0.0f64; 3]);
     let (mut att_ok, mut bias_ok) = (0usize, 0usize);
     for (e, t) in pairs.iter().filter(|(e, _)| e.imu_time_s >= RMS_FROM_S) {
         let err = [
@@ -130,20 +158,105 @@ pub fn accuracy(estimates: &[Estimate], truth: &[TruthRow]) -> Accuracy {
             e.pitch_deg - t.pitch_deg,
             (e.yaw_deg - t.yaw_deg + 540.0).rem_euclid(360.0) - 180.0,
         ];
+        let b = bias_err(e, t);
         for i in 0..3 {
             sq[i] += err[i] * err[i];
+            bias_sq[i] += b[i] * b[i];
+            att_sigma[i] += e.std_deg[i];
+            bias_sigma[i] += e.bias_std_dps[i];
         }
-        let b = bias_err(e, t);
         att_ok += usize::from((0..3).all(|i| err[i].abs() <= 3.0 * e.std_deg[i]));
         bias_ok += usize::from((0..3).all(|i| b[i].abs() <= 3.0 * e.bias_std_dps[i]));
         n += 1;
     }
+    acc.samples = n as u64;
     if n > 0 {
-        acc.att_rms_deg = sq.map(|s| (s / n as f64).sqrt());
+        let nf = n as f64;
+        acc.att_rms_deg = sq.map(|s| (s / nf).sqrt());
+        acc.bias_rms_dps = bias_sq.map(|s| (s / nf).sqrt());
+        acc.att_err_over_sigma = std::array::from_fn(|i| acc.att_rms_deg[i] / (att_sigma[i] / nf));
+        acc.bias_err_over_sigma =
+            std::array::from_fn(|i| acc.bias_rms_dps[i] / (bias_sigma[i] / nf));
     }
     if n > 0 {
         acc.att_within_3sigma = att_ok as f64 / n as f64;
         acc.bias_within_3sigma = bias_ok as f64 / n as f64;
     }
     acc
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn truth(t_s: f64) -> TruthRow {
+        TruthRow {
+            t_s,
+            roll_deg: 1.0,
+            pitch_deg: -2.0,
+            yaw_deg: 359.5,
+            rate_dps: [0.0; 3],
+            bias_dps: [0.5, -0.7, 0.9],
+        }
+    }
+
+    /// An estimate at `t_s` off truth by `att` (deg) and `bias` (deg/s), publishing σ.
+    fn estimate(t_s: f64, att: f64, bias: f64, std: f64, bias_std: f64) -> Estimate {
+        let t = truth(t_s);
+        Estimate {
+            imu_time_s: t_s,
+            roll_deg: t.roll_deg + att,
+            pitch_deg: t.pitch_deg - att,
+            yaw_deg: (t.yaw_deg + att).rem_euclid(360.0),
+            rate_dps: [0.0; 3],
+            std_deg: [std; 3],
+            bias_dps: std::array::from_fn(|i| t.bias_dps[i] + bias),
+            bias_std_dps: [bias_std; 3],
+            status: FilterStatus::Converged,
+            converged: true,
+        }
+    }
+
+    #[test]
+    fn honest_sigma_ratio_end_error_and_converged_count() {
+        // From 0 to 100 s at 10 Hz: attitude errors alternate ±0.1° with σ 0.1 (ratio 1,
+        // all within 3σ); bias error 0.01 with σ 0.04 (ratio 0.25) until 80 s, then 0.08
+        // with σ 0.02 (outside 3σ, over the target, while "converged").
+        let (mut est, mut tru) = (Vec::new(), Vec::new());
+        for k in 0..=1000 {
+            let t = k as f64 * 0.1;
+            let att = if k % 2 == 0 { 0.1 } else { -0.1 };
+            let (b, bs) = if t < 80.0 { (0.01, 0.04) } else { (0.08, 0.02) };
+            est.push(estimate(t, att, b, 0.1, bs));
+            tru.push(truth(t));
+        }
+        let acc = accuracy(&est, &tru);
+        assert_eq!(acc.samples, 701);
+        for i in 0..3 {
+            assert!((acc.att_err_over_sigma[i] - 1.0).abs() < 1e-9, "{acc:?}");
+            assert!((acc.bias_err_end_dps[i] - 0.08).abs() < 1e-9, "{acc:?}");
+        }
+        // 30-80 s: 500 samples of 0.01; 80-100 s: 201 of 0.08.
+        let rms = ((500.0 * 1e-4 + 201.0 * 0.0064) / 701.0f64).sqrt();
+        let sigma = (500.0 * 0.04 + 201.0 * 0.02) / 701.0;
+        assert!((acc.bias_rms_dps[1] - rms).abs() < 1e-9, "{acc:?}");
+        assert!((acc.bias_err_over_sigma[2] - rms / sigma).abs() < 1e-9);
+        assert_eq!(acc.converged_over_target, 201);
+        assert!((acc.att_within_3sigma - 1.0).abs() < 1e-12);
+        assert!((acc.bias_within_3sigma - 500.0 / 701.0).abs() < 1e-12);
+        assert_eq!(acc.reach_s, None);
+    }
+
+    #[test]
+    fn no_samples_gives_nan_ratios_not_zeros() {
+        let tru: Vec<_> = (0..10).map(|k| truth(k as f64)).collect();
+        let est: Vec<_> = (0..10)
+            .map(|k| estimate(k as f64, 0.0, 0.0, 0.1, 0.01))
+            .collect();
+        let acc = accuracy(&est, &tru);
+        assert_eq!(acc.samples, 0);
+        assert!(acc.att_err_over_sigma.iter().all(|v| v.is_nan()));
+        assert_eq!(acc.bias_err_end_dps, [0.0; 3]);
+        assert_eq!(acc.converged_over_target, 0);
+    }
 }

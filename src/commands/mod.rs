@@ -6,3 +6,4 @@ pub mod replay;
 pub mod report;
 pub mod run;
 pub mod simulate;
+pub mod sweep;

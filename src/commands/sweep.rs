@@ -1,0 +1,49 @@
+//! `attituded sweep`: the sea-state grid through the offline replay, printed as a Markdown
+//! table, a summary line and a JSON line (exit 0 whatever the results).
+
+use anyhow::{Context, Result};
+
+use attituded::sweep;
+
+use crate::cli::SweepArgs;
+
+pub fn run(a: &SweepArgs) -> Result<()> {
+    if !(a.duration.is_finite() && a.duration > 0.0) {
+        anyhow::bail!("sweep: --duration {}: must be finite and > 0", a.duration);
+    }
+    let seeds = a.seeds.unwrap_or(if a.short { 1 } else { 3 });
+    if seeds == 0 {
+        anyhow::bail!("sweep: --seeds 0: need at least one");
+    }
+    let trials = if a.short {
+        sweep::short_grid(seeds, a.duration)
+    } else {
+        sweep::full_grid(seeds, a.duration)
+    };
+    let threads = a.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(2, std::num::NonZeroUsize::get)
+    });
+    eprintln!(
+        "sweep: {} trials of {:.0} s on {} threads",
+        trials.len(),
+        a.duration,
+        threads
+    );
+    let started = std::time::Instant::now();
+    let results = sweep::run_all(&trials, threads);
+    let table = sweep::markdown(&results);
+    let summary = format!(
+        "{} ({:.0} s wall)",
+        sweep::summary(&results),
+        started.elapsed().as_secs_f64()
+    );
+    print!("{table}");
+    println!();
+    println!("{summary}");
+    println!("{}", sweep::json(&results));
+    if let Some(path) = &a.out {
+        std::fs::write(path, format!("{table}\n{summary}\n"))
+            .with_context(|| format!("sweep: writing {}", path.display()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,346 @@
+//! The sea-state sweep: a grid of simulated trials (seas from harbour to rough, the
+//! installation told to the estimator or not, FOG or MEMS gyro, several seeds), each replayed
+//! offline through the same pipeline as `attituded replay`, scored against truth, and set
+//! out as a Markdown table, a summary line and a JSON line. Pure computation (the runner
+//! uses threads, no files); `attituded sweep` prints it.
+
+use serde::Serialize;
+
+use crate::capture::Capture;
+use crate::pipeline::Pipeline;
+use crate::replay::{self, Accuracy, TARGET_DPS};
+use crate::settings::ReplaySettings;
+use crate::sim::{GyroClass, Sea, SeaState, SimConfig, Simulator};
+
+/// Share of samples that must lie within 3σ for a trial to pass.
+pub const WITHIN_3SIGMA_MIN: f64 = 0.95;
+/// Estimate sampling rate of the replays, Hz.
+pub const SAMPLE_RATE_HZ: f64 = 100.0;
+
+/// One point of the sea grid: a label and its sea (None: the seed's own trial).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct SeaPoint {
+    pub label: &'static str,
+    pub sea: Option<Sea>,
+}
+
+const fn sea(r: f64, rp: f64, p: f64, pp: f64, y: f64, yp: f64, h: f64, hp: f64) -> Sea {
+    Sea {
+        roll_rate_mean_dps: r,
+        roll_period_s: rp,
+        pitch_rate_mean_dps: p,
+        pitch_period_s: pp,
+        yaw_rate_rms_dps: y,
+        yaw_period_s: yp,
+        heave_rms_mps2: h,
+        heave_period_s: hp,
+    }
+}
+
+/// The full grid's seas: the named sea states plus short chop, long swell and a steep
+/// short sea, spanning mean |roll rate| 5-40 deg/s, peak periods 1-8 s, heave 0-3 m/s².
+pub fn seas() -> Vec<SeaPoint> {
+    let named = |s: SeaState| SeaPoint {
+        label: s.as_str(),
+        sea: s.sea(),
+    };
+    vec![
+        named(SeaState::Calm),
+        SeaPoint {
+            label: "flat",
+            sea: Some(sea(5.0, 4.0, 2.0, 4.0, 0.3, 6.0, 0.0, 4.0)),
+        },
+        named(SeaState::Seed),
+        SeaPoint {
+            label: "chop",
+            sea: Some(sea(15.0, 1.0, 8.0, 1.0, 1.5, 2.0, 1.0, 1.0)),
+        },
+        SeaPoint {
+            label: "swell",
+            sea: Some(sea(5.0, 8.0, 3.0, 7.0, 0.5, 8.0, 0.5, 8.0)),
+        },
+        named(SeaState::Moderate),
+        SeaPoint {
+            label: "steep",
+            sea: Some(sea(30.0, 1.2, 15.0, 1.2, 3.0, 2.0, 2.5, 1.5)),
+        },
+        named(SeaState::Beam),
+        named(SeaState::Rough),
+    ]
+}
+
+/// The short grid's seas: harbour, the seed, moderate and rough.
+pub fn short_seas() -> Vec<SeaPoint> {
+    let all = seas();
+    ["calm", "seed", "moderate", "rough"]
+        .iter()
+        .filter_map(|l| all.iter().find(|p| p.label == *l).copied())
+        .collect()
+}
+
+/// One trial of the grid.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Trial {
+    pub sea: SeaPoint,
+    pub seed: u64,
+    /// Whether the estimator is told the installation (lever arm and speed).
+    pub told: bool,
+    pub gyro: GyroClass,
+    pub duration_s: f64,
+}
+
+impl Trial {
+    /// The simulated trial.
+    pub fn sim_config(&self) -> SimConfig {
+        let mut cfg = SimConfig {
+            seed: self.seed,
+            duration_s: self.duration_s,
+            ..SimConfig::default()
+        };
+        if let Some(sea) = self.sea.sea {
+            sea.apply(&mut cfg);
+        }
+        self.gyro.apply(&mut cfg);
+        cfg
+    }
+
+    /// What the estimator is told: the matching settings, or those without the lever arm
+    /// and speed.
+    pub fn settings(&self, cfg: &SimConfig) -> ReplaySettings {
+        let mut s = ReplaySettings::for_simulation(cfg);
+        if !self.told {
+            s.estimator.lever_arm_m = [0.0; 3];
+            s.estimator.speed_mps = None;
+        }
+        s
+    }
+}
+
+/// The grid: every sea × told (yes, no) × gyro (FOG, MEMS) × `seeds` seeds (1, 2, ...).
+pub fn grid(seas: &[SeaPoint], seeds: u32, duration_s: f64) -> Vec<Trial> {
+    let mut out = Vec::new();
+    for sea in seas {
+        for told in [true, false] {
+            for gyro in [GyroClass::Fog, GyroClass::Mems] {
+                for seed in 1..=u64::from(seeds) {
+                    out.push(Trial {
+                        sea: *sea,
+                        seed,
+                        told,
+                        gyro,
+                        duration_s,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The short grid (one seed unless asked): 4 seas × 2 × 2.
+pub fn short_grid(seeds: u32, duration_s: f64) -> Vec<Trial> {
+    grid(&short_seas(), seeds, duration_s)
+}
+
+/// The full grid (3 seeds unless asked): 9 seas × 2 × 2.
+pub fn full_grid(seeds: u32, duration_s: f64) -> Vec<Trial> {
+    grid(&seas(), seeds, duration_s)
+}
+
+/// What one trial gave.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TrialResult {
+    pub trial: Trial,
+    pub reinitializations: u64,
+    pub accuracy: Accuracy,
+    pub pass: bool,
+    /// Why it failed (empty when it passed).
+    pub failures: Vec<String>,
+}
+
+/// Simulates, replays and scores one trial.
+pub fn run_trial(trial: &Trial) -> TrialResult {
+    let cfg = trial.sim_config();
+    let settings = trial.settings(&cfg);
+    let capture = Capture::from_events(Simulator::new(cfg));
+    let pipeline = Pipeline::new(
+        settings.imu_format,
+        settings.compass_correction(),
+        settings.estimator,
+    );
+    let run = replay::run(&capture, pipeline, SAMPLE_RATE_HZ);
+    let accuracy = replay::accuracy(&run.estimates, &capture.truth);
+    let reinitializations = run.estimator.reinitializations;
+    let failures = judge(reinitializations, &accuracy);
+    TrialResult {
+        trial: *trial,
+        reinitializations,
+        pass: failures.is_empty(),
+        accuracy,
+        failures,
+    }
+}
+
+/// The pass rules: no re-initialisation; every axis's bias error within `TARGET_DPS` at the
+/// end; attitude and bias within 3σ on at least `WITHIN_3SIGMA_MIN` of the samples.
+pub fn judge(reinitializations: u64, a: &Accuracy) -> Vec<String> {
+    let mut out = Vec::new();
+    if reinitializations > 0 {
+        out.push(format!("{reinitializations} re-initialisations"));
+    }
+    if !a.bias_err_end_dps.iter().all(|e| e.abs() <= TARGET_DPS) {
+        out.push(format!("end bias error over {TARGET_DPS} deg/s"));
+    }
+    if !(a.att_within_3sigma >= WITHIN_3SIGMA_MIN) {
+        out.push("attitude outside 3σ".into());
+    }
+    if !(a.bias_within_3sigma >= WITHIN_3SIGMA_MIN) {
+        out.push("bias outside 3σ".into());
+    }
+    out
+}
+
+/// Runs `trials` on `threads` workers (at least one), results in grid order.
+pub fn run_all(trials: &[Trial], threads: usize) -> Vec<TrialResult> {
+    use std::sync::Mutex;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<TrialResult>>> = Mutex::new(vec![None; trials.len()]);
+    std::thread::scope(|s| {
+        for _ in 0..threads.clamp(1, trials.len().max(1)) {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(t) = trials.get(i) else { break };
+                    let r = run_trial(t);
+                    if let Ok(mut all) = results.lock() {
+                        all[i] = Some(r);
+                    }
+                }
+            });
+        }
+    });
+    results
+        .into_inner()
+        .unwrap_or_else(|e| e.into_inner())
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+fn f3(v: &[f64; 3], digits: usize) -> String {
+    v.iter()
+        .map(|x| format!("{x:.digits$}"))
+        .collect::<Vec<_>>()
+        .join("/")
+}
+
+/// The Markdown table, one row per trial.
+pub fn markdown(results: &[TrialResult]) -> String {
+    let mut out = String::from(
+        "| sea | seed | told | gyro | reinit | \\|bias err\\| end r/p/y deg/s | att RMS r/p/y deg \
+         | att in 3σ | bias in 3σ | att RMS/σ r/p/y | bias RMS/σ r/p/y | conv. & bias > 0.05 | result |\n\
+         |---|---:|:-:|---|---:|---|---|---:|---:|---|---|---:|---|\n",
+    );
+    for r in results {
+        let a = &r.accuracy;
+        let t = &r.trial;
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {} | {} | {} | {} |\n",
+            t.sea.label,
+            t.seed,
+            if t.told { "y" } else { "n" },
+            t.gyro.as_str(),
+            r.reinitializations,
+            f3(&a.bias_err_end_dps.map(f64::abs), 4),
+            f3(&a.att_rms_deg, 3),
+            a.att_within_3sigma,
+            a.bias_within_3sigma,
+            f3(&a.att_err_over_sigma, 2),
+            f3(&a.bias_err_over_sigma, 2),
+            a.converged_over_target,
+            if r.pass {
+                "PASS".to_owned()
+            } else {
+                format!("FAIL ({})", r.failures.join("; "))
+            },
+        ));
+    }
+    out
+}
+
+/// "N trials: P pass, F fail".
+pub fn summary(results: &[TrialResult]) -> String {
+    let pass = results.iter().filter(|r| r.pass).count();
+    format!(
+        "{} trials: {} PASS, {} FAIL",
+        results.len(),
+        pass,
+        results.len() - pass
+    )
+}
+
+/// One JSON line: counts and every trial's figures.
+pub fn json(results: &[TrialResult]) -> serde_json::Value {
+    let pass = results.iter().filter(|r| r.pass).count();
+    serde_json::json!({
+        "trials": results.len(),
+        "pass": pass,
+        "fail": results.len() - pass,
+        "results": results,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_spans_the_asked_ranges_and_every_combination() {
+        let g = full_grid(2, 300.0);
+        assert_eq!(g.len(), seas().len() * 2 * 2 * 2);
+        let cfgs: Vec<SimConfig> = g.iter().map(Trial::sim_config).collect();
+        for c in &cfgs {
+            c.validate().unwrap_or_else(|e| panic!("{e}"));
+        }
+        let means: Vec<f64> = cfgs
+            .iter()
+            .map(|c| c.roll_rate_rms_dps * crate::sim::config::MEAN_ABS_OVER_RMS)
+            .collect();
+        let (lo, hi) = means
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(l, h), &v| (l.min(v), h.max(v)));
+        assert!(lo <= 5.0 + 1e-9 && hi >= 40.0 - 1e-9, "{lo} {hi}");
+        let heave_max = cfgs
+            .iter()
+            .map(|c| c.heave_accel_rms_mps2)
+            .fold(0.0, f64::max);
+        assert!(heave_max >= 3.0 && cfgs.iter().any(|c| c.heave_accel_rms_mps2 == 0.0));
+        assert!(g.iter().any(|t| !t.told) && g.iter().any(|t| t.gyro == GyroClass::Mems));
+        let untold = g
+            .iter()
+            .find(|t| !t.told)
+            .map(|t| t.settings(&t.sim_config()));
+        assert!(untold.is_some_and(|s| s.estimator.speed_mps.is_none()));
+        assert_eq!(short_grid(1, 300.0).len(), 16);
+    }
+
+    #[test]
+    fn judge_names_each_failure() {
+        let good = Accuracy {
+            bias_err_end_dps: [0.01, -0.02, 0.0],
+            att_within_3sigma: 0.99,
+            bias_within_3sigma: 0.96,
+            ..Accuracy::default()
+        };
+        assert!(judge(0, &good).is_empty());
+        let bad = Accuracy {
+            bias_err_end_dps: [0.01, -0.06, f64::NAN],
+            att_within_3sigma: 0.9,
+            bias_within_3sigma: f64::NAN,
+            ..good.clone()
+        };
+        let f = judge(2, &bad);
+        assert_eq!(f.len(), 4, "{f:?}");
+    }
+}
