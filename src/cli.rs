@@ -27,7 +27,7 @@ pub enum Command {
     Demo(DemoArgs),
     /// Simulate a sea trial (the seed's by default) and write the two byte streams, timeline
     /// and truth.
-    Simulate(SimulateArgs),
+    Simulate(Box<SimulateArgs>),
     /// Run a grid of simulated sea states through the offline replay and print, per trial,
     /// bias and attitude errors and how honest the published σ is.
     Sweep(SweepArgs),

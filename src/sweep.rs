@@ -24,19 +24,6 @@ pub struct SeaPoint {
     pub sea: Option<Sea>,
 }
 
-const fn sea(r: f64, rp: f64, p: f64, pp: f64, y: f64, yp: f64, h: f64, hp: f64) -> Sea {
-    Sea {
-        roll_rate_mean_dps: r,
-        roll_period_s: rp,
-        pitch_rate_mean_dps: p,
-        pitch_period_s: pp,
-        yaw_rate_rms_dps: y,
-        yaw_period_s: yp,
-        heave_rms_mps2: h,
-        heave_period_s: hp,
-    }
-}
-
 /// The full grid's seas: the named sea states plus short chop, long swell and a steep
 /// short sea, spanning mean |roll rate| 5-40 deg/s, peak periods 1-8 s, heave 0-3 m/s².
 pub fn seas() -> Vec<SeaPoint> {
@@ -48,21 +35,21 @@ pub fn seas() -> Vec<SeaPoint> {
         named(SeaState::Calm),
         SeaPoint {
             label: "flat",
-            sea: Some(sea(5.0, 4.0, 2.0, 4.0, 0.3, 6.0, 0.0, 4.0)),
+            sea: Some(Sea::new((5.0, 4.0), (2.0, 4.0), (0.3, 6.0), (0.0, 4.0))),
         },
         named(SeaState::Seed),
         SeaPoint {
             label: "chop",
-            sea: Some(sea(15.0, 1.0, 8.0, 1.0, 1.5, 2.0, 1.0, 1.0)),
+            sea: Some(Sea::new((15.0, 1.0), (8.0, 1.0), (1.5, 2.0), (1.0, 1.0))),
         },
         SeaPoint {
             label: "swell",
-            sea: Some(sea(5.0, 8.0, 3.0, 7.0, 0.5, 8.0, 0.5, 8.0)),
+            sea: Some(Sea::new((5.0, 8.0), (3.0, 7.0), (0.5, 8.0), (0.5, 8.0))),
         },
         named(SeaState::Moderate),
         SeaPoint {
             label: "steep",
-            sea: Some(sea(30.0, 1.2, 15.0, 1.2, 3.0, 2.0, 2.5, 1.5)),
+            sea: Some(Sea::new((30.0, 1.2), (15.0, 1.2), (3.0, 2.0), (2.5, 1.5))),
         },
         named(SeaState::Beam),
         named(SeaState::Rough),
@@ -191,10 +178,10 @@ pub fn judge(reinitializations: u64, a: &Accuracy) -> Vec<String> {
     if !a.bias_err_end_dps.iter().all(|e| e.abs() <= TARGET_DPS) {
         out.push(format!("end bias error over {TARGET_DPS} deg/s"));
     }
-    if !(a.att_within_3sigma >= WITHIN_3SIGMA_MIN) {
+    if a.att_within_3sigma.is_nan() || a.att_within_3sigma < WITHIN_3SIGMA_MIN {
         out.push("attitude outside 3σ".into());
     }
-    if !(a.bias_within_3sigma >= WITHIN_3SIGMA_MIN) {
+    if a.bias_within_3sigma.is_nan() || a.bias_within_3sigma < WITHIN_3SIGMA_MIN {
         out.push("bias outside 3σ".into());
     }
     out

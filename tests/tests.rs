@@ -8,7 +8,8 @@
 //! - `record`: a recorded run replayed offline (identical) and through ptys;
 //! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe;
 //! - `link`: the TLS telemetry link (config/zenoh): ACL, credentials, downsampling;
-//! - `report`: the `report` subcommand's figure (SVG/PNG) and its series.
+//! - `report`: the `report` subcommand's figure (SVG/PNG) and its series;
+//! - `sweep`: the sea-state sweep harness on its short grid.
 
 mod accuracy;
 mod cli;
@@ -21,3 +22,4 @@ mod monitor;
 mod notify;
 mod record;
 mod report;
+mod sweep;

@@ -144,6 +144,12 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
         "within_3sigma": acc.as_ref().map(|a| [a.att_within_3sigma, a.bias_within_3sigma]),
         "frames": run.frames,
         "frames_per_s": frames_per_s.round(),
+        "bias_err_end_dps": acc.as_ref().map(|a| a.bias_err_end_dps),
+        "bias_rms_dps": acc.as_ref().map(|a| a.bias_rms_dps),
+        "att_err_over_sigma": acc.as_ref().map(|a| a.att_err_over_sigma),
+        "bias_err_over_sigma": acc.as_ref().map(|a| a.bias_err_over_sigma),
+        "converged_over_target": acc.as_ref().map(|a| a.converged_over_target),
+        "reinitializations": run.estimator.reinitializations,
     });
     println!("{json}");
     Ok(())
@@ -168,6 +174,16 @@ fn print_accuracy(a: &Accuracy) {
         a.att_rms_deg[2],
         100.0 * a.att_within_3sigma,
         100.0 * a.bias_within_3sigma
+    );
+    println!(
+        "RMS error / mean σ: attitude {:.2} {:.2} {:.2}, bias {:.2} {:.2} {:.2}; converged with a bias error over 0.05 deg/s: {} samples",
+        a.att_err_over_sigma[0],
+        a.att_err_over_sigma[1],
+        a.att_err_over_sigma[2],
+        a.bias_err_over_sigma[0],
+        a.bias_err_over_sigma[1],
+        a.bias_err_over_sigma[2],
+        a.converged_over_target
     );
 }
 

@@ -161,6 +161,26 @@ pub struct Sea {
 pub const PRESET_SPREAD: f64 = 0.25;
 
 impl Sea {
+    /// A sea from (mean |rate| deg/s, peak period s) for roll and pitch, (RMS rate deg/s,
+    /// period s) for yaw and (RMS m/s², period s) for heave.
+    pub const fn new(
+        roll: (f64, f64),
+        pitch: (f64, f64),
+        yaw: (f64, f64),
+        heave: (f64, f64),
+    ) -> Self {
+        Self {
+            roll_rate_mean_dps: roll.0,
+            roll_period_s: roll.1,
+            pitch_rate_mean_dps: pitch.0,
+            pitch_period_s: pitch.1,
+            yaw_rate_rms_dps: yaw.0,
+            yaw_period_s: yaw.1,
+            heave_rms_mps2: heave.0,
+            heave_period_s: heave.1,
+        }
+    }
+
     /// Writes the sea into `cfg` (periods `PRESET_SPREAD` either side of the peak).
     pub fn apply(&self, cfg: &mut SimConfig) {
         cfg.roll_rate_rms_dps = self.roll_rate_mean_dps / MEAN_ABS_OVER_RMS;
@@ -188,22 +208,12 @@ impl SeaState {
 
     /// The sea (None for `Seed`, whose periods are the seed's own ranges).
     pub fn sea(self) -> Option<Sea> {
-        let sea = |r, rp, p, pp, y, yp, h, hp| Sea {
-            roll_rate_mean_dps: r,
-            roll_period_s: rp,
-            pitch_rate_mean_dps: p,
-            pitch_period_s: pp,
-            yaw_rate_rms_dps: y,
-            yaw_period_s: yp,
-            heave_rms_mps2: h,
-            heave_period_s: hp,
-        };
         match self {
             Self::Seed => None,
-            Self::Calm => Some(sea(5.0, 3.0, 2.5, 2.5, 0.5, 5.0, 0.2, 3.0)),
-            Self::Moderate => Some(sea(20.0, 2.5, 10.0, 2.5, 2.0, 4.0, 1.0, 3.0)),
-            Self::Rough => Some(sea(40.0, 1.5, 20.0, 2.5, 4.0, 4.0, 3.0, 4.0)),
-            Self::Beam => Some(sea(35.0, 1.6, 5.0, 2.0, 2.0, 4.0, 2.0, 5.0)),
+            Self::Calm => Some(Sea::new((5.0, 3.0), (2.5, 2.5), (0.5, 5.0), (0.2, 3.0))),
+            Self::Moderate => Some(Sea::new((20.0, 2.5), (10.0, 2.5), (2.0, 4.0), (1.0, 3.0))),
+            Self::Rough => Some(Sea::new((40.0, 1.5), (20.0, 2.5), (4.0, 4.0), (3.0, 4.0))),
+            Self::Beam => Some(Sea::new((35.0, 1.6), (5.0, 2.0), (2.0, 4.0), (2.0, 5.0))),
         }
     }
 
@@ -495,5 +505,69 @@ impl SimConfig {
             ));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn toml_round_trip_and_the_bad_key_is_named() {
+        let mut cfg = SeaState::Rough.config();
+        GyroClass::Mems.apply(&mut cfg);
+        cfg.compass_sentence = CompassSentence::Hdt;
+        cfg.turn_radius_m = Some(25.0);
+        let text = toml::to_string(&cfg).unwrap();
+        assert_eq!(SimConfig::from_toml(&text).unwrap(), cfg);
+        let partial = SimConfig::from_toml("seed = 4\ncompass_sentence = \"hdm\"\n").unwrap();
+        assert_eq!(partial.seed, 4);
+        assert_eq!(partial.compass_sentence, CompassSentence::Hdm);
+        assert_eq!(
+            partial.roll_rate_rms_dps,
+            SimConfig::default().roll_rate_rms_dps
+        );
+        let err = SimConfig::from_toml("roll_rate_mean = 3.0\n").unwrap_err();
+        assert!(err.contains("roll_rate_mean"), "{err}");
+    }
+
+    #[test]
+    fn validation_names_the_key() {
+        let bad = |f: fn(&mut SimConfig), key: &str| {
+            let mut c = SimConfig::default();
+            f(&mut c);
+            let err = c.validate().unwrap_err();
+            assert!(err.contains(key), "{key}: {err}");
+        };
+        bad(|c| c.heave_accel_rms_mps2 = -1.0, "heave_accel_rms_mps2");
+        bad(|c| c.roll_period_s = (2.0, 1.0), "roll_period_s");
+        bad(|c| c.yaw_period_s = (0.0, 1.0), "yaw_period_s");
+        bad(|c| c.gyro_bias_gm_tau_s = 0.0, "gyro_bias_gm_tau_s");
+        bad(
+            |c| c.compass_uncompensated_deg[1] = f64::NAN,
+            "compass_uncompensated_deg[1]",
+        );
+        bad(|c| c.turn_radius_m = Some(-3.0), "turn_radius_m");
+        bad(|c| c.compass_noise_deg = f64::INFINITY, "compass_noise_deg");
+        // 40 deg/s RMS at 8 s would roll ±50° RMS.
+        bad(
+            |c| {
+                c.roll_rate_rms_dps = 40.0;
+                c.roll_period_s = (7.0, 9.0);
+            },
+            "roll_rate_rms_dps",
+        );
+        for s in [
+            SeaState::Calm,
+            SeaState::Seed,
+            SeaState::Moderate,
+            SeaState::Rough,
+            SeaState::Beam,
+        ] {
+            s.config().validate().unwrap();
+            assert_eq!(s.as_str().parse::<SeaState>(), Ok(s));
+        }
+        assert!("choppy".parse::<SeaState>().unwrap_err().contains("rough"));
+        assert_eq!(SeaState::Seed.config(), SimConfig::default());
     }
 }

@@ -1,0 +1,35 @@
+//! The sea-state sweep harness on its short grid: one row per grid point, finite figures,
+//! and the table printed for the filter engineer (pass/fail assertions come with the filter).
+
+use attituded::sweep;
+
+#[test]
+fn short_sweep_gives_a_finite_row_per_grid_point() {
+    let trials = sweep::short_grid(1, 300.0);
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get().min(2));
+    let results = sweep::run_all(&trials, threads);
+    println!("{}", sweep::markdown(&results));
+    println!("{}", sweep::summary(&results));
+    assert_eq!(results.len(), trials.len());
+    let table = sweep::markdown(&results);
+    assert_eq!(table.lines().count(), trials.len() + 2);
+    for (r, t) in results.iter().zip(&trials) {
+        assert_eq!(&r.trial, t, "results come back in grid order");
+        let a = &r.accuracy;
+        assert!(a.samples > 0, "{t:?}: no samples scored");
+        let figures = a
+            .bias_err_end_dps
+            .iter()
+            .chain(&a.att_rms_deg)
+            .chain(&a.bias_rms_dps)
+            .chain(&a.att_err_over_sigma)
+            .chain(&a.bias_err_over_sigma)
+            .chain([&a.att_within_3sigma, &a.bias_within_3sigma]);
+        for v in figures {
+            assert!(v.is_finite(), "{t:?}: {a:?}");
+        }
+        assert_eq!(r.pass, sweep::judge(r.reinitializations, a).is_empty());
+    }
+    let json = sweep::json(&results);
+    assert_eq!(json["trials"], trials.len());
+}
