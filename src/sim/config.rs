@@ -1,4 +1,4 @@
-//! Simulator settings: the seed's scenario (SPEC §1, Table 1) by default, sea-state presets
+//! Simulator settings: the seed's scenario (the report's Table 1) by default, sea-state presets
 //! (`SeaState`), gyro classes (`GyroClass`), compass sentence and deviation options, and
 //! fault options. Every option added after the seed's scenario is zero or off by default, so
 //! the default trial is the same byte stream it always was.

@@ -1,5 +1,5 @@
 //! Motion statistics of a simulated trial, set beside what was asked of it and beside the
-//! seed's Table 1 (SPEC §1): wave rates and angles, heave, yaw, and the achieved wave periods.
+//! report's Table 1: wave rates and angles, heave, yaw, and the achieved wave periods.
 
 use super::config::{MEAN_ABS_OVER_RMS, SimConfig};
 use super::motion::Motion;
