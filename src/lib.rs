@@ -19,4 +19,5 @@ pub mod report;
 pub mod settings;
 pub mod sim;
 pub mod state;
+pub mod sweep;
 pub mod validate;

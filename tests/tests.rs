@@ -11,7 +11,8 @@
 //! - `report`: the `report` subcommand's figure (SVG/PNG) and its series;
 //! - `seas`: seas beyond the report's (rough beam sea at 100-1000 Hz) without a re-initialisation;
 //! - `warm_start`: the state file across a `kill -9` and restart; corrupt and
-//!   other-installation files give a counted cold start.
+//!   other-installation files give a counted cold start;
+//! - `sweep`: the sea-state sweep harness on its short grid.
 
 mod accuracy;
 mod cli;
@@ -25,4 +26,5 @@ mod notify;
 mod record;
 mod report;
 mod seas;
+mod sweep;
 mod warm_start;
