@@ -198,6 +198,10 @@ pub struct SeaArgs {
     /// Heave period: PEAK or MIN,MAX, s.
     #[arg(long, value_parser = parse_period)]
     pub heave_period_s: Option<Period>,
+    /// How far the hull follows the wave surface, 0-1: horizontal orbital acceleration that
+    /// tilts the accelerometer's vertical by this share of the wave roll and pitch.
+    #[arg(long)]
+    pub wave_following: Option<f64>,
     /// Relative spread of a period given as PEAK: periods in PEAK × (1 ± SPREAD).
     #[arg(long, default_value_t = 0.25)]
     pub wave_spread: f64,

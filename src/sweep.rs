@@ -25,7 +25,8 @@ pub struct SeaPoint {
 }
 
 /// The full grid's seas: the named sea states plus short chop, long swell and a steep
-/// short sea, spanning mean |roll rate| 5-40 deg/s, peak periods 1-8 s, heave 0-3 m/s².
+/// short sea, spanning mean |roll rate| 5-40 deg/s, peak periods 1-8 s, heave 0-3 m/s², and
+/// hulls that follow 0-70 % of the wave slope ("flat" and the seed's own trial: none).
 pub fn seas() -> Vec<SeaPoint> {
     let named = |s: SeaState| SeaPoint {
         label: s.as_str(),
@@ -40,16 +41,16 @@ pub fn seas() -> Vec<SeaPoint> {
         named(SeaState::Seed),
         SeaPoint {
             label: "chop",
-            sea: Some(Sea::new((15.0, 1.0), (8.0, 1.0), (1.5, 2.0), (1.0, 1.0))),
+            sea: Some(Sea::new((15.0, 1.0), (8.0, 1.0), (1.5, 2.0), (1.0, 1.0)).following(0.3)),
         },
         SeaPoint {
             label: "swell",
-            sea: Some(Sea::new((5.0, 8.0), (3.0, 7.0), (0.5, 8.0), (0.5, 8.0))),
+            sea: Some(Sea::new((5.0, 8.0), (3.0, 7.0), (0.5, 8.0), (0.5, 8.0)).following(0.7)),
         },
         named(SeaState::Moderate),
         SeaPoint {
             label: "steep",
-            sea: Some(Sea::new((30.0, 1.2), (15.0, 1.2), (3.0, 2.0), (2.5, 1.5))),
+            sea: Some(Sea::new((30.0, 1.2), (15.0, 1.2), (3.0, 2.0), (2.5, 1.5)).following(0.5)),
         },
         named(SeaState::Beam),
         named(SeaState::Rough),

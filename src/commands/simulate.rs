@@ -111,6 +111,7 @@ fn apply_sea_flags(cfg: &mut SimConfig, s: &SeaArgs) -> Result<()> {
         &mut cfg.heave_period_s,
         s.heave_period_s.map(|p| p.range(spread)),
     );
+    set(&mut cfg.wave_following, s.wave_following);
     set(&mut cfg.compass_uncompensated_deg, s.compass_deviation);
     set(&mut cfg.compass_sentence, s.compass_sentence);
     set(&mut cfg.compass_lag_s, s.compass_lag_s);

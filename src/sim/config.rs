@@ -155,6 +155,8 @@ pub struct Sea {
     pub yaw_period_s: f64,
     pub heave_rms_mps2: f64,
     pub heave_period_s: f64,
+    /// Share of the wave slope the hull follows (`SimConfig::wave_following`).
+    pub wave_following: f64,
 }
 
 /// Spread of the presets' wave periods about their peak period.
@@ -178,7 +180,14 @@ impl Sea {
             yaw_period_s: yaw.1,
             heave_rms_mps2: heave.0,
             heave_period_s: heave.1,
+            wave_following: 0.0,
         }
+    }
+
+    /// The same sea with the hull following `share` of the wave slope.
+    pub const fn following(mut self, share: f64) -> Self {
+        self.wave_following = share;
+        self
     }
 
     /// Writes the sea into `cfg` (periods `PRESET_SPREAD` either side of the peak).
@@ -191,6 +200,7 @@ impl Sea {
         cfg.yaw_period_s = period_range(self.yaw_period_s, PRESET_SPREAD);
         cfg.heave_accel_rms_mps2 = self.heave_rms_mps2;
         cfg.heave_period_s = period_range(self.heave_period_s, PRESET_SPREAD);
+        cfg.wave_following = self.wave_following;
         cfg.wave_rms_over_trial = true;
     }
 }
@@ -210,10 +220,18 @@ impl SeaState {
     pub fn sea(self) -> Option<Sea> {
         match self {
             Self::Seed => None,
-            Self::Calm => Some(Sea::new((5.0, 3.0), (2.5, 2.5), (0.5, 5.0), (0.2, 3.0))),
-            Self::Moderate => Some(Sea::new((20.0, 2.5), (10.0, 2.5), (2.0, 4.0), (1.0, 3.0))),
-            Self::Rough => Some(Sea::new((40.0, 1.5), (20.0, 2.5), (4.0, 4.0), (3.0, 4.0))),
-            Self::Beam => Some(Sea::new((35.0, 1.6), (5.0, 2.0), (2.0, 4.0), (2.0, 5.0))),
+            Self::Calm => {
+                Some(Sea::new((5.0, 3.0), (2.5, 2.5), (0.5, 5.0), (0.2, 3.0)).following(0.3))
+            }
+            Self::Moderate => {
+                Some(Sea::new((20.0, 2.5), (10.0, 2.5), (2.0, 4.0), (1.0, 3.0)).following(0.4))
+            }
+            Self::Rough => {
+                Some(Sea::new((40.0, 1.5), (20.0, 2.5), (4.0, 4.0), (3.0, 4.0)).following(0.5))
+            }
+            Self::Beam => {
+                Some(Sea::new((35.0, 1.6), (5.0, 2.0), (2.0, 4.0), (2.0, 5.0)).following(0.6))
+            }
         }
     }
 
@@ -284,6 +302,10 @@ pub struct SimConfig {
     /// close periods need not average out in a few minutes). Off in the seed's trial, which
     /// predates it; on in the other sea states and whenever `simulate` is given a wave.
     pub wave_rms_over_trial: bool,
+    /// How far the hull follows the wave surface, 0-1: the horizontal orbital acceleration
+    /// that tilts the apparent vertical by this share of the wave roll and pitch (0: none,
+    /// as in the report's Table 1 scenario; 0.3-0.7 is a small boat on a real sea).
+    pub wave_following: f64,
     pub gravity_mps2: f64,
     pub compass_rate_hz: f64,
     /// Delay from the heading's instant to the sentence's arrival, s.
@@ -339,6 +361,7 @@ impl Default for SimConfig {
             heave_accel_rms_mps2: 0.5,
             heave_period_s: (1.0, 3.0),
             wave_rms_over_trial: false,
+            wave_following: 0.0,
             gravity_mps2: 9.80665,
             compass_rate_hz: 10.0,
             compass_lag_s: 0.05,
@@ -490,6 +513,12 @@ impl SimConfig {
                      (over {max}°); lower the rate or the period"
                 ));
             }
+        }
+        if !(0.0..=1.0).contains(&self.wave_following) {
+            return Err(format!(
+                "wave_following = {}: must be in [0, 1]",
+                self.wave_following
+            ));
         }
         if self.imu_baud == 0 {
             return Err("imu_baud = 0: must be > 0".into());

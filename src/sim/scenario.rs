@@ -248,6 +248,8 @@ impl Simulator {
             self.cfg.speed_mps,
             self.cfg.gravity_mps2,
         );
+        let f =
+            f + sensors::wave_following_force(&now, self.cfg.wave_following, self.cfg.gravity_mps2);
         let drift = Vector3::from(self.bias_drift.at(t)).map(f64::to_radians);
         let (gyro, _) = sensors::imu_sample(&mid, &f, &self.imu_errors, &drift, &mut self.rng);
         let (_, accel_g) = sensors::imu_sample(&now, &f, &self.imu_errors, &drift, &mut self.rng);

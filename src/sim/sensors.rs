@@ -31,6 +31,31 @@ pub fn specific_force(
         + w.cross(&w.cross(lever_arm_m))
 }
 
+/// Horizontal wave acceleration, level frame (north, east, down), m/s², of a hull that
+/// follows the wave surface by `following` (0: none, 1: a raft riding the slope): the orbital
+/// acceleration that tilts the apparent vertical towards the surface normal, so that the
+/// accelerometer alone would see `1 − following` of the wave roll and pitch. This is what
+/// makes an accelerometer a poor vertical reference at wave frequency on a real sea.
+pub fn wave_following_accel(m: &MotionState, following: f64, g: f64) -> Vector3<f64> {
+    if following == 0.0 {
+        return Vector3::zeros();
+    }
+    let (roll, pitch) = (m.att.x, m.att.y);
+    // Along and across the heading, then to north/east.
+    let along = -following * g * pitch.tan();
+    let across = following * g * roll.tan() / pitch.cos();
+    let (s, c) = m.att.z.sin_cos();
+    Vector3::new(along * c - across * s, along * s + across * c, 0.0)
+}
+
+/// `wave_following_accel` as specific force in body axes, m/s².
+pub fn wave_following_force(m: &MotionState, following: f64, g: f64) -> Vector3<f64> {
+    if following == 0.0 {
+        return Vector3::zeros();
+    }
+    rotation_body_from_level(m.att.x, m.att.y, m.att.z) * wave_following_accel(m, following, g)
+}
+
 /// Errors of the inertial unit.
 #[derive(Clone, Debug)]
 pub struct ImuErrors {
@@ -159,6 +184,29 @@ mod tests {
             9.8,
         );
         assert!((f.y - 0.6).abs() < 1e-12, "{f}");
+    }
+
+    #[test]
+    fn a_raft_riding_the_slope_sees_no_tilt() {
+        let g = 9.8;
+        for (roll, pitch, yaw) in [(0.3, 0.0, 0.0), (0.0, -0.2, 1.0), (0.25, 0.15, -2.0)] {
+            let m = MotionState {
+                att: Vector3::new(roll, pitch, yaw),
+                att_rate: Vector3::zeros(),
+                omega: Vector3::zeros(),
+                course_rad: yaw,
+                course_rate_rps: 0.0,
+                heave_accel_mps2: 0.0,
+            };
+            let f = specific_force(&m, &Vector3::zeros(), &Vector3::zeros(), 0.0, g)
+                + wave_following_force(&m, 1.0, g);
+            let (r, p) = crate::filter::init::tilt_from_accel(&f);
+            assert!(r.abs() < 1e-9 && p.abs() < 1e-9, "{roll} {pitch}: {r} {p}");
+            let half = specific_force(&m, &Vector3::zeros(), &Vector3::zeros(), 0.0, g)
+                + wave_following_force(&m, 0.5, g);
+            let (r, _) = crate::filter::init::tilt_from_accel(&half);
+            assert!((r.tan() - 0.5 * roll.tan() / pitch.cos()).abs() < 0.05 * roll.abs() + 1e-9);
+        }
     }
 
     #[test]
