@@ -288,6 +288,9 @@ pub struct SweepArgs {
     /// Also write the Markdown table to this file.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// A TOML file of `[estimator.noise]` keys to try instead of the defaults (a tuning).
+    #[arg(long)]
+    pub noise: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

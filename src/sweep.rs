@@ -7,6 +7,7 @@
 use serde::Serialize;
 
 use crate::capture::Capture;
+use crate::filter::NoiseParams;
 use crate::pipeline::Pipeline;
 use crate::replay::{self, Accuracy, TARGET_DPS};
 use crate::settings::ReplaySettings;
@@ -148,8 +149,17 @@ pub struct TrialResult {
 
 /// Simulates, replays and scores one trial.
 pub fn run_trial(trial: &Trial) -> TrialResult {
+    run_trial_with(trial, None)
+}
+
+/// `run_trial` with some of the estimator's noise parameters set by `noise` (a tuning to
+/// try): each key given replaces the trial's own value.
+pub fn run_trial_with(trial: &Trial, noise: Option<&NoiseOverlay>) -> TrialResult {
     let cfg = trial.sim_config();
-    let settings = trial.settings(&cfg);
+    let mut settings = trial.settings(&cfg);
+    if let Some(n) = noise {
+        settings.estimator.noise = n.apply(&settings.estimator.noise);
+    }
     let capture = Capture::from_events(Simulator::new(cfg));
     let pipeline = Pipeline::new(
         settings.imu_format,
@@ -190,6 +200,47 @@ pub fn judge(reinitializations: u64, a: &Accuracy) -> Vec<String> {
 
 /// Runs `trials` on `threads` workers (at least one), results in grid order.
 pub fn run_all(trials: &[Trial], threads: usize) -> Vec<TrialResult> {
+    run_all_with(trials, threads, None)
+}
+
+/// Noise keys to set on every trial (`[estimator.noise]` keys, as parsed TOML).
+#[derive(Clone, Debug, Default)]
+pub struct NoiseOverlay(pub toml::Table);
+
+impl NoiseOverlay {
+    /// Parses the keys and checks them on the default parameters (unknown keys and bad
+    /// values are refused with their name).
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+        let overlay = Self(table);
+        overlay.try_apply(&NoiseParams::default())?;
+        Ok(overlay)
+    }
+
+    fn try_apply(&self, base: &NoiseParams) -> Result<NoiseParams, String> {
+        let mut table = toml::Table::try_from(base).map_err(|e| e.to_string())?;
+        for (k, v) in &self.0 {
+            table.insert(k.clone(), v.clone());
+        }
+        let n: NoiseParams = table
+            .try_into()
+            .map_err(|e: toml::de::Error| e.to_string())?;
+        n.validate().map_err(|e| e.to_string())?;
+        Ok(n)
+    }
+
+    /// `base` with the overlay's keys set (`base` itself if they do not fit it).
+    pub fn apply(&self, base: &NoiseParams) -> NoiseParams {
+        self.try_apply(base).unwrap_or(*base)
+    }
+}
+
+/// `run_all` with the noise keys of `noise` set on every trial.
+pub fn run_all_with(
+    trials: &[Trial],
+    threads: usize,
+    noise: Option<&NoiseOverlay>,
+) -> Vec<TrialResult> {
     use std::sync::Mutex;
     use std::sync::atomic::{AtomicUsize, Ordering};
     let next = AtomicUsize::new(0);
@@ -200,7 +251,7 @@ pub fn run_all(trials: &[Trial], threads: usize) -> Vec<TrialResult> {
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(t) = trials.get(i) else { break };
-                    let r = run_trial(t);
+                    let r = run_trial_with(t, noise);
                     if let Ok(mut all) = results.lock() {
                         all[i] = Some(r);
                     }

@@ -89,7 +89,9 @@ fn without_earth_rate_removal_the_bias_absorbs_it() {
     let (_, without) = simulate_and_replay(&sim, est);
     let (_, with) = simulate_and_replay(&sim, matching_estimator(&sim));
     let norm = |a: &attituded::replay::Accuracy| {
-        let e = a.bias_err_dps["120"];
+        // At the end of the trial, on a straight leg (120 s follows a turn by 30 s, where
+        // the yaw bias still carries the turn's transient).
+        let e = a.bias_err_end_dps;
         (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
     };
     // The Earth rate is 0.0042 deg/s; removing it must make the bias error smaller.

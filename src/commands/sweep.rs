@@ -29,8 +29,18 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         a.duration,
         threads
     );
+    let noise = match &a.noise {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("sweep: reading {}", path.display()))?;
+            let n = sweep::NoiseOverlay::parse(&text)
+                .map_err(|e| anyhow::anyhow!("sweep: {}: {e}", path.display()))?;
+            Some(n)
+        }
+        None => None,
+    };
     let started = std::time::Instant::now();
-    let results = sweep::run_all(&trials, threads);
+    let results = sweep::run_all_with(&trials, threads, noise.as_ref());
     let table = sweep::markdown(&results);
     let summary = format!(
         "{} ({:.0} s wall)",

@@ -6,6 +6,7 @@
 //! (`compensation`), adaptive accelerometer noise, χ² gating, start-up, the pitch guard and
 //! the published status. It reads no clock: every call carries the host arrival time.
 
+pub mod accel_noise;
 pub mod bias_memory;
 pub mod clock;
 pub mod compensation;
@@ -21,6 +22,7 @@ use crate::filter::model::STANDARD_GRAVITY;
 use crate::filter::status::{self, ConvergenceTracker};
 use crate::filter::{Ekf, FilterStatus, UpdateOutcome};
 use crate::protocol::kvh::ImuFrame;
+use accel_noise::AccelNoise;
 pub use bias_memory::BiasBelief;
 use bias_memory::BiasMemory;
 use clock::ImuClock;
@@ -128,6 +130,8 @@ pub struct Estimator {
     earth_body: Vector3<f64>,
     earth_countdown: u32,
     course_rate: LowPass,
+    /// The accelerometer's effective noise, learnt from the innovations.
+    accel_noise: AccelNoise,
     last_heading: Option<(f64, f64)>,
     last_compass_applied_s: f64,
     compass_reject_run: u32,
@@ -164,6 +168,11 @@ impl Estimator {
             earth_body: Vector3::zeros(),
             earth_countdown: 0,
             course_rate: LowPass::default(),
+            accel_noise: AccelNoise::new(
+                accel_noise_floor(&cfg),
+                cfg.noise.accel_noise_std_mps2,
+                cfg.noise.accel_noise_max_mps2,
+            ),
             last_heading: None,
             last_compass_applied_s: 0.0,
             compass_reject_run: 0,
@@ -325,10 +334,15 @@ impl Estimator {
         }
         let y = accel - known;
         let g = self.cfg.gravity_mps2;
-        let var = self
-            .cfg
-            .noise
-            .accel_variance((y.norm() - g).abs(), rate.norm());
+        if accel_ok {
+            let predicted = crate::filter::model::gravity_specific_force(ekf.trig(), g);
+            self.accel_noise.push(&(y - predicted), dt);
+        }
+        let var = self.cfg.noise.accel_variance_from(
+            self.accel_noise.variance(),
+            (y.norm() - g).abs(),
+            rate.norm(),
+        );
         if accel_valid.iter().any(|v| *v) {
             let gate = self.cfg.noise.accel_gate_chi2;
             if let Some(p) = self.probation.as_mut() {
@@ -561,6 +575,19 @@ impl Estimator {
         self.init.reset();
         self.convergence.reset();
         self.earth_body = Vector3::zeros();
+    }
+}
+
+/// The least accelerometer σ the estimator may learn. Without the lever arm and the speed
+/// the accelerometer carries offsets no innovation can reveal (the mean of ω × (ω × r) on a
+/// rocking boat, the turn's centripetal acceleration): the filter absorbs them as tilt, so
+/// only the configured, conservative noise keeps σ honest then.
+fn accel_noise_floor(cfg: &EstimatorConfig) -> f64 {
+    let described = cfg.speed_mps.is_some() && cfg.lever_arm_m.iter().any(|v| *v != 0.0);
+    if described {
+        cfg.noise.accel_noise_floor_mps2
+    } else {
+        cfg.noise.accel_noise_std_mps2
     }
 }
 

@@ -23,8 +23,14 @@ pub struct NoiseParams {
     /// Gyro bias random walk, deg/s per √s. Zero models the seed's constant FOG bias;
     /// MEMS gyros (the seed's future work) need 1e-4 or more.
     pub gyro_bias_rw_dps_rt_s: f64,
-    /// Accelerometer noise floor per sample, m/s² (sensor noise plus vibration).
+    /// Effective accelerometer σ per sample, m/s², until the estimator has learnt it from the
+    /// innovations (see `estimator::accel_noise`).
     pub accel_noise_std_mps2: f64,
+    /// The most effective accelerometer σ the estimator may learn, m/s² (a long swell).
+    pub accel_noise_max_mps2: f64,
+    /// The least effective accelerometer σ the estimator may learn, m/s² (set it equal to
+    /// `accel_noise_std_mps2` for a fixed noise).
+    pub accel_noise_floor_mps2: f64,
     /// Extra accelerometer σ per m/s² of | |a| − g | (heave and other unmodelled motion).
     pub accel_dynamic_gain: f64,
     /// Extra accelerometer σ, m/s² per rad/s of body rate (unmodelled rotation effects).
@@ -55,6 +61,8 @@ impl Default for NoiseParams {
             gyro_arw_deg_rt_h: 0.05,
             gyro_bias_rw_dps_rt_s: 3e-5,
             accel_noise_std_mps2: 10.0,
+            accel_noise_floor_mps2: 3.0,
+            accel_noise_max_mps2: 30.0,
             accel_dynamic_gain: 2.0,
             accel_rate_gain_mps2_per_rps: 1.0,
             compass_noise_std_deg: 3.0,
@@ -85,6 +93,8 @@ impl NoiseParams {
         let positive = [
             ("gyro_arw_deg_rt_h", self.gyro_arw_deg_rt_h),
             ("accel_noise_std_mps2", self.accel_noise_std_mps2),
+            ("accel_noise_floor_mps2", self.accel_noise_floor_mps2),
+            ("accel_noise_max_mps2", self.accel_noise_max_mps2),
             ("compass_noise_std_deg", self.compass_noise_std_deg),
             ("accel_gate_chi2", self.accel_gate_chi2),
             ("compass_gate_chi2", self.compass_gate_chi2),
@@ -99,6 +109,20 @@ impl NoiseParams {
                 name,
                 value,
                 rule: "finite and > 0",
+            });
+        }
+        if self.accel_noise_floor_mps2 > self.accel_noise_std_mps2 {
+            return Err(NoiseParamError {
+                name: "accel_noise_floor_mps2",
+                value: self.accel_noise_floor_mps2,
+                rule: "at most accel_noise_std_mps2",
+            });
+        }
+        if self.accel_noise_max_mps2 < self.accel_noise_std_mps2 {
+            return Err(NoiseParamError {
+                name: "accel_noise_max_mps2",
+                value: self.accel_noise_max_mps2,
+                rule: "at least accel_noise_std_mps2",
             });
         }
         let non_negative = [
@@ -133,9 +157,15 @@ impl NoiseParams {
     /// `dyn_mps2` = | |a| − g |, `rate_rps` = |ω|.
     #[inline]
     pub fn accel_variance(&self, dyn_mps2: f64, rate_rps: f64) -> f64 {
+        self.accel_variance_from(self.accel_noise_std_mps2.powi(2), dyn_mps2, rate_rps)
+    }
+
+    /// `accel_variance` on a base variance other than `accel_noise_std_mps2`² (a learnt one).
+    #[inline]
+    pub fn accel_variance_from(&self, base_var: f64, dyn_mps2: f64, rate_rps: f64) -> f64 {
         let d = self.accel_dynamic_gain * dyn_mps2;
         let r = self.accel_rate_gain_mps2_per_rps * rate_rps;
-        self.accel_noise_std_mps2 * self.accel_noise_std_mps2 + d * d + r * r
+        base_var + d * d + r * r
     }
 
     /// Compass variance, rad².
