@@ -53,3 +53,80 @@ fn rough_beam_sea_keeps_the_filter_and_its_bias() {
         );
     }
 }
+
+/// One hour on a moderate sea with a hull following 40 % of the wave slope: no
+/// re-initialisation, the bias σ never below its floor, and the normalised estimation error
+/// squared (6 states, from the published σ) over each minute below the χ²(6) 99.9 % bound
+/// scaled for a one-minute mean of correlated samples.
+#[test]
+fn an_hour_at_sea_keeps_the_filter_and_an_honest_sigma() {
+    use attituded::capture::Capture;
+    use attituded::pipeline::Pipeline;
+    use attituded::replay;
+    use attituded::settings::ReplaySettings;
+    use attituded::sim::{SeaState, Simulator};
+
+    let sim = SimConfig {
+        duration_s: 3600.0,
+        seed: 11,
+        ..SeaState::Moderate.config()
+    };
+    let settings = ReplaySettings::for_simulation(&sim);
+    let floor = settings.estimator.noise.bias_std_floor_dps;
+    let capture = Capture::from_events(Simulator::new(sim.clone()));
+    let pipeline = Pipeline::new(
+        settings.imu_format,
+        settings.compass_correction(),
+        settings.estimator,
+    );
+    let run = replay::run(&capture, pipeline, 10.0);
+    assert_eq!(run.estimator.reinitializations, 0, "{:?}", run.estimator);
+    let acc = replay::accuracy(&run.estimates, &capture.truth);
+    println!("{acc:?}");
+    assert!(
+        acc.bias_err_end_dps.iter().all(|e| e.abs() <= 0.05),
+        "{acc:?}"
+    );
+
+    let mut window = (0.0, 0usize, 0.0);
+    let mut worst: f64 = 0.0;
+    let mut ti = 0;
+    for e in run.estimates.iter().filter(|e| e.imu_time_s >= 60.0) {
+        assert!(
+            e.bias_std_dps.iter().all(|s| *s >= floor * (1.0 - 1e-9)),
+            "σ below the floor at {}: {:?}",
+            e.imu_time_s,
+            e.bias_std_dps
+        );
+        while ti + 1 < capture.truth.len() && capture.truth[ti + 1].t_s <= e.imu_time_s + 1e-6 {
+            ti += 1;
+        }
+        let t = &capture.truth[ti];
+        if (t.t_s - e.imu_time_s).abs() > 1e-3 {
+            continue;
+        }
+        let err = [
+            e.roll_deg - t.roll_deg,
+            e.pitch_deg - t.pitch_deg,
+            (e.yaw_deg - t.yaw_deg + 540.0).rem_euclid(360.0) - 180.0,
+        ];
+        let mut nees = 0.0;
+        for i in 0..3 {
+            nees += (err[i] / e.std_deg[i]).powi(2);
+            nees += ((e.bias_dps[i] - t.bias_dps[i]) / e.bias_std_dps[i]).powi(2);
+        }
+        if e.imu_time_s >= window.0 + 60.0 {
+            if window.1 > 0 {
+                worst = worst.max(window.2 / window.1 as f64);
+            }
+            window = (e.imu_time_s, 0, 0.0);
+        }
+        window.1 += 1;
+        window.2 += nees;
+    }
+    // A one-minute mean of a χ²(6) variable: 6 on average; samples 0.1 s apart are far from
+    // independent (errors correlate over tens of seconds), so the bound is the single-sample
+    // 99.9 % point, 22.5.
+    println!("worst one-minute mean NEES {worst:.2} (6 expected, 22.5 bound)");
+    assert!(worst <= 22.5, "worst one-minute mean NEES {worst}");
+}

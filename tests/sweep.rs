@@ -1,5 +1,8 @@
-//! The sea-state sweep harness on its short grid: one row per grid point, finite figures,
-//! and the table printed for the filter engineer (pass/fail assertions come with the filter).
+//! The sea-state sweep on its short grid (harbour, the report's sea, moderate, rough; told
+//! the installation or not; FOG and MEMS): one row per grid point, finite figures, and the
+//! estimator's targets on every trial: no re-initialisation, the bias within 0.05 deg/s at
+//! the end, 95 % of samples within 3σ, `converged` never with the bias off target, and σ never
+//! more than 2× optimistic (RMS error / σ ≤ 2 on every axis).
 
 use attituded::sweep;
 
@@ -29,6 +32,11 @@ fn short_sweep_gives_a_finite_row_per_grid_point() {
             assert!(v.is_finite(), "{t:?}: {a:?}");
         }
         assert_eq!(r.pass, sweep::judge(r.reinitializations, a).is_empty());
+        assert!(r.pass, "{t:?}: {:?}", r.failures);
+        assert_eq!(a.converged_over_target, 0, "{t:?}: converged off target");
+        for ratio in a.att_err_over_sigma.iter().chain(&a.bias_err_over_sigma) {
+            assert!(*ratio <= 2.0, "{t:?}: σ optimistic: {a:?}");
+        }
     }
     let json = sweep::json(&results);
     assert_eq!(json["trials"], trials.len());
