@@ -310,6 +310,27 @@ pub struct FaultArgs {
     /// A garbage burst on both ports every S seconds.
     #[arg(long)]
     pub garbage_every: Option<f64>,
+    /// Absurd gyro readings in otherwise valid frames: START_S,FRAMES,AXIS,RATE_RPS
+    /// (AXIS 0-2; e.g. 100,1,0,1e38).
+    #[arg(long, value_parser = parse_spike)]
+    pub gyro_spike: Option<attituded::sim::GyroSpike>,
+}
+
+fn parse_spike(s: &str) -> Result<attituded::sim::GyroSpike, String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let [start, frames, axis, rate] = parts[..] else {
+        return Err(format!("{s:?}: want START_S,FRAMES,AXIS,RATE_RPS"));
+    };
+    let spike = attituded::sim::GyroSpike {
+        start_s: start.parse().map_err(|e| format!("{start:?}: {e}"))?,
+        frames: frames.parse().map_err(|e| format!("{frames:?}: {e}"))?,
+        axis: axis.parse().map_err(|e| format!("{axis:?}: {e}"))?,
+        rate_rps: rate.parse().map_err(|e| format!("{rate:?}: {e}"))?,
+    };
+    if spike.axis > 2 || !spike.start_s.is_finite() {
+        return Err(format!("{s:?}: AXIS is 0, 1 or 2 and START_S finite"));
+    }
+    Ok(spike)
 }
 
 #[derive(Debug, Args)]

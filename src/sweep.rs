@@ -141,6 +141,9 @@ pub fn full_grid(seeds: u32, duration_s: f64) -> Vec<Trial> {
 pub struct TrialResult {
     pub trial: Trial,
     pub reinitializations: u64,
+    /// Times the accelerometer or the compass contradicted the attitude (status `degraded`
+    /// for a second each): expected 0 on a healthy sensor set.
+    pub contradictions: u64,
     pub accuracy: Accuracy,
     pub pass: bool,
     /// Why it failed (empty when it passed).
@@ -169,10 +172,12 @@ pub fn run_trial_with(trial: &Trial, noise: Option<&NoiseOverlay>) -> TrialResul
     let run = replay::run(&capture, pipeline, SAMPLE_RATE_HZ);
     let accuracy = replay::accuracy(&run.estimates, &capture.truth);
     let reinitializations = run.estimator.reinitializations;
+    let contradictions = run.estimator.accel_contradictions + run.estimator.compass_contradictions;
     let failures = judge(reinitializations, &accuracy);
     TrialResult {
         trial: *trial,
         reinitializations,
+        contradictions,
         pass: failures.is_empty(),
         accuracy,
         failures,

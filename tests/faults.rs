@@ -85,3 +85,117 @@ fn silent_compass_degrades_then_recovers() {
     let e = acc.bias_err_dps["120"];
     assert!(e.iter().all(|v| v.abs() <= 0.05), "{acc:?}");
 }
+
+/// Absurd but well-formed gyro readings (valid CRC, sequence and status) of several sizes and
+/// lengths, on roll and yaw, during a turn: after each, every published sample is within its
+/// own 3σ on roll, pitch and yaw, or its status says it is not to be trusted (`degraded`);
+/// the biases stay on target, and the rejections are counted.
+#[test]
+fn absurd_gyro_frames_never_leave_a_trusted_wrong_attitude() {
+    use attituded::sim::GyroSpike;
+    let mut cases = Vec::new();
+    for rate in [1e38f32, 100.0, 5.0, -2.0, 1.0] {
+        for frames in [1u32, 10, 100] {
+            for axis in [0usize, 2] {
+                cases.push((rate, frames, axis));
+            }
+        }
+    }
+    let results: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = cases
+            .chunks(cases.len().div_ceil(2))
+            .map(|chunk| {
+                s.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|&(rate, frames, axis)| {
+                            // 75 s is inside the first turn (60-90 s): yaw is moving.
+                            let sim = SimConfig {
+                                seed: 3,
+                                duration_s: 150.0,
+                                faults: Faults {
+                                    gyro_spike: Some(GyroSpike {
+                                        start_s: 75.0,
+                                        frames,
+                                        axis,
+                                        rate_rps: rate,
+                                    }),
+                                    ..Faults::default()
+                                },
+                                ..SimConfig::default()
+                            };
+                            let capture = attituded::capture::Capture::from_events(
+                                attituded::sim::Simulator::new(sim.clone()),
+                            );
+                            let pipeline = attituded::pipeline::Pipeline::new(
+                                sim.imu_format,
+                                attituded::protocol::compass::CompassCorrection::default(),
+                                matching_estimator(&sim),
+                            );
+                            let run = attituded::replay::run(&capture, pipeline, 100.0);
+                            let acc = attituded::replay::accuracy(&run.estimates, &capture.truth);
+                            let mut trusted_wrong = Vec::new();
+                            let mut ti = 0;
+                            for e in run.estimates.iter().filter(|e| e.imu_time_s >= 74.9) {
+                                while ti + 1 < capture.truth.len()
+                                    && capture.truth[ti + 1].t_s <= e.imu_time_s + 1e-6
+                                {
+                                    ti += 1;
+                                }
+                                let t = &capture.truth[ti];
+                                let err = [
+                                    e.roll_deg - t.roll_deg,
+                                    e.pitch_deg - t.pitch_deg,
+                                    (e.yaw_deg - t.yaw_deg + 540.0).rem_euclid(360.0) - 180.0,
+                                ];
+                                let within = (0..3).all(|i| err[i].abs() <= 3.0 * e.std_deg[i]);
+                                if !within && e.status != FilterStatus::Degraded {
+                                    trusted_wrong.push((e.imu_time_s, err, e.std_deg, e.status));
+                                }
+                            }
+                            ((rate, frames, axis), run.estimator, acc, trusted_wrong)
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap())
+            .collect()
+    });
+    let mut failures = Vec::new();
+    for ((rate, frames, axis), stats, acc, wrong) in &results {
+        let rejected = stats.gyro_out_of_range + stats.gyro_step_rejected;
+        println!(
+            "spike {rate} rad/s × {frames} on axis {axis}: {} out of range, {} steps held, {} accepted, {} compass and {} accel contradictions, {} reinit; end bias error {:?}; trusted but outside 3σ: {}",
+            stats.gyro_out_of_range,
+            stats.gyro_step_rejected,
+            stats.gyro_step_accepted,
+            stats.compass_contradictions,
+            stats.accel_contradictions,
+            stats.reinitializations,
+            acc.bias_err_end_dps,
+            wrong.len()
+        );
+        if let Some(first) = wrong.first() {
+            failures.push(format!(
+                "{rate}×{frames} axis {axis}: {} samples, first {first:?}",
+                wrong.len()
+            ));
+        }
+        if rate.abs() > 8.6 && rejected < u64::from(*frames) {
+            failures.push(format!(
+                "{rate}×{frames} axis {axis}: only {rejected} rejected"
+            ));
+        }
+        if acc.bias_err_end_dps.iter().any(|e| e.abs() > 0.05) {
+            failures.push(format!(
+                "{rate}×{frames} axis {axis}: bias {:?}",
+                acc.bias_err_end_dps
+            ));
+        }
+        assert_eq!(stats.reinitializations, 0, "{rate}×{frames} axis {axis}");
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}

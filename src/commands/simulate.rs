@@ -48,6 +48,9 @@ pub fn config_from_args(a: &SimulateArgs) -> Result<SimConfig> {
     if f.garbage_every.is_some() {
         faults.garbage_every_s = f.garbage_every;
     }
+    if f.gyro_spike.is_some() {
+        faults.gyro_spike = f.gyro_spike;
+    }
     Ok(cfg)
 }
 

@@ -58,6 +58,8 @@ pub struct EstimatorConfig {
     /// σ added (root-sum-square) to a bias carried across a re-initialisation, deg/s: what
     /// the event that lost the attitude may have done to the bias estimate too.
     pub reinit_bias_allowance_dps: f64,
+    /// Range and step limits of the IMU's samples (`[estimator.plausibility]`).
+    pub plausibility: super::plausibility::PlausibilityConfig,
     pub noise: NoiseParams,
 }
 
@@ -79,6 +81,7 @@ impl Default for EstimatorConfig {
             accel_timeout_s: 5.0,
             max_pitch_deg: 80.0,
             reinit_bias_allowance_dps: 0.01,
+            plausibility: super::plausibility::PlausibilityConfig::default(),
             noise: NoiseParams::default(),
         }
     }
@@ -154,6 +157,20 @@ impl EstimatorConfig {
                 };
                 return Err(bad(key, *v, "must be finite"));
             }
+        }
+        let p = &self.plausibility;
+        let limits = [
+            ("plausibility.gyro_range_dps", p.gyro_range_dps),
+            ("plausibility.accel_range_g", p.accel_range_g),
+            ("plausibility.step_floor_dps", p.step_floor_dps),
+            (
+                "plausibility.max_angular_accel_dps2",
+                p.max_angular_accel_dps2,
+            ),
+            ("plausibility.step_accept_after_s", p.step_accept_after_s),
+        ];
+        if let Some((k, v)) = crate::validate::first_not_positive(&limits) {
+            return Err(bad(k, v, "must be finite and > 0"));
         }
         self.noise.validate().map_err(|e| ConfigError {
             key: format!("noise.{}", e.name),

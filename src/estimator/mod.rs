@@ -11,6 +11,7 @@ pub mod bias_memory;
 pub mod clock;
 pub mod compensation;
 pub mod config;
+pub mod plausibility;
 pub mod probation;
 
 use nalgebra::{Matrix3, Vector3};
@@ -28,6 +29,7 @@ use bias_memory::BiasMemory;
 use clock::ImuClock;
 use compensation::{LowPass, lever_arm_accel, turn_accel};
 pub use config::EstimatorConfig;
+use plausibility::{GyroGuard, GyroVerdict, accel_plausible};
 use probation::{Probation, Verdict};
 
 /// Earth rate in body axes is refreshed every this many IMU frames (it changes with attitude
@@ -46,6 +48,23 @@ const INIT_HEADING_MAX_AGE_S: f64 = 1.0;
 /// Consecutive compass rejections after which the next heading is forced in (a filter that
 /// has lost yaw must not gate itself out forever).
 const COMPASS_FORCE_AFTER: u32 = 50;
+/// Consecutive compass rejections after which the filter's yaw counts as contradicted: its σ
+/// is widened to cover the disagreement and the status is `degraded` for a second. Either
+/// sensor may be the wrong one; what is certain is that the yaw is not known to the σ claimed.
+const COMPASS_CONTRADICTION_RUN: u32 = 3;
+/// How long after a contradiction or a held-back gyro step the status stays `degraded`, s.
+const SUSPECT_S: f64 = 1.0;
+/// Time constant of the running mean of the accelerometer's tilt innovation, s.
+const TILT_MEAN_TAU_S: f64 = 1.0;
+/// A running tilt innovation mean beyond this many of its predicted σ contradicts the
+/// filter's roll or pitch.
+const TILT_CONTRADICTION_SIGMAS: f64 = 4.0;
+/// Time constant of the fading of a contradiction's doubt, s.
+const DOUBT_TAU_S: f64 = 10.0;
+/// Memory of the running means' own spread, s: on a sea whose waves the filter cannot see
+/// through (a hull following the slope) the one-second mean swings by itself; only what
+/// stands out of its usual swing is a contradiction.
+const MEAN_SPREAD_TAU_S: f64 = 60.0;
 
 /// Counters of what the estimator saw and did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -61,6 +80,20 @@ pub struct EstimatorStats {
     pub compass_updates: u64,
     pub compass_rejected: u64,
     pub compass_forced: u64,
+    /// Gyro axis samples beyond the unit's range (never used).
+    pub gyro_out_of_range: u64,
+    /// Gyro axis samples held back as a step no hull makes.
+    pub gyro_step_rejected: u64,
+    /// Steps that persisted and were then taken as real.
+    pub gyro_step_accepted: u64,
+    /// Accelerometer axis samples beyond the unit's range.
+    pub accel_out_of_range: u64,
+    /// Times the compass contradicted the filter's yaw three times running: yaw σ widened to
+    /// take the heading (status `degraded` meanwhile).
+    pub compass_contradictions: u64,
+    /// Times the accelerometer's running tilt innovation contradicted roll or pitch: that σ
+    /// widened by the disagreement (status `degraded` meanwhile).
+    pub accel_contradictions: u64,
     pub reinitializations: u64,
     /// Re-initialisations because the filter's state or covariance stopped being a valid
     /// one (non-finite, or a variance ≤ 0): never expected; each is a defect to report.
@@ -135,6 +168,23 @@ pub struct Estimator {
     last_heading: Option<(f64, f64)>,
     last_compass_applied_s: f64,
     compass_reject_run: u32,
+    gyro_guard: GyroGuard,
+    last_contradiction_s: f64,
+    /// IMU time of the last gyro sample out of range or stepping (held back or accepted).
+    last_gyro_anomaly_s: f64,
+    /// Status `degraded` until this IMU time after a step taken as real.
+    step_suspect_until_s: f64,
+    /// Running mean of the accelerometer's roll and pitch innovation, rad.
+    tilt_mean: [f64; 2],
+    /// The running means' mean square (roll, pitch, yaw), rad².
+    mean_spread: [f64; 3],
+    /// Running mean of the compass innovation, rad, and the IMU time of the last heading.
+    heading_mean: f64,
+    last_heading_t: f64,
+    /// What a contradicting sensor says the attitude may be off by, per axis, rad: added to
+    /// the published σ (not to the filter's P, which would make it follow the contradicting
+    /// sensor's error), fading with `DOUBT_TAU_S`.
+    doubt: [f64; 3],
     last_accel_applied_s: f64,
     last_gyro_invalid_s: f64,
     /// Snapshots of the healthy filter's bias, carried into the filter after a
@@ -176,6 +226,15 @@ impl Estimator {
             last_heading: None,
             last_compass_applied_s: 0.0,
             compass_reject_run: 0,
+            gyro_guard: GyroGuard::default(),
+            last_contradiction_s: f64::NEG_INFINITY,
+            last_gyro_anomaly_s: f64::NEG_INFINITY,
+            step_suspect_until_s: f64::NEG_INFINITY,
+            tilt_mean: [0.0; 2],
+            mean_spread: [0.0; 3],
+            heading_mean: 0.0,
+            last_heading_t: f64::NEG_INFINITY,
+            doubt: [0.0; 3],
             last_accel_applied_s: 0.0,
             last_gyro_invalid_s: f64::NEG_INFINITY,
             memory: BiasMemory::default(),
@@ -259,20 +318,59 @@ impl Estimator {
             frame.accel_g[1] as f64,
             frame.accel_g[2] as f64,
         );
-        let gyro_ok = (0..3).all(|i| frame.gyro_valid(i));
-        let accel_valid = [
+        // Plausibility in the IMU's own axes: beyond the range, or a step no hull makes.
+        let imu_rate = raw_g * self.gyro_scale;
+        let plaus = self.cfg.plausibility;
+        let mut held_frames = 0u32;
+        let accepted_before = self.stats.gyro_step_accepted;
+        let mut gyro_valid = [true; 3];
+        for (i, valid) in gyro_valid.iter_mut().enumerate() {
+            if !frame.gyro_valid(i) {
+                *valid = false;
+                continue;
+            }
+            match self.gyro_guard.check(&plaus, i, imu_rate[i], dt) {
+                GyroVerdict::Accepted => {}
+                GyroVerdict::OutOfRange => {
+                    self.stats.gyro_out_of_range += 1;
+                    *valid = false;
+                }
+                GyroVerdict::Step => {
+                    self.stats.gyro_step_rejected += 1;
+                    *valid = false;
+                }
+                GyroVerdict::StepAccepted => {
+                    self.stats.gyro_step_accepted += 1;
+                    self.step_suspect_until_s = self.imu_time_s + STEP_SUSPECT_S;
+                }
+            }
+            if !*valid {
+                held_frames = 1;
+            }
+            if !*valid || self.stats.gyro_step_accepted > accepted_before {
+                self.last_gyro_anomaly_s = self.imu_time_s;
+            }
+        }
+        let mut accel_valid = [
             frame.accel_valid(0),
             frame.accel_valid(1),
             frame.accel_valid(2),
         ];
+        for (i, valid) in accel_valid.iter_mut().enumerate() {
+            if *valid && !accel_plausible(&plaus, raw_a[i]) {
+                self.stats.accel_out_of_range += 1;
+                *valid = false;
+            }
+        }
+        let gyro_ok = gyro_valid.iter().all(|v| *v);
         let accel_ok = accel_valid.iter().all(|v| *v);
-        let mut gyro = self.to_body(&(raw_g * self.gyro_scale));
+        let mut gyro = self.to_body(&imu_rate);
         if !gyro_ok {
             self.stats.gyro_invalid_frames += 1;
             self.last_gyro_invalid_s = self.imu_time_s;
             if self.mount_is_identity {
                 for i in 0..3 {
-                    if !frame.gyro_valid(i) {
+                    if !gyro_valid[i] {
                         gyro[i] = self.gyro[i] + self.earth_body[i];
                     }
                 }
@@ -311,6 +409,14 @@ impl Estimator {
         if let Some(p) = self.probation.as_mut() {
             p.shadow.predict(&gyro, dt);
         }
+        if held_frames > 0 {
+            // The motion in a held-back sample is unknown: as for an outage of one frame.
+            let var = (OUTAGE_RATE_RPS * dt).powi(2);
+            ekf.inflate_attitude(var);
+            if let Some(p) = self.probation.as_mut() {
+                p.shadow.inflate_attitude(var);
+            }
+        }
         if dt > OUTAGE_S {
             let var = (OUTAGE_RATE_RPS * dt).powi(2);
             ekf.inflate_attitude(var);
@@ -343,6 +449,45 @@ impl Estimator {
             (y.norm() - g).abs(),
             rate.norm(),
         );
+        let fade = (-dt / DOUBT_TAU_S).exp();
+        for d in &mut self.doubt {
+            *d *= fade;
+        }
+        if accel_ok {
+            // Does the accelerometer, on average over the last second, contradict the tilt?
+            let predicted = crate::filter::model::gravity_specific_force(ekf.trig(), g);
+            let nu = y - predicted;
+            let a = (dt / TILT_MEAN_TAU_S).min(1.0);
+            let white = var / (g * g) * a / (2.0 - a);
+            let std = ekf.attitude_std();
+            let mut contradiction = 0.0f64;
+            for (axis, (mean, innovation)) in self
+                .tilt_mean
+                .iter_mut()
+                .zip([-nu.y / g, nu.x / g])
+                .enumerate()
+            {
+                *mean += a * (innovation - *mean);
+                let spread = &mut self.mean_spread[axis];
+                let sigma = (white + std[axis] * std[axis] + *spread).sqrt();
+                *spread += (dt / MEAN_SPREAD_TAU_S).min(1.0) * (*mean * *mean - *spread);
+                if mean.abs() > TILT_CONTRADICTION_SIGMAS * sigma {
+                    contradiction = contradiction.max(mean.abs());
+                    self.stats.accel_contradictions += 1;
+                    *mean = 0.0;
+                }
+            }
+            if contradiction > 0.0 {
+                let t = self.imu_time_s;
+                contradicted(
+                    ekf,
+                    &mut self.doubt,
+                    contradiction,
+                    t - self.last_gyro_anomaly_s,
+                );
+                self.last_contradiction_s = t;
+            }
+        }
         if accel_valid.iter().any(|v| *v) {
             let gate = self.cfg.noise.accel_gate_chi2;
             if let Some(p) = self.probation.as_mut() {
@@ -385,6 +530,37 @@ impl Estimator {
             return;
         };
         let n = &self.cfg.noise;
+        if self.compass_reject_run + 1 >= COMPASS_CONTRADICTION_RUN {
+            // Widen yaw σ by the disagreement before this heading is judged.
+            let v = crate::filter::model::wrap_pi(heading - ekf.attitude().z);
+            let before = ekf.attitude_std().z;
+            if v.abs() > 3.0 * before {
+                ekf.inflate_attitude_axis(2, v * v);
+                self.stats.compass_contradictions += 1;
+                self.last_contradiction_s = self.imu_time_s;
+            }
+        }
+        // Does the compass, on average over the last second, contradict the yaw?
+        {
+            let dt = (self.imu_time_s - self.last_heading_t).clamp(0.0, TILT_MEAN_TAU_S);
+            self.last_heading_t = self.imu_time_s;
+            let a = dt / TILT_MEAN_TAU_S;
+            let v = crate::filter::model::wrap_pi(heading - ekf.attitude().z);
+            self.heading_mean += a * (v - self.heading_mean);
+            let white = n.compass_variance() * a / (2.0 - a).max(1.0);
+            let std = ekf.attitude_std().z;
+            let spread = &mut self.mean_spread[2];
+            let sigma = (white + std * std + *spread).sqrt();
+            *spread += (dt / MEAN_SPREAD_TAU_S).min(1.0)
+                * (self.heading_mean * self.heading_mean - *spread);
+            if a > 0.0 && self.heading_mean.abs() > TILT_CONTRADICTION_SIGMAS * sigma {
+                let since = self.imu_time_s - self.last_gyro_anomaly_s;
+                contradicted(ekf, &mut self.doubt, self.heading_mean.abs(), since);
+                self.stats.compass_contradictions += 1;
+                self.last_contradiction_s = self.imu_time_s;
+                self.heading_mean = 0.0;
+            }
+        }
         let force = self.compass_reject_run >= COMPASS_FORCE_AFTER;
         let gate = if force {
             f64::INFINITY
@@ -428,7 +604,8 @@ impl Estimator {
         let ekf = self.ekf.as_ref()?;
         let att = ekf.attitude().map(f64::to_degrees);
         let rate = ekf.corrected_rate(&self.gyro).map(f64::to_degrees);
-        let std = ekf.attitude_std().map(f64::to_degrees);
+        let p = ekf.attitude_std();
+        let std = Vector3::from_fn(|i, _| p[i].hypot(self.doubt[i])).map(f64::to_degrees);
         let bias = ekf.bias().map(f64::to_degrees);
         let bias_std = ekf.bias_std().map(f64::to_degrees);
         Some(Estimate {
@@ -451,7 +628,10 @@ impl Estimator {
         let degraded = self.ekf.is_some()
             && (t - self.last_compass_applied_s > self.cfg.compass_timeout_s
                 || t - self.last_accel_applied_s > self.cfg.accel_timeout_s
-                || t - self.last_gyro_invalid_s < 1.0);
+                || t - self.last_gyro_invalid_s < SUSPECT_S
+                || t - self.last_contradiction_s < SUSPECT_S
+                || t < self.step_suspect_until_s
+                || self.compass_reject_run >= 2);
         status::status(self.ekf.is_some(), self.convergence.converged(), degraded)
     }
 
@@ -575,6 +755,30 @@ impl Estimator {
         self.init.reset();
         self.convergence.reset();
         self.earth_body = Vector3::zeros();
+    }
+}
+
+/// How long the status stays `degraded` after a gyro step was taken as real, s: long enough
+/// for the accelerometer and compass checks (one-second means) to judge it.
+const STEP_SUSPECT_S: f64 = 3.0;
+
+/// How long after a gyro anomaly a contradiction is blamed on the gyro, s.
+const GYRO_SUSPECT_S: f64 = 5.0;
+
+/// A measurement contradicts the attitude by `by_rad`. Shortly after a gyro anomaly the gyro
+/// is the suspect: every attitude variance is widened by the disagreement, so the aiding
+/// sensors pull the estimate back. Otherwise either may be wrong, and only the published σ
+/// carries the doubt (widening P would make the filter follow what may be the aiding
+/// sensor's own error).
+fn contradicted(ekf: &mut Ekf, doubt: &mut [f64; 3], by_rad: f64, since_gyro_anomaly_s: f64) {
+    if since_gyro_anomaly_s < GYRO_SUSPECT_S {
+        for axis in 0..3 {
+            ekf.inflate_attitude_axis(axis, by_rad * by_rad);
+        }
+    } else {
+        for d in doubt.iter_mut() {
+            *d = d.max(by_rad);
+        }
     }
 }
 

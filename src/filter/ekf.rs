@@ -205,6 +205,14 @@ impl Ekf {
         }
     }
 
+    /// Adds `var_rad2` to the variance of attitude axis `axis` (0 roll, 1 pitch, 2 yaw): an
+    /// angle a measurement contradicts.
+    pub fn inflate_attitude_axis(&mut self, axis: usize, var_rad2: f64) {
+        if axis < 3 {
+            self.p_aa[(axis, axis)] += var_rad2;
+        }
+    }
+
     /// Keeps `trig` in step with roll and pitch: small steps rotate it, a large step or every
     /// `TRIG_REFRESH` steps recomputes it exactly.
     #[inline]

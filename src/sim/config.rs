@@ -23,6 +23,19 @@ pub struct Faults {
     pub imu_outage: Option<(f64, u32)>,
     /// A burst of 1-64 random bytes on both ports every this many seconds.
     pub garbage_every_s: Option<f64>,
+    /// Absurd gyro readings in frames that are otherwise perfect (valid CRC, sequence and
+    /// status): a fault of the link or the sensor the estimator must not take for motion.
+    pub gyro_spike: Option<GyroSpike>,
+}
+
+/// `frames` frames from `start_s` on report `rate_rps` on gyro axis `axis` (0-2).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GyroSpike {
+    pub start_s: f64,
+    pub frames: u32,
+    pub axis: usize,
+    pub rate_rps: f32,
 }
 
 /// Which heading sentence the simulated compass sends.

@@ -17,5 +17,5 @@ pub mod scenario;
 pub mod sensors;
 pub mod stats;
 
-pub use config::{CompassSentence, Faults, GyroClass, Sea, SeaState, SimConfig};
+pub use config::{CompassSentence, Faults, GyroClass, GyroSpike, Sea, SeaState, SimConfig};
 pub use scenario::{Chunk, Port, SimEvent, Simulator, TruthRow};

@@ -253,7 +253,7 @@ impl Simulator {
         let drift = Vector3::from(self.bias_drift.at(t)).map(f64::to_radians);
         let (gyro, _) = sensors::imu_sample(&mid, &f, &self.imu_errors, &drift, &mut self.rng);
         let (_, accel_g) = sensors::imu_sample(&now, &f, &self.imu_errors, &drift, &mut self.rng);
-        let frame = kvh::ImuFrame {
+        let mut frame = kvh::ImuFrame {
             gyro,
             accel_g,
             status: kvh::STATUS_ALL_VALID,
@@ -261,6 +261,12 @@ impl Simulator {
             temperature_c: 30.0,
         };
         let faults = &self.cfg.faults;
+        if let Some(s) = faults.gyro_spike {
+            let first = (s.start_s * self.cfg.imu_rate_hz).round() as u64;
+            if t >= FAULT_FREE_S && k >= first && k < first + u64::from(s.frames) && s.axis < 3 {
+                frame.gyro[s.axis] = s.rate_rps;
+            }
+        }
         if t >= FAULT_FREE_S {
             if let Some((start, frames)) = faults.imu_outage {
                 let first = (start * self.cfg.imu_rate_hz).round() as u64;

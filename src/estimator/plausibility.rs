@@ -1,0 +1,159 @@
+//! Physical plausibility of each IMU sample, before the filter sees it.
+//!
+//! A frame with a valid CRC can still carry a number no boat and no unit can produce: a gyro
+//! reading beyond the unit's range, an accelerometer beyond its range, or a gyro step between
+//! consecutive samples that would need an angular acceleration no hull reaches. Those are
+//! faults of the link or the sensor, not motion, and they must not reach the estimate. An
+//! implausible axis is treated as invalid (the estimator holds its last value and widens σ).
+//!
+//! A step is judged against the last accepted sample, allowing `step_floor_dps` (sensor noise
+//! and vibration) plus `max_angular_accel_dps2` × the time since. A step that persists for
+//! `step_accept_after_s` is taken as real after all (a slam, or a sensor that changed), and
+//! reported as such so that the estimator widens σ for what it held back.
+
+use serde::{Deserialize, Serialize};
+
+/// Plausibility limits (defaults: a KVH 1750/1775 class unit on a small boat).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlausibilityConfig {
+    /// Gyro input range, deg/s: a larger reading is a fault.
+    pub gyro_range_dps: f64,
+    /// Accelerometer input range, g.
+    pub accel_range_g: f64,
+    /// Step allowed between consecutive gyro samples whatever the time between, deg/s
+    /// (noise, vibration).
+    pub step_floor_dps: f64,
+    /// Largest angular acceleration a hull makes, deg/s².
+    pub max_angular_accel_dps2: f64,
+    /// A step that persists this long is real, s.
+    pub step_accept_after_s: f64,
+}
+
+impl Default for PlausibilityConfig {
+    fn default() -> Self {
+        Self {
+            gyro_range_dps: 490.0,
+            accel_range_g: 10.0,
+            step_floor_dps: 5.0,
+            max_angular_accel_dps2: 3000.0,
+            step_accept_after_s: 0.02,
+        }
+    }
+}
+
+/// What became of one gyro axis sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GyroVerdict {
+    Accepted,
+    /// Beyond the range: never used.
+    OutOfRange,
+    /// A step beyond the limit: held back for now.
+    Step,
+    /// A step that persisted: taken as real.
+    StepAccepted,
+}
+
+/// Per-axis memory of the last accepted gyro sample (rad/s, the IMU's own axes).
+#[derive(Clone, Debug, Default)]
+pub struct GyroGuard {
+    last: [Option<f64>; 3],
+    held_s: [f64; 3],
+}
+
+impl GyroGuard {
+    /// Judges `rate_rps` on `axis`, `dt_s` after the previous sample.
+    pub fn check(
+        &mut self,
+        cfg: &PlausibilityConfig,
+        axis: usize,
+        rate_rps: f64,
+        dt_s: f64,
+    ) -> GyroVerdict {
+        if !rate_rps.is_finite() || rate_rps.abs() > cfg.gyro_range_dps.to_radians() {
+            return GyroVerdict::OutOfRange;
+        }
+        let Some(last) = self.last[axis] else {
+            self.last[axis] = Some(rate_rps);
+            return GyroVerdict::Accepted;
+        };
+        let held = self.held_s[axis] + dt_s;
+        let limit = (cfg.step_floor_dps + cfg.max_angular_accel_dps2 * held).to_radians();
+        if (rate_rps - last).abs() <= limit {
+            self.last[axis] = Some(rate_rps);
+            self.held_s[axis] = 0.0;
+            return GyroVerdict::Accepted;
+        }
+        if held + 1e-9 >= cfg.step_accept_after_s {
+            self.last[axis] = Some(rate_rps);
+            self.held_s[axis] = 0.0;
+            return GyroVerdict::StepAccepted;
+        }
+        self.held_s[axis] = held;
+        GyroVerdict::Step
+    }
+
+    /// Forgets the history (after an outage the next sample starts afresh).
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+}
+
+/// True when an accelerometer reading (g) is within the unit's range.
+pub fn accel_plausible(cfg: &PlausibilityConfig, accel_g: f64) -> bool {
+    accel_g.is_finite() && accel_g.abs() <= cfg.accel_range_g
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn range_steps_and_a_persistent_step() {
+        let cfg = PlausibilityConfig::default();
+        let mut g = GyroGuard::default();
+        let dt = 0.001;
+        assert_eq!(g.check(&cfg, 0, 0.1, dt), GyroVerdict::Accepted);
+        assert_eq!(g.check(&cfg, 0, 1e38, dt), GyroVerdict::OutOfRange);
+        assert_eq!(g.check(&cfg, 0, 100.0, dt), GyroVerdict::OutOfRange);
+        assert_eq!(g.check(&cfg, 0, f64::NAN, dt), GyroVerdict::OutOfRange);
+        // Within the step limit (5 + 3000·0.001 = 8 deg/s) of the last accepted sample.
+        assert_eq!(
+            g.check(&cfg, 0, 0.1 + 7f64.to_radians(), dt),
+            GyroVerdict::Accepted
+        );
+        // A 200 deg/s jump is held back, then taken as real once it has lasted 20 ms.
+        let jump = 200f64.to_radians();
+        let mut verdicts = Vec::new();
+        for _ in 0..25 {
+            verdicts.push(g.check(&cfg, 0, jump, dt));
+        }
+        let held = verdicts.iter().filter(|v| **v == GyroVerdict::Step).count();
+        assert_eq!(held, 19, "{verdicts:?}");
+        assert_eq!(verdicts[19], GyroVerdict::StepAccepted);
+        assert!(verdicts[20..].iter().all(|v| *v == GyroVerdict::Accepted));
+        // Other axes are independent.
+        assert_eq!(g.check(&cfg, 2, -0.3, dt), GyroVerdict::Accepted);
+    }
+
+    #[test]
+    fn a_fast_but_possible_wave_passes() {
+        // 60 deg/s amplitude at a 1 s period: 377 deg/s² at most, well inside the limit.
+        let cfg = PlausibilityConfig::default();
+        let mut g = GyroGuard::default();
+        let w = std::f64::consts::TAU;
+        for k in 0..5000 {
+            let t = f64::from(k) * 0.001;
+            let rate = 60f64.to_radians() * (w * t).sin();
+            assert_eq!(g.check(&cfg, 1, rate, 0.001), GyroVerdict::Accepted, "{t}");
+        }
+    }
+
+    #[test]
+    fn accel_range() {
+        let cfg = PlausibilityConfig::default();
+        assert!(accel_plausible(&cfg, -1.0));
+        assert!(!accel_plausible(&cfg, 11.0));
+        assert!(!accel_plausible(&cfg, f64::INFINITY));
+    }
+}
