@@ -24,9 +24,12 @@ fn main() -> ExitCode {
             eprintln!("attituded: {e:#}");
             // A configuration that cannot be used exits with 2 (the unit file's
             // RestartPreventExitStatus), anything else with 1.
-            if e.downcast_ref::<attituded::daemon::config::ConfigError>()
+            let config_error = e
+                .downcast_ref::<attituded::daemon::config::ConfigError>()
                 .is_some()
-            {
+                || e.downcast_ref::<attituded::daemon::DaemonError>()
+                    .is_some_and(|d| d.is_config());
+            if config_error {
                 ExitCode::from(2)
             } else {
                 ExitCode::from(1)

@@ -435,7 +435,29 @@ fn bad_config_files_exit_with_code_2_and_name_the_key() {
             "publish.gyro_bias_rate_hz",
         ),
         ("[imu\n", "expected"),
+        (
+            "[estimator]\nimu_rate_hz = 1e-300\n",
+            "estimator.imu_rate_hz",
+        ),
+        ("[imu]\nreopen_interval_s = 1e-9\n", "imu.reopen_interval_s"),
+        (
+            "[zenoh]\nlisten = [\"tcp/0.0.0.0:99999\"]\n",
+            "zenoh.listen",
+        ),
+        (
+            "[publish]\nkey_prefix = \"umv//{vehicle}/nav\"\n",
+            "publish.key_prefix",
+        ),
+        (
+            "[zenoh]\nconfig_file = \"/nonexistent/zenoh.json5\"\n",
+            "zenoh.config_file",
+        ),
     ];
+    let long_vehicle = format!("vehicle = \"{}\"\n", "v".repeat(100_000));
+    let table: Vec<(&str, &str)> = table
+        .into_iter()
+        .chain([(long_vehicle.as_str(), "vehicle")])
+        .collect();
     for (i, (text, needle)) in table.iter().enumerate() {
         let path = dir.path().join(format!("bad{i}.toml"));
         std::fs::write(&path, text).unwrap();
@@ -455,4 +477,14 @@ fn bad_config_files_exit_with_code_2_and_name_the_key() {
         .unwrap();
     assert_eq!(missing.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&missing.stderr).contains("/nonexistent/attituded.toml"));
+    // An endless file is read up to the cap and refused, quickly and without the memory.
+    let started = std::time::Instant::now();
+    let zero = std::process::Command::new(env!("CARGO_BIN_EXE_attituded"))
+        .args(["run", "--config", "/dev/zero"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&zero.stderr);
+    assert_eq!(zero.status.code(), Some(2), "{err}");
+    assert!(err.contains("/dev/zero") && err.contains("1 MiB"), "{err}");
+    assert!(started.elapsed() < std::time::Duration::from_secs(5));
 }

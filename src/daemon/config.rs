@@ -1,8 +1,12 @@
 //! The daemon's configuration: TOML at /etc/attituded/attituded.toml (SPEC §5), parsed in two
 //! stages: `parse` deserialises and validates the raw text (unknown keys rejected, every key
 //! defaulted), `Overrides` applies the command-line flags on top. Errors name the file, the
-//! dotted key and the reason; the binary exits with code 2 on any of them.
+//! dotted key and the reason; the binary exits with code 2 on any of them. A file is read
+//! through a cap (`MAX_BYTES`), every numeric key has a physical range, and the zenoh
+//! endpoints, key prefix and zenoh configuration file are checked with zenoh's own parsers
+//! here, so that nothing in the file can fail later when the session is opened.
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -14,6 +18,19 @@ use crate::protocol::kvh::ImuFormat;
 /// Where the service looks for its configuration by default.
 pub const DEFAULT_PATH: &str = "/etc/attituded/attituded.toml";
 
+/// The most a configuration file may hold, bytes; a larger one (or `/dev/zero`) is refused
+/// after reading this much plus one byte.
+pub const MAX_BYTES: u64 = 1024 * 1024;
+
+/// The longest vehicle id, characters.
+pub const MAX_VEHICLE_LEN: usize = 64;
+
+/// The longest key prefix once the vehicle id is filled in, characters.
+pub const MAX_KEY_PREFIX_LEN: usize = 200;
+
+/// Endpoint protocols this build of zenoh carries.
+const ENDPOINT_PROTOCOLS: [&str; 2] = ["tcp", "tls"];
+
 /// A configuration that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -23,6 +40,8 @@ pub enum ConfigError {
         #[source]
         source: std::io::Error,
     },
+    #[error("config {path}: larger than the {cap_mib} MiB a configuration may be")]
+    TooLarge { path: PathBuf, cap_mib: u64 },
     #[error("config {origin}: key `{key}`: {reason}")]
     Key {
         origin: String,
@@ -349,10 +368,23 @@ pub struct Overrides {
 impl Config {
     /// Reads and parses a file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let read_err = |source| ConfigError::Read {
             path: path.to_path_buf(),
             source,
-        })?;
+        };
+        let file = std::fs::File::open(path).map_err(read_err)?;
+        let mut bytes = Vec::new();
+        file.take(MAX_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(read_err)?;
+        if bytes.len() as u64 > MAX_BYTES {
+            return Err(ConfigError::TooLarge {
+                path: path.to_path_buf(),
+                cap_mib: MAX_BYTES / (1024 * 1024),
+            });
+        }
+        let text = String::from_utf8(bytes)
+            .map_err(|e| read_err(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))?;
         Self::parse(&text, &path.display().to_string())
     }
 
@@ -440,28 +472,32 @@ impl Config {
             key: key.to_string(),
             reason,
         };
-        if self.vehicle.is_empty()
-            || !self
-                .vehicle
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        let n = self.vehicle.chars().count();
+        if !(1..=MAX_VEHICLE_LEN).contains(&n) {
+            return Err(bad(
+                "vehicle",
+                format!(
+                    "{} ({n} characters): must be 1-{MAX_VEHICLE_LEN} characters",
+                    abridged(&self.vehicle)
+                ),
+            ));
+        }
+        if !self
+            .vehicle
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
         {
             return Err(bad(
                 "vehicle",
                 format!("{:?}: use letters, digits, '_' or '-'", self.vehicle),
             ));
         }
-        let prefix = self.key_prefix();
-        if prefix.is_empty()
-            || prefix.starts_with('/')
-            || prefix.ends_with('/')
-            || prefix.contains(['*', '$', '?', '#'])
-        {
+        validate_key_prefix(&self.key_prefix())
+            .map_err(|reason| bad("publish.key_prefix", reason))?;
+        if self.log_level.len() > 1024 {
             return Err(bad(
-                "publish.key_prefix",
-                format!(
-                    "{prefix:?} is not a plain zenoh key (no leading/trailing '/', no wildcards)"
-                ),
+                "log_level",
+                format!("{}: at most 1024 characters", abridged(&self.log_level)),
             ));
         }
         if tracing_subscriber::EnvFilter::try_new(&self.log_level).is_err() {
@@ -476,6 +512,12 @@ impl Config {
         ] {
             if s.port.as_os_str().is_empty() {
                 return Err(bad(&format!("{name}.port"), "must not be empty".into()));
+            }
+            if s.port.as_os_str().len() > 4095 {
+                return Err(bad(
+                    &format!("{name}.port"),
+                    "longer than a path may be (4095 bytes)".into(),
+                ));
             }
             if !(50..=4_000_000).contains(&s.baud) {
                 return Err(bad(
@@ -495,14 +537,16 @@ impl Config {
                     format!("{}: must be 1 or 2", s.stop_bits),
                 ));
             }
-            for (k, v) in [
-                ("silence_timeout_s", s.silence_timeout_s),
-                ("reopen_interval_s", s.reopen_interval_s),
+            // The silence timeout must span a few frames; a reopen interval under 0.1 s
+            // would spin on a missing device.
+            for (k, v, lo) in [
+                ("silence_timeout_s", s.silence_timeout_s, 0.05),
+                ("reopen_interval_s", s.reopen_interval_s, 0.1),
             ] {
-                if !(v.is_finite() && v > 0.0 && v <= 3600.0) {
+                if !(v.is_finite() && (lo..=3600.0).contains(&v)) {
                     return Err(bad(
                         &format!("{name}.{k}"),
-                        format!("{v}: must be in (0, 3600] s"),
+                        format!("{v}: must be in [{lo}, 3600] s"),
                     ));
                 }
             }
@@ -541,8 +585,8 @@ impl Config {
             ("publish.status_rate_hz", p.status_rate_hz),
             ("publish.telemetry_rate_hz", p.telemetry_rate_hz),
         ] {
-            if !(v.is_finite() && v > 0.0 && v <= 10_000.0) {
-                return Err(bad(k, format!("{v}: must be in (0, 10000] Hz")));
+            if !(v.is_finite() && (0.01..=10_000.0).contains(&v)) {
+                return Err(bad(k, format!("{v}: must be in [0.01, 10000] Hz")));
             }
         }
         if p.gyro_bias_rate_hz < 1.0 {
@@ -555,20 +599,41 @@ impl Config {
             ("zenoh.listen", &self.zenoh.listen),
             ("zenoh.connect", &self.zenoh.connect),
         ] {
+            if list.len() > 32 {
+                return Err(bad(k, format!("{} endpoints: at most 32", list.len())));
+            }
             for e in list.iter() {
-                let ok = e
-                    .split_once('/')
-                    .is_some_and(|(proto, addr)| !proto.is_empty() && !addr.is_empty());
-                if !ok {
-                    return Err(bad(
-                        k,
-                        format!("{e:?} is not a zenoh endpoint (like \"tcp/127.0.0.1:7447\")"),
-                    ));
-                }
+                validate_endpoint(e).map_err(|reason| bad(k, reason))?;
             }
         }
+        if let Some(p) = &self.zenoh.config_file {
+            if p.as_os_str().is_empty() {
+                return Err(bad("zenoh.config_file", "must not be empty".into()));
+            }
+        }
+        // The zenoh configuration as the session will get it: reads and parses the zenoh
+        // file, and has zenoh check every value set on top of it.
+        super::publish::zenoh_config(&self.zenoh).map_err(|e| match e {
+            super::publish::ZenohError::Config { key, reason } => bad(key, reason),
+            other => bad("zenoh", other.to_string()),
+        })?;
         let r = &self.record;
-        if r.segment_mib == 0 || r.max_mib < r.segment_mib {
+        if r.dir.as_ref().is_some_and(|d| d.as_os_str().is_empty()) {
+            return Err(bad("record.dir", "must not be empty".into()));
+        }
+        if !(1..=4096).contains(&r.segment_mib) {
+            return Err(bad(
+                "record.segment_mib",
+                format!("{} MiB: must be 1-4096", r.segment_mib),
+            ));
+        }
+        if r.max_mib > 1_048_576 {
+            return Err(bad(
+                "record.max_mib",
+                format!("{} MiB: must be at most 1048576 (1 TiB)", r.max_mib),
+            ));
+        }
+        if r.max_mib < r.segment_mib {
             return Err(bad(
                 "record.max_mib",
                 format!(
@@ -608,6 +673,14 @@ impl Config {
                 format!("{}: must be 16-1000000", ft.queue_capacity),
             ));
         }
+        if let Some(cpu) = ft.cpu {
+            if cpu >= 1024 {
+                return Err(bad(
+                    "filter_thread.cpu",
+                    format!("{cpu}: must be 0-1023 (the kernel's CPU set size)"),
+                ));
+            }
+        }
         if let Some(p) = ft.realtime_priority {
             if !(1..=99).contains(&p) {
                 return Err(bad(
@@ -618,6 +691,75 @@ impl Config {
         }
         Ok(())
     }
+}
+
+/// A value quoted for an error message, cut to its first 24 characters.
+fn abridged(s: &str) -> String {
+    let head: String = s.chars().take(24).collect();
+    if head.len() < s.len() {
+        format!("{head:?}…")
+    } else {
+        format!("{head:?}")
+    }
+}
+
+/// A key prefix is a plain zenoh key expression: no empty chunk, no wildcard, no DSL
+/// character, and canonical for zenoh's own parser (the publishers' keys are the prefix and
+/// one more chunk).
+fn validate_key_prefix(prefix: &str) -> Result<(), String> {
+    let shown = abridged(prefix);
+    let n = prefix.chars().count();
+    if !(1..=MAX_KEY_PREFIX_LEN).contains(&n) {
+        return Err(format!(
+            "{shown} ({n} characters): must be 1-{MAX_KEY_PREFIX_LEN} characters"
+        ));
+    }
+    if prefix.starts_with('/') || prefix.ends_with('/') || prefix.contains("//") {
+        return Err(format!(
+            "{shown} has an empty chunk (a leading, trailing or doubled '/')"
+        ));
+    }
+    if prefix.contains(['*', '$', '?', '#']) {
+        return Err(format!(
+            "{shown} is not a plain zenoh key (no wildcards, no '$', '?' or '#')"
+        ));
+    }
+    for key in [prefix.to_string(), format!("{prefix}/attitude")] {
+        if let Err(e) = zenoh::key_expr::KeyExpr::try_from(key) {
+            return Err(format!("{shown} is not a zenoh key expression: {e}"));
+        }
+    }
+    Ok(())
+}
+
+/// An endpoint zenoh can use: its own syntax, a protocol of this build, and for the IP
+/// protocols a `host:port` with a port in 0-65535 (zenoh parses the address only when the
+/// session opens).
+fn validate_endpoint(e: &str) -> Result<(), String> {
+    let shown = abridged(e);
+    let ep: zenoh::config::EndPoint = e.parse().map_err(|err| {
+        format!("{shown} is not a zenoh endpoint (like \"tcp/127.0.0.1:7447\"): {err}")
+    })?;
+    let proto = ep.protocol();
+    if !ENDPOINT_PROTOCOLS.contains(&proto.as_str()) {
+        return Err(format!(
+            "{shown}: protocol {:?} is not built in (use {})",
+            proto.as_str(),
+            ENDPOINT_PROTOCOLS.join(" or ")
+        ));
+    }
+    let addr = ep.address();
+    let (host, port) = addr
+        .as_str()
+        .rsplit_once(':')
+        .ok_or_else(|| format!("{shown}: the address must be host:port"))?;
+    if host.is_empty() || host == "[]" {
+        return Err(format!("{shown}: the address must be host:port (no host)"));
+    }
+    if port.parse::<u16>().is_err() {
+        return Err(format!("{shown}: port {port} is not 0-65535"));
+    }
+    Ok(())
 }
 
 fn first_line(s: &str) -> String {
@@ -668,7 +810,7 @@ mod tests {
             (
                 "[publish]\nattitude_rate_hz = 0",
                 "publish.attitude_rate_hz",
-                "must be in (0, 10000]",
+                "must be in [0.01, 10000]",
             ),
             (
                 "[publish]\nkey_prefix = \"umv/*/nav\"",
@@ -711,7 +853,90 @@ mod tests {
                 "state.turn_on_repeatability_dps",
                 "[0, 10]",
             ),
+            (
+                "[estimator]\nimu_rate_hz = 1e-300",
+                "estimator.imu_rate_hz",
+                "[1, 10000] Hz",
+            ),
+            (
+                "[imu]\nreopen_interval_s = 1e-9",
+                "imu.reopen_interval_s",
+                "[0.1, 3600] s",
+            ),
+            (
+                "[compass]\nsilence_timeout_s = 1e-9",
+                "compass.silence_timeout_s",
+                "[0.05, 3600] s",
+            ),
+            (
+                "[zenoh]\nlisten = [\"tcp/0.0.0.0:99999\"]",
+                "zenoh.listen",
+                "port 99999",
+            ),
+            (
+                "[zenoh]\nconnect = [\"tcp/10.0.0.1\"]",
+                "zenoh.connect",
+                "host:port",
+            ),
+            (
+                "[zenoh]\nlisten = [\"udp/0.0.0.0:7447\"]",
+                "zenoh.listen",
+                "protocol",
+            ),
+            (
+                "[publish]\nkey_prefix = \"umv//{vehicle}/nav\"",
+                "publish.key_prefix",
+                "empty chunk",
+            ),
+            (
+                "[zenoh]\nconfig_file = \"/nonexistent/zenoh.json5\"",
+                "zenoh.config_file",
+                "/nonexistent/zenoh.json5",
+            ),
+            (
+                "[publish]\nstatus_rate_hz = 1e-300",
+                "publish.status_rate_hz",
+                "[0.01, 10000] Hz",
+            ),
+            (
+                "[record]\nsegment_mib = 100000000000",
+                "record.segment_mib",
+                "1-4096",
+            ),
+            (
+                "[filter_thread]\ncpu = 100000",
+                "filter_thread.cpu",
+                "0-1023",
+            ),
+            (
+                "[estimator]\nlever_arm_m = [1e9, 0, 0]",
+                "estimator.lever_arm_m",
+                "[-50, 50] m",
+            ),
+            (
+                "[estimator]\ngravity_mps2 = 1e-9",
+                "estimator.gravity_mps2",
+                "[9.7, 9.9]",
+            ),
+            (
+                "[estimator.noise]\ncompass_noise_std_deg = 1e9",
+                "estimator.noise.compass_noise_std_deg",
+                "(0, 180]",
+            ),
+            (
+                "log_level = \"info\"\n[state]\ndir = \"\"",
+                "state.dir",
+                "empty",
+            ),
         ];
+        let long_vehicle = format!("vehicle = \"{}\"", "v".repeat(100_000));
+        let err = Config::parse(&long_vehicle, "test.toml").unwrap_err();
+        assert!(err.to_string().contains("`vehicle`"), "{err}");
+        assert!(err.to_string().contains("1-64 characters"), "{err}");
+        assert!(
+            err.to_string().len() < 300,
+            "the error quotes 100 000 characters"
+        );
         for (text, key, reason) in table {
             let err = Config::parse(text, "test.toml").unwrap_err();
             let msg = err.to_string();
@@ -743,6 +968,14 @@ mod tests {
             s.resolve_dir(Some(OsStr::new("/var/lib/attituded"))),
             Some(PathBuf::from("/srv/state"))
         );
+    }
+
+    #[test]
+    fn an_endless_file_is_refused_at_the_cap() {
+        let err = Config::load(Path::new("/dev/zero")).unwrap_err();
+        let msg = err.to_string();
+        assert!(matches!(err, ConfigError::TooLarge { .. }), "{msg}");
+        assert!(msg.contains("/dev/zero") && msg.contains("1 MiB"), "{msg}");
     }
 
     #[test]

@@ -48,6 +48,13 @@ pub enum DaemonError {
     Thread(String),
 }
 
+impl DaemonError {
+    /// A configuration error found while applying the configuration (exit code 2).
+    pub fn is_config(&self) -> bool {
+        matches!(self, Self::Zenoh(z) if z.is_config())
+    }
+}
+
 /// Hooks for embedding (the demo, the watchdog): called once the service is up, and per frame.
 #[derive(Default)]
 pub struct Hooks {

@@ -14,13 +14,32 @@ use zenoh::{Config as ZConfig, Session};
 
 use super::config::{Config, ZenohSection};
 
-/// Failures setting up zenoh; each says which step.
+/// Failures setting up zenoh; each says which step, and a configuration error the dotted key
+/// of the daemon's file.
 #[derive(Debug, thiserror::Error)]
 pub enum ZenohError {
-    #[error("zenoh config {what}: {reason}")]
-    Config { what: String, reason: String },
+    #[error("config: key `{key}`: {reason}")]
+    Config { key: &'static str, reason: String },
+    #[error("config: key `publish.key_prefix`: zenoh refuses the key {key:?}: {reason}")]
+    Key { key: String, reason: String },
     #[error("zenoh: {step}: {reason}")]
     Session { step: String, reason: String },
+}
+
+impl ZenohError {
+    /// A configuration the daemon cannot use as it is (exit code 2): restarting cannot help.
+    /// A session that does not open (an address in use, no network yet) may open later.
+    pub fn is_config(&self) -> bool {
+        matches!(self, Self::Config { .. } | Self::Key { .. })
+    }
+}
+
+/// A key as zenoh takes it, or the configuration error naming it.
+fn key_expr(key: &str) -> Result<KeyExpr<'static>, ZenohError> {
+    KeyExpr::try_from(key.to_string()).map_err(|e| ZenohError::Key {
+        key: key.to_string(),
+        reason: e.to_string(),
+    })
 }
 
 fn session_err(step: &str) -> impl FnOnce(zenoh::Error) -> ZenohError + '_ {
@@ -34,31 +53,43 @@ fn session_err(step: &str) -> impl FnOnce(zenoh::Error) -> ZenohError + '_ {
 pub fn zenoh_config(z: &ZenohSection) -> Result<ZConfig, ZenohError> {
     let mut c = match &z.config_file {
         Some(p) => ZConfig::from_file(p).map_err(|e| ZenohError::Config {
-            what: format!("file {}", p.display()),
-            reason: e.to_string(),
+            key: "zenoh.config_file",
+            reason: format!("{}: {}", p.display(), first_line(&e.to_string())),
         })?,
         None => ZConfig::default(),
     };
-    let mut set = |key: &str, json: String| {
-        c.insert_json5(key, &json).map_err(|e| ZenohError::Config {
-            what: key.to_string(),
-            reason: e.to_string(),
-        })
+    let mut set = |ours: &'static str, theirs: &str, json: String| {
+        c.insert_json5(theirs, &json)
+            .map_err(|e| ZenohError::Config {
+                key: ours,
+                reason: format!(
+                    "zenoh refuses {theirs} = {json}: {}",
+                    first_line(&e.to_string())
+                ),
+            })
     };
     let quote = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
     if z.config_file.is_none() || z.mode != Default::default() {
-        set("mode", format!("\"{}\"", z.mode.as_str()))?;
+        set("zenoh.mode", "mode", format!("\"{}\"", z.mode.as_str()))?;
     }
     if !z.listen.is_empty() {
-        set("listen/endpoints", quote(&z.listen))?;
+        set("zenoh.listen", "listen/endpoints", quote(&z.listen))?;
     }
     if !z.connect.is_empty() {
-        set("connect/endpoints", quote(&z.connect))?;
+        set("zenoh.connect", "connect/endpoints", quote(&z.connect))?;
     }
     if let Some(m) = z.multicast_scouting {
-        set("scouting/multicast/enabled", m.to_string())?;
+        set(
+            "zenoh.multicast_scouting",
+            "scouting/multicast/enabled",
+            m.to_string(),
+        )?;
     }
     Ok(c)
+}
+
+fn first_line(s: &str) -> &str {
+    s.lines().next().unwrap_or(s).trim()
 }
 
 /// The latest payload of each key, for the queryable.
@@ -146,12 +177,37 @@ pub struct ZenohSide {
 /// Opens the session and declares publishers, token and queryable.
 pub async fn open(cfg: &Config) -> Result<ZenohSide, ZenohError> {
     let zc = zenoh_config(&cfg.zenoh)?;
-    let session = zenoh::open(zc).await.map_err(session_err("open session"))?;
     let prefix = cfg.key_prefix();
     let keys = Keys::new(&prefix);
+    // Every key checked before the session opens: a refused key is a configuration error.
+    let [
+        attitude_key,
+        gyro_bias_key,
+        status_key,
+        telemetry_key,
+        alive_key,
+        all_key,
+    ] = [
+        &keys.attitude,
+        &keys.gyro_bias,
+        &keys.status,
+        &keys.telemetry,
+        &keys.alive,
+        &format!("{prefix}/**"),
+    ]
+    .map(|k| key_expr(k));
+    let (attitude_key, gyro_bias_key, status_key, telemetry_key, alive_key, all_key) = (
+        attitude_key?,
+        gyro_bias_key?,
+        status_key?,
+        telemetry_key?,
+        alive_key?,
+        all_key?,
+    );
+    let session = zenoh::open(zc).await.map_err(session_err("open session"))?;
     let json = Encoding::APPLICATION_JSON;
     let attitude = session
-        .declare_publisher(keys.attitude.clone())
+        .declare_publisher(attitude_key)
         .encoding(json.clone())
         .priority(Priority::InteractiveHigh)
         .congestion_control(CongestionControl::Drop)
@@ -159,21 +215,21 @@ pub async fn open(cfg: &Config) -> Result<ZenohSide, ZenohError> {
         .await
         .map_err(session_err("declare attitude publisher"))?;
     let gyro_bias = session
-        .declare_publisher(keys.gyro_bias.clone())
+        .declare_publisher(gyro_bias_key)
         .encoding(json.clone())
         .priority(Priority::DataHigh)
         .congestion_control(CongestionControl::Drop)
         .await
         .map_err(session_err("declare gyro_bias publisher"))?;
     let status = session
-        .declare_publisher(keys.status.clone())
+        .declare_publisher(status_key)
         .encoding(json.clone())
         .priority(Priority::Data)
         .congestion_control(CongestionControl::Drop)
         .await
         .map_err(session_err("declare status publisher"))?;
     let telemetry = session
-        .declare_publisher(keys.telemetry.clone())
+        .declare_publisher(telemetry_key)
         .encoding(json.clone())
         .priority(Priority::DataLow)
         .congestion_control(CongestionControl::Drop)
@@ -181,13 +237,13 @@ pub async fn open(cfg: &Config) -> Result<ZenohSide, ZenohError> {
         .map_err(session_err("declare telemetry publisher"))?;
     let token = session
         .liveliness()
-        .declare_token(keys.alive.clone())
+        .declare_token(alive_key)
         .await
         .map_err(session_err("declare liveliness token"))?;
     let latest = Arc::new(Mutex::new(Latest::default()));
     let answers = latest.clone();
     let queryable = session
-        .declare_queryable(format!("{prefix}/**"))
+        .declare_queryable(all_key)
         .callback(move |query| {
             let Ok(latest) = answers.lock() else {
                 return;

@@ -113,6 +113,62 @@ impl EstimatorConfig {
         if let Some((k, v)) = crate::validate::first_not_positive(&positive) {
             return Err(bad(k, v, "must be finite and > 0"));
         }
+        // Upper (and some lower) bounds: sane physical ranges that keep a slip of the
+        // exponent out of the filter (an IMU rate of 1e-300 Hz, a lever arm of a kilometre).
+        let ranged = [
+            (
+                "imu_rate_hz",
+                self.imu_rate_hz,
+                1.0,
+                10_000.0,
+                "must be in [1, 10000] Hz",
+            ),
+            (
+                "gravity_mps2",
+                self.gravity_mps2,
+                9.7,
+                9.9,
+                "must be in [9.7, 9.9] m/s²",
+            ),
+            (
+                "init_window_s",
+                self.init_window_s,
+                0.01,
+                600.0,
+                "must be in [0.01, 600] s",
+            ),
+            (
+                "converged_bias_std_dps",
+                self.converged_bias_std_dps,
+                0.0,
+                10.0,
+                "must be in (0, 10] deg/s",
+            ),
+            (
+                "compass_timeout_s",
+                self.compass_timeout_s,
+                0.0,
+                3600.0,
+                "must be in (0, 3600] s",
+            ),
+            (
+                "accel_timeout_s",
+                self.accel_timeout_s,
+                0.0,
+                3600.0,
+                "must be in (0, 3600] s",
+            ),
+            (
+                "reinit_bias_allowance_dps",
+                self.reinit_bias_allowance_dps,
+                0.0,
+                10.0,
+                "must be in (0, 10] deg/s",
+            ),
+        ];
+        if let Some(&(k, v, _, _, rule)) = ranged.iter().find(|r| !(r.2 <= r.1 && r.1 <= r.3)) {
+            return Err(bad(k, v, rule));
+        }
         if !(self.compass_latency_s.is_finite() && (0.0..=2.0).contains(&self.compass_latency_s)) {
             return Err(bad(
                 "compass_latency_s",
@@ -146,13 +202,13 @@ impl EstimatorConfig {
             .chain(&self.lever_arm_m)
             .enumerate()
         {
-            if !v.is_finite() {
-                let key = if i < 3 {
-                    "mount_rpy_deg"
-                } else {
-                    "lever_arm_m"
-                };
-                return Err(bad(key, *v, "must be finite"));
+            let (key, max, rule) = if i < 3 {
+                ("mount_rpy_deg", 360.0, "must be in [-360, 360] deg")
+            } else {
+                ("lever_arm_m", 50.0, "must be in [-50, 50] m")
+            };
+            if !(v.is_finite() && v.abs() <= max) {
+                return Err(bad(key, *v, rule));
             }
         }
         self.noise.validate().map_err(|e| ConfigError {

@@ -111,6 +111,103 @@ impl NoiseParams {
                 rule: "finite and > 0",
             });
         }
+        // Upper bounds: generous physical limits, far beyond any sensor this filter is for,
+        // that keep a typing slip (an exponent too many) out of the filter.
+        let bounded = [
+            (
+                "gyro_arw_deg_rt_h",
+                self.gyro_arw_deg_rt_h,
+                100.0,
+                "at most 100",
+            ),
+            (
+                "accel_noise_std_mps2",
+                self.accel_noise_std_mps2,
+                100.0,
+                "at most 100",
+            ),
+            (
+                "accel_noise_floor_mps2",
+                self.accel_noise_floor_mps2,
+                100.0,
+                "at most 100",
+            ),
+            (
+                "accel_noise_max_mps2",
+                self.accel_noise_max_mps2,
+                100.0,
+                "at most 100",
+            ),
+            (
+                "compass_noise_std_deg",
+                self.compass_noise_std_deg,
+                180.0,
+                "in (0, 180]",
+            ),
+            (
+                "accel_gate_chi2",
+                self.accel_gate_chi2,
+                1000.0,
+                "at most 1000",
+            ),
+            (
+                "compass_gate_chi2",
+                self.compass_gate_chi2,
+                1000.0,
+                "at most 1000",
+            ),
+            (
+                "init_tilt_std_deg",
+                self.init_tilt_std_deg,
+                90.0,
+                "in (0, 90]",
+            ),
+            (
+                "init_yaw_std_deg",
+                self.init_yaw_std_deg,
+                180.0,
+                "in (0, 180]",
+            ),
+            (
+                "init_bias_std_dps",
+                self.init_bias_std_dps,
+                10.0,
+                "at most 10",
+            ),
+            (
+                "bias_std_floor_dps",
+                self.bias_std_floor_dps,
+                1.0,
+                "at most 1",
+            ),
+            (
+                "attitude_std_floor_deg",
+                self.attitude_std_floor_deg,
+                10.0,
+                "at most 10",
+            ),
+            (
+                "gyro_bias_rw_dps_rt_s",
+                self.gyro_bias_rw_dps_rt_s,
+                1.0,
+                "at most 1",
+            ),
+            (
+                "accel_dynamic_gain",
+                self.accel_dynamic_gain,
+                100.0,
+                "at most 100",
+            ),
+            (
+                "accel_rate_gain_mps2_per_rps",
+                self.accel_rate_gain_mps2_per_rps,
+                100.0,
+                "at most 100",
+            ),
+        ];
+        if let Some(&(name, value, _, rule)) = bounded.iter().find(|b| b.1.is_nan() || b.1 > b.2) {
+            return Err(NoiseParamError { name, value, rule });
+        }
         if self.accel_noise_floor_mps2 > self.accel_noise_std_mps2 {
             return Err(NoiseParamError {
                 name: "accel_noise_floor_mps2",
