@@ -488,3 +488,80 @@ fn bad_config_files_exit_with_code_2_and_name_the_key() {
     assert!(err.contains("/dev/zero") && err.contains("1 MiB"), "{err}");
     assert!(started.elapsed() < std::time::Duration::from_secs(5));
 }
+
+/// The status messages that say `health` `degraded` for `reason`.
+fn degraded_for(msgs: &[Msg], reason: &str) -> Vec<Value> {
+    msgs.iter()
+        .filter(|m| m.key.ends_with("/status"))
+        .filter(|m| {
+            m.json["health"] == "degraded"
+                && m.json["health_reasons"].as_array().is_some_and(|r| {
+                    r.iter()
+                        .any(|r| r.as_str().is_some_and(|r| r.starts_with(reason)))
+                })
+        })
+        .map(|m| m.json.clone())
+        .collect()
+}
+
+#[test]
+fn format_c_bytes_on_a_port_configured_for_a_are_reported() {
+    let (sensors, mut daemon, sub) = rig();
+    let sim = SimConfig {
+        seed: 3,
+        duration_s: 5.0,
+        imu_format: attituded::protocol::kvh::ImuFormat::C,
+        ..SimConfig::default()
+    };
+    let (chunks, _) = simulate(sim);
+    let feeder = feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 1.0);
+    sub.wait_for(Duration::from_secs(15), "an undecodable status", |m| {
+        !degraded_for(m, "imu_undecodable").is_empty()
+    });
+    feeder.join().unwrap();
+    let st = degraded_for(&sub.all(), "imu_undecodable").pop().unwrap();
+    assert_eq!(st["imu"]["undecodable"], true, "{st}");
+    assert!(st["imu"]["undecodable_s"].as_f64().unwrap() > 0.0, "{st}");
+    assert_eq!(st["imu"]["frames"], 0, "{st}");
+    let log = daemon.stderr();
+    assert!(
+        log.contains("no frame decodes: wrong format (configured a) or baud (configured 921600)?"),
+        "{log}"
+    );
+    assert!(
+        log.contains(&sensors.imu_link().display().to_string()),
+        "{log}"
+    );
+    assert!(log.contains(" bytes in "), "{log}");
+    daemon.terminate();
+}
+
+#[test]
+fn an_imu_at_a_tenth_of_its_configured_rate_is_not_ok() {
+    let (sensors, mut daemon, sub) = rig();
+    // The daemon is configured for 1000 Hz (the example file); the IMU sends 100 Hz.
+    let sim = SimConfig {
+        seed: 4,
+        duration_s: 6.0,
+        imu_rate_hz: 100.0,
+        ..SimConfig::default()
+    };
+    let (chunks, _) = simulate(sim);
+    let feeder = feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 1.0);
+    sub.wait_for(Duration::from_secs(15), "a low-rate status", |m| {
+        !degraded_for(m, "imu_rate_low").is_empty()
+    });
+    feeder.join().unwrap();
+    let st = degraded_for(&sub.all(), "imu_rate_low").pop().unwrap();
+    let rate = st["imu"]["rate_hz"].as_f64().unwrap();
+    assert!((50.0..150.0).contains(&rate), "{st}");
+    assert_eq!(st["imu"]["nominal_rate_hz"], 1000.0, "{st}");
+    // No status while frames flowed said ok.
+    let ok = sub
+        .of("/status")
+        .iter()
+        .filter(|m| m.json["health"] == "ok")
+        .count();
+    assert_eq!(ok, 0);
+    daemon.terminate();
+}

@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use super::config::Config;
 use super::health::{PortHealth, PortState};
+use super::input_watch::{UndecodableWatch, rate_reason};
 use super::messages::{
     AttitudeMsg, FilterStatusMsg, GyroBiasMsg, QueueStatus, SensorStatus, StatusMsg, TelemetryMsg,
 };
@@ -76,6 +77,8 @@ struct Counters {
     compass_errors: RateLimit,
     publish_errors: RateLimit,
     publish_failures: u64,
+    undecodable: UndecodableWatch,
+    undecodable_warnings: RateLimit,
 }
 
 impl FilterThread {
@@ -126,6 +129,8 @@ impl FilterThread {
             compass_errors: RateLimit::default(),
             publish_errors: RateLimit::default(),
             publish_failures: 0,
+            undecodable: UndecodableWatch::new(self.cfg.imu.format.frame_len()),
+            undecodable_warnings: RateLimit::default(),
         };
         loop {
             match self.queue.pop_timeout(POLL) {
@@ -212,6 +217,7 @@ impl FilterThread {
     ) {
         let pubs = &self.publishers;
         let watchdog = &mut self.on_frame;
+        let frames_before = pipeline.kvh.stats().frames;
         match chunk.port {
             Port::Imu => pipeline.imu_bytes(&chunk.bytes, chunk.mono_s, |ev| match ev {
                 Event::Frame(est) => {
@@ -249,6 +255,25 @@ impl FilterThread {
                 }
             }
         }
+        if chunk.port == Port::Imu {
+            let decoded = pipeline.kvh.stats().frames - frames_before;
+            let seen = c
+                .undecodable
+                .on_bytes(chunk.mono_s, chunk.bytes.len(), decoded);
+            if let Some(u) = seen {
+                if let Some(held) = c.undecodable_warnings.allow(Instant::now()) {
+                    tracing::warn!(
+                        "imu {}: {} bytes in {:.1} s and no frame decodes: wrong format \
+                         (configured {}) or baud (configured {})? ({held} similar held back)",
+                        self.imu_health.path,
+                        u.bytes,
+                        u.secs,
+                        self.cfg.imu.format.as_str(),
+                        self.cfg.imu.baud
+                    );
+                }
+            }
+        }
     }
 
     fn publish_status(
@@ -273,10 +298,32 @@ impl FilterThread {
         if self.imu_health.state() != PortState::Open && est.ekf().is_some() {
             st = FilterStatus::Degraded;
         }
-        let health = match st {
+        let mut health = match st {
             FilterStatus::Converged => "ok",
             other => other.as_str(),
         };
+        // The frame rate over this period against the configured one, once a period has
+        // started with frames flowing (not the start-up period).
+        let imu_rate_hz = (kvh.frames - c.imu_frames_at_status) as f64 / elapsed;
+        let nominal_hz = self.cfg.estimator.imu_rate_hz;
+        let mut health_reasons = Vec::new();
+        if c.imu_frames_at_status > 0 {
+            if let Some(r) = rate_reason(imu_rate_hz, nominal_hz) {
+                health_reasons.push(r);
+            }
+        }
+        let undecodable = c.undecodable.active(now);
+        if undecodable {
+            health_reasons.push(format!(
+                "imu_undecodable: bytes arrive, no frame decodes: wrong format (configured {}) \
+                 or baud (configured {})?",
+                self.cfg.imu.format.as_str(),
+                self.cfg.imu.baud
+            ));
+        }
+        if !health_reasons.is_empty() {
+            health = FilterStatus::Degraded.as_str();
+        }
         let sensor = |h: &PortHealth, last: Option<f64>| SensorStatus {
             port: h.path.clone(),
             state: serde_json::to_value(h.state())
@@ -294,9 +341,13 @@ impl FilterThread {
             imu_time_s: est.imu_time_s(),
             uptime_s: now,
             health: health.to_string(),
+            health_reasons,
             imu: SensorStatus {
                 frames: kvh.frames,
-                rate_hz: (kvh.frames - c.imu_frames_at_status) as f64 / elapsed,
+                rate_hz: imu_rate_hz,
+                nominal_rate_hz: Some(nominal_hz),
+                undecodable,
+                undecodable_s: c.undecodable.total_s(),
                 checksum_errors: kvh.crc_errors,
                 bad_input: kvh.garbage_bytes,
                 seq_gaps: stats.seq_gaps,

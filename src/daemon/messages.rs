@@ -78,6 +78,15 @@ pub struct SensorStatus {
     pub opens: u64,
     pub losses: u64,
     pub last_error: String,
+    /// IMU only: the configured rate (`estimator.imu_rate_hz`) `rate_hz` is judged against.
+    #[serde(default)]
+    pub nominal_rate_hz: Option<f64>,
+    /// IMU only: bytes keep arriving but no frame decodes (wrong format or baud?).
+    #[serde(default)]
+    pub undecodable: bool,
+    /// IMU only: host seconds spent undecodable since the start.
+    #[serde(default)]
+    pub undecodable_s: f64,
 }
 
 /// Filter counters in `{prefix}/status`.
@@ -141,6 +150,10 @@ pub struct StatusMsg {
     pub uptime_s: f64,
     /// "ok" (converged), "initializing", "converging", "degraded".
     pub health: String,
+    /// Why health is `degraded` beyond the filter's own status: "imu_rate_low: …",
+    /// "imu_rate_high: …", "imu_undecodable: …" (empty otherwise).
+    #[serde(default)]
+    pub health_reasons: Vec<String>,
     pub imu: SensorStatus,
     pub compass: SensorStatus,
     pub filter: FilterStatusMsg,

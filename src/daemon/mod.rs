@@ -10,11 +10,13 @@
 //! - `state_file`: the warm-start state file (load at start, atomic writes off the filter
 //!   thread);
 //! - `notify`: systemd's READY=1 / WATCHDOG=1 / STOPPING=1;
-//! - `health`, `ratelimit`, `realtime`: port state, log rate limits, SCHED_FIFO and pinning.
+//! - `health`, `ratelimit`, `realtime`: port state, log rate limits, SCHED_FIFO and pinning;
+//! - `input_watch`: IMU bytes that never decode, and an IMU rate far from the configured one.
 
 pub mod config;
 pub mod filter_thread;
 pub mod health;
+pub mod input_watch;
 pub mod messages;
 pub mod notify;
 pub mod publish;

@@ -33,6 +33,14 @@ const FRAME_LEN_A: usize = 36;
 const FRAME_LEN_C: usize = 38;
 
 impl ImuFormat {
+    /// The name the configuration uses: "a" or "c".
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::A => "a",
+            Self::C => "c",
+        }
+    }
+
     /// Frame length in bytes, header and CRC included: 36 (A) or 38 (C).
     pub const fn frame_len(self) -> usize {
         match self {
