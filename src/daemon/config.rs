@@ -256,6 +256,21 @@ impl Default for RecordSection {
     }
 }
 
+/// The largest `segment_mib` and `max_mib` accepted (1 TiB).
+pub const RECORD_MAX_MIB: u64 = 1_048_576;
+
+impl RecordSection {
+    /// `segment_mib` in bytes (saturating: never wraps).
+    pub fn segment_bytes(&self) -> u64 {
+        self.segment_mib.saturating_mul(1 << 20)
+    }
+
+    /// `max_mib` in bytes (saturating: never wraps).
+    pub fn max_bytes(&self) -> u64 {
+        self.max_mib.saturating_mul(1 << 20)
+    }
+}
+
 /// `[state]`: the warm-start state file (the learnt gyro bias kept across restarts).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -568,11 +583,19 @@ impl Config {
             }
         }
         let r = &self.record;
-        if r.segment_mib == 0 || r.max_mib < r.segment_mib {
+        for (k, v) in [
+            ("record.segment_mib", r.segment_mib),
+            ("record.max_mib", r.max_mib),
+        ] {
+            if !(1..=RECORD_MAX_MIB).contains(&v) {
+                return Err(bad(k, format!("{v} MiB: must be 1-{RECORD_MAX_MIB}")));
+            }
+        }
+        if r.max_mib < r.segment_mib {
             return Err(bad(
                 "record.max_mib",
                 format!(
-                    "{} MiB: must be >= segment_mib ({}) and segment_mib > 0",
+                    "{} MiB: must be >= segment_mib ({})",
                     r.max_mib, r.segment_mib
                 ),
             ));
@@ -789,5 +812,39 @@ mod tests {
             ..Overrides::default()
         };
         assert!(Config::default().with_overrides(&bad, "flags").is_err());
+    }
+
+    #[test]
+    fn record_sizes_are_range_checked_and_never_wrap() {
+        // 2^44 MiB times 2^20 is 2^64: the byte count used to wrap to 0.
+        let huge = "[record]\nsegment_mib = 17592186044416\nmax_mib = 17592186044416";
+        let err = Config::parse(huge, "t").unwrap_err().to_string();
+        assert!(err.contains("record.segment_mib"), "{err}");
+        assert!(err.contains("1-1048576"), "{err}");
+        let err = Config::parse("[record]\nsegment_mib = 64\nmax_mib = 2000000", "t")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("record.max_mib"), "{err}");
+        let err = Config::parse("[record]\nsegment_mib = 0", "t")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("record.segment_mib"), "{err}");
+        let err = Config::parse("[record]\nsegment_mib = 64\nmax_mib = 32", "t")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("record.max_mib") && err.contains(">= segment_mib"),
+            "{err}"
+        );
+        let c = Config::parse("[record]\nsegment_mib = 1048576\nmax_mib = 1048576", "t").unwrap();
+        assert_eq!(c.record.segment_bytes(), 1 << 40);
+        assert_eq!(c.record.max_bytes(), 1 << 40);
+        // Even unchecked values never wrap.
+        let r = RecordSection {
+            segment_mib: u64::MAX,
+            max_mib: u64::MAX,
+            dir: None,
+        };
+        assert_eq!(r.segment_bytes(), u64::MAX);
     }
 }

@@ -77,8 +77,8 @@ pub async fn run(
         (None, Some(dir)) => match recorder::Recorder::create(
             dir,
             cfg.replay_settings().to_toml(),
-            cfg.record.segment_mib * 1024 * 1024,
-            cfg.record.max_mib * 1024 * 1024,
+            cfg.record.segment_bytes(),
+            cfg.record.max_bytes(),
         ) {
             Ok(r) => Some(r),
             Err(e) => {
