@@ -13,7 +13,9 @@
 //! | `estimator.toml` | simulations only: the `[estimator]` settings that match the sim |
 //!
 //! Rows are appended byte stream first, timeline row second, so a capture cut short (power
-//! loss) reads back up to the cut: a timeline row whose bytes are missing ends the capture.
+//! loss, a full disk) reads back up to the cut. The cut is found by byte count: a timeline
+//! row whose bytes are missing, a last row without its newline, or bytes no row describes.
+//! A recording root holds several captures (segments); each is read by its own timeline.
 
 use std::fs::{self, File};
 use std::io::{BufWriter, Write};
@@ -71,8 +73,33 @@ pub struct Capture {
     pub truth: Vec<TruthRow>,
     /// The matching `[estimator]` TOML, when the capture has one.
     pub estimator_toml: Option<String>,
-    /// True when the timeline promised more bytes than the files hold (a cut capture).
+    /// True when the capture (or one of its segments) was cut: see `cuts`.
     pub truncated: bool,
+    /// Where and why each cut segment ends, in segment order.
+    pub cuts: Vec<Cut>,
+}
+
+/// A segment that ends short of what was written: the rows before the cut are kept.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cut {
+    /// The segment (capture directory).
+    pub segment: PathBuf,
+    /// Timeline rows kept from this segment.
+    pub rows: usize,
+    /// Time of the last row kept (None: none kept).
+    pub last_t_s: Option<f64>,
+    /// What was found at the cut.
+    pub reason: String,
+}
+
+impl std::fmt::Display for Cut {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} cut: {}; ", self.segment.display(), self.reason)?;
+        match self.last_t_s {
+            Some(t) => write!(f, "{} rows kept, up to t = {t:.3} s", self.rows),
+            None => write!(f, "no rows kept"),
+        }
+    }
 }
 
 /// The segment directories under a recording root (each a capture), oldest first.
@@ -87,7 +114,8 @@ pub fn segments(root: &Path) -> Result<Vec<PathBuf>, CaptureError> {
 }
 
 impl Capture {
-    /// Reads a capture directory, or a recording root of segments (concatenated in order).
+    /// Reads a capture directory, or a recording root of segments joined in order, each by its
+    /// own timeline: a segment contributes exactly the bytes its rows describe.
     pub fn load(dir: &Path) -> Result<Self, CaptureError> {
         if dir.join(TIMELINE_FILE).exists() {
             return Self::load_one(dir);
@@ -106,6 +134,7 @@ impl Capture {
             all.truth.extend_from_slice(&c.truth);
             all.estimator_toml = all.estimator_toml.or(c.estimator_toml);
             all.truncated |= c.truncated;
+            all.cuts.extend(c.cuts);
         }
         Ok(all)
     }
@@ -120,14 +149,29 @@ impl Capture {
         let compass = read(COMPASS_FILE)?;
         let timeline_path = dir.join(TIMELINE_FILE);
         let text = fs::read_to_string(&timeline_path).map_err(io_err(&timeline_path))?;
-        let (timeline, truncated) =
-            parse_timeline(&text, imu.len(), compass.len()).map_err(|(line, reason)| {
-                CaptureError::Parse {
-                    path: timeline_path.clone(),
-                    line,
-                    reason,
-                }
-            })?;
+        let (mut imu, mut compass) = (imu, compass);
+        let tl = parse_timeline(&text, imu.len(), compass.len()).map_err(|(line, reason)| {
+            CaptureError::Parse {
+                path: timeline_path.clone(),
+                line,
+                reason,
+            }
+        })?;
+        // Only the bytes the rows describe: a segment's leftovers never shift the next one.
+        imu.truncate(tl.imu_used);
+        compass.truncate(tl.compass_used);
+        let truncated = tl.cut.is_some();
+        let cuts: Vec<Cut> = tl
+            .cut
+            .map(|reason| Cut {
+                segment: dir.to_path_buf(),
+                rows: tl.rows.len(),
+                last_t_s: tl.rows.last().map(|r| r.t_s),
+                reason,
+            })
+            .into_iter()
+            .collect();
+        let timeline = tl.rows;
         let truth_path = dir.join(TRUTH_FILE);
         let truth = match fs::read_to_string(&truth_path) {
             Ok(text) => parse_truth(&text).map_err(|(line, reason)| CaptureError::Parse {
@@ -151,6 +195,7 @@ impl Capture {
             truth,
             estimator_toml,
             truncated,
+            cuts,
         })
     }
 
@@ -191,19 +236,35 @@ impl Capture {
     }
 }
 
-/// Parses `timeline.csv`; stops (truncated = true) at the first row whose bytes are missing
-/// or at a cut last line. Returns (line number, reason) on a malformed row.
+/// `timeline.csv` read against the byte files it describes.
+#[derive(Debug, Default, PartialEq)]
+struct Timeline {
+    rows: Vec<TimelineRow>,
+    /// Bytes of `imu.bin` and `compass.nmea` the rows describe.
+    imu_used: usize,
+    compass_used: usize,
+    /// Why the timeline stops short, when it does.
+    cut: Option<String>,
+}
+
+/// Parses `timeline.csv`. It stops at a cut: a last line without its newline (a row cut
+/// mid-write, even one that parses), a row whose bytes are missing, or bytes left in a file
+/// that no row describes. Returns (line number, reason) on a malformed row.
 fn parse_timeline(
     text: &str,
     imu_len: usize,
     compass_len: usize,
-) -> Result<(Vec<TimelineRow>, bool), (usize, String)> {
-    let mut rows = Vec::new();
-    let (mut imu, mut compass) = (0usize, 0usize);
-    let complete = text.ends_with('\n');
+) -> Result<Timeline, (usize, String)> {
+    let mut tl = Timeline::default();
+    let complete = text.is_empty() || text.ends_with('\n');
     let lines: Vec<&str> = text.lines().collect();
     for (i, line) in lines.iter().enumerate() {
         let n = i + 1;
+        let last = i + 1 == lines.len();
+        if last && !complete {
+            tl.cut = Some(format!("timeline line {n} cut mid-write ({line:?})"));
+            return Ok(tl);
+        }
         if i == 0 {
             if line.trim() != TIMELINE_HEADER {
                 return Err((n, format!("expected header {TIMELINE_HEADER:?}")));
@@ -213,7 +274,6 @@ fn parse_timeline(
         if line.is_empty() {
             continue;
         }
-        let last = i + 1 == lines.len();
         let mut f = line.split(',');
         let parsed = (|| {
             let t_s: f64 = f.next()?.parse().ok()?;
@@ -226,22 +286,37 @@ fn parse_timeline(
             (f.next().is_none() && t_s.is_finite()).then_some(TimelineRow { t_s, port, len })
         })();
         let Some(row) = parsed else {
-            if last && !complete {
-                return Ok((rows, true));
-            }
             return Err((n, format!("bad row {line:?}: want t_s,imu|compass,len")));
         };
-        let (used, have) = match row.port {
-            Port::Imu => (&mut imu, imu_len),
-            Port::Compass => (&mut compass, compass_len),
+        let (used, have, name) = match row.port {
+            Port::Imu => (&mut tl.imu_used, imu_len, IMU_FILE),
+            Port::Compass => (&mut tl.compass_used, compass_len, COMPASS_FILE),
         };
-        if *used + row.len as usize > have {
-            return Ok((rows, true));
+        let end = used.saturating_add(row.len as usize);
+        if end > have {
+            tl.cut = Some(format!(
+                "timeline line {n} wants {} bytes of {name}, {} present",
+                row.len,
+                have - *used
+            ));
+            return Ok(tl);
         }
-        *used += row.len as usize;
-        rows.push(row);
+        *used = end;
+        tl.rows.push(row);
     }
-    Ok((rows, false))
+    for (name, used, have) in [
+        (IMU_FILE, tl.imu_used, imu_len),
+        (COMPASS_FILE, tl.compass_used, compass_len),
+    ] {
+        if have > used {
+            tl.cut = Some(format!(
+                "{} bytes of {name} have no timeline row",
+                have - used
+            ));
+            break;
+        }
+    }
+    Ok(tl)
 }
 
 fn parse_truth(text: &str) -> Result<Vec<TruthRow>, (usize, String)> {
@@ -428,5 +503,90 @@ mod segment_tests {
         assert_eq!(c.imu, vec![1, 2, 3, 4, 5]);
         let lens: Vec<_> = c.chunks().map(|(r, b)| (r.t_s, b.len())).collect();
         assert_eq!(lens, vec![(0.1, 2), (0.2, 3)]);
+    }
+}
+
+#[cfg(test)]
+mod cut_tests {
+    use super::*;
+
+    /// One segment: `rows` chunks of `len` IMU bytes each, flushed.
+    fn segment(dir: &Path, t0: f64, rows: usize, len: usize, fill: u8) {
+        let mut w = CaptureWriter::create(dir, false).unwrap();
+        for k in 0..rows {
+            w.chunk(t0 + k as f64 * 0.001, Port::Imu, &vec![fill; len])
+                .unwrap();
+        }
+        w.flush().unwrap();
+    }
+
+    #[test]
+    fn a_torn_last_row_whose_count_fits_still_marks_the_cut() {
+        let dir = tempfile::tempdir().unwrap();
+        segment(dir.path(), 60.0, 2, 36, 1);
+        // A third chunk's 36 bytes reached the disk, its row only as far as "…,imu,3".
+        let mut imu = fs::read(dir.path().join(IMU_FILE)).unwrap();
+        imu.extend_from_slice(&[1u8; 36]);
+        fs::write(dir.path().join(IMU_FILE), imu).unwrap();
+        let mut t = fs::read_to_string(dir.path().join(TIMELINE_FILE)).unwrap();
+        t.push_str("60.761285805,imu,3");
+        fs::write(dir.path().join(TIMELINE_FILE), t).unwrap();
+        let c = Capture::load(dir.path()).unwrap();
+        assert!(c.truncated);
+        assert_eq!(c.timeline.len(), 2);
+        assert_eq!(c.cuts.len(), 1, "{:?}", c.cuts);
+        assert_eq!(c.cuts[0].rows, 2);
+        assert!(c.cuts[0].reason.contains("cut mid-write"), "{:?}", c.cuts);
+    }
+
+    #[test]
+    fn bytes_without_a_row_mark_the_cut() {
+        let dir = tempfile::tempdir().unwrap();
+        segment(dir.path(), 0.0, 3, 36, 1);
+        let mut imu = fs::read(dir.path().join(IMU_FILE)).unwrap();
+        imu.extend_from_slice(&[9u8; 20]);
+        fs::write(dir.path().join(IMU_FILE), imu).unwrap();
+        let c = Capture::load(dir.path()).unwrap();
+        assert!(c.truncated);
+        assert!(c.cuts[0].reason.contains("20 bytes"), "{:?}", c.cuts);
+        assert_eq!(c.timeline.len(), 3);
+    }
+
+    #[test]
+    fn a_cut_header_is_an_empty_cut_capture() {
+        let dir = tempfile::tempdir().unwrap();
+        fs::write(dir.path().join(IMU_FILE), []).unwrap();
+        fs::write(dir.path().join(COMPASS_FILE), []).unwrap();
+        fs::write(dir.path().join(TIMELINE_FILE), "t_s,po").unwrap();
+        let c = Capture::load(dir.path()).unwrap();
+        assert!(c.truncated && c.timeline.is_empty());
+    }
+
+    #[test]
+    fn segments_join_by_their_own_timelines() {
+        // Segment 1 was killed with 29,736 bytes on disk that no timeline row describes; the
+        // bytes of segment 2 must still go with segment 2's rows.
+        let root = tempfile::tempdir().unwrap();
+        let (a, b) = (root.path().join("a-0000"), root.path().join("b-0001"));
+        segment(&a, 0.0, 10, 36, 1);
+        let mut imu = fs::read(a.join(IMU_FILE)).unwrap();
+        imu.extend_from_slice(&[7u8; 29_736]);
+        fs::write(a.join(IMU_FILE), imu).unwrap();
+        segment(&b, 100.0, 5, 36, 2);
+        let c = Capture::load(root.path()).unwrap();
+        assert!(c.truncated);
+        assert_eq!(c.cuts.len(), 1);
+        assert!(c.cuts[0].segment.ends_with("a-0000"), "{:?}", c.cuts);
+        let said = c.cuts[0].to_string();
+        assert!(
+            said.contains("a-0000 cut: 29736 bytes of imu.bin have no timeline row; 10 rows kept"),
+            "{said}"
+        );
+        let chunks: Vec<_> = c.chunks().map(|(r, b)| (r.t_s, b.to_vec())).collect();
+        assert_eq!(chunks.len(), 15);
+        for (t, bytes) in &chunks {
+            let want = if *t < 100.0 { 1 } else { 2 };
+            assert_eq!(bytes, &vec![want; 36], "chunk at {t}");
+        }
     }
 }

@@ -89,6 +89,9 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
             ""
         }
     );
+    for cut in &capture.cuts {
+        println!("{cut}");
+    }
     println!(
         "imu: {} crc errors, {} garbage bytes, {} non-finite, {} sequence gaps ({} frames lost)",
         run.kvh.crc_errors,
@@ -223,6 +226,9 @@ fn run_pty(args: &ReplayArgs, capture: &Capture) -> Result<()> {
             ""
         }
     );
+    for cut in &capture.cuts {
+        println!("{cut}");
+    }
     let _ = std::io::Write::flush(&mut std::io::stdout());
     std::thread::sleep(std::time::Duration::from_secs_f64(
         args.start_after.max(0.0),
