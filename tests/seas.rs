@@ -111,8 +111,8 @@ fn an_hour_at_sea_keeps_the_filter_and_an_honest_sigma() {
             (e.yaw_deg - t.yaw_deg + 540.0).rem_euclid(360.0) - 180.0,
         ];
         let mut nees = 0.0;
-        for i in 0..3 {
-            nees += (err[i] / e.std_deg[i]).powi(2);
+        for (i, err_i) in err.iter().enumerate() {
+            nees += (err_i / e.std_deg[i]).powi(2);
             nees += ((e.bias_dps[i] - t.bias_dps[i]) / e.bias_std_dps[i]).powi(2);
         }
         if e.imu_time_s >= window.0 + 60.0 {
