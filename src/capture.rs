@@ -358,9 +358,27 @@ impl CaptureWriter {
     /// Creates the directory (and parents) and empty files; `with_truth` adds `truth.csv`.
     pub fn create(dir: &Path, with_truth: bool) -> Result<Self, CaptureError> {
         fs::create_dir_all(dir).map_err(io_err(dir))?;
+        Self::create_files(dir, with_truth, false)
+    }
+
+    /// Creates a new directory (its parent must exist; an existing directory is an error, so
+    /// nothing already recorded is ever appended to or overwritten) and its files.
+    pub fn create_new(dir: &Path) -> Result<Self, CaptureError> {
+        fs::create_dir(dir).map_err(io_err(dir))?;
+        Self::create_files(dir, false, true)
+    }
+
+    fn create_files(dir: &Path, with_truth: bool, new: bool) -> Result<Self, CaptureError> {
         let open = |name: &str| {
             let p = dir.join(name);
-            File::create(&p).map(BufWriter::new).map_err(io_err(&p))
+            File::options()
+                .write(true)
+                .create(true)
+                .truncate(true)
+                .create_new(new)
+                .open(&p)
+                .map(BufWriter::new)
+                .map_err(io_err(&p))
         };
         let mut timeline = open(TIMELINE_FILE)?;
         writeln!(timeline, "{TIMELINE_HEADER}").map_err(io_err(dir))?;

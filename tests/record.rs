@@ -169,3 +169,127 @@ fn recorded_run_replays_to_identical_estimates_and_drives_a_pty_replay() {
     }
     drop(second);
 }
+
+/// A tmpfs mounted for one test, lazily unmounted on drop.
+struct Tmpfs(std::path::PathBuf);
+
+impl Tmpfs {
+    fn mount(dir: &std::path::Path, size: &str) -> Self {
+        std::fs::create_dir_all(dir).unwrap();
+        let st = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(dir)
+            .status()
+            .unwrap();
+        assert!(
+            st.success(),
+            "mount -t tmpfs on {} failed: this test needs root",
+            dir.display()
+        );
+        Self(dir.to_path_buf())
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg("-l").arg(&self.0).status();
+    }
+}
+
+/// Bytes of imu.bin in each segment under `root`, by segment.
+fn imu_bytes_by_segment(root: &std::path::Path) -> Vec<(std::path::PathBuf, u64)> {
+    attituded::capture::segments(root)
+        .unwrap()
+        .into_iter()
+        .map(|s| {
+            let n = std::fs::metadata(s.join("imu.bin")).map_or(0, |m| m.len());
+            (s, n)
+        })
+        .collect()
+}
+
+#[test]
+fn recording_survives_a_full_disk_and_resumes_when_space_returns() {
+    let sensors = Sensors::new();
+    let port = free_port();
+    let rec = sensors.dir.path().join("rec");
+    let _fs = Tmpfs::mount(&rec, "4m");
+    // Leave about 0.5 MB: a few seconds of recording at 3x.
+    let filler = rec.join("filler");
+    std::fs::write(&filler, vec![0u8; 3_700_000]).unwrap();
+    let mut cfg = config_for(&sensors, port);
+    cfg.record.dir = Some(rec.clone());
+    cfg.record.segment_mib = 1;
+    cfg.record.max_mib = 4;
+    let mut daemon = Daemon::start(&cfg, sensors.dir.path());
+    let sub = Subscriber::new(port, &format!("{PREFIX}/**"));
+    sub.wait_ports_open();
+    let (chunks, _) = simulate(SimConfig {
+        seed: 32,
+        duration_s: 45.0,
+        ..SimConfig::default()
+    });
+    let feeder = feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 3.0);
+    let record_status = |m: &crate::fixture::Msg| m.json["record"].clone();
+    sub.wait_for(Duration::from_secs(20), "a write error in status", |m| {
+        m.iter().any(|m| {
+            m.key.ends_with("/status") && record_status(m)["write_errors"].as_u64() >= Some(1)
+        })
+    });
+    let before = imu_bytes_by_segment(&rec);
+    println!("disk full; segments: {before:?}");
+    std::fs::remove_file(&filler).unwrap();
+    feeder.join().unwrap();
+    sub.wait_for(Duration::from_secs(10), "attitude at 44 s", |m| {
+        m.iter().any(|m| {
+            m.key.ends_with("/attitude") && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 44.0
+        })
+    });
+    // The segments opened after the space came back hold the rest of the trial.
+    let after = imu_bytes_by_segment(&rec);
+    let new: u64 = after
+        .iter()
+        .filter(|(s, _)| !before.iter().any(|(b, _)| b == s))
+        .map(|(_, n)| n)
+        .sum();
+    println!("after: {after:?}; {new} IMU bytes in new segments");
+    assert!(
+        new > 500_000,
+        "{new} IMU bytes recorded after space returned: {after:?}\n{}",
+        daemon.stderr()
+    );
+    sub.wait_for(Duration::from_secs(5), "status recording again", |m| {
+        m.iter()
+            .any(|m| m.key.ends_with("/status") && record_status(m)["recording"] == true)
+    });
+    let last = sub
+        .of("/status")
+        .last()
+        .map(record_status)
+        .expect("a status");
+    println!("record status: {last}");
+    assert_eq!(last["dir"], rec.display().to_string());
+    assert_eq!(last["episodes"], 1, "{last}");
+    assert!(last["write_errors"].as_u64() >= Some(1), "{last}");
+    assert!(last["chunks_lost"].as_u64() > Some(0), "{last}");
+    assert!(last["segments"].as_u64() >= Some(2), "{last}");
+    let (st, _) = daemon.terminate();
+    assert!(st.success(), "{}", daemon.stderr());
+    let stderr = daemon.stderr();
+    assert_eq!(
+        stderr.matches("trying a new segment").count(),
+        1,
+        "one log line per episode:\n{stderr}"
+    );
+    assert!(stderr.contains("recording resumed"), "{stderr}");
+    // The recording still reads back, the full-disk segment cut where the disk filled.
+    let capture = Capture::load(&rec).unwrap();
+    for cut in &capture.cuts {
+        println!("{cut}");
+    }
+    assert!(
+        capture.timeline.len() > 10_000,
+        "{}",
+        capture.timeline.len()
+    );
+}

@@ -5,7 +5,8 @@
 //! - `cli`: the `simulate` and `replay` subcommands of the built binary;
 //! - `daemon`: the built daemon on pty sensors with a zenoh subscriber (`fixture` has the rig);
 //! - `notify`: systemd's READY=1 / WATCHDOG=1 protocol against a socket the test owns;
-//! - `record`: a recorded run replayed offline (identical) and through ptys;
+//! - `record`: a recorded run replayed offline (identical) and through ptys; a recording on a
+//!   full tmpfs that resumes when space returns;
 //! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe;
 //! - `link`: the TLS telemetry link (config/zenoh): ACL, credentials, downsampling;
 //! - `report`: the `report` subcommand's figure (SVG/PNG) and its series;

@@ -132,10 +132,7 @@ impl FilterThread {
                 Some(Input::Shutdown) => break,
                 Some(Input::Bytes(chunk)) => {
                     if let Some(r) = self.recorder.as_mut() {
-                        if let Err(e) = r.chunk(chunk.mono_s, chunk.port, &chunk.bytes) {
-                            tracing::error!("recording stopped: {e}");
-                            self.recorder = None;
-                        }
+                        r.chunk(chunk.mono_s, chunk.port, &chunk.bytes);
                     }
                     let mut due_status = false;
                     self.feed(&mut pipeline, &chunk, &mut c, |est, pubs, counters| {
@@ -332,6 +329,11 @@ impl FilterThread {
                 max_depth: self.queue.max_depth(),
             },
             state: state.unwrap_or_default(),
+            record: self
+                .recorder
+                .as_ref()
+                .map(|r| r.status())
+                .unwrap_or_default(),
         };
         c.imu_frames_at_status = kvh.frames;
         c.headings_at_status = cs.sentences;

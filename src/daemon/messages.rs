@@ -133,6 +133,26 @@ pub struct StateStatus {
     pub last_write_age_s: Option<f64>,
 }
 
+/// The recording in `{prefix}/status` (all zero, `dir` null, without `[record]`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RecordStatus {
+    /// The recording root (null: not recording).
+    pub dir: Option<String>,
+    /// Segments opened by this run.
+    pub segments: u64,
+    /// Chunk bytes recorded by this run.
+    pub bytes: u64,
+    /// Failed writes, retries included.
+    pub write_errors: u64,
+    /// Stretches of write failure, each ended by the next good write.
+    pub episodes: u64,
+    /// Chunks not recorded (or not known to have reached the disk).
+    pub chunks_lost: u64,
+    /// Writing now (false while failing, and without `[record]`).
+    pub recording: bool,
+}
+
 /// `{prefix}/status`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StatusMsg {
@@ -147,6 +167,8 @@ pub struct StatusMsg {
     pub queue: QueueStatus,
     #[serde(default)]
     pub state: StateStatus,
+    #[serde(default)]
+    pub record: RecordStatus,
 }
 
 /// `{prefix}/telemetry`: compact and rounded, for the 3G / wireless-LAN link.

@@ -4,14 +4,97 @@
 //! `segment_bytes`, and the oldest segments are removed beyond `max_bytes`. Crash-safe by the
 //! capture layout: a segment cut by power loss reads back up to the cut. Each segment carries
 //! the settings the daemon ran with (`estimator.toml`), so the replay computes the same thing.
+//!
+//! A start never writes into an existing segment: it opens one numbered past the highest
+//! already in the directory. A write error (a full disk, say) does not end the recording:
+//! the chunks are counted as lost, and a new segment is tried every `RETRY_S` of host time
+//! until one can be written (`Resume`, pure, decides when and counts what was lost).
 
 use std::path::{Path, PathBuf};
 
 use crate::capture::{CaptureError, CaptureWriter, ESTIMATOR_FILE, segments};
 use crate::sim::Port;
 
+use super::messages::RecordStatus;
+
 /// Segments are flushed to disk at least this often (s of host time).
 const FLUSH_EVERY_S: f64 = 1.0;
+
+/// After a write error, a new segment is tried this often (s of host time).
+pub const RETRY_S: f64 = 2.0;
+
+/// The smallest segment (bytes).
+const MIN_SEGMENT_BYTES: u64 = 4096;
+
+/// What to do with the next chunk.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Attempt {
+    /// Recording: write it.
+    Write,
+    /// Failing, and a retry is due: open a new segment, then write it.
+    Reopen,
+    /// Failing, retry not yet due: the chunk is lost.
+    Skip,
+}
+
+/// The write-error state machine: when to retry, and what the errors cost. No I/O; the
+/// caller gives the host time of each chunk.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Resume {
+    /// Host time of the next retry while failing (None: recording).
+    retry_at: Option<f64>,
+    /// Failed writes, retries included.
+    pub write_errors: u64,
+    /// Stretches of failure (each from the first error to the next good write).
+    pub episodes: u64,
+    /// Chunks not recorded (or not known to have reached the disk).
+    pub chunks_lost: u64,
+    /// Chunks lost in the current episode.
+    episode_lost: u64,
+}
+
+impl Resume {
+    /// True while not failing.
+    pub fn recording(&self) -> bool {
+        self.retry_at.is_none()
+    }
+
+    /// Decides for the chunk arriving at `now`; a skipped chunk is counted as lost.
+    pub fn before_chunk(&mut self, now: f64) -> Attempt {
+        match self.retry_at {
+            None => Attempt::Write,
+            Some(at) if now >= at => Attempt::Reopen,
+            Some(_) => {
+                self.lose(1);
+                Attempt::Skip
+            }
+        }
+    }
+
+    /// A write failed at `now`, losing `lost` chunks. True when this starts an episode (the
+    /// one time it is worth a log line).
+    pub fn on_error(&mut self, now: f64, lost: u64) -> bool {
+        self.write_errors += 1;
+        self.lose(lost);
+        let first = self.retry_at.is_none();
+        if first {
+            self.episodes += 1;
+        }
+        self.retry_at = Some(now + RETRY_S);
+        first
+    }
+
+    /// A write succeeded. Some(chunks lost in it) when this ends an episode.
+    pub fn on_success(&mut self) -> Option<u64> {
+        self.retry_at.take()?;
+        Some(std::mem::take(&mut self.episode_lost))
+    }
+
+    fn lose(&mut self, n: u64) {
+        self.chunks_lost = self.chunks_lost.saturating_add(n);
+        self.episode_lost = self.episode_lost.saturating_add(n);
+    }
+}
 
 pub struct Recorder {
     root: PathBuf,
@@ -19,13 +102,23 @@ pub struct Recorder {
     segment_bytes: u64,
     max_bytes: u64,
     writer: Option<CaptureWriter>,
+    /// Bytes in the open segment.
     written: u64,
+    /// The index of the next segment.
     segment_index: u64,
     last_flush_s: f64,
+    /// Chunks handed to the writer since its last good flush (lost if the next flush fails).
+    unflushed: u64,
+    /// Segments opened and chunk bytes recorded by this run.
+    segments_opened: u64,
+    bytes: u64,
+    resume: Resume,
 }
 
 impl Recorder {
-    /// Starts recording under `root` (created). `settings_toml` goes into each segment.
+    /// Starts recording under `root` (created). `settings_toml` goes into each segment. Only a
+    /// root that cannot be created or listed is an error; a first segment that cannot be
+    /// written is retried like any write error.
     pub fn create(
         root: &Path,
         settings_toml: String,
@@ -36,46 +129,72 @@ impl Recorder {
             path: root.to_path_buf(),
             source,
         })?;
+        let segment_bytes = segment_bytes.max(MIN_SEGMENT_BYTES);
         let mut r = Self {
             root: root.to_path_buf(),
             settings_toml,
-            segment_bytes: segment_bytes.max(4096),
+            segment_bytes,
             max_bytes: max_bytes.max(segment_bytes),
             writer: None,
             written: 0,
-            segment_index: 0,
+            segment_index: next_index(&segments(root)?),
             last_flush_s: 0.0,
+            unflushed: 0,
+            segments_opened: 0,
+            bytes: 0,
+            resume: Resume::default(),
         };
-        r.open_segment()?;
+        if let Err(e) = r.open_segment() {
+            r.failed(0.0, 0, &e);
+        }
         Ok(r)
     }
 
     fn open_segment(&mut self) -> Result<(), CaptureError> {
         let stamp = chrono_like_stamp();
         let dir = self.root.join(format!("{stamp}-{:04}", self.segment_index));
-        self.segment_index += 1;
-        let w = CaptureWriter::create(&dir, false)?;
-        w.side_file(ESTIMATOR_FILE, &self.settings_toml)?;
+        self.segment_index = self.segment_index.saturating_add(1);
+        let opened = CaptureWriter::create_new(&dir).and_then(|w| {
+            w.side_file(ESTIMATOR_FILE, &self.settings_toml)?;
+            Ok(w)
+        });
+        let w = match opened {
+            Ok(w) => w,
+            Err(e) => {
+                // Best effort: no empty segment left behind by a retry on a full disk.
+                let _ = std::fs::remove_dir_all(&dir);
+                return Err(e);
+            }
+        };
         tracing::info!("recording to {}", dir.display());
         self.writer = Some(w);
         self.written = 0;
+        self.unflushed = 0;
+        self.segments_opened += 1;
         self.prune()
     }
 
-    /// Removes the oldest segments while the recording exceeds `max_bytes`.
+    /// Removes the oldest segments while the recording exceeds `max_bytes` (never the open one).
     fn prune(&self) -> Result<(), CaptureError> {
-        let mut segs = segments(&self.root)?;
+        let open = self.writer.as_ref().map(|w| w.dir().to_path_buf());
+        let mut segs: Vec<PathBuf> = segments(&self.root)?
+            .into_iter()
+            .filter(|p| Some(p) != open.as_ref())
+            .collect();
         let size = |p: &Path| -> u64 {
             std::fs::read_dir(p)
                 .map(|d| {
                     d.filter_map(|e| e.ok()?.metadata().ok())
                         .map(|m| m.len())
-                        .sum()
+                        .fold(0u64, u64::saturating_add)
                 })
                 .unwrap_or(0)
         };
-        let mut total: u64 = segs.iter().map(|p| size(p)).sum();
-        while total > self.max_bytes && segs.len() > 1 {
+        let mut total = segs
+            .iter()
+            .map(|p| size(p))
+            .fold(self.written, u64::saturating_add);
+        while total > self.max_bytes && !segs.is_empty() {
             let oldest = segs.remove(0);
             total = total.saturating_sub(size(&oldest));
             tracing::info!(
@@ -91,31 +210,104 @@ impl Recorder {
         Ok(())
     }
 
-    /// Appends one chunk; rotates when the segment is full.
-    pub fn chunk(&mut self, mono_s: f64, port: Port, bytes: &[u8]) -> Result<(), CaptureError> {
-        if self.written >= self.segment_bytes {
+    /// Appends one chunk that arrived at host time `mono_s`; rotates when the segment is full.
+    /// A write error is handled here (counted, logged once, retried), never returned.
+    pub fn chunk(&mut self, mono_s: f64, port: Port, bytes: &[u8]) {
+        match self.resume.before_chunk(mono_s) {
+            Attempt::Skip => return,
+            Attempt::Reopen => {
+                // The failed segment stays as it is, cut where the error left it.
+                self.writer = None;
+            }
+            Attempt::Write => {}
+        }
+        match self.write(mono_s, port, bytes) {
+            Ok(()) => {
+                if let Some(lost) = self.resume.on_success() {
+                    tracing::warn!(
+                        "recording resumed: {lost} chunks lost since the write error ({} in all)",
+                        self.resume.chunks_lost
+                    );
+                }
+            }
+            Err(e) => {
+                // This chunk and those not yet flushed are not known to be on disk.
+                let lost = self.unflushed.saturating_add(1);
+                self.writer = None;
+                self.unflushed = 0;
+                self.failed(mono_s, lost, &e);
+            }
+        }
+    }
+
+    fn failed(&mut self, now: f64, lost: u64, e: &CaptureError) {
+        if self.resume.on_error(now, lost) {
+            tracing::error!(
+                "recording: {e}; counting the chunks lost and trying a new segment every {RETRY_S} s"
+            );
+        } else {
+            tracing::debug!("recording: retry failed: {e}");
+        }
+    }
+
+    fn write(&mut self, mono_s: f64, port: Port, bytes: &[u8]) -> Result<(), CaptureError> {
+        if self.writer.is_none() || self.written >= self.segment_bytes {
             if let Some(mut w) = self.writer.take() {
                 w.flush()?;
+                self.unflushed = 0;
             }
             self.open_segment()?;
         }
-        if let Some(w) = self.writer.as_mut() {
-            w.chunk(mono_s, port, bytes)?;
-            self.written += bytes.len() as u64;
-            if mono_s - self.last_flush_s >= FLUSH_EVERY_S {
-                self.last_flush_s = mono_s;
-                w.flush()?;
-            }
+        let Some(w) = self.writer.as_mut() else {
+            return Ok(());
+        };
+        w.chunk(mono_s, port, bytes)?;
+        self.unflushed += 1;
+        let n = bytes.len() as u64;
+        self.written = self.written.saturating_add(n);
+        self.bytes = self.bytes.saturating_add(n);
+        if mono_s - self.last_flush_s >= FLUSH_EVERY_S {
+            self.last_flush_s = mono_s;
+            w.flush()?;
+            self.unflushed = 0;
         }
         Ok(())
     }
 
     pub fn flush(&mut self) -> Result<(), CaptureError> {
         match self.writer.as_mut() {
-            Some(w) => w.flush(),
+            Some(w) => {
+                w.flush()?;
+                self.unflushed = 0;
+                Ok(())
+            }
             None => Ok(()),
         }
     }
+
+    /// The `record` part of the daemon's status.
+    pub fn status(&self) -> RecordStatus {
+        RecordStatus {
+            dir: Some(self.root.display().to_string()),
+            segments: self.segments_opened,
+            bytes: self.bytes,
+            write_errors: self.resume.write_errors,
+            episodes: self.resume.episodes,
+            chunks_lost: self.resume.chunks_lost,
+            recording: self.writer.is_some() && self.resume.recording(),
+        }
+    }
+}
+
+/// One past the highest `-NNNN` index among the segments (0 for none).
+fn next_index(segs: &[PathBuf]) -> u64 {
+    segs.iter()
+        .filter_map(|p| {
+            let name = p.file_name()?.to_str()?;
+            name.rsplit_once('-')?.1.parse::<u64>().ok()
+        })
+        .max()
+        .map_or(0, |i| i.saturating_add(1))
 }
 
 /// UTC time as YYYYmmddTHHMMSSZ (no date crate needed).
@@ -159,7 +351,7 @@ mod tests {
         )
         .unwrap();
         for k in 0..600 {
-            r.chunk(k as f64 * 0.001, Port::Imu, &[0u8; 36]).unwrap();
+            r.chunk(k as f64 * 0.001, Port::Imu, &[0u8; 36]);
         }
         r.flush().unwrap();
         let segs = segments(dir.path()).unwrap();
@@ -169,6 +361,98 @@ mod tests {
         }
         // The first segments were pruned: the oldest remaining is not index 0000.
         assert!(!segs[0].to_string_lossy().ends_with("-0000"), "{segs:?}");
+    }
+
+    #[test]
+    fn a_restart_into_the_same_root_opens_a_new_segment() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = |t0: f64, fill: u8| {
+            let mut r = Recorder::create(dir.path(), String::new(), 1 << 20, 1 << 30).unwrap();
+            for k in 0..10 {
+                r.chunk(t0 + k as f64 * 0.001, Port::Imu, &[fill; 36]);
+            }
+            r.flush().unwrap();
+        };
+        // Two runs within the same second: the stamp is the same.
+        run(0.0, 1);
+        run(0.0, 2);
+        let segs = segments(dir.path()).unwrap();
+        assert_eq!(segs.len(), 2, "{segs:?}");
+        assert!(segs[1].to_string_lossy().ends_with("-0001"), "{segs:?}");
+        let c = crate::capture::Capture::load(dir.path()).unwrap();
+        assert!(!c.truncated, "{:?}", c.cuts);
+        let fills: Vec<u8> = c.chunks().map(|(_, b)| b[0]).collect();
+        assert_eq!(fills, [[1u8; 10], [2u8; 10]].concat());
+    }
+
+    #[test]
+    fn resume_retries_at_a_bounded_interval_and_counts_what_was_lost() {
+        let mut r = Resume::default();
+        assert_eq!(r.before_chunk(0.0), Attempt::Write);
+        assert_eq!(r.on_success(), None);
+        // The first error starts an episode (logged); it lost that chunk and 4 unflushed.
+        assert!(r.on_error(10.0, 5));
+        assert!(!r.recording());
+        assert_eq!((r.write_errors, r.episodes, r.chunks_lost), (1, 1, 5));
+        // Until the retry is due, chunks are skipped and counted.
+        assert_eq!(r.before_chunk(10.5), Attempt::Skip);
+        assert_eq!(r.before_chunk(10.0 + RETRY_S - 0.001), Attempt::Skip);
+        assert_eq!(r.chunks_lost, 7);
+        // A failed retry is counted, not logged again, and pushes the next retry back.
+        assert_eq!(r.before_chunk(10.0 + RETRY_S), Attempt::Reopen);
+        assert!(!r.on_error(10.0 + RETRY_S, 1));
+        assert_eq!((r.write_errors, r.episodes, r.chunks_lost), (2, 1, 8));
+        assert_eq!(r.before_chunk(10.0 + 1.5 * RETRY_S), Attempt::Skip);
+        // Space is back: the retry works and ends the episode with its count.
+        assert_eq!(r.before_chunk(10.0 + 2.0 * RETRY_S), Attempt::Reopen);
+        assert_eq!(r.on_success(), Some(9));
+        assert!(r.recording());
+        assert_eq!(r.before_chunk(20.0), Attempt::Write);
+        // A second episode is counted apart; the totals carry on.
+        assert!(r.on_error(30.0, 1));
+        assert_eq!((r.write_errors, r.episodes, r.chunks_lost), (3, 2, 10));
+        assert_eq!(r.before_chunk(30.0 + RETRY_S), Attempt::Reopen);
+        assert_eq!(r.on_success(), Some(1));
+    }
+
+    #[test]
+    fn a_write_error_is_survived_and_counted() {
+        // A rotation that cannot create its segment (the root replaced by a file), then the
+        // root restored: the recording resumes in a new segment.
+        let base = tempfile::tempdir().unwrap();
+        let root = base.path().join("rec");
+        let mut r = Recorder::create(&root, String::new(), 4096, 1 << 30).unwrap();
+        let mut t = 0.0;
+        let mut feed = |r: &mut Recorder, n: usize, fill: u8| {
+            for _ in 0..n {
+                r.chunk(t, Port::Imu, &[fill; 36]);
+                t += 0.001;
+            }
+        };
+        feed(&mut r, 100, 1);
+        let moved = base.path().join("moved");
+        std::fs::rename(&root, &moved).unwrap();
+        std::fs::write(&root, "not a directory").unwrap();
+        // 100 + 14 chunks pass 4096 bytes: the 115th has to open a segment and cannot.
+        feed(&mut r, 100, 1);
+        let st = r.status();
+        assert_eq!((st.write_errors, st.episodes), (1, 1), "{st:?}");
+        assert!(!st.recording);
+        assert!(st.chunks_lost >= 86, "{st:?}");
+        std::fs::remove_file(&root).unwrap();
+        std::fs::rename(&moved, &root).unwrap();
+        // Retry due RETRY_S after the error: chunks until then are lost, later ones recorded.
+        feed(&mut r, 3000, 2);
+        r.flush().unwrap();
+        let st = r.status();
+        assert!(st.recording, "{st:?}");
+        assert_eq!(st.episodes, 1);
+        assert_eq!(st.write_errors, 1, "{st:?}");
+        let c = crate::capture::Capture::load(&root).unwrap();
+        assert!(!c.truncated, "{:?}", c.cuts);
+        let recorded = c.timeline.len() as u64;
+        assert_eq!(recorded + st.chunks_lost, 3200, "{st:?}");
+        assert!(c.chunks().any(|(_, b)| b[0] == 2));
     }
 
     #[test]
