@@ -74,3 +74,29 @@ fn replay_of_a_missing_directory_names_it_and_fails() {
     let err = String::from_utf8_lossy(&rep.stderr);
     assert!(err.contains("/nonexistent/capture/imu.bin"), "{err}");
 }
+
+#[test]
+fn replay_says_where_a_capture_was_cut() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("trial");
+    let sim = bin()
+        .args(["simulate", "--duration", "5", "--seed", "3", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(sim.status.success());
+    // Power lost while the last IMU row was being written: "…,imu,36" reached the disk as
+    // "…,imu,3", a row that parses but does not describe the bytes that are there.
+    let tl = out.join("timeline.csv");
+    let text = std::fs::read_to_string(&tl).unwrap();
+    let at = text.rfind(",imu,36\n").unwrap() + ",imu,3".len();
+    std::fs::write(&tl, &text[..at]).unwrap();
+    let rep = bin().arg("replay").arg(&out).output().unwrap();
+    assert!(rep.status.success());
+    let stdout = String::from_utf8_lossy(&rep.stdout);
+    assert!(stdout.contains("[capture cut short"), "{stdout}");
+    assert!(
+        stdout.contains("trial cut: timeline line") && stdout.contains("cut mid-write"),
+        "{stdout}"
+    );
+}
