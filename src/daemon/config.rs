@@ -912,7 +912,7 @@ mod tests {
             (
                 "[record]\nsegment_mib = 100000000000",
                 "record.segment_mib",
-                "1-4096",
+                "1-1048576",
             ),
             (
                 "[filter_thread]\ncpu = 100000",
