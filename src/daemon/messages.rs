@@ -107,6 +107,16 @@ pub struct FilterStatusMsg {
     pub warm_starts: u64,
     /// Warm or carried biases the data contradicted (the filter then started cold).
     pub warm_start_rejected: u64,
+    /// Gyro axis samples beyond the unit's range, held back as an impossible step, and steps
+    /// that persisted and were taken as real.
+    pub gyro_out_of_range: u64,
+    pub gyro_step_rejected: u64,
+    pub gyro_step_accepted: u64,
+    /// Accelerometer axis samples beyond the unit's range.
+    pub accel_out_of_range: u64,
+    /// Times the accelerometer or the compass, over a second, contradicted the attitude.
+    pub accel_contradictions: u64,
+    pub compass_contradictions: u64,
     pub gyro_invalid_frames: u64,
     pub accel_invalid_frames: u64,
 }
