@@ -11,6 +11,7 @@ pub mod bias_memory;
 pub mod clock;
 pub mod compensation;
 pub mod config;
+pub mod consistency;
 pub mod plausibility;
 pub mod probation;
 
@@ -29,6 +30,7 @@ use bias_memory::BiasMemory;
 use clock::ImuClock;
 use compensation::{LowPass, lever_arm_accel, turn_accel};
 pub use config::EstimatorConfig;
+use consistency::{InnovationMean, contradicted};
 use plausibility::{GyroGuard, GyroVerdict, accel_plausible};
 use probation::{Probation, Verdict};
 
@@ -54,17 +56,8 @@ const COMPASS_FORCE_AFTER: u32 = 50;
 const COMPASS_CONTRADICTION_RUN: u32 = 3;
 /// How long after a contradiction or a held-back gyro step the status stays `degraded`, s.
 const SUSPECT_S: f64 = 1.0;
-/// Time constant of the running mean of the accelerometer's tilt innovation, s.
-const TILT_MEAN_TAU_S: f64 = 1.0;
-/// A running tilt innovation mean beyond this many of its predicted σ contradicts the
-/// filter's roll or pitch.
-const TILT_CONTRADICTION_SIGMAS: f64 = 4.0;
 /// Time constant of the fading of a contradiction's doubt, s.
 const DOUBT_TAU_S: f64 = 10.0;
-/// Memory of the running means' own spread, s: on a sea whose waves the filter cannot see
-/// through (a hull following the slope) the one-second mean swings by itself; only what
-/// stands out of its usual swing is a contradiction.
-const MEAN_SPREAD_TAU_S: f64 = 60.0;
 
 /// Counters of what the estimator saw and did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -88,11 +81,12 @@ pub struct EstimatorStats {
     pub gyro_step_accepted: u64,
     /// Accelerometer axis samples beyond the unit's range.
     pub accel_out_of_range: u64,
-    /// Times the compass contradicted the filter's yaw three times running: yaw σ widened to
-    /// take the heading (status `degraded` meanwhile).
+    /// Times the compass contradicted the filter's yaw: rejected three times running (yaw σ
+    /// widened to take the heading), or its one-second mean beyond what σ allows (see
+    /// `consistency`). Status `degraded` for a second each.
     pub compass_contradictions: u64,
-    /// Times the accelerometer's running tilt innovation contradicted roll or pitch: that σ
-    /// widened by the disagreement (status `degraded` meanwhile).
+    /// Times the accelerometer's one-second tilt innovation mean contradicted roll or pitch
+    /// (see `consistency`). Status `degraded` for a second each.
     pub accel_contradictions: u64,
     pub reinitializations: u64,
     /// Re-initialisations because the filter's state or covariance stopped being a valid
@@ -174,12 +168,10 @@ pub struct Estimator {
     last_gyro_anomaly_s: f64,
     /// Status `degraded` until this IMU time after a step taken as real.
     step_suspect_until_s: f64,
-    /// Running mean of the accelerometer's roll and pitch innovation, rad.
-    tilt_mean: [f64; 2],
-    /// The running means' mean square (roll, pitch, yaw), rad².
-    mean_spread: [f64; 3],
-    /// Running mean of the compass innovation, rad, and the IMU time of the last heading.
-    heading_mean: f64,
+    /// Running means of the accelerometer's roll and pitch innovation (see `consistency`).
+    tilt_mean: [InnovationMean; 2],
+    /// Running mean of the compass innovation, and the IMU time of the last heading.
+    heading_mean: InnovationMean,
     last_heading_t: f64,
     /// What a contradicting sensor says the attitude may be off by, per axis, rad: added to
     /// the published σ (not to the filter's P, which would make it follow the contradicting
@@ -230,9 +222,8 @@ impl Estimator {
             last_contradiction_s: f64::NEG_INFINITY,
             last_gyro_anomaly_s: f64::NEG_INFINITY,
             step_suspect_until_s: f64::NEG_INFINITY,
-            tilt_mean: [0.0; 2],
-            mean_spread: [0.0; 3],
-            heading_mean: 0.0,
+            tilt_mean: [InnovationMean::default(); 2],
+            heading_mean: InnovationMean::default(),
             last_heading_t: f64::NEG_INFINITY,
             doubt: [0.0; 3],
             last_accel_applied_s: 0.0,
@@ -321,8 +312,7 @@ impl Estimator {
         // Plausibility in the IMU's own axes: beyond the range, or a step no hull makes.
         let imu_rate = raw_g * self.gyro_scale;
         let plaus = self.cfg.plausibility;
-        let mut held_frames = 0u32;
-        let accepted_before = self.stats.gyro_step_accepted;
+        let mut held = false;
         let mut gyro_valid = [true; 3];
         for (i, valid) in gyro_valid.iter_mut().enumerate() {
             if !frame.gyro_valid(i) {
@@ -342,12 +332,11 @@ impl Estimator {
                 GyroVerdict::StepAccepted => {
                     self.stats.gyro_step_accepted += 1;
                     self.step_suspect_until_s = self.imu_time_s + STEP_SUSPECT_S;
+                    self.last_gyro_anomaly_s = self.imu_time_s;
                 }
             }
             if !*valid {
-                held_frames = 1;
-            }
-            if !*valid || self.stats.gyro_step_accepted > accepted_before {
+                held = true;
                 self.last_gyro_anomaly_s = self.imu_time_s;
             }
         }
@@ -409,20 +398,17 @@ impl Estimator {
         if let Some(p) = self.probation.as_mut() {
             p.shadow.predict(&gyro, dt);
         }
-        if held_frames > 0 {
-            // The motion in a held-back sample is unknown: as for an outage of one frame.
-            let var = (OUTAGE_RATE_RPS * dt).powi(2);
+        // The motion in a held-back sample, or in an outage, is unknown: each widens the
+        // attitude σ by what the largest expected rate would turn in the time.
+        let unknown = u8::from(held) + u8::from(dt > OUTAGE_S);
+        if unknown > 0 {
+            let var = f64::from(unknown) * (OUTAGE_RATE_RPS * dt).powi(2);
             ekf.inflate_attitude(var);
             if let Some(p) = self.probation.as_mut() {
                 p.shadow.inflate_attitude(var);
             }
         }
         if dt > OUTAGE_S {
-            let var = (OUTAGE_RATE_RPS * dt).powi(2);
-            ekf.inflate_attitude(var);
-            if let Some(p) = self.probation.as_mut() {
-                p.shadow.inflate_attitude(var);
-            }
             self.prev_rate = None;
         }
 
@@ -440,9 +426,10 @@ impl Estimator {
         }
         let y = accel - known;
         let g = self.cfg.gravity_mps2;
-        if accel_ok {
-            let predicted = crate::filter::model::gravity_specific_force(ekf.trig(), g);
-            self.accel_noise.push(&(y - predicted), dt);
+        // The innovation before the update: it teaches the noise and checks the tilt.
+        let nu = accel_ok.then(|| y - crate::filter::model::gravity_specific_force(ekf.trig(), g));
+        if let Some(nu) = &nu {
+            self.accel_noise.push(nu, dt);
         }
         let var = self.cfg.noise.accel_variance_from(
             self.accel_noise.variance(),
@@ -453,12 +440,8 @@ impl Estimator {
         for d in &mut self.doubt {
             *d *= fade;
         }
-        if accel_ok {
+        if let Some(nu) = nu {
             // Does the accelerometer, on average over the last second, contradict the tilt?
-            let predicted = crate::filter::model::gravity_specific_force(ekf.trig(), g);
-            let nu = y - predicted;
-            let a = (dt / TILT_MEAN_TAU_S).min(1.0);
-            let white = var / (g * g) * a / (2.0 - a);
             let std = ekf.attitude_std();
             let mut contradiction = 0.0f64;
             for (axis, (mean, innovation)) in self
@@ -467,14 +450,9 @@ impl Estimator {
                 .zip([-nu.y / g, nu.x / g])
                 .enumerate()
             {
-                *mean += a * (innovation - *mean);
-                let spread = &mut self.mean_spread[axis];
-                let sigma = (white + std[axis] * std[axis] + *spread).sqrt();
-                *spread += (dt / MEAN_SPREAD_TAU_S).min(1.0) * (*mean * *mean - *spread);
-                if mean.abs() > TILT_CONTRADICTION_SIGMAS * sigma {
-                    contradiction = contradiction.max(mean.abs());
+                if let Some(by) = mean.push(innovation, dt, var / (g * g), std[axis]) {
+                    contradiction = contradiction.max(by);
                     self.stats.accel_contradictions += 1;
-                    *mean = 0.0;
                 }
             }
             if contradiction > 0.0 {
@@ -530,9 +508,9 @@ impl Estimator {
             return;
         };
         let n = &self.cfg.noise;
+        let v = crate::filter::model::wrap_pi(heading - ekf.attitude().z);
         if self.compass_reject_run + 1 >= COMPASS_CONTRADICTION_RUN {
             // Widen yaw σ by the disagreement before this heading is judged.
-            let v = crate::filter::model::wrap_pi(heading - ekf.attitude().z);
             let before = ekf.attitude_std().z;
             if v.abs() > 3.0 * before {
                 ekf.inflate_attitude_axis(2, v * v);
@@ -541,25 +519,14 @@ impl Estimator {
             }
         }
         // Does the compass, on average over the last second, contradict the yaw?
-        {
-            let dt = (self.imu_time_s - self.last_heading_t).clamp(0.0, TILT_MEAN_TAU_S);
-            self.last_heading_t = self.imu_time_s;
-            let a = dt / TILT_MEAN_TAU_S;
-            let v = crate::filter::model::wrap_pi(heading - ekf.attitude().z);
-            self.heading_mean += a * (v - self.heading_mean);
-            let white = n.compass_variance() * a / (2.0 - a).max(1.0);
-            let std = ekf.attitude_std().z;
-            let spread = &mut self.mean_spread[2];
-            let sigma = (white + std * std + *spread).sqrt();
-            *spread += (dt / MEAN_SPREAD_TAU_S).min(1.0)
-                * (self.heading_mean * self.heading_mean - *spread);
-            if a > 0.0 && self.heading_mean.abs() > TILT_CONTRADICTION_SIGMAS * sigma {
-                let since = self.imu_time_s - self.last_gyro_anomaly_s;
-                contradicted(ekf, &mut self.doubt, self.heading_mean.abs(), since);
-                self.stats.compass_contradictions += 1;
-                self.last_contradiction_s = self.imu_time_s;
-                self.heading_mean = 0.0;
-            }
+        let dt = (self.imu_time_s - self.last_heading_t).clamp(0.0, consistency::MEAN_TAU_S);
+        self.last_heading_t = self.imu_time_s;
+        let std = ekf.attitude_std().z;
+        if let Some(by) = self.heading_mean.push(v, dt, n.compass_variance(), std) {
+            let since = self.imu_time_s - self.last_gyro_anomaly_s;
+            contradicted(ekf, &mut self.doubt, by, since);
+            self.stats.compass_contradictions += 1;
+            self.last_contradiction_s = self.imu_time_s;
         }
         let force = self.compass_reject_run >= COMPASS_FORCE_AFTER;
         let gate = if force {
@@ -761,26 +728,6 @@ impl Estimator {
 /// How long the status stays `degraded` after a gyro step was taken as real, s: long enough
 /// for the accelerometer and compass checks (one-second means) to judge it.
 const STEP_SUSPECT_S: f64 = 3.0;
-
-/// How long after a gyro anomaly a contradiction is blamed on the gyro, s.
-const GYRO_SUSPECT_S: f64 = 5.0;
-
-/// A measurement contradicts the attitude by `by_rad`. Shortly after a gyro anomaly the gyro
-/// is the suspect: every attitude variance is widened by the disagreement, so the aiding
-/// sensors pull the estimate back. Otherwise either may be wrong, and only the published σ
-/// carries the doubt (widening P would make the filter follow what may be the aiding
-/// sensor's own error).
-fn contradicted(ekf: &mut Ekf, doubt: &mut [f64; 3], by_rad: f64, since_gyro_anomaly_s: f64) {
-    if since_gyro_anomaly_s < GYRO_SUSPECT_S {
-        for axis in 0..3 {
-            ekf.inflate_attitude_axis(axis, by_rad * by_rad);
-        }
-    } else {
-        for d in doubt.iter_mut() {
-            *d = d.max(by_rad);
-        }
-    }
-}
 
 /// The least accelerometer σ the estimator may learn. Without the lever arm and the speed
 /// the accelerometer carries offsets no innovation can reveal (the mean of ω × (ω × r) on a
