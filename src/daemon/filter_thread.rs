@@ -401,7 +401,7 @@ impl FilterThread {
 
 /// Logs a re-initialisation once, with the state that caused it (at most one a frame).
 fn log_reinit(est: &crate::estimator::Estimator, c: &mut Counters) {
-    let n = est.stats().reinitializations;
+    let n = est.reinitializations();
     if n == c.reinits_logged {
         return;
     }

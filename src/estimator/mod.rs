@@ -269,6 +269,11 @@ impl Estimator {
         Some(belief_of(ekf))
     }
 
+    /// Re-initialisations so far (cheap: the filter thread asks every frame).
+    pub fn reinitializations(&self) -> u64 {
+        self.stats.reinitializations
+    }
+
     /// The state at the latest re-initialisation, if any.
     pub fn last_reinit(&self) -> Option<&ReinitRecord> {
         self.last_reinit.as_ref()
