@@ -8,6 +8,8 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
+    // SAFETY: first thing in main, before any thread exists.
+    unsafe { attituded::daemon::publish::default_zenoh_runtime() };
     let cli = cli::Cli::parse();
     let result = match &cli.command {
         cli::Command::Run(a) => commands::run::run(a),

@@ -201,6 +201,8 @@ pub struct Msg {
     pub key: String,
     pub json: Value,
     pub encoding: String,
+    /// When the subscriber's callback took it.
+    pub at: Instant,
 }
 
 /// A zenoh subscriber to everything under the prefix.
@@ -249,6 +251,7 @@ impl Subscriber {
                             key: s.key_expr().as_str().to_string(),
                             json,
                             encoding: s.encoding().to_string(),
+                            at: Instant::now(),
                         });
                     })
                     .await

@@ -5,6 +5,7 @@
 //! - `cli`: the `simulate` and `replay` subcommands of the built binary;
 //! - `daemon`: the built daemon on pty sensors with a zenoh subscriber (`fixture` has the rig);
 //! - `notify`: systemd's READY=1 / WATCHDOG=1 protocol against a socket the test owns;
+//! - `peers`: a querier on a stalled link does not stall the filter or other subscribers;
 //! - `record`: a recorded run replayed offline (identical) and through ptys; a recording on a
 //!   full tmpfs that resumes when space returns;
 //! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe;
@@ -24,6 +25,7 @@ mod fixture;
 mod link;
 mod monitor;
 mod notify;
+mod peers;
 mod record;
 mod report;
 mod seas;

@@ -12,7 +12,8 @@ use super::input_watch::{UndecodableWatch, rate_reason};
 use super::messages::{
     AttitudeMsg, FilterStatusMsg, GyroBiasMsg, QueueStatus, SensorStatus, StatusMsg, TelemetryMsg,
 };
-use super::publish::{Publishers, Which};
+use super::outbox::Outbox;
+use super::publish::Which;
 use super::queue::DropOldestQueue;
 use super::ratelimit::RateLimit;
 use super::serial::{Chunk, Input, unix_now_s};
@@ -53,7 +54,8 @@ impl Every {
 pub struct FilterThread {
     pub cfg: Config,
     pub queue: Arc<DropOldestQueue<Input>>,
-    pub publishers: Publishers,
+    /// Where messages go: the publishing thread takes them from here.
+    pub outbox: Outbox,
     pub imu_health: Arc<PortHealth>,
     pub compass_health: Arc<PortHealth>,
     pub epoch: Instant,
@@ -75,8 +77,6 @@ struct Counters {
     reinits_logged: u64,
     imu_errors: RateLimit,
     compass_errors: RateLimit,
-    publish_errors: RateLimit,
-    publish_failures: u64,
     undecodable: UndecodableWatch,
     undecodable_warnings: RateLimit,
 }
@@ -127,8 +127,6 @@ impl FilterThread {
             reinits_logged: 0,
             imu_errors: RateLimit::default(),
             compass_errors: RateLimit::default(),
-            publish_errors: RateLimit::default(),
-            publish_failures: 0,
             undecodable: UndecodableWatch::new(self.cfg.imu.format.frame_len()),
             undecodable_warnings: RateLimit::default(),
         };
@@ -155,16 +153,10 @@ impl FilterThread {
                                 pubs,
                                 Which::Attitude,
                                 &AttitudeMsg::new(&e, chunk.utc_s, st),
-                                counters,
                             );
                         }
                         if bias.due(t, slack) {
-                            publish(
-                                pubs,
-                                Which::GyroBias,
-                                &GyroBiasMsg::new(&e, chunk.utc_s),
-                                counters,
-                            );
+                            publish(pubs, Which::GyroBias, &GyroBiasMsg::new(&e, chunk.utc_s));
                         }
                         if telem.due(t, slack) {
                             // This frame just arrived, so the IMU is up; the compass is up when a
@@ -176,7 +168,6 @@ impl FilterThread {
                                 pubs,
                                 Which::Telemetry,
                                 &TelemetryMsg::new(&e, chunk.utc_s, st, true, compass_ok),
-                                counters,
                             );
                         }
                         due_status |= status.due(t, slack);
@@ -210,9 +201,9 @@ impl FilterThread {
         pipeline: &mut Pipeline,
         chunk: &Chunk,
         c: &mut Counters,
-        mut on_frame: impl FnMut(&crate::estimator::Estimator, &Publishers, &mut Counters),
+        mut on_frame: impl FnMut(&crate::estimator::Estimator, &Outbox, &mut Counters),
     ) {
-        let pubs = &self.publishers;
+        let pubs = &self.outbox;
         let watchdog = &mut self.on_frame;
         let frames_before = pipeline.kvh.stats().frames;
         match chunk.port {
@@ -385,6 +376,7 @@ impl FilterThread {
                 drops: self.queue.dropped(),
                 max_depth: self.queue.max_depth(),
             },
+            publish: self.outbox.status(),
             state: state.unwrap_or_default(),
             record: self
                 .recorder
@@ -395,7 +387,7 @@ impl FilterThread {
         c.imu_frames_at_status = kvh.frames;
         c.headings_at_status = cs.sentences;
         c.status_mono = now;
-        publish(&self.publishers, Which::Status, &msg, c);
+        publish(&self.outbox, Which::Status, &msg);
     }
 }
 
@@ -421,19 +413,11 @@ fn log_reinit(est: &crate::estimator::Estimator, c: &mut Counters) {
     }
 }
 
-fn publish<T: serde::Serialize>(pubs: &Publishers, which: Which, msg: &T, c: &mut Counters) {
-    let payload = match serde_json::to_vec(msg) {
-        Ok(p) => p,
-        Err(e) => {
-            tracing::error!("encoding {which:?}: {e}");
-            return;
-        }
-    };
-    if let Err(e) = pubs.put(which, payload) {
-        c.publish_failures += 1;
-        if let Some(held) = c.publish_errors.allow(Instant::now()) {
-            tracing::warn!("zenoh put {which:?}: {e} ({held} similar held back)");
-        }
+/// Encodes and hands over; never waits on zenoh.
+fn publish<T: serde::Serialize>(outbox: &Outbox, which: Which, msg: &T) {
+    match serde_json::to_vec(msg) {
+        Ok(p) => outbox.push(which, p),
+        Err(e) => tracing::error!("encoding {which:?}: {e}"),
     }
 }
 

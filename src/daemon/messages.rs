@@ -129,6 +129,25 @@ pub struct QueueStatus {
     pub max_depth: u64,
 }
 
+/// The hand-over to zenoh in `{prefix}/status`: the outbox between the filter thread and the
+/// publishing thread, failed puts, and late joiners' queries.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PublishStatus {
+    /// Messages the outbox holds at most.
+    pub capacity: usize,
+    /// Messages dropped (oldest first) because the publishing thread fell behind.
+    pub drops: u64,
+    /// The most messages waiting at once.
+    pub max_depth: u64,
+    /// Puts zenoh refused.
+    pub put_failures: u64,
+    /// Queries received.
+    pub queries: u64,
+    /// Queries dropped unanswered because answers were held up (a querier on a stalled link).
+    pub queries_dropped: u64,
+}
+
 /// The warm-start state file in `{prefix}/status`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -188,6 +207,8 @@ pub struct StatusMsg {
     pub compass: SensorStatus,
     pub filter: FilterStatusMsg,
     pub queue: QueueStatus,
+    #[serde(default)]
+    pub publish: PublishStatus,
     #[serde(default)]
     pub state: StateStatus,
     #[serde(default)]

@@ -1,10 +1,13 @@
 //! `attituded run`: the service. Serial tasks (tokio) read the two ports and queue stamped
-//! chunks; a dedicated filter thread runs the estimator and publishes over one zenoh session.
+//! chunks; a dedicated filter thread runs the estimator and hands its messages to a publishing
+//! thread, which puts them over one zenoh session.
 //!
 //! - `config`: the TOML file and the command-line overrides;
 //! - `serial`: one task per port, with reopen on loss;
 //! - `queue`: the bounded drop-oldest queue to the filter thread;
 //! - `filter_thread`: pipeline, decimation in IMU time, status;
+//! - `outbox`: the filter thread's non-blocking hand-over to the publishing thread, and the
+//!   answering thread for late joiners' queries;
 //! - `publish`: zenoh session, publishers, liveliness token, queryable;
 //! - `messages`: the JSON payloads (the contract of SPEC §4);
 //! - `state_file`: the warm-start state file (load at start, atomic writes off the filter
@@ -19,6 +22,7 @@ pub mod health;
 pub mod input_watch;
 pub mod messages;
 pub mod notify;
+pub mod outbox;
 pub mod publish;
 pub mod queue;
 pub mod ratelimit;
@@ -74,7 +78,8 @@ pub async fn run(
     let epoch = Instant::now();
     let prefix = cfg.key_prefix();
     let notifier = notify::Notifier::from_env();
-    let z = publish::open(&cfg).await?;
+    let (outbox, questions) = outbox::Outbox::new();
+    let z = publish::open(&cfg, &outbox).await?;
     tracing::info!(
         "zenoh session {} up; publishing under {prefix}/",
         z.session.zid()
@@ -105,10 +110,11 @@ pub async fn run(
     let (stop_tx, stop_rx) = watch::channel(false);
     let state = state_file::Persistence::start(cfg.state.dir.clone(), &cfg, epoch);
 
+    let publishers = z.publishers;
     let thread = FilterThread {
         cfg: cfg.clone(),
         queue: queue.clone(),
-        publishers: z.publishers,
+        outbox: outbox.clone(),
         imu_health: imu_health.clone(),
         compass_health: compass_health.clone(),
         epoch,
@@ -116,10 +122,27 @@ pub async fn run(
         recorder,
         state: Some(state),
     };
-    let filter = std::thread::Builder::new()
-        .name("filter".into())
-        .spawn(move || thread.run())
-        .map_err(|e| DaemonError::Thread(e.to_string()))?;
+    let spawn = |name: &str, f: Box<dyn FnOnce() + Send>| {
+        std::thread::Builder::new()
+            .name(name.into())
+            .spawn(f)
+            .map_err(|e| DaemonError::Thread(format!("{name}: {e}")))
+    };
+    let publisher = {
+        let (o, l) = (outbox.clone(), z.latest.clone());
+        spawn(
+            "publish",
+            Box::new(move || outbox::run_publisher(o, publishers, l)),
+        )?
+    };
+    let answers = {
+        let (o, l) = (outbox.clone(), z.latest.clone());
+        spawn(
+            "answers",
+            Box::new(move || outbox::run_answers(o, questions, l)),
+        )?
+    };
+    let filter = spawn("filter", Box::new(move || thread.run()))?;
 
     let tasks = [
         tokio::spawn(serial::port_task(
@@ -157,10 +180,16 @@ pub async fn run(
     }
     queue.push(Input::Shutdown);
     let joined = tokio::task::spawn_blocking(move || filter.join()).await;
-    if !matches!(joined, Ok(Ok(()))) {
-        return Err(DaemonError::Thread("panicked".into()));
-    }
+    // The filter's last status is in the outbox: the publishing thread puts it, then stops.
     drop(z.queryable);
+    outbox.stop();
+    let rest = tokio::task::spawn_blocking(move || (publisher.join(), answers.join())).await;
+    if !matches!(joined, Ok(Ok(()))) {
+        return Err(DaemonError::Thread("filter: panicked".into()));
+    }
+    if !matches!(rest, Ok((Ok(()), Ok(())))) {
+        return Err(DaemonError::Thread("publish or answers: panicked".into()));
+    }
     drop(z.token);
     if let Err(e) = z.session.close().await {
         tracing::warn!("zenoh close: {e}");

@@ -1,10 +1,11 @@
 //! The zenoh side (SPEC §4): one session, publishers declared once, the liveliness token,
-//! and a queryable on the prefix that answers late joiners with the latest values.
+//! and a queryable on the prefix whose queries the answering thread (`outbox`) answers with
+//! the latest values.
 
 use std::sync::{Arc, Mutex};
 
 use zenoh::Wait;
-use zenoh::bytes::Encoding;
+use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::key_expr::KeyExpr;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::Publisher;
@@ -13,6 +14,7 @@ use zenoh::query::Queryable;
 use zenoh::{Config as ZConfig, Session};
 
 use super::config::{Config, ZenohSection};
+use super::outbox::{Latest, Outbox};
 
 /// Failures setting up zenoh; each says which step, and a configuration error the dotted key
 /// of the daemon's file.
@@ -46,6 +48,23 @@ fn session_err(step: &str) -> impl FnOnce(zenoh::Error) -> ZenohError + '_ {
     move |e| ZenohError::Session {
         step: step.to_string(),
         reason: e.to_string(),
+    }
+}
+
+/// zenoh's runtime sizes, unless `ZENOH_RUNTIME` is set: two transmit threads instead of one.
+/// A message that waits on a stalled link (a reply to a `get`, whose congestion control is the
+/// querier's) holds that link's transmit lock; when zenoh closes the link, its transmit task
+/// blocks on that lock, and with one transmit thread every other link stops with it.
+pub const ZENOH_RUNTIME_DEFAULT: &str = "(tx: (worker_threads: 2))";
+
+/// Sets [`ZENOH_RUNTIME_DEFAULT`] unless the environment already says otherwise.
+///
+/// # Safety
+/// Changes the process environment: call it before any other thread starts.
+pub unsafe fn default_zenoh_runtime() {
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        // SAFETY: the caller guarantees no other thread runs yet.
+        unsafe { std::env::set_var("ZENOH_RUNTIME", ZENOH_RUNTIME_DEFAULT) };
     }
 }
 
@@ -92,24 +111,6 @@ fn first_line(s: &str) -> &str {
     s.lines().next().unwrap_or(s).trim()
 }
 
-/// The latest payload of each key, for the queryable.
-#[derive(Default)]
-pub struct Latest {
-    pub values: Vec<(String, Vec<u8>)>,
-}
-
-impl Latest {
-    pub fn set(&mut self, key: &str, payload: &[u8]) {
-        match self.values.iter_mut().find(|(k, _)| k == key) {
-            Some((_, v)) => {
-                v.clear();
-                v.extend_from_slice(payload);
-            }
-            None => self.values.push((key.to_string(), payload.to_vec())),
-        }
-    }
-}
-
 /// Keys under the prefix.
 pub struct Keys {
     pub attitude: String,
@@ -131,29 +132,38 @@ impl Keys {
     }
 }
 
-/// The four publishers, used from the filter thread.
+/// The four publishers, used from the publishing thread (`outbox`).
 pub struct Publishers {
     pub attitude: Publisher<'static>,
     pub gyro_bias: Publisher<'static>,
     pub status: Publisher<'static>,
     pub telemetry: Publisher<'static>,
-    pub latest: Arc<Mutex<Latest>>,
 }
 
 impl Publishers {
-    /// Publishes and remembers the payload for late joiners. A failed put is returned for the
-    /// caller to count; it never stops the filter.
-    pub fn put(&self, which: Which, payload: Vec<u8>) -> Result<(), String> {
+    /// Remembers the payload for late joiners, then publishes it. Returns the key and the
+    /// put's outcome, for the caller to count; a failure never stops anything.
+    pub fn put(
+        &self,
+        which: Which,
+        payload: Vec<u8>,
+        latest: &Mutex<Latest>,
+    ) -> (&str, Result<(), String>) {
         let p = match which {
             Which::Attitude => &self.attitude,
             Which::GyroBias => &self.gyro_bias,
             Which::Status => &self.status,
             Which::Telemetry => &self.telemetry,
         };
-        if let Ok(mut l) = self.latest.lock() {
-            l.set(p.key_expr().as_str(), &payload);
+        let bytes = ZBytes::from(payload);
+        match latest.lock() {
+            Ok(mut l) => l.set(p.key_expr(), bytes.clone()),
+            Err(poisoned) => poisoned.into_inner().set(p.key_expr(), bytes.clone()),
         }
-        p.put(payload).wait().map_err(|e| e.to_string())
+        (
+            p.key_expr().as_str(),
+            p.put(bytes).wait().map_err(|e| e.to_string()),
+        )
     }
 }
 
@@ -169,13 +179,16 @@ pub enum Which {
 pub struct ZenohSide {
     pub session: Session,
     pub publishers: Publishers,
+    /// The latest payload of each key, written by the publishing thread, read by the
+    /// answering thread.
+    pub latest: Arc<Mutex<Latest>>,
     pub token: LivelinessToken,
     pub queryable: Queryable<()>,
     pub keys: Keys,
 }
 
 /// Opens the session and declares publishers, token and queryable.
-pub async fn open(cfg: &Config) -> Result<ZenohSide, ZenohError> {
+pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError> {
     let zc = zenoh_config(&cfg.zenoh)?;
     let prefix = cfg.key_prefix();
     let keys = Keys::new(&prefix);
@@ -240,26 +253,12 @@ pub async fn open(cfg: &Config) -> Result<ZenohSide, ZenohError> {
         .declare_token(alive_key)
         .await
         .map_err(session_err("declare liveliness token"))?;
-    let latest = Arc::new(Mutex::new(Latest::default()));
-    let answers = latest.clone();
+    // The callback only queues the query: answering (which may block on the querier's link)
+    // happens on the answering thread.
+    let asked = outbox.clone();
     let queryable = session
         .declare_queryable(all_key)
-        .callback(move |query| {
-            let Ok(latest) = answers.lock() else {
-                return;
-            };
-            for (key, payload) in &latest.values {
-                let Ok(k) = KeyExpr::try_from(key.as_str()) else {
-                    continue;
-                };
-                if query.key_expr().intersects(&k) {
-                    let _ = query
-                        .reply(k, payload.clone())
-                        .encoding(Encoding::APPLICATION_JSON)
-                        .wait();
-                }
-            }
-        })
+        .callback(move |query| asked.ask(query))
         .await
         .map_err(session_err("declare queryable"))?;
     Ok(ZenohSide {
@@ -269,8 +268,8 @@ pub async fn open(cfg: &Config) -> Result<ZenohSide, ZenohError> {
             gyro_bias,
             status,
             telemetry,
-            latest,
         },
+        latest: Arc::default(),
         token,
         queryable,
         keys,

@@ -1,0 +1,218 @@
+//! The hand-over from the filter thread to zenoh. The filter thread encodes a message and
+//! pushes it into a bounded drop-oldest queue; it never takes a lock held across zenoh I/O and
+//! never waits on zenoh. The publishing thread takes the messages off, remembers each key's
+//! latest payload for late joiners, and puts it.
+//!
+//! Late joiners' queries are queued by the queryable's callback and answered by their own
+//! thread from a copy of the latest values. A reply, and the final message a query sends when
+//! it is dropped, use the querier's congestion control (zenoh's default for `get` is Block),
+//! so on a querier's stalled link they wait up to zenoh's block timeout (5 s) while holding
+//! that link's transmit lock. Only the answering thread may do that: the callback, which runs
+//! on zenoh's receive threads, never replies and never drops a query. Two such waits on one
+//! link at once would also stall zenoh's (single) transmit thread, and every other peer with
+//! it, when zenoh closes the link.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use zenoh::Wait;
+use zenoh::bytes::{Encoding, ZBytes};
+use zenoh::key_expr::KeyExpr;
+use zenoh::query::Query;
+
+use super::messages::PublishStatus;
+use super::publish::{Publishers, Which};
+use super::queue::DropOldestQueue;
+use super::ratelimit::RateLimit;
+
+/// Messages waiting for the publishing thread: a second of output at the default rates.
+pub const OUTBOX_CAPACITY: usize = 256;
+/// Queries waiting for an answer (a few MB at most). Beyond this (a flood while answers are
+/// held up) the callback has to drop a query itself, on zenoh's receive thread.
+pub const QUERY_CAPACITY: usize = 16384;
+/// How long the threads sleep between looks at their queue when idle.
+const POLL: Duration = Duration::from_millis(200);
+
+/// What the filter thread hands over.
+pub enum Outgoing {
+    Put(Which, Vec<u8>),
+    Stop,
+}
+
+/// Counters shared by the filter thread (which reports them), the publishing thread and the
+/// queryable.
+#[derive(Default)]
+pub struct Counts {
+    put_failures: AtomicU64,
+    queries: AtomicU64,
+    queries_dropped: AtomicU64,
+    queries_waiting: AtomicUsize,
+    stop_answers: AtomicBool,
+}
+
+/// The latest payload of each key, for late joiners.
+#[derive(Default)]
+pub struct Latest {
+    values: Vec<(KeyExpr<'static>, ZBytes)>,
+}
+
+impl Latest {
+    pub fn set(&mut self, key: &KeyExpr<'static>, payload: ZBytes) {
+        match self.values.iter_mut().find(|(k, _)| k == key) {
+            Some((_, v)) => *v = payload,
+            None => self.values.push((key.clone(), payload)),
+        }
+    }
+
+    /// The keys and payloads matching `selector` (payloads are reference-counted, so this is a
+    /// copy of a few pointers).
+    pub fn matching(&self, selector: &KeyExpr<'_>) -> Vec<(KeyExpr<'static>, ZBytes)> {
+        self.values
+            .iter()
+            .filter(|(k, _)| selector.intersects(k))
+            .cloned()
+            .collect()
+    }
+}
+
+/// The filter thread's end: pushes, never blocks.
+#[derive(Clone)]
+pub struct Outbox {
+    queue: Arc<DropOldestQueue<Outgoing>>,
+    asked: Sender<Query>,
+    counts: Arc<Counts>,
+}
+
+/// The answering thread's end of the query queue.
+pub struct Questions(Receiver<Query>);
+
+impl Outbox {
+    pub fn new() -> (Self, Questions) {
+        let (asked, questions) = std::sync::mpsc::channel();
+        let outbox = Self {
+            queue: Arc::new(DropOldestQueue::new(OUTBOX_CAPACITY)),
+            asked,
+            counts: Arc::default(),
+        };
+        (outbox, Questions(questions))
+    }
+
+    /// Hands an encoded message over (drops the oldest waiting one when full).
+    pub fn push(&self, which: Which, payload: Vec<u8>) {
+        self.queue.push(Outgoing::Put(which, payload));
+    }
+
+    /// The queryable's callback: queue the query for the answering thread, never waiting.
+    pub fn ask(&self, query: Query) {
+        let c = &self.counts;
+        c.queries.fetch_add(1, Ordering::Relaxed);
+        let sent = c.queries_waiting.fetch_add(1, Ordering::Relaxed) < QUERY_CAPACITY
+            && self.asked.send(query).is_ok();
+        if !sent {
+            // The query is dropped here, unanswered: the last resort under a flood.
+            c.queries_waiting.fetch_sub(1, Ordering::Relaxed);
+            c.queries_dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Tells both threads to stop (the publishing thread after what is queued).
+    pub fn stop(&self) {
+        self.queue.push(Outgoing::Stop);
+        self.counts.stop_answers.store(true, Ordering::Relaxed);
+    }
+
+    pub fn status(&self) -> PublishStatus {
+        PublishStatus {
+            capacity: self.queue.capacity(),
+            drops: self.queue.dropped(),
+            max_depth: self.queue.max_depth(),
+            put_failures: self.counts.put_failures.load(Ordering::Relaxed),
+            queries: self.counts.queries.load(Ordering::Relaxed),
+            queries_dropped: self.counts.queries_dropped.load(Ordering::Relaxed),
+        }
+    }
+}
+
+/// The publishing thread's loop: puts until `Outgoing::Stop`.
+pub fn run_publisher(outbox: Outbox, publishers: Publishers, latest: Arc<Mutex<Latest>>) {
+    let mut warnings = RateLimit::default();
+    loop {
+        match outbox.queue.pop_timeout(POLL) {
+            Some(Outgoing::Put(which, payload)) => {
+                let (key, result) = publishers.put(which, payload, &latest);
+                if let Err(e) = result {
+                    outbox.counts.put_failures.fetch_add(1, Ordering::Relaxed);
+                    if let Some(held) = warnings.allow(Instant::now()) {
+                        tracing::warn!("zenoh put {key}: {e} ({held} similar held back)");
+                    }
+                }
+            }
+            Some(Outgoing::Stop) => break,
+            None => {}
+        }
+    }
+}
+
+/// The answering thread's loop: replies to queued queries until told to stop. A reply may
+/// wait (its congestion control is the querier's); only this thread waits, and each query is
+/// dropped here, after its replies.
+pub fn run_answers(outbox: Outbox, questions: Questions, latest: Arc<Mutex<Latest>>) {
+    while !outbox.counts.stop_answers.load(Ordering::Relaxed) {
+        let query = match questions.0.recv_timeout(POLL) {
+            Ok(q) => q,
+            Err(RecvTimeoutError::Timeout) => continue,
+            Err(RecvTimeoutError::Disconnected) => break,
+        };
+        outbox
+            .counts
+            .queries_waiting
+            .fetch_sub(1, Ordering::Relaxed);
+        let answers = match latest.lock() {
+            Ok(l) => l.matching(query.key_expr()),
+            Err(poisoned) => poisoned.into_inner().matching(query.key_expr()),
+        };
+        for (key, payload) in answers {
+            let _ = query
+                .reply(key, payload)
+                .encoding(Encoding::APPLICATION_JSON)
+                .wait();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn latest_keeps_one_payload_per_key_and_answers_by_intersection() {
+        let mut l = Latest::default();
+        let a = KeyExpr::try_from("umv/h1/nav/attitude").unwrap();
+        let s = KeyExpr::try_from("umv/h1/nav/status").unwrap();
+        l.set(&a, ZBytes::from(b"1".to_vec()));
+        l.set(&s, ZBytes::from(b"2".to_vec()));
+        l.set(&a, ZBytes::from(b"3".to_vec()));
+        let all = l.matching(&KeyExpr::try_from("umv/h1/nav/**").unwrap());
+        assert_eq!(all.len(), 2);
+        let att = l.matching(&KeyExpr::try_from("umv/*/nav/attitude").unwrap());
+        assert_eq!(att.len(), 1);
+        assert_eq!(att[0].1.to_bytes().as_ref(), b"3");
+        assert!(
+            l.matching(&KeyExpr::try_from("umv/h2/**").unwrap())
+                .is_empty()
+        );
+    }
+
+    #[test]
+    fn a_full_outbox_drops_the_oldest_and_counts_without_blocking() {
+        let (o, _questions) = Outbox::new();
+        for i in 0..(OUTBOX_CAPACITY + 10) {
+            o.push(Which::Attitude, vec![i as u8]);
+        }
+        let s = o.status();
+        assert_eq!(s.drops, 10);
+        assert_eq!(s.max_depth, OUTBOX_CAPACITY as u64);
+    }
+}

@@ -1,0 +1,206 @@
+//! Peers that misbehave on the bus: a querier whose link stops reading must not stall the
+//! filter thread or any other subscriber.
+
+use std::io::{Read, Write};
+use std::net::{TcpListener, TcpStream};
+use std::os::fd::AsRawFd;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use attituded::sim::SimConfig;
+
+use crate::fixture::{
+    Daemon, Sensors, Subscriber, config_for, feed_in_background, free_port, simulate,
+};
+
+const PREFIX: &str = "umv/umv1/nav";
+
+/// A TCP proxy on `listen` to `upstream`. Both directions are copied until `stall` is set;
+/// then the proxy stops reading what the upstream (the daemon) sends, as a congested shore
+/// link would, while still passing what the client sends.
+fn stalling_proxy(listen: u16, upstream: u16, stall: Arc<AtomicBool>) {
+    let l = TcpListener::bind(("127.0.0.1", listen)).unwrap();
+    std::thread::spawn(move || {
+        for client in l.incoming() {
+            let Ok(client) = client else { return };
+            let Ok(server) = TcpStream::connect(("127.0.0.1", upstream)) else {
+                return;
+            };
+            // A small receive buffer so that a stalled reader backs the daemon up quickly.
+            let small: libc::c_int = 4096;
+            // SAFETY: a valid socket and a c_int option of the right size.
+            unsafe {
+                libc::setsockopt(
+                    server.as_raw_fd(),
+                    libc::SOL_SOCKET,
+                    libc::SO_RCVBUF,
+                    (&small as *const libc::c_int).cast(),
+                    std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+                );
+            }
+            let (mut c_r, mut s_w) = (client.try_clone().unwrap(), server.try_clone().unwrap());
+            std::thread::spawn(move || {
+                let mut buf = [0u8; 16384];
+                while let Ok(n) = c_r.read(&mut buf) {
+                    if n == 0 || s_w.write_all(&buf[..n]).is_err() {
+                        break;
+                    }
+                }
+            });
+            let (mut s_r, mut c_w) = (server, client);
+            let stall = stall.clone();
+            std::thread::spawn(move || {
+                let mut buf = [0u8; 1024];
+                loop {
+                    if stall.load(Ordering::Relaxed) {
+                        // Holds the socket open and never reads again.
+                        std::thread::sleep(Duration::from_secs(3600));
+                    }
+                    match s_r.read(&mut buf) {
+                        Ok(0) | Err(_) => break,
+                        Ok(n) => {
+                            if c_w.write_all(&buf[..n]).is_err() {
+                                break;
+                            }
+                        }
+                    }
+                }
+            });
+        }
+    });
+}
+
+fn client_config(port: u16) -> zenoh::Config {
+    let mut zc = zenoh::Config::default();
+    zc.insert_json5("mode", "\"client\"").unwrap();
+    zc.insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
+        .unwrap();
+    zc.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    zc
+}
+
+/// The gaps over 100 ms between consecutive arrivals in `[from, to)` (length, and start after
+/// `from`), the largest gap, and how many arrived.
+fn gaps(
+    arrivals: &[Instant],
+    from: Instant,
+    to: Instant,
+) -> (Vec<(Duration, Duration)>, Duration, usize) {
+    let inside: Vec<Instant> = arrivals
+        .iter()
+        .copied()
+        .filter(|t| *t >= from && *t < to)
+        .collect();
+    let gap = inside
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .max()
+        .unwrap_or(to - from);
+    let long = inside
+        .windows(2)
+        .filter(|w| w[1] - w[0] > Duration::from_millis(100))
+        .map(|w| (w[1] - w[0], w[0] - from))
+        .collect();
+    (long, gap, inside.len())
+}
+
+#[test]
+fn a_stalled_querier_stalls_neither_the_filter_nor_another_subscriber() {
+    let sensors = Sensors::new();
+    let port = free_port();
+    let cfg = config_for(&sensors, port);
+    let daemon = Daemon::start(&cfg, sensors.dir.path());
+    let sub = Subscriber::new(port, &format!("{PREFIX}/**"));
+    sub.wait_ports_open();
+
+    let (chunks, _) = simulate(SimConfig {
+        seed: 5,
+        duration_s: 40.0,
+        ..SimConfig::default()
+    });
+    let feeder = feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 1.0);
+    sub.wait_for(Duration::from_secs(20), "attitude flowing", |m| {
+        m.iter().filter(|m| m.key.ends_with("/attitude")).count() > 200
+    });
+
+    // The querier reaches the daemon through the proxy and keeps asking.
+    let proxy_port = free_port();
+    let stall = Arc::new(AtomicBool::new(false));
+    stalling_proxy(proxy_port, port, stall.clone());
+    let querier = zenoh::Wait::wait(zenoh::open(client_config(proxy_port))).unwrap();
+    let answered = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let asking = Arc::new(AtomicBool::new(true));
+    let asker = {
+        let (answered, asking) = (answered.clone(), asking.clone());
+        std::thread::spawn(move || {
+            while asking.load(Ordering::Relaxed) {
+                let a = answered.clone();
+                let _ = zenoh::Wait::wait(
+                    querier
+                        .get(format!("{PREFIX}/**"))
+                        .timeout(Duration::from_secs(30))
+                        .callback(move |r| {
+                            if r.result().is_ok() {
+                                a.fetch_add(1, Ordering::Relaxed);
+                            }
+                        }),
+                );
+                std::thread::sleep(Duration::from_micros(500));
+            }
+            drop(querier);
+        })
+    };
+    let t0 = Instant::now();
+    while answered.load(Ordering::Relaxed) < 20 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the querier got no replies through the proxy"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+
+    // The shore link stops reading; the querier keeps asking for 12 s. Meanwhile a late joiner
+    // on a good link asks too: its answer may wait behind the stalled one (up to zenoh's 5 s
+    // block timeout), but it comes.
+    stall.store(true, Ordering::Relaxed);
+    let from = Instant::now();
+    std::thread::sleep(Duration::from_secs(2));
+    let asked = Instant::now();
+    let late = sub.get(&format!("{PREFIX}/attitude"));
+    let answered_in = asked.elapsed();
+    std::thread::sleep(Duration::from_secs(12).saturating_sub(from.elapsed()));
+    let to = Instant::now();
+    asking.store(false, Ordering::Relaxed);
+
+    let arrivals: Vec<Instant> = sub.of("/attitude").iter().map(|m| m.at).collect();
+    let (long, gap, n) = gaps(&arrivals, from, to);
+    let rate = n as f64 / (to - from).as_secs_f64();
+    let status = sub.of("/status");
+    let last = &status.last().unwrap().json;
+    eprintln!(
+        "stalled querier: attitude {rate:.1} Hz, largest gap {gap:?}, gaps over 100 ms {long:?}; \
+         a late joiner answered in {answered_in:?}; status queue {} publish {}",
+        last["queue"], last["publish"]
+    );
+    assert_eq!(late.len(), 1, "the late joiner got {late:?}");
+    assert!(
+        rate > 80.0,
+        "attitude at {rate:.1} Hz while a querier stalled"
+    );
+    // At most two gaps over 100 ms (a loaded test machine stalls a thread now and then), and
+    // none over 300 ms; before the fix there was one of 5 s.
+    assert!(
+        gap < Duration::from_millis(300) && long.len() <= 2,
+        "attitude gaps (length, start) {long:?} while a querier stalled"
+    );
+    let depth = last["queue"]["max_depth"].as_u64().unwrap();
+    assert!(
+        depth < 1000,
+        "the filter thread fell {depth} chunks behind while a querier stalled"
+    );
+    drop(daemon);
+    let _ = asker.join();
+    let _ = feeder.join();
+}
