@@ -149,7 +149,7 @@ fn a_stalled_querier_stalls_neither_the_filter_nor_another_subscriber() {
                 );
                 std::thread::sleep(Duration::from_micros(500));
             }
-            drop(querier);
+            std::mem::forget(querier);
         })
     };
     let t0 = Instant::now();
@@ -173,6 +173,10 @@ fn a_stalled_querier_stalls_neither_the_filter_nor_another_subscriber() {
     std::thread::sleep(Duration::from_secs(12).saturating_sub(from.elapsed()));
     let to = Instant::now();
     asking.store(false, Ordering::Relaxed);
+    assert!(
+        !feeder.is_finished(),
+        "the 40 s feed ended before the measurement did"
+    );
 
     let arrivals: Vec<Instant> = sub.of("/attitude").iter().map(|m| m.at).collect();
     let (long, gap, n) = gaps(&arrivals, from, to);
@@ -200,7 +204,9 @@ fn a_stalled_querier_stalls_neither_the_filter_nor_another_subscriber() {
         depth < 1000,
         "the filter thread fell {depth} chunks behind while a querier stalled"
     );
-    drop(daemon);
-    let _ = asker.join();
+    // The feed ends before the daemon goes (a pty with no reader would block the feeder).
     let _ = feeder.join();
+    drop(daemon);
+    // The querier's session is stuck behind the proxy: its thread is left to the process's end.
+    drop(asker);
 }
