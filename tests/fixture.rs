@@ -1,7 +1,8 @@
 //! Fixtures for the daemon tests: pseudo-terminal sensors behind udev-like symlinks, the built
-//! binary started as systemd starts it (no terminal, a bare environment), and a zenoh
-//! subscriber on 127.0.0.1 (multicast scouting off, a free port). Everything is cleaned up in
-//! `Drop`: the daemon is killed, the ptys closed, the temporary directory removed.
+//! binary started as systemd starts it (no terminal, a bare environment), a zenoh subscriber on
+//! 127.0.0.1 (multicast scouting off, a free port), and a raw `Recorder` on any session.
+//! Everything is cleaned up in `Drop`: the daemon is killed, the ptys closed, the temporary
+//! directory removed.
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -368,4 +369,64 @@ pub fn simulate(
         }
     }
     (chunks, truth)
+}
+
+/// What a session's subscriber received: key, payload (lossy UTF-8), kind, arrival.
+#[derive(Clone, Debug)]
+pub struct Got {
+    pub key: String,
+    pub text: String,
+    pub kind: zenoh::sample::SampleKind,
+    pub at: Instant,
+}
+
+/// A subscriber on a session of the test's own that keeps every sample as it came, JSON or not.
+pub struct Recorder {
+    pub got: Arc<Mutex<Vec<Got>>>,
+    _sub: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Recorder {
+    pub fn new(s: &zenoh::Session, key: &str) -> Self {
+        use zenoh::Wait;
+        let got: Arc<Mutex<Vec<Got>>> = Arc::default();
+        let sink = got.clone();
+        let sub = s
+            .declare_subscriber(key.to_string())
+            .callback(move |s: zenoh::sample::Sample| {
+                sink.lock().unwrap().push(Got {
+                    key: s.key_expr().as_str().to_string(),
+                    text: String::from_utf8_lossy(&s.payload().to_bytes()).into_owned(),
+                    kind: s.kind(),
+                    at: Instant::now(),
+                })
+            })
+            .wait()
+            .unwrap();
+        Self { got, _sub: sub }
+    }
+
+    pub fn all(&self) -> Vec<Got> {
+        self.got.lock().unwrap().clone()
+    }
+
+    pub fn of(&self, suffix: &str) -> Vec<Got> {
+        let g = self.got.lock().unwrap();
+        g.iter()
+            .filter(|m| m.key.ends_with(suffix))
+            .cloned()
+            .collect()
+    }
+
+    /// Waits until `pred` holds on the samples so far, or panics after `timeout`.
+    pub fn wait_for(&self, timeout: Duration, what: &str, pred: impl Fn(&[Got]) -> bool) {
+        let t0 = Instant::now();
+        while t0.elapsed() < timeout {
+            if pred(&self.got.lock().unwrap()) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        panic!("timed out after {timeout:?} waiting for {what}");
+    }
 }

@@ -7,7 +7,6 @@
 //! on the same key passes.
 
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use attituded::sim::SimConfig;
@@ -15,7 +14,7 @@ use zenoh::Wait;
 use zenoh::sample::SampleKind;
 
 use crate::fixture::{
-    Daemon, Sensors, Subscriber, config_for, feed_in_background, free_port, simulate,
+    Daemon, Got, Recorder, Sensors, Subscriber, config_for, feed_in_background, free_port, simulate,
 };
 
 const PREFIX: &str = "umv/umv1/nav";
@@ -188,59 +187,6 @@ fn vehicle_file(dir: &Path, certs: &Certs) -> PathBuf {
     std::fs::write(&path, text).unwrap();
     zenoh::Config::from_file(&path).unwrap();
     path
-}
-
-/// What a session's subscriber received: key, payload, kind, arrival.
-#[derive(Clone)]
-struct Got {
-    key: String,
-    text: String,
-    kind: SampleKind,
-    at: Instant,
-}
-
-struct Recorder {
-    got: Arc<Mutex<Vec<Got>>>,
-    _sub: zenoh::pubsub::Subscriber<()>,
-}
-
-impl Recorder {
-    fn new(s: &zenoh::Session, key: &str) -> Self {
-        let got: Arc<Mutex<Vec<Got>>> = Arc::default();
-        let sink = got.clone();
-        let sub = s
-            .declare_subscriber(key.to_string())
-            .callback(move |s: zenoh::sample::Sample| {
-                sink.lock().unwrap().push(Got {
-                    key: s.key_expr().as_str().to_string(),
-                    text: s.payload().try_to_string().unwrap_or_default().to_string(),
-                    kind: s.kind(),
-                    at: Instant::now(),
-                })
-            })
-            .wait()
-            .unwrap();
-        Self { got, _sub: sub }
-    }
-
-    fn of(&self, suffix: &str) -> Vec<Got> {
-        let g = self.got.lock().unwrap();
-        g.iter()
-            .filter(|m| m.key.ends_with(suffix))
-            .cloned()
-            .collect()
-    }
-
-    fn wait_for(&self, timeout: Duration, what: &str, pred: impl Fn(&[Got]) -> bool) {
-        let t0 = Instant::now();
-        while t0.elapsed() < timeout {
-            if pred(&self.got.lock().unwrap()) {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        panic!("timed out after {timeout:?} waiting for {what}");
-    }
 }
 
 /// Attitude samples that arrived in [from, to), per second of wall time.
