@@ -9,6 +9,8 @@
 //!   full tmpfs that resumes when space returns;
 //! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe;
 //! - `link`: the TLS telemetry link (config/zenoh): ACL, credentials, downsampling;
+//! - `ownership`: the boat router whose ACL lets only the daemon publish on its prefix, an
+//!   outsider's forgeries refused (and let through without the ACL), the monitor flagging them;
 //! - `report`: the `report` subcommand's figure (SVG/PNG) and its series;
 //! - `seas`: seas beyond the report's (rough beam sea at 100-1000 Hz) without a re-initialisation;
 //! - `warm_start`: the state file across a `kill -9` and restart; corrupt and
@@ -24,6 +26,7 @@ mod fixture;
 mod link;
 mod monitor;
 mod notify;
+mod ownership;
 mod record;
 mod report;
 mod seas;
