@@ -605,6 +605,7 @@ mod tests {
             rate_dps: [1.5, -0.25, 0.125],
             std_deg: [0.045, 0.046, 0.512],
             status: "converged".into(),
+            zid: None,
         }
     }
 
@@ -615,6 +616,7 @@ mod tests {
             bias_dps: [0.01234, -0.00345, 0.001],
             std_dps: [0.001, 0.0011, 0.003],
             converged: true,
+            zid: None,
         }
     }
 

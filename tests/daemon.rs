@@ -86,19 +86,20 @@ fn five_times_real_time_trial_meets_the_contract_and_the_target() {
                 "rate_dps",
                 "std_deg",
                 "status",
+                "zid",
             ][..],
         ),
         (
             "gyro_bias",
             &bias,
-            &["imu_time_s", "bias_dps", "std_dps", "converged"][..],
+            &["imu_time_s", "bias_dps", "std_dps", "converged", "zid"][..],
         ),
         (
             "status",
             &status,
-            &["health", "imu", "compass", "filter", "queue"][..],
+            &["health", "imu", "compass", "filter", "queue", "zid"][..],
         ),
-        ("telemetry", &telem, &["t", "rpy", "b", "st"][..]),
+        ("telemetry", &telem, &["t", "rpy", "b", "st", "zid"][..]),
     ] {
         assert!(!msgs.is_empty(), "no {name} messages");
         for m in msgs.iter().take(50) {
@@ -222,6 +223,10 @@ fn five_times_real_time_trial_meets_the_contract_and_the_target() {
     assert!(
         !sub.alive(&format!("{PREFIX}/alive")),
         "token survived the daemon"
+    );
+    assert!(
+        !sub.alive(&format!("{PREFIX}/alive/*")),
+        "the token naming the daemon's zid survived it"
     );
     assert!(daemon.stderr().contains("SIGTERM"), "{}", daemon.stderr());
     assert!(

@@ -154,7 +154,10 @@ impl FilterThread {
                             publish(
                                 pubs,
                                 Which::Attitude,
-                                &AttitudeMsg::new(&e, chunk.utc_s, st),
+                                &AttitudeMsg {
+                                    zid: pubs.zid(),
+                                    ..AttitudeMsg::new(&e, chunk.utc_s, st)
+                                },
                                 counters,
                             );
                         }
@@ -162,7 +165,10 @@ impl FilterThread {
                             publish(
                                 pubs,
                                 Which::GyroBias,
-                                &GyroBiasMsg::new(&e, chunk.utc_s),
+                                &GyroBiasMsg {
+                                    zid: pubs.zid(),
+                                    ..GyroBiasMsg::new(&e, chunk.utc_s)
+                                },
                                 counters,
                             );
                         }
@@ -175,7 +181,10 @@ impl FilterThread {
                             publish(
                                 pubs,
                                 Which::Telemetry,
-                                &TelemetryMsg::new(&e, chunk.utc_s, st, true, compass_ok),
+                                &TelemetryMsg {
+                                    zid: pubs.zid(),
+                                    ..TelemetryMsg::new(&e, chunk.utc_s, st, true, compass_ok)
+                                },
                                 counters,
                             );
                         }
@@ -391,6 +400,7 @@ impl FilterThread {
                 .as_ref()
                 .map(|r| r.status())
                 .unwrap_or_default(),
+            zid: self.publishers.zid(),
         };
         c.imu_frames_at_status = kvh.frames;
         c.headings_at_status = cs.sentences;

@@ -16,6 +16,10 @@ pub struct AttitudeMsg {
     pub rate_dps: [f64; 3],
     pub std_deg: [f64; 3],
     pub status: String,
+    /// The publishing session's zenoh id (the daemon's), as `attituded monitor` compares it with
+    /// the id in the liveliness token `{prefix}/alive/<zid>`. Absent from older daemons.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zid: Option<String>,
 }
 
 impl AttitudeMsg {
@@ -29,6 +33,7 @@ impl AttitudeMsg {
             rate_dps: e.rate_dps,
             std_deg: e.std_deg,
             status: status.to_string(),
+            zid: None,
         }
     }
 }
@@ -41,6 +46,10 @@ pub struct GyroBiasMsg {
     pub bias_dps: [f64; 3],
     pub std_dps: [f64; 3],
     pub converged: bool,
+    /// The publishing session's zenoh id (the daemon's), as `attituded monitor` compares it with
+    /// the id in the liveliness token `{prefix}/alive/<zid>`. Absent from older daemons.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zid: Option<String>,
 }
 
 impl GyroBiasMsg {
@@ -51,6 +60,7 @@ impl GyroBiasMsg {
             bias_dps: e.bias_dps,
             std_dps: e.bias_std_dps,
             converged: e.converged,
+            zid: None,
         }
     }
 }
@@ -192,6 +202,10 @@ pub struct StatusMsg {
     pub state: StateStatus,
     #[serde(default)]
     pub record: RecordStatus,
+    /// The publishing session's zenoh id (the daemon's), as `attituded monitor` compares it with
+    /// the id in the liveliness token `{prefix}/alive/<zid>`. Absent from older daemons.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zid: Option<String>,
 }
 
 /// `{prefix}/telemetry`: compact and rounded, for the 3G / wireless-LAN link.
@@ -212,6 +226,10 @@ pub struct TelemetryMsg {
     /// IMU and compass port open.
     pub imu: bool,
     pub cmp: bool,
+    /// The publishing session's zenoh id (the daemon's), as `attituded monitor` compares it with
+    /// the id in the liveliness token `{prefix}/alive/<zid>`. Absent from older daemons.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zid: Option<String>,
 }
 
 fn round(v: f64, step: f64) -> f64 {
@@ -239,6 +257,7 @@ impl TelemetryMsg {
             st: status.to_string(),
             imu: imu_ok,
             cmp: compass_ok,
+            zid: None,
         }
     }
 }

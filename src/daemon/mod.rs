@@ -5,7 +5,7 @@
 //! - `serial`: one task per port, with reopen on loss;
 //! - `queue`: the bounded drop-oldest queue to the filter thread;
 //! - `filter_thread`: pipeline, decimation in IMU time, status;
-//! - `publish`: zenoh session, publishers, liveliness token, queryable;
+//! - `publish`: zenoh session, publishers, liveliness tokens, queryable;
 //! - `messages`: the JSON payloads (the contract of SPEC §4);
 //! - `state_file`: the warm-start state file (load at start, atomic writes off the filter
 //!   thread);
@@ -162,6 +162,7 @@ pub async fn run(
     }
     drop(z.queryable);
     drop(z.token);
+    drop(z.id_token);
     if let Err(e) = z.session.close().await {
         tracing::warn!("zenoh close: {e}");
     }

@@ -1,5 +1,6 @@
-//! The zenoh side (SPEC §4): one session, publishers declared once, the liveliness token,
-//! and a queryable on the prefix that answers late joiners with the latest values.
+//! The zenoh side (SPEC §4): one session, publishers declared once, the liveliness tokens
+//! (`{prefix}/alive`, and `{prefix}/alive/<zid>` naming the session), and a queryable on the
+//! prefix that answers late joiners with the latest values.
 
 use std::sync::{Arc, Mutex};
 
@@ -138,9 +139,16 @@ pub struct Publishers {
     pub status: Publisher<'static>,
     pub telemetry: Publisher<'static>,
     pub latest: Arc<Mutex<Latest>>,
+    /// The session's zenoh id, put into every message (`zid`).
+    pub zid: String,
 }
 
 impl Publishers {
+    /// The `zid` field of a message.
+    pub fn zid(&self) -> Option<String> {
+        Some(self.zid.clone())
+    }
+
     /// Publishes and remembers the payload for late joiners. A failed put is returned for the
     /// caller to count; it never stops the filter.
     pub fn put(&self, which: Which, payload: Vec<u8>) -> Result<(), String> {
@@ -170,6 +178,8 @@ pub struct ZenohSide {
     pub session: Session,
     pub publishers: Publishers,
     pub token: LivelinessToken,
+    /// `{prefix}/alive/<zid>`: says which session holds the token (a token carries no id).
+    pub id_token: LivelinessToken,
     pub queryable: Queryable<()>,
     pub keys: Keys,
 }
@@ -240,6 +250,12 @@ pub async fn open(cfg: &Config) -> Result<ZenohSide, ZenohError> {
         .declare_token(alive_key)
         .await
         .map_err(session_err("declare liveliness token"))?;
+    let zid = session.zid().to_string();
+    let id_token = session
+        .liveliness()
+        .declare_token(key_expr(&format!("{}/{zid}", keys.alive))?)
+        .await
+        .map_err(session_err("declare liveliness token with the id"))?;
     let latest = Arc::new(Mutex::new(Latest::default()));
     let answers = latest.clone();
     let queryable = session
@@ -270,8 +286,10 @@ pub async fn open(cfg: &Config) -> Result<ZenohSide, ZenohError> {
             status,
             telemetry,
             latest,
+            zid,
         },
         token,
+        id_token,
         queryable,
         keys,
     })
