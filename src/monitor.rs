@@ -137,12 +137,70 @@ impl KeyStats {
     }
 }
 
-/// A payload the monitor could not use; it is counted and shown, never fatal.
+/// A payload the monitor does not show; it is counted and shown, never fatal.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{key}: bad payload: {reason}")]
-pub struct ApplyError {
-    pub key: String,
-    pub reason: String,
+pub enum ApplyError {
+    /// It does not decode as the key's message.
+    #[error("{key}: bad payload: {reason}")]
+    Bad { key: String, reason: String },
+    /// It names another publisher id (or none) than the daemon's liveliness token.
+    #[error("{key}: from {from}, not the daemon's token id {daemon}: not shown")]
+    Foreign {
+        key: String,
+        from: String,
+        daemon: String,
+    },
+}
+
+/// A publisher id heard in the payloads' `zid`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Publisher {
+    /// None: payloads that name no id.
+    pub zid: Option<String>,
+    pub count: u64,
+    pub last_key: String,
+    pub last_at: Instant,
+}
+
+/// One payload, decoded.
+enum Decoded {
+    Attitude(AttitudeMsg),
+    GyroBias(GyroBiasMsg),
+    Status(Box<StatusMsg>),
+    Telemetry(TelemetryMsg),
+}
+
+impl Decoded {
+    fn parse(topic: Topic, payload: &[u8]) -> Result<Self, String> {
+        fn parse<T: serde::de::DeserializeOwned>(p: &[u8]) -> Result<T, String> {
+            serde_json::from_slice(p).map_err(|e| e.to_string())
+        }
+        Ok(match topic {
+            Topic::Attitude => Self::Attitude(parse(payload)?),
+            Topic::GyroBias => Self::GyroBias(parse(payload)?),
+            Topic::Status => Self::Status(Box::new(parse(payload)?)),
+            Topic::Telemetry => Self::Telemetry(parse(payload)?),
+        })
+    }
+
+    fn zid(&self) -> Option<&str> {
+        match self {
+            Self::Attitude(m) => m.zid.as_deref(),
+            Self::GyroBias(m) => m.zid.as_deref(),
+            Self::Status(m) => m.zid.as_deref(),
+            Self::Telemetry(m) => m.zid.as_deref(),
+        }
+    }
+
+    /// The daemon's UNIX time stamp.
+    fn stamp(&self) -> f64 {
+        match self {
+            Self::Attitude(m) => m.time_unix_s,
+            Self::GyroBias(m) => m.time_unix_s,
+            Self::Status(m) => m.time_unix_s,
+            Self::Telemetry(m) => m.utc,
+        }
+    }
 }
 
 /// Everything the monitor knows about the daemon.
@@ -160,9 +218,28 @@ pub struct MonitorState {
     pub stats: [KeyStats; 4],
     /// The liveliness token `{prefix}/alive`: None until known.
     pub alive: Option<bool>,
+    /// The ids in the tokens `{prefix}/alive/<zid>` present now (the daemon declares one naming
+    /// its session), in the order they appeared.
+    pub token_ids: Vec<String>,
+    /// Ids whose token went (a daemon that stopped or restarted): no longer counted as heard.
+    gone_ids: Vec<String>,
+    /// Token keys the liveliness subscriber has spoken of (the start-up get yields to it).
+    heard_tokens: Vec<String>,
+    /// Every publisher id heard in payloads, in the order first heard.
+    pub publishers: Vec<Publisher>,
+    /// Payloads that decode but name another id than the daemon's token: never shown.
+    pub foreign: u64,
+    /// The key of the last one and the id it named (None: no id).
+    pub last_foreign: Option<(String, Option<String>)>,
     pub bad_payloads: u64,
+    pub last_bad_key: Option<String>,
     pub last_error: Option<String>,
 }
+
+/// How long after its last payload a publisher id still counts as heard on the prefix (unless
+/// its token is seen to go): long enough to see a forger between two 1 Hz statuses, short
+/// enough that a restarted daemon's old id leaves.
+pub const PUBLISHER_WINDOW: Duration = Duration::from_secs(10);
 
 impl MonitorState {
     pub fn new(prefix: &str, via: &str) -> Self {
@@ -175,14 +252,22 @@ impl MonitorState {
             telemetry: None,
             stats: Default::default(),
             alive: None,
+            token_ids: Vec::new(),
+            gone_ids: Vec::new(),
+            heard_tokens: Vec::new(),
+            publishers: Vec::new(),
+            foreign: 0,
+            last_foreign: None,
             bad_payloads: 0,
+            last_bad_key: None,
             last_error: None,
         }
     }
 
     /// Takes in one payload of `key`. Keys that are not the daemon's four are ignored
-    /// (Ok(None)); added fields are ignored; a payload that does not decode is counted,
-    /// remembered and returned.
+    /// (Ok(None)); added fields are ignored. A payload that does not decode, or that names
+    /// another publisher id than the daemon's liveliness token, is counted, remembered, not
+    /// shown, and returned as the error.
     pub fn apply(
         &mut self,
         key: &str,
@@ -194,67 +279,170 @@ impl MonitorState {
         let Some(topic) = Topic::from_key(&self.prefix, key) else {
             return Ok(None);
         };
-        // A reply to the start-up query that comes after a live message is older than it.
-        if source == Source::Query && self.stats[topic.index()].last_at.is_some() {
-            return Ok(Some(topic));
-        }
-        let decoded = self.decode(topic, payload, source, at, now_unix_s);
-        match decoded {
-            Ok(lag_s) => {
-                self.stats[topic.index()].record(source, at, lag_s);
-                Ok(Some(topic))
-            }
+        let msg = match Decoded::parse(topic, payload) {
+            Ok(m) => m,
             Err(reason) => {
-                let e = ApplyError {
+                let e = ApplyError::Bad {
                     key: key.to_string(),
                     reason,
                 };
                 self.bad_payloads += 1;
+                self.last_bad_key = Some(key.to_string());
                 self.last_error = Some(e.to_string());
-                Err(e)
+                return Err(e);
+            }
+        };
+        let zid = msg.zid().map(str::to_string);
+        self.heard(&zid, key, at);
+        if let Some(daemon) = self.daemon_id() {
+            if zid.as_deref() != Some(daemon) {
+                let e = ApplyError::Foreign {
+                    key: key.to_string(),
+                    from: zid.clone().unwrap_or_else(|| "no id".into()),
+                    daemon: daemon.to_string(),
+                };
+                self.foreign += 1;
+                self.last_foreign = Some((key.to_string(), zid));
+                return Err(e);
+            }
+        }
+        // A reply to the start-up query from the publisher already shown is older than what
+        // came from it live.
+        if source == Source::Query && self.shown_zid(topic) == Some(zid.as_deref()) {
+            return Ok(Some(topic));
+        }
+        let stamp = msg.stamp();
+        let lag_s = (stamp.is_finite() && stamp > 0.0).then_some(now_unix_s - stamp);
+        let r = (at, lag_s, source);
+        match msg {
+            Decoded::Attitude(m) => self.attitude = Some(Received::new(m, r)),
+            Decoded::GyroBias(m) => self.gyro_bias = Some(Received::new(m, r)),
+            Decoded::Status(m) => self.status = Some(Received::new(*m, r)),
+            Decoded::Telemetry(m) => self.telemetry = Some(Received::new(m, r)),
+        }
+        self.stats[topic.index()].record(source, at, lag_s);
+        Ok(Some(topic))
+    }
+
+    fn heard(&mut self, zid: &Option<String>, key: &str, at: Instant) {
+        match self.publishers.iter_mut().find(|p| p.zid == *zid) {
+            Some(p) => {
+                p.count += 1;
+                p.last_key.clear();
+                p.last_key.push_str(key);
+                p.last_at = p.last_at.max(at);
+            }
+            None => self.publishers.push(Publisher {
+                zid: zid.clone(),
+                count: 1,
+                last_key: key.to_string(),
+                last_at: at,
+            }),
+        }
+    }
+
+    /// The id of the message shown for `topic`: None when none is shown.
+    fn shown_zid(&self, topic: Topic) -> Option<Option<&str>> {
+        match topic {
+            Topic::Attitude => self.attitude.as_ref().map(|r| r.msg.zid.as_deref()),
+            Topic::GyroBias => self.gyro_bias.as_ref().map(|r| r.msg.zid.as_deref()),
+            Topic::Status => self.status.as_ref().map(|r| r.msg.zid.as_deref()),
+            Topic::Telemetry => self.telemetry.as_ref().map(|r| r.msg.zid.as_deref()),
+        }
+    }
+
+    /// A liveliness token under `{prefix}/alive` appeared (`present`) or went, as the
+    /// liveliness subscriber tells it.
+    pub fn token(&mut self, key: &str, present: bool) {
+        if !self.heard_tokens.iter().any(|k| k == key) {
+            self.heard_tokens.push(key.to_string());
+        }
+        self.set_token(key, present);
+    }
+
+    /// The tokens the start-up liveliness query found; for each key the subscriber has not
+    /// spoken of yet.
+    pub fn tokens_at_start(&mut self, keys: &[String]) {
+        let alive_key = format!("{}/alive", self.prefix);
+        self.alive.get_or_insert(keys.contains(&alive_key));
+        for k in keys {
+            if !self.heard_tokens.contains(k) {
+                self.set_token(k, true);
             }
         }
     }
 
-    fn decode(
-        &mut self,
-        topic: Topic,
-        payload: &[u8],
-        source: Source,
-        at: Instant,
-        now_unix_s: f64,
-    ) -> Result<Option<f64>, String> {
-        fn parse<T: serde::de::DeserializeOwned>(p: &[u8]) -> Result<T, String> {
-            serde_json::from_slice(p).map_err(|e| e.to_string())
+    fn set_token(&mut self, key: &str, present: bool) {
+        let Some(rest) = key
+            .strip_prefix(self.prefix.as_str())
+            .and_then(|r| r.strip_prefix("/alive"))
+        else {
+            return;
+        };
+        if rest.is_empty() {
+            self.alive = Some(present);
+            return;
         }
-        let lag = |stamp: f64| (stamp.is_finite() && stamp > 0.0).then_some(now_unix_s - stamp);
-        let wrap = |lag_s| (at, lag_s, source);
-        Ok(match topic {
-            Topic::Attitude => {
-                let m: AttitudeMsg = parse(payload)?;
-                let l = lag(m.time_unix_s);
-                self.attitude = Some(Received::new(m, wrap(l)));
-                l
+        let Some(id) = rest.strip_prefix('/').filter(|id| !id.contains('/')) else {
+            return;
+        };
+        self.token_ids.retain(|t| t != id);
+        self.gone_ids.retain(|t| t != id);
+        if present {
+            self.token_ids.push(id.to_string());
+        } else {
+            self.gone_ids.push(id.to_string());
+        }
+        // Once the daemon's id is known, what another id published is not shown.
+        if let Some(daemon) = self.daemon_id().map(str::to_string) {
+            for t in Topic::ALL {
+                if self
+                    .shown_zid(t)
+                    .is_some_and(|z| z != Some(daemon.as_str()))
+                {
+                    match t {
+                        Topic::Attitude => self.attitude = None,
+                        Topic::GyroBias => self.gyro_bias = None,
+                        Topic::Status => self.status = None,
+                        Topic::Telemetry => self.telemetry = None,
+                    }
+                    let st = &mut self.stats[t.index()];
+                    st.last_at = None;
+                    st.last_source = None;
+                    st.last_lag_s = None;
+                }
             }
-            Topic::GyroBias => {
-                let m: GyroBiasMsg = parse(payload)?;
-                let l = lag(m.time_unix_s);
-                self.gyro_bias = Some(Received::new(m, wrap(l)));
-                l
+        }
+    }
+
+    /// The daemon's id: the one id in the tokens `{prefix}/alive/<zid>` (None with none or
+    /// several).
+    pub fn daemon_id(&self) -> Option<&str> {
+        match self.token_ids.as_slice() {
+            [one] => Some(one),
+            _ => None,
+        }
+    }
+
+    /// Whether a message naming `zid` is vouched for by the daemon's token.
+    pub fn vouched(&self, zid: Option<&str>) -> bool {
+        self.daemon_id().is_some_and(|d| zid == Some(d))
+    }
+
+    /// The publisher ids on the prefix: those of the tokens present, then those heard in
+    /// payloads within `PUBLISHER_WINDOW` of `now` (None: payloads naming none) except ids whose
+    /// token went. More than one is a forgery or a second daemon.
+    pub fn publisher_ids(&self, now: Instant) -> Vec<Option<&str>> {
+        let mut ids: Vec<Option<&str>> = self.token_ids.iter().map(|t| Some(t.as_str())).collect();
+        for p in &self.publishers {
+            let id = p.zid.as_deref();
+            let recent = now.saturating_duration_since(p.last_at) <= PUBLISHER_WINDOW;
+            let gone = id.is_some_and(|z| self.gone_ids.iter().any(|g| g == z));
+            if recent && !gone && !ids.contains(&id) {
+                ids.push(id);
             }
-            Topic::Status => {
-                let m: StatusMsg = parse(payload)?;
-                let l = lag(m.time_unix_s);
-                self.status = Some(Received::new(m, wrap(l)));
-                l
-            }
-            Topic::Telemetry => {
-                let m: TelemetryMsg = parse(payload)?;
-                let l = lag(m.utc);
-                self.telemetry = Some(Received::new(m, wrap(l)));
-                l
-            }
-        })
+        }
+        ids
     }
 
     /// Whether both an attitude and a status have arrived (enough for a snapshot).
@@ -302,8 +490,82 @@ fn paint(text: &str, p: Paint, colour: bool) -> String {
 fn status_paint(s: &str) -> Paint {
     match s {
         "converged" | "ok" => Paint::Good,
-        "initializing" | "converging" => Paint::Warn,
+        "initializing" | "converging" | UNVERIFIED => Paint::Warn,
         _ => Paint::Bad,
+    }
+}
+
+/// The status word of a message no token vouches for.
+pub const UNVERIFIED: &str = "unverified";
+
+/// `word` when the daemon's token vouches for `zid`, else "unverified".
+fn vouched_word<'a>(state: &MonitorState, zid: Option<&str>, word: &'a str) -> &'a str {
+    if state.vouched(zid) { word } else { UNVERIFIED }
+}
+
+/// The first `n` characters of a zenoh id.
+fn short(id: Option<&str>, n: usize) -> String {
+    match id {
+        Some(id) => id.chars().take(n).collect(),
+        None => "no id".into(),
+    }
+}
+
+/// "from <zid> (token and data)", or with two ids or more, the loud line naming them.
+fn from_line(state: &MonitorState, now: Instant, colour: bool) -> String {
+    let ids = state.publisher_ids(now);
+    let is_token = |id: Option<&str>| id.is_some_and(|z| state.token_ids.iter().any(|t| t == z));
+    if ids.len() > 1 {
+        let named: Vec<String> = ids
+            .iter()
+            .map(|&id| {
+                let tag = if is_token(id) { " (token)" } else { "" };
+                format!("{}{tag}", short(id, 12))
+            })
+            .collect();
+        let text = format!(
+            "!! {} PUBLISHERS: {} - forged, or a second daemon !!",
+            ids.len(),
+            named.join(", ")
+        );
+        let text: String = text.chars().take(SCREEN_COLS).collect();
+        return paint(&text, Paint::Bad, colour);
+    }
+    let Some(&id) = ids.first() else {
+        return "from      - (no token, no data)".into();
+    };
+    let in_data = state.publishers.iter().any(|p| {
+        p.zid.as_deref() == id && now.saturating_duration_since(p.last_at) <= PUBLISHER_WINDOW
+    });
+    let how = match (is_token(id), in_data) {
+        (true, true) => "token and data",
+        (true, false) => "token, no data",
+        _ => "data, no token",
+    };
+    format!("from      {} ({how})", short(id, 32))
+}
+
+/// Counts of what was not shown: payloads that do not decode ("bad"), payloads naming another
+/// id than the daemon's token ("foreign"), each with the key of the last one.
+fn payloads_line(state: &MonitorState, colour: bool) -> String {
+    let suffix = |key: &str| {
+        key.strip_prefix(state.prefix.as_str())
+            .map(|k| k.trim_start_matches('/').to_string())
+            .unwrap_or_else(|| key.to_string())
+    };
+    let mut text = format!("payloads  bad {}", state.bad_payloads);
+    if let Some(k) = &state.last_bad_key {
+        let _ = write!(text, " (last: {})", suffix(k));
+    }
+    let _ = write!(text, "   foreign {}", state.foreign);
+    if let Some((k, id)) = &state.last_foreign {
+        let _ = write!(text, " (last: {}, {})", suffix(k), short(id.as_deref(), 8));
+    }
+    let text: String = text.chars().take(SCREEN_COLS).collect();
+    if state.bad_payloads > 0 || state.foreign > 0 {
+        paint(&text, Paint::Warn, colour)
+    } else {
+        text
     }
 }
 
@@ -397,8 +659,8 @@ fn sensor_row(out: &mut String, name: &str, s: Option<&SensorStatus>, imu: bool,
 }
 
 /// The screen: lines of at most `SCREEN_COLS` visible characters, 23 lines at most (a 24th
-/// is left for the caller's key help), each
-/// ending in '\n'. `colour` adds ANSI colours (and nothing else).
+/// is left for the caller's key help), each ending in '\n'. `colour` adds ANSI colours (and
+/// nothing else).
 pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
     let mut out = String::new();
     let bold = |s: &str| paint(s, Paint::Bold, colour);
@@ -420,15 +682,22 @@ pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
         paint(alive, alive_paint, colour),
         pad = room - left.chars().count()
     );
+    // Who publishes, and what was not shown.
+    let _ = writeln!(out, "{}", from_line(state, now, colour));
+    let _ = writeln!(out, "{}", payloads_line(state, colour));
     out.push('\n');
 
-    // Attitude and gyro bias side by side.
+    // Attitude and gyro bias side by side. A status word is shown only for a message whose id
+    // is the daemon's token's; any other reads "unverified".
     let att = state.attitude.as_ref().map(|r| &r.msg);
     let bias = state.gyro_bias.as_ref().map(|r| &r.msg);
-    let att_status = att.map(|a| a.status.as_str()).unwrap_or("-");
-    let bias_conv = match bias.map(|b| b.converged) {
-        Some(true) => cell("converged", 13, Some(Paint::Good), colour),
-        Some(false) => cell("not converged", 13, Some(Paint::Warn), colour),
+    let att_status = att
+        .map(|a| vouched_word(state, a.zid.as_deref(), &a.status))
+        .unwrap_or("-");
+    let bias_conv = match bias.map(|b| (b.converged, state.vouched(b.zid.as_deref()))) {
+        Some((_, false)) => cell(UNVERIFIED, 13, Some(Paint::Warn), colour),
+        Some((true, true)) => cell("converged", 13, Some(Paint::Good), colour),
+        Some((false, true)) => cell("not converged", 13, Some(Paint::Warn), colour),
         None => cell("-", 13, None, colour),
     };
     let _ = writeln!(
@@ -479,7 +748,9 @@ pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
 
     // Status: health, filter counters, sensors, queue.
     let status = state.status.as_ref().map(|r| &r.msg);
-    let health = status.map(|s| s.health.as_str()).unwrap_or("-");
+    let health = status
+        .map(|s| vouched_word(state, s.zid.as_deref(), &s.health))
+        .unwrap_or("-");
     let _ = writeln!(
         out,
         "{} health {} up {}  imu t {}  {}",
@@ -492,10 +763,11 @@ pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
     match status {
         Some(s) => {
             let f = &s.filter;
+            let word = vouched_word(state, s.zid.as_deref(), &f.status);
             let _ = writeln!(
                 out,
                 "filter    {} accel {} ({} rej)  compass {} ({} rej)  reinit {}",
-                cell(&f.status, 12, Some(status_paint(&f.status)), colour),
+                cell(word, 12, Some(status_paint(word)), colour),
                 f.accel_updates,
                 f.accel_rejected,
                 f.compass_updates,
@@ -535,7 +807,6 @@ pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
         }
         None => out.push_str("queue     -\n"),
     }
-    out.push('\n');
 
     // Messages: count, rate, age, lag per key.
     let _ = writeln!(
@@ -594,6 +865,8 @@ mod tests {
     use crate::daemon::messages::{FilterStatusMsg, QueueStatus};
 
     const PREFIX: &str = "umv/umv1/nav";
+    /// The daemon's zenoh id in these tests.
+    const DAEMON: &str = "5e1f00d1a2b3c4d5e6f708192a3b4c5d";
 
     fn attitude() -> AttitudeMsg {
         AttitudeMsg {
@@ -605,7 +878,7 @@ mod tests {
             rate_dps: [1.5, -0.25, 0.125],
             std_deg: [0.045, 0.046, 0.512],
             status: "converged".into(),
-            zid: None,
+            zid: Some(DAEMON.into()),
         }
     }
 
@@ -616,7 +889,7 @@ mod tests {
             bias_dps: [0.01234, -0.00345, 0.001],
             std_dps: [0.001, 0.0011, 0.003],
             converged: true,
-            zid: None,
+            zid: Some(DAEMON.into()),
         }
     }
 
@@ -664,14 +937,16 @@ mod tests {
                 drops: 9,
                 max_depth: 3,
             },
+            zid: Some(DAEMON.into()),
             ..StatusMsg::default()
         }
     }
 
-    /// A state fed one of each message at `t0`.
+    /// A state with the daemon's tokens, fed one of each message at `t0`.
     fn full_state(t0: Instant) -> MonitorState {
         let mut s = MonitorState::new(PREFIX, "tcp/127.0.0.1:7447 (peer)");
-        s.alive = Some(true);
+        s.token(&format!("{PREFIX}/alive"), true);
+        s.token(&format!("{PREFIX}/alive/{DAEMON}"), true);
         let msgs: [(&str, Vec<u8>); 3] = [
             ("attitude", serde_json::to_vec(&attitude()).unwrap()),
             ("gyro_bias", serde_json::to_vec(&bias()).unwrap()),
@@ -710,6 +985,8 @@ mod tests {
             "/dev/umv-compass last error: no bytes for 5 s",
             "drops 9",
             "0.3 s ago",
+            "from      5e1f00d1a2b3c4d5e6f708192a3b4c5d (token and data)",
+            "payloads  bad 0   foreign 0",
         ] {
             assert!(screen.contains(needle), "{needle:?} not in\n{screen}");
         }
@@ -839,5 +1116,150 @@ mod tests {
         let r = s.stats[Topic::GyroBias as usize].rate_hz.unwrap();
         assert!((r - 10.0).abs() < 0.01, "{r}");
         assert_eq!(s.stats[Topic::GyroBias as usize].count, 21);
+    }
+
+    fn forged() -> Vec<u8> {
+        let mut a = attitude();
+        a.roll_deg = 45.0;
+        a.zid = None;
+        serde_json::to_vec(&a).unwrap()
+    }
+
+    fn line<'a>(screen: &'a str, start: &str) -> &'a str {
+        screen
+            .lines()
+            .find(|l| l.starts_with(start))
+            .unwrap_or_else(|| panic!("no {start:?} line in\n{screen}"))
+    }
+
+    #[test]
+    fn a_payload_from_another_id_than_the_token_is_not_shown_and_said_loudly() {
+        let t0 = Instant::now();
+        let mut s = full_state(t0);
+        let key = format!("{PREFIX}/attitude");
+        let e = s.apply(&key, &forged(), Source::Live, t0, 0.0).unwrap_err();
+        assert!(
+            matches!(&e, ApplyError::Foreign { from, daemon, .. } if from == "no id" && daemon == DAEMON),
+            "{e}"
+        );
+        // Another id, with a token of its own or not, is the same.
+        let mut other = attitude();
+        other.zid = Some("f0f0f0f0f0f0f0f0".into());
+        let p = serde_json::to_vec(&other).unwrap();
+        assert!(s.apply(&key, &p, Source::Query, t0, 0.0).is_err());
+        assert_eq!(s.attitude.as_ref().unwrap().msg.roll_deg, 12.345);
+        assert_eq!(s.foreign, 2);
+        let screen = render(&s, t0 + Duration::from_millis(100), false);
+        let from = screen.lines().nth(1).unwrap();
+        assert_eq!(
+            from,
+            "!! 3 PUBLISHERS: 5e1f00d1a2b3 (token), no id, f0f0f0f0f0f0 - forged, or a second daemon !!"
+                .chars()
+                .take(SCREEN_COLS)
+                .collect::<String>(),
+            "{screen}"
+        );
+        assert!(
+            line(&screen, "payloads").ends_with("foreign 2 (last: attitude, f0f0f0f0)"),
+            "{screen}"
+        );
+        assert!(line(&screen, "ATTITUDE").contains("converged"), "{screen}");
+        assert!(line(&screen, "roll").contains("+12.345"), "{screen}");
+        let coloured = render(&s, t0, true);
+        assert!(coloured.contains("\x1b[1;31m!! 3 PUBLISHERS"), "{coloured}");
+        // Ten seconds after the others were last heard, the daemon alone is left.
+        let later = render(&s, t0 + PUBLISHER_WINDOW + Duration::from_secs(1), false);
+        assert!(!later.contains("PUBLISHERS"), "{later}");
+        assert!(line(&later, "payloads").contains("foreign 2"));
+    }
+
+    #[test]
+    fn nothing_is_shown_as_converged_until_the_token_vouches_for_it() {
+        let t0 = Instant::now();
+        let mut s = MonitorState::new(PREFIX, "x");
+        let key = format!("{PREFIX}/attitude");
+        // No token yet: the forgery is shown, but as unverified.
+        s.apply(&key, &forged(), Source::Live, t0, 0.0).unwrap();
+        let screen = render(&s, t0, false);
+        assert!(line(&screen, "roll").contains("+45.000"), "{screen}");
+        assert!(
+            line(&screen, "ATTITUDE").contains("unverified")
+                && !line(&screen, "ATTITUDE").contains("converged"),
+            "{screen}"
+        );
+        assert!(
+            line(&screen, "from").contains("no id (data, no token)"),
+            "{screen}"
+        );
+        // The daemon's token: what another id published goes from the screen.
+        s.tokens_at_start(&[
+            format!("{PREFIX}/alive"),
+            format!("{PREFIX}/alive/{DAEMON}"),
+        ]);
+        assert_eq!(s.alive, Some(true));
+        assert_eq!(s.daemon_id(), Some(DAEMON));
+        assert!(s.attitude.is_none() && s.stale(Topic::Attitude, t0));
+        let screen = render(&s, t0, false);
+        assert!(!screen.contains("+45.000"), "{screen}");
+        assert!(screen.contains("PUBLISHERS"), "{screen}");
+        // The daemon's own attitude (here from the start-up query) is shown as it says.
+        let p = serde_json::to_vec(&attitude()).unwrap();
+        s.apply(&key, &p, Source::Query, t0, 0.0).unwrap();
+        let screen = render(&s, t0, false);
+        assert!(line(&screen, "ATTITUDE").contains("converged"), "{screen}");
+        // Two tokens naming two ids: nobody is vouched for.
+        s.token(&format!("{PREFIX}/alive/abcdef"), true);
+        assert_eq!(s.daemon_id(), None);
+        let screen = render(&s, t0, false);
+        assert!(line(&screen, "ATTITUDE").contains("unverified"), "{screen}");
+        assert!(screen.contains("PUBLISHERS"), "{screen}");
+    }
+
+    #[test]
+    fn bad_payloads_are_counted_with_the_last_key_and_never_shown() {
+        let t0 = Instant::now();
+        let mut s = full_state(t0);
+        for (k, p) in [
+            ("status", &b"{}"[..]),
+            ("gyro_bias", b"\xff\xfe"),
+            ("status", b"not json"),
+        ] {
+            let e = s
+                .apply(&format!("{PREFIX}/{k}"), p, Source::Live, t0, 0.0)
+                .unwrap_err();
+            assert!(matches!(e, ApplyError::Bad { .. }), "{e}");
+        }
+        assert_eq!(s.bad_payloads, 3);
+        assert_eq!(s.last_bad_key.as_deref(), Some("umv/umv1/nav/status"));
+        let screen = render(&s, t0, false);
+        assert!(
+            line(&screen, "payloads").starts_with("payloads  bad 3 (last: status)"),
+            "{screen}"
+        );
+        assert!(line(&screen, "STATUS").contains("health ok"), "{screen}");
+        // A bad payload names no publisher: no second one is made up.
+        assert!(!screen.contains("PUBLISHERS"), "{screen}");
+    }
+
+    #[test]
+    fn a_restarted_daemon_is_one_publisher() {
+        let t0 = Instant::now();
+        let mut s = full_state(t0);
+        s.token(&format!("{PREFIX}/alive/{DAEMON}"), false);
+        s.token(&format!("{PREFIX}/alive/77aa"), true);
+        let mut a = attitude();
+        a.zid = Some("77aa".into());
+        let p = serde_json::to_vec(&a).unwrap();
+        let t1 = t0 + Duration::from_secs(2);
+        s.apply(&format!("{PREFIX}/attitude"), &p, Source::Live, t1, 0.0)
+            .unwrap();
+        assert_eq!(s.publisher_ids(t1), vec![Some("77aa")]);
+        let screen = render(&s, t1, false);
+        assert!(
+            line(&screen, "from").starts_with("from      77aa (token and data)"),
+            "{screen}"
+        );
+        // The old daemon's status went with its token.
+        assert!(s.status.is_none());
     }
 }

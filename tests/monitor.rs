@@ -1,6 +1,7 @@
 //! `attituded monitor` against the built daemon on pty sensors: the live screen on a
 //! pseudo-terminal (fields and numbers shown, q quits at once, the terminal mode restored),
-//! `--once` on a pipe, and `--once` with no daemon.
+//! `--once` on a pipe (the daemon's id from its data and its token), and `--once` with no
+//! daemon. The monitor facing forgeries is in `ownership`.
 
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Write};
@@ -263,6 +264,10 @@ fn once_prints_one_plain_snapshot_on_a_pipe() {
         text.contains(PREFIX) && text.contains("daemon: alive"),
         "{text}"
     );
+    // Who it hears: the daemon's id, in its data and in its token; nothing unverified.
+    let from = line(&text, "from").unwrap();
+    assert!(from.ends_with(" (token and data)"), "{from}");
+    assert!(!text.contains("unverified"), "{text}");
     // The latest values came from the daemon's queryable at once.
     for start in ["ATTITUDE", "GYRO BIAS", "STATUS"] {
         let l = line(&text, start).unwrap();

@@ -247,6 +247,8 @@ impl Rig {
     fn get(&self) -> Vec<(String, String)> {
         self.reader
             .get(format!("{PREFIX}/**"))
+            // Every reply, not one per key: the outsider's must not hide behind the daemon's.
+            .consolidation(zenoh::query::ConsolidationMode::None)
             .timeout(Duration::from_secs(5))
             .wait()
             .unwrap()
@@ -520,7 +522,8 @@ fn acl_router_lets_only_the_daemon_publish_on_its_prefix() {
     let from = line(&screen, "from");
     assert!(from.contains(&zid), "{from}");
     assert!(from.contains("token and data"), "{from}");
-    assert!(from.contains("bad payloads 0"), "{from}");
+    let payloads = line(&screen, "payloads");
+    assert!(payloads.contains("bad 0   foreign 0"), "{payloads}");
     assert!(!screen.contains("PUBLISHERS"), "{screen}");
 
     drop((forgery, outsider));
@@ -588,11 +591,15 @@ fn without_the_acl_an_outsiders_forgeries_get_through_and_the_monitor_flags_them
         }
     });
     let t0 = Instant::now();
+    // The second id (none) named beside the daemon's token's; the bad statuses and the
+    // forged attitudes counted, with the key of the last.
     let flagged = |s: &str| {
-        s.contains("2 PUBLISHERS")
-            && s.contains(&zid[..8])
-            && s.lines()
-                .any(|l| l.contains("bad payloads") && l.contains("status"))
+        s.contains(&format!("!! 2 PUBLISHERS: {} (token), no id", &zid[..12]))
+            && s.lines().any(|l| {
+                l.starts_with("payloads")
+                    && l.contains("(last: status)")
+                    && l.contains("(last: attitude, no id)")
+            })
     };
     let screen = loop {
         // Plain screens, one a second, each starting with the title line.

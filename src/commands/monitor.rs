@@ -1,6 +1,6 @@
 //! `attituded monitor`: a live terminal view of a running daemon, local or remote, like
 //! gpsd's cgps. The I/O shell around `attituded::monitor`: the zenoh session (a `get` on the
-//! prefix for the daemon's latest values, a subscriber, the liveliness token), the terminal
+//! prefix for the daemon's latest values, a subscriber, the liveliness tokens), the terminal
 //! (raw mode and cursor restored by a `Drop` guard on every exit path), the keys (q, Q,
 //! Ctrl-C), SIGINT/SIGTERM, and a redraw at 5 Hz. `--once` prints one snapshot instead.
 
@@ -37,11 +37,14 @@ enum Event {
         at: Instant,
         unix_s: f64,
     },
-    /// The liveliness subscriber: the token appeared (true) or went (false).
-    Alive(bool),
-    /// The start-up liveliness get: whether a token answered (used only until the
-    /// subscriber has said something).
-    AliveAtStart(bool),
+    /// The liveliness subscriber: a token under `{prefix}/alive` appeared (true) or went.
+    Token {
+        key: String,
+        present: bool,
+    },
+    /// The start-up liveliness get: the keys of the tokens that answered (used only for keys
+    /// the subscriber has not spoken of).
+    TokensAtStart(Vec<String>),
     /// The start-up `get` on the prefix has delivered all its replies.
     QueryDone,
     Key(u8),
@@ -118,7 +121,8 @@ async fn open(zc: zenoh::Config, prefix: &str, tx: mpsc::UnboundedSender<Event>)
     let zerr = |step: &'static str| move |e: zenoh::Error| anyhow!("monitor: zenoh: {step}: {e}");
     let session = zenoh::open(zc).await.map_err(zerr("open session"))?;
     let all = format!("{prefix}/**");
-    let alive_key = format!("{prefix}/alive");
+    // `{prefix}/alive` and `{prefix}/alive/<zid>`, the token that names the daemon's session.
+    let alive_key = format!("{prefix}/alive/**");
     let sample_tx = tx.clone();
     let sub = session
         .declare_subscriber(all.clone())
@@ -139,12 +143,20 @@ async fn open(zc: zenoh::Config, prefix: &str, tx: mpsc::UnboundedSender<Event>)
         .declare_subscriber(alive_key.clone())
         .history(true)
         .callback(move |s: zenoh::sample::Sample| {
-            let _ = alive_tx.send(Event::Alive(s.kind() == SampleKind::Put));
+            let _ = alive_tx.send(Event::Token {
+                key: s.key_expr().as_str().to_string(),
+                present: s.kind() == SampleKind::Put,
+            });
         })
         .await
         .map_err(zerr("liveliness subscriber"))?;
     // The daemon's queryable answers with its latest values: the screen fills at once.
-    let replies = session.get(all).await.map_err(zerr("get"))?;
+    // Every reply, not one per key: which publisher gave each is for the state to judge.
+    let replies = session
+        .get(all)
+        .consolidation(zenoh::query::ConsolidationMode::None)
+        .await
+        .map_err(zerr("get"))?;
     let query_tx = tx.clone();
     tokio::spawn(async move {
         while let Ok(reply) = replies.recv_async().await {
@@ -166,11 +178,13 @@ async fn open(zc: zenoh::Config, prefix: &str, tx: mpsc::UnboundedSender<Event>)
         .await
         .map_err(zerr("liveliness get"))?;
     tokio::spawn(async move {
-        let mut any = false;
+        let mut keys = Vec::new();
         while let Ok(reply) = tokens.recv_async().await {
-            any |= reply.result().is_ok();
+            if let Ok(s) = reply.result() {
+                keys.push(s.key_expr().as_str().to_string());
+            }
         }
-        let _ = tx.send(Event::AliveAtStart(any));
+        let _ = tx.send(Event::TokensAtStart(keys));
     });
     Ok(Watch {
         session,
@@ -179,8 +193,17 @@ async fn open(zc: zenoh::Config, prefix: &str, tx: mpsc::UnboundedSender<Event>)
     })
 }
 
+/// What the start-up queries have delivered so far.
+#[derive(Default)]
+struct StartUp {
+    /// All replies of the `get` on the prefix.
+    query_done: bool,
+    /// The liveliness get's tokens.
+    tokens_done: bool,
+}
+
 /// Applies one event to the state; returns the key byte for the caller to act on.
-fn apply(state: &mut MonitorState, ev: Event, query_done: &mut bool) -> Option<u8> {
+fn apply(state: &mut MonitorState, ev: Event, start: &mut StartUp) -> Option<u8> {
     match ev {
         Event::Sample {
             key,
@@ -189,14 +212,15 @@ fn apply(state: &mut MonitorState, ev: Event, query_done: &mut bool) -> Option<u
             at,
             unix_s,
         } => {
-            // A bad payload is counted and shown on the screen by the state itself.
+            // A bad or foreign payload is counted and shown on the screen by the state itself.
             let _ = state.apply(&key, &payload, source, at, unix_s);
         }
-        Event::Alive(a) => state.alive = Some(a),
-        Event::AliveAtStart(a) => {
-            state.alive.get_or_insert(a);
+        Event::Token { key, present } => state.token(&key, present),
+        Event::TokensAtStart(keys) => {
+            state.tokens_at_start(&keys);
+            start.tokens_done = true;
         }
-        Event::QueryDone => *query_done = true,
+        Event::QueryDone => start.query_done = true,
         Event::Key(k) => return Some(k),
     }
     None
@@ -206,8 +230,9 @@ fn colour_ok() -> bool {
     std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none()
 }
 
-/// `--once`: one snapshot when attitude and status are in (and the start-up query has
-/// answered or all four keys came), or at the timeout; an error if nothing came at all.
+/// `--once`: one snapshot when attitude and status are in, the start-up liveliness query has
+/// answered (so that the daemon's id is known) and the start-up query has too (or all four
+/// keys came), or at the timeout; an error if nothing came at all.
 async fn once(zc: zenoh::Config, mut state: MonitorState, timeout: Duration) -> Result<()> {
     let (tx, mut rx) = mpsc::unbounded_channel();
     let mut sigint = signal(SignalKind::interrupt()).context("monitor: SIGINT handler")?;
@@ -222,15 +247,15 @@ async fn once(zc: zenoh::Config, mut state: MonitorState, timeout: Duration) -> 
         _ = sigint.recv() => return Ok(()),
         _ = sigterm.recv() => return Ok(()),
     };
-    let mut query_done = false;
+    let mut start = StartUp::default();
     loop {
         let all_four = state.stats.iter().all(|s| s.last_at.is_some());
-        if state.complete() && (query_done || all_four) {
+        if state.complete() && start.tokens_done && (start.query_done || all_four) {
             break;
         }
         tokio::select! {
             ev = rx.recv() => match ev {
-                Some(ev) => { apply(&mut state, ev, &mut query_done); }
+                Some(ev) => { apply(&mut state, ev, &mut start); }
                 None => break,
             },
             _ = tokio::time::sleep_until(deadline) => break,
@@ -267,13 +292,13 @@ async fn live(zc: zenoh::Config, mut state: MonitorState) -> Result<()> {
     let mut watch = None;
     let mut tick = tokio::time::interval(REDRAW);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let mut query_done = false;
+    let mut start = StartUp::default();
     loop {
         tokio::select! {
             w = &mut opening, if watch.is_none() => watch = Some(w?),
             ev = rx.recv() => {
                 let Some(ev) = ev else { break };
-                if let Some(k) = apply(&mut state, ev, &mut query_done) {
+                if let Some(k) = apply(&mut state, ev, &mut start) {
                     // q, Q, Ctrl-C (a byte in raw mode), Ctrl-D.
                     if matches!(k, b'q' | b'Q' | 0x03 | 0x04) {
                         break;
