@@ -488,6 +488,20 @@ fn acl_router_lets_only_the_daemon_publish_on_its_prefix() {
             assert_eq!(v["zid"], json!(zid), "{who}: {} from another zid", g.key);
         }
         let keys = |suffix: &str| got.iter().filter(|g| g.key.ends_with(suffix)).count();
+        let bytes = |suffix: &str| {
+            let of: Vec<usize> = got
+                .iter()
+                .filter(|g| g.key.ends_with(suffix))
+                .map(|g| g.text.len())
+                .collect();
+            of.iter().sum::<usize>() / of.len().max(1)
+        };
+        eprintln!(
+            "ownership: mean payload bytes at the {who}: attitude {}, telemetry {}, status {}",
+            bytes("/attitude"),
+            bytes("/telemetry"),
+            bytes("/status")
+        );
         eprintln!(
             "ownership: the {who} got {} attitude, {} status, {} in all, none of the outsider's",
             keys("/attitude"),
