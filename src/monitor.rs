@@ -1,7 +1,9 @@
 //! The live view of `attituded monitor`: what the monitor has received from a daemon
 //! (`MonitorState`, fed one zenoh payload at a time by `apply`) and the screen drawn from it
 //! (`render`, a pure function of the state and the time, at most 80 columns × 24 lines).
-//! No I/O here: the zenoh session, the terminal and the keys are in the binary's
+//! It also judges who publishes: the `zid` each payload names against the id in the daemon's
+//! liveliness token `{prefix}/alive/<zid>`; a payload naming another id is counted, never shown,
+//! and two ids on the prefix are said loudly. No I/O here: the zenoh session, the terminal and the keys are in the binary's
 //! `commands/monitor.rs`.
 
 use std::fmt::Write as _;
@@ -240,6 +242,16 @@ pub struct MonitorState {
 /// its token is seen to go): long enough to see a forger between two 1 Hz statuses, short
 /// enough that a restarted daemon's old id leaves.
 pub const PUBLISHER_WINDOW: Duration = Duration::from_secs(10);
+/// At most this many publisher ids, gone ids and token keys are remembered (the least recent
+/// go first): a forger sending a new id each time must not grow the monitor without bound.
+pub const MAX_IDS: usize = 32;
+
+/// Keeps the last `MAX_IDS` of a list kept in the order things were last seen.
+fn cap<T>(v: &mut Vec<T>) {
+    if v.len() > MAX_IDS {
+        v.drain(..v.len() - MAX_IDS);
+    }
+}
 
 impl MonitorState {
     pub fn new(prefix: &str, via: &str) -> Self {
@@ -332,12 +344,22 @@ impl MonitorState {
                 p.last_key.push_str(key);
                 p.last_at = p.last_at.max(at);
             }
-            None => self.publishers.push(Publisher {
-                zid: zid.clone(),
-                count: 1,
-                last_key: key.to_string(),
-                last_at: at,
-            }),
+            None => {
+                if self.publishers.len() >= MAX_IDS {
+                    // The least recently heard goes.
+                    if let Some(i) =
+                        (0..self.publishers.len()).min_by_key(|&i| self.publishers[i].last_at)
+                    {
+                        self.publishers.remove(i);
+                    }
+                }
+                self.publishers.push(Publisher {
+                    zid: zid.clone(),
+                    count: 1,
+                    last_key: key.to_string(),
+                    last_at: at,
+                });
+            }
         }
     }
 
@@ -356,6 +378,7 @@ impl MonitorState {
     pub fn token(&mut self, key: &str, present: bool) {
         if !self.heard_tokens.iter().any(|k| k == key) {
             self.heard_tokens.push(key.to_string());
+            cap(&mut self.heard_tokens);
         }
         self.set_token(key, present);
     }
@@ -392,6 +415,7 @@ impl MonitorState {
             self.token_ids.push(id.to_string());
         } else {
             self.gone_ids.push(id.to_string());
+            cap(&mut self.gone_ids);
         }
         // Once the daemon's id is known, what another id published is not shown.
         if let Some(daemon) = self.daemon_id().map(str::to_string) {
@@ -1239,6 +1263,25 @@ mod tests {
         assert!(line(&screen, "STATUS").contains("health ok"), "{screen}");
         // A bad payload names no publisher: no second one is made up.
         assert!(!screen.contains("PUBLISHERS"), "{screen}");
+    }
+
+    #[test]
+    fn a_new_id_in_every_payload_does_not_grow_the_state() {
+        let t0 = Instant::now();
+        let mut s = full_state(t0);
+        let key = format!("{PREFIX}/attitude");
+        for i in 0..1000u64 {
+            let mut a = attitude();
+            a.zid = Some(format!("{i:x}"));
+            let p = serde_json::to_vec(&a).unwrap();
+            let at = t0 + Duration::from_millis(i);
+            assert!(s.apply(&key, &p, Source::Live, at, 0.0).is_err());
+            s.token(&format!("{PREFIX}/alive/{i:x}"), false);
+        }
+        assert_eq!(s.foreign, 1000);
+        assert!(s.publishers.len() <= MAX_IDS && s.gone_ids.len() <= MAX_IDS);
+        assert!(s.publishers.iter().any(|p| p.zid.as_deref() == Some("3e7")));
+        assert_eq!(s.daemon_id(), Some(DAEMON));
     }
 
     #[test]
