@@ -179,6 +179,9 @@ impl Rig {
         // The daemon as the README deploys it: [zenoh] names the file and nothing else.
         let sensors = Sensors::new();
         let mut cfg = config_for(&sensors, 0);
+        // The IMU stays open until it is fed, however late the "ports open" status reaches the
+        // reader on a loaded machine (a silent IMU is reopened, and an open flushes the port).
+        cfg.imu.silence_timeout_s = 60.0;
         cfg.zenoh = ZenohSection {
             config_file: Some(daemon_file),
             ..ZenohSection::default()
@@ -508,7 +511,12 @@ fn acl_router_lets_only_the_daemon_publish_on_its_prefix() {
             keys("/status"),
             got.len()
         );
-        assert!(keys("/attitude") >= 100 && keys("/status") >= 3, "{who}");
+        assert!(
+            keys("/attitude") >= 100 && keys("/status") >= 3,
+            "{who}: {} attitude, {} status",
+            keys("/attitude"),
+            keys("/status")
+        );
     }
 
     // A get reaches the daemon's queryable alone, a liveliness query the daemon's tokens alone.
