@@ -91,10 +91,15 @@ pub fn run(args: &MonitorArgs) -> Result<()> {
         zc.insert_json5("listen/endpoints", "[]")
             .map_err(|e| anyhow!("monitor: zenoh config listen/endpoints: {e}"))?;
     }
+    // The mode the session gets: a --zenoh-config file's unless --mode changes it.
+    let mode_name = zc
+        .get_json("mode")
+        .map(|m| m.trim_matches('"').to_string())
+        .unwrap_or_else(|_| mode.as_str().to_string());
     let via = match (args.connect.is_empty(), &args.zenoh_config) {
-        (false, _) => format!("{} ({})", args.connect.join(","), mode.as_str()),
-        (true, Some(f)) => format!("{} ({})", f.display(), mode.as_str()),
-        (true, None) => format!("scouting ({})", mode.as_str()),
+        (false, _) => format!("{} ({mode_name})", args.connect.join(",")),
+        (true, Some(f)) => format!("{} ({mode_name})", f.display()),
+        (true, None) => format!("scouting ({mode_name})"),
     };
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
