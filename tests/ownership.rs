@@ -10,7 +10,7 @@
 //! never shown as converged.
 
 use std::io::Read;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -135,8 +135,6 @@ struct Rig {
     at_router: Recorder,
     _sensors: Sensors,
     daemon: Daemon,
-    /// The committed reader file, password and endpoint replaced.
-    reader_file: PathBuf,
     reader: zenoh::Session,
     at_reader: Recorder,
     /// The daemon's zenoh id, from its status.
@@ -167,6 +165,7 @@ impl Rig {
             port,
             &daemon_file,
         );
+        // The committed reader file, password and endpoint replaced (the monitor's too).
         let reader_file = dir.path().join("boat-reader.json5");
         shipped_client_file(
             READER_FILE,
@@ -232,7 +231,6 @@ impl Rig {
             at_router,
             _sensors: sensors,
             daemon,
-            reader_file,
             reader,
             at_reader,
             daemon_zid,
@@ -285,8 +283,9 @@ impl Rig {
 
     fn monitor(&self) -> Command {
         let mut c = Command::new(env!("CARGO_BIN_EXE_attituded"));
-        c.args(["monitor", "--zenoh-config"])
-            .arg(&self.reader_file)
+        // Run where the file is, so that the title shows its name and the mode in full.
+        c.args(["monitor", "--zenoh-config", "boat-reader.json5"])
+            .current_dir(self.dir.path())
             .env_remove("RUST_LOG")
             .env("NO_COLOR", "1")
             .stdin(Stdio::null());
@@ -541,6 +540,10 @@ fn acl_router_lets_only_the_daemon_publish_on_its_prefix() {
     // The monitor, a reader too: the daemon's id from its data and its token, nothing bad.
     let screen = once(&rig);
     println!("{screen}");
+    assert!(
+        screen.starts_with("attituded monitor  umv/umv1/nav  via boat-reader.json5 (client)"),
+        "{screen}"
+    );
     let from = line(&screen, "from");
     assert!(from.contains(&zid), "{from}");
     assert!(from.contains("token and data"), "{from}");
