@@ -152,11 +152,21 @@ impl FilterThread {
                             publish(
                                 pubs,
                                 Which::Attitude,
-                                &AttitudeMsg::new(&e, chunk.utc_s, st),
+                                &AttitudeMsg {
+                                    zid: pubs.zid(),
+                                    ..AttitudeMsg::new(&e, chunk.utc_s, st)
+                                },
                             );
                         }
                         if bias.due(t, slack) {
-                            publish(pubs, Which::GyroBias, &GyroBiasMsg::new(&e, chunk.utc_s));
+                            publish(
+                                pubs,
+                                Which::GyroBias,
+                                &GyroBiasMsg {
+                                    zid: pubs.zid(),
+                                    ..GyroBiasMsg::new(&e, chunk.utc_s)
+                                },
+                            );
                         }
                         if telem.due(t, slack) {
                             // This frame just arrived, so the IMU is up; the compass is up when a
@@ -167,7 +177,10 @@ impl FilterThread {
                             publish(
                                 pubs,
                                 Which::Telemetry,
-                                &TelemetryMsg::new(&e, chunk.utc_s, st, true, compass_ok),
+                                &TelemetryMsg {
+                                    zid: pubs.zid(),
+                                    ..TelemetryMsg::new(&e, chunk.utc_s, st, true, compass_ok)
+                                },
                             );
                         }
                         due_status |= status.due(t, slack);
@@ -383,6 +396,7 @@ impl FilterThread {
                 .as_ref()
                 .map(|r| r.status())
                 .unwrap_or_default(),
+            zid: self.outbox.zid(),
         };
         c.imu_frames_at_status = kvh.frames;
         c.headings_at_status = cs.sentences;

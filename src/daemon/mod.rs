@@ -8,7 +8,7 @@
 //! - `filter_thread`: pipeline, decimation in IMU time, status;
 //! - `outbox`: the filter thread's non-blocking hand-over to the publishing thread, and the
 //!   answering thread for late joiners' queries;
-//! - `publish`: zenoh session, publishers, liveliness token, queryable;
+//! - `publish`: zenoh session, publishers, liveliness tokens, queryable;
 //! - `messages`: the JSON payloads (the contract of SPEC §4);
 //! - `state_file`: the warm-start state file (load at start, atomic writes off the filter
 //!   thread);
@@ -114,7 +114,7 @@ pub async fn run(
     let thread = FilterThread {
         cfg: cfg.clone(),
         queue: queue.clone(),
-        outbox: outbox.clone(),
+        outbox: outbox.with_zid(&z.zid),
         imu_health: imu_health.clone(),
         compass_health: compass_health.clone(),
         epoch,
@@ -191,6 +191,7 @@ pub async fn run(
         return Err(DaemonError::Thread("publish or answers: panicked".into()));
     }
     drop(z.token);
+    drop(z.id_token);
     if let Err(e) = z.session.close().await {
         tracing::warn!("zenoh close: {e}");
     }

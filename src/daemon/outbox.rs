@@ -80,6 +80,8 @@ impl Latest {
 /// The filter thread's end: pushes, never blocks.
 #[derive(Clone)]
 pub struct Outbox {
+    /// The zenoh session's id, put into every message (`zid`); None until the session is open.
+    zid: Option<String>,
     queue: Arc<DropOldestQueue<Outgoing>>,
     asked: Sender<Query>,
     counts: Arc<Counts>,
@@ -92,11 +94,25 @@ impl Outbox {
     pub fn new() -> (Self, Questions) {
         let (asked, questions) = std::sync::mpsc::channel();
         let outbox = Self {
+            zid: None,
             queue: Arc::new(DropOldestQueue::new(OUTBOX_CAPACITY)),
             asked,
             counts: Arc::default(),
         };
         (outbox, Questions(questions))
+    }
+
+    /// This outbox, naming the open session in the messages it is given.
+    pub fn with_zid(&self, zid: &str) -> Self {
+        Self {
+            zid: Some(zid.to_string()),
+            ..self.clone()
+        }
+    }
+
+    /// The `zid` field of a message.
+    pub fn zid(&self) -> Option<String> {
+        self.zid.clone()
     }
 
     /// Hands an encoded message over (drops the oldest waiting one when full).

@@ -1,6 +1,6 @@
-//! The zenoh side (SPEC §4): one session, publishers declared once, the liveliness token,
-//! and a queryable on the prefix whose queries the answering thread (`outbox`) answers with
-//! the latest values.
+//! The zenoh side (SPEC §4): one session, publishers declared once, the liveliness tokens
+//! (`{prefix}/alive`, and `{prefix}/alive/<zid>` naming the session), and a queryable on the
+//! prefix whose queries the answering thread (`outbox`) answers with the latest values.
 
 use std::sync::{Arc, Mutex};
 
@@ -179,10 +179,14 @@ pub enum Which {
 pub struct ZenohSide {
     pub session: Session,
     pub publishers: Publishers,
+    /// The session's zenoh id, put into every message (`zid`).
+    pub zid: String,
     /// The latest payload of each key, written by the publishing thread, read by the
     /// answering thread.
     pub latest: Arc<Mutex<Latest>>,
     pub token: LivelinessToken,
+    /// `{prefix}/alive/<zid>`: says which session holds the token (a token carries no id).
+    pub id_token: LivelinessToken,
     pub queryable: Queryable<()>,
     pub keys: Keys,
 }
@@ -253,6 +257,12 @@ pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError
         .declare_token(alive_key)
         .await
         .map_err(session_err("declare liveliness token"))?;
+    let zid = session.zid().to_string();
+    let id_token = session
+        .liveliness()
+        .declare_token(key_expr(&format!("{}/{zid}", keys.alive))?)
+        .await
+        .map_err(session_err("declare liveliness token with the id"))?;
     // The callback only queues the query: answering (which may block on the querier's link)
     // happens on the answering thread.
     let asked = outbox.clone();
@@ -269,8 +279,10 @@ pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError
             status,
             telemetry,
         },
+        zid,
         latest: Arc::default(),
         token,
+        id_token,
         queryable,
         keys,
     })
