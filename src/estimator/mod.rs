@@ -629,6 +629,12 @@ impl Estimator {
         let Some((roll, pitch)) = self.init.push(gyro, accel, dt) else {
             return;
         };
+        if pitch.abs() > self.cfg.max_pitch_deg.to_radians() {
+            // The pitch guard would restart a filter started here on its next frame: wait for
+            // a tilt it can hold, from a new window.
+            self.init.reset();
+            return;
+        }
         let Some((heading, heading_t)) = self.last_heading else {
             return;
         };
@@ -839,6 +845,41 @@ mod tests {
             }
         }
         assert!(est.stats().reinitializations >= 1, "{:?}", est.stats());
+    }
+
+    #[test]
+    fn a_tilt_beyond_the_pitch_guard_does_not_start_the_filter() {
+        // Regression (found by the `pipeline` fuzz target): the start-up took any tilt, so a
+        // filter started at 85 deg pitch, published that estimate, and was restarted by the
+        // pitch guard on its next frame, once every start-up window.
+        let mut est = Estimator::new(EstimatorConfig::default());
+        let accel_at = |pitch_rad: f64| {
+            let a = gravity_specific_force(&Trig::new(0.0, pitch_rad), 9.80665) / 9.80665;
+            [a.x as f32, a.y as f32, a.z as f32]
+        };
+        let steep = 85f64.to_radians();
+        run(&mut est, 10_000, |k| {
+            frame(k, [0.0; 3], accel_at(steep), STATUS_ALL_VALID)
+        });
+        assert!(est.estimate().is_none());
+        assert_eq!(est.stats().reinitializations, 0, "{:?}", est.stats());
+        // Back to level at 60 deg/s, the gyro agreeing: the filter starts, level.
+        let rate = 60f64.to_radians();
+        for k in 10_000..16_000u64 {
+            let pitch = (steep - rate * (k - 10_000) as f64 * 0.001).max(0.0);
+            let gyro = if pitch > 0.0 { -rate as f32 } else { 0.0 };
+            let f = frame(k, [0.0, gyro, 0.0], accel_at(pitch), STATUS_ALL_VALID);
+            est.on_imu(&f, k as f64 * 0.001);
+            if k % 100 == 0 {
+                est.on_heading(45.0);
+            }
+            if let Some(e) = est.estimate() {
+                assert!(e.pitch_deg.abs() <= 80.0, "{e:?}");
+            }
+        }
+        let e = est.estimate().expect("started once level");
+        assert!(e.pitch_deg.abs() < 1.0, "{e:?}");
+        assert_eq!(est.stats().reinitializations, 0);
     }
 
     #[test]
