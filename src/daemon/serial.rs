@@ -2,6 +2,12 @@
 //! read on arrival (monotonic and UTC) and queue it for the filter thread. A port that fails
 //! to open, errors, returns EOF or goes silent is reported, marked lost, and reopened every
 //! `reopen_interval_s` (gpsd reopens every 2 s) without touching the filter.
+//!
+//! A silence timeout is measured on the monotonic clock, which runs on while the process is
+//! stopped (SIGSTOP, a loaded host, swap): on resuming, the timer and the bytes queued in the
+//! kernel are both ready, and the timer may be seen first. So a timeout is only a silence when
+//! the port has nothing for one more short read (`RECHECK`); otherwise the port was talking
+//! all along and a reopen would only throw away the backlog and the seconds after it.
 
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -37,6 +43,8 @@ pub enum Input {
 
 /// Largest single read.
 const READ_BUF: usize = 4096;
+/// After a silence timeout, how long one more read may take before the port counts as silent.
+const RECHECK: Duration = Duration::from_millis(100);
 
 pub fn unix_now_s() -> f64 {
     SystemTime::now()
@@ -107,10 +115,17 @@ pub async fn port_task(
         tracing::info!("{name} {path}: open at {} baud", cfg.baud);
         health.set_open();
         let why = loop {
-            let read = tokio::select! {
+            let mut read = tokio::select! {
                 _ = shutdown.changed() => return,
                 r = tokio::time::timeout(silence, stream.read(&mut buf)) => r,
             };
+            if read.is_err() {
+                // Silent, or this process was stopped while the bytes queued up.
+                read = tokio::select! {
+                    _ = shutdown.changed() => return,
+                    r = tokio::time::timeout(RECHECK, stream.read(&mut buf)) => r,
+                };
+            }
             match read {
                 Ok(Ok(0)) => break "end of file".to_string(),
                 Ok(Ok(n)) => {
