@@ -314,6 +314,10 @@ pub struct FaultArgs {
     /// (AXIS 0-2; e.g. 100,1,0,1e38).
     #[arg(long, value_parser = parse_spike)]
     pub gyro_spike: Option<attituded::sim::GyroSpike>,
+    /// The reader stopped (a host stall): START,LENGTH in s; each port's buffer (20,672 bytes,
+    /// a pty's) keeps what fits and loses the rest, and the reader resumes on the backlog.
+    #[arg(long, value_parser = parse_pair_f64)]
+    pub host_stall: Option<(f64, f64)>,
 }
 
 fn parse_spike(s: &str) -> Result<attituded::sim::GyroSpike, String> {

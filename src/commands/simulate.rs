@@ -51,6 +51,9 @@ pub fn config_from_args(a: &SimulateArgs) -> Result<SimConfig> {
     if f.gyro_spike.is_some() {
         faults.gyro_spike = f.gyro_spike;
     }
+    if let Some((start, length)) = f.host_stall {
+        faults.host_stall = Some(attituded::sim::HostStall::new(start, length));
+    }
     Ok(cfg)
 }
 

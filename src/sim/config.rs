@@ -26,6 +26,9 @@ pub struct Faults {
     /// Absurd gyro readings in frames that are otherwise perfect (valid CRC, sequence and
     /// status): a fault of the link or the sensor the estimator must not take for motion.
     pub gyro_spike: Option<GyroSpike>,
+    /// The reader of both ports stopped for a while (a host stall): the port buffers fill and
+    /// lose what does not fit, and the reader resumes on a backlog (see `sim::stall`).
+    pub host_stall: Option<super::stall::HostStall>,
 }
 
 /// `frames` frames from `start_s` on report `rate_rps` on gyro axis `axis` (0-2).
@@ -533,6 +536,14 @@ impl SimConfig {
                 self.wave_following
             ));
         }
+        if let Some(st) = self.faults.host_stall {
+            if !(st.start_s.is_finite() && st.length_s.is_finite() && st.length_s >= 0.0) {
+                return Err(format!(
+                    "host_stall = ({}, {}): want a finite start and a length >= 0",
+                    st.start_s, st.length_s
+                ));
+            }
+        }
         if self.imu_baud == 0 {
             return Err("imu_baud = 0: must be > 0".into());
         }
@@ -591,6 +602,10 @@ mod tests {
         );
         bad(|c| c.turn_radius_m = Some(-3.0), "turn_radius_m");
         bad(|c| c.compass_noise_deg = f64::INFINITY, "compass_noise_deg");
+        bad(
+            |c| c.faults.host_stall = Some(super::super::stall::HostStall::new(10.0, -1.0)),
+            "host_stall",
+        );
         // 40 deg/s RMS at 8 s would roll ±50° RMS.
         bad(
             |c| {

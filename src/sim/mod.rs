@@ -6,6 +6,7 @@
 //! - `sensors`: FOG/MEMS gyro, accelerometer and compass models;
 //! - `bias`: the gyro bias's wander (bias instability);
 //! - `scenario`: the time-ordered stream of port chunks and truth rows;
+//! - `stall`: a host stall between the ports and their reader (full buffers, a backlog);
 //! - `stats`: achieved motion statistics next to the seed's Table 1;
 //! - `rng`: the deterministic random number generator.
 
@@ -15,7 +16,9 @@ pub mod motion;
 pub mod rng;
 pub mod scenario;
 pub mod sensors;
+pub mod stall;
 pub mod stats;
 
 pub use config::{CompassSentence, Faults, GyroClass, GyroSpike, Sea, SeaState, SimConfig};
 pub use scenario::{Chunk, Port, SimEvent, Simulator, TruthRow};
+pub use stall::HostStall;

@@ -76,6 +76,8 @@ pub struct Simulator {
     next_garbage_s: f64,
     tx_s: f64,
     pending: Option<SimEvent>,
+    /// The reads a stalled reader makes (`Faults::host_stall`).
+    stall: Option<super::stall::StallStage>,
 }
 
 /// Offset of compass sampling instants from the IMU's, so the two are not phase-locked.
@@ -163,6 +165,7 @@ impl Simulator {
             .faults
             .garbage_every_s
             .map_or(f64::INFINITY, |p| FAULT_FREE_S + p);
+        let stall = cfg.faults.host_stall.map(super::stall::StallStage::new);
         Self {
             lever_arm: cfg.lever_arm(),
             cfg,
@@ -181,6 +184,7 @@ impl Simulator {
             next_garbage_s,
             tx_s,
             pending: None,
+            stall,
         }
     }
 
@@ -336,6 +340,32 @@ impl Iterator for Simulator {
     type Item = SimEvent;
 
     fn next(&mut self) -> Option<SimEvent> {
+        if self.stall.is_none() {
+            return self.next_event();
+        }
+        loop {
+            if let Some(e) = self.stall.as_mut().and_then(|s| s.pop()) {
+                return Some(e);
+            }
+            let ev = self.next_event();
+            let end = ev.is_none();
+            let stage = self.stall.as_mut()?;
+            stage.push(ev);
+            if end {
+                return stage.pop();
+            }
+        }
+    }
+}
+
+impl Simulator {
+    /// IMU and compass bytes lost to full port buffers in a host stall.
+    pub fn stall_lost_bytes(&self) -> [u64; 2] {
+        self.stall.as_ref().map_or([0; 2], |s| s.lost_bytes)
+    }
+
+    /// The next event as the ports carry it (before any host stall).
+    fn next_event(&mut self) -> Option<SimEvent> {
         if let Some(e) = self.pending.take() {
             return Some(e);
         }
