@@ -7,8 +7,9 @@ use crate::protocol::compass::{CompassCorrection, CompassError, CompassReader};
 use crate::protocol::kvh::{FrameError, ImuFormat, ImuFrame, KvhFramer};
 
 /// A read holding more than this much IMU time of frames was a backlog behind a reader stall
-/// (USB-serial adapters batch up to 16 ms; a stall leaves a full buffer): its host time is not
-/// used to detect sensor outages, s.
+/// (USB-serial adapters batch up to 16 ms; a stall leaves a full buffer): its frames' stamps
+/// still bound their instants from above, but cannot show that the stream is live again, which
+/// is what settles IMU time after a stall (see `estimator::clock`), s.
 pub const BACKLOG_S: f64 = 0.05;
 
 /// Headings held for their IMU frame at most (a silent IMU must not grow the queue).
@@ -51,9 +52,8 @@ impl Pipeline {
     ///
     /// A read that returns several frames was a backlog: a frame followed by m more frames in
     /// the same read was received at least m / rate before the read returned (the unit makes
-    /// frames no faster than its rate). Each frame is stamped so, and a read of more than
-    /// `BACKLOG_S` of frames is not trusted for outage detection, which keeps a reader stall
-    /// from looking like an outage to the sequence-counter clock.
+    /// frames no faster than its rate). Each frame is stamped so, never earlier than it was
+    /// sampled, and a read of more than `BACKLOG_S` of frames is not trusted to be live.
     pub fn imu_bytes(&mut self, bytes: &[u8], arrival_s: f64, mut on: impl FnMut(Event<'_>)) {
         let frames = &mut self.frames;
         frames.clear();
@@ -91,25 +91,36 @@ impl Pipeline {
     /// Compass port bytes that arrived at `arrival_s` (host monotonic seconds). Each heading is
     /// tied to the IMU time at which it arrived (SPEC §5): it is applied just after the last IMU
     /// frame stamped before it, so an IMU read that is still queued behind the compass line does
-    /// not move it, whatever the interleaving of the two ports' reads.
+    /// not move it, whatever the interleaving of the two ports' reads. A read holding several
+    /// headings was queued behind a stalled reader: only its last one is recent, the others'
+    /// times are unknown (a 5 s stall leaves 50 of them, spanning a turn), and they are dropped
+    /// (`compass_untimed`).
     pub fn compass_bytes(&mut self, bytes: &[u8], arrival_s: f64, mut on: impl FnMut(Event<'_>)) {
-        let (est, pending, last) = (
-            &mut self.estimator,
-            &mut self.pending_headings,
-            self.last_imu_stamp_s,
-        );
+        let mut latest = None;
+        let mut older = 0u64;
         self.compass.push(bytes, |r| match r {
-            // The IMU is already past this line's arrival: this is its frame.
-            Ok(h) if arrival_s < last && pending.is_empty() => est.on_heading(h.true_deg),
             Ok(h) => {
-                if pending.len() >= MAX_PENDING_HEADINGS {
-                    if let Some((_, old)) = pending.pop_front() {
-                        est.on_heading(old);
-                    }
-                }
-                pending.push_back((arrival_s, h.true_deg));
+                older += u64::from(latest.is_some());
+                latest = Some(h.true_deg);
             }
             Err(e) => on(Event::CompassError(e)),
         });
+        for _ in 0..older {
+            self.estimator.on_untimed_heading();
+        }
+        let Some(heading) = latest else {
+            return;
+        };
+        if arrival_s < self.last_imu_stamp_s && self.pending_headings.is_empty() {
+            // The IMU is already past this line's arrival: this is its frame.
+            self.estimator.on_heading(heading);
+            return;
+        }
+        if self.pending_headings.len() >= MAX_PENDING_HEADINGS {
+            if let Some((_, old)) = self.pending_headings.pop_front() {
+                self.estimator.on_heading(old);
+            }
+        }
+        self.pending_headings.push_back((arrival_s, heading));
     }
 }

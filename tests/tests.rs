@@ -13,6 +13,8 @@
 //! - `seas`: seas beyond the report's (rough beam sea at 100-1000 Hz) without a re-initialisation;
 //! - `warm_start`: the state file across a `kill -9` and restart; corrupt and
 //!   other-installation files give a counted cold start;
+//! - `stall`: the daemon stopped (SIGSTOP) for seconds while the sensors overflow their
+//!   buffers: IMU time, the frames lost and the attitude afterwards;
 //! - `sweep`: the sea-state sweep harness on its short grid.
 
 mod accuracy;
@@ -27,5 +29,6 @@ mod notify;
 mod record;
 mod report;
 mod seas;
+mod stall;
 mod sweep;
 mod warm_start;

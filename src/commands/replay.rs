@@ -93,12 +93,15 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
         println!("{cut}");
     }
     println!(
-        "imu: {} crc errors, {} garbage bytes, {} non-finite, {} sequence gaps ({} frames lost)",
+        "imu: {} crc errors, {} garbage bytes, {} non-finite, {} sequence gaps ({} frames lost; \
+         {} longer than the counter's period, {} with IMU time unresolved)",
         run.kvh.crc_errors,
         run.kvh.garbage_bytes,
         run.kvh.non_finite,
         run.estimator.seq_gaps,
-        run.estimator.frames_lost
+        run.estimator.frames_lost,
+        run.estimator.wrap_gaps,
+        run.estimator.time_unresolved
     );
     println!(
         "compass: {} headings, {} checksum errors, {} bad headings, {} other sentences, {} malformed",
@@ -109,11 +112,14 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
         run.compass.malformed
     );
     println!(
-        "filter: {} accel updates ({} rejected), {} compass updates ({} rejected), {} re-initialisations",
+        "filter: {} accel updates ({} rejected), {} compass updates ({} rejected, {} untimed), \
+         {} long IMU gaps coasted, {} re-initialisations",
         run.estimator.accel_updates,
         run.estimator.accel_rejected,
         run.estimator.compass_updates,
         run.estimator.compass_rejected,
+        run.estimator.compass_untimed,
+        run.estimator.long_gaps,
         run.estimator.reinitializations
     );
     if let Some(e) = run.estimates.last() {

@@ -349,6 +349,8 @@ impl FilterThread {
                 bad_input: kvh.garbage_bytes,
                 seq_gaps: stats.seq_gaps,
                 frames_lost: stats.frames_lost,
+                wrap_gaps: stats.wrap_gaps,
+                time_unresolved: stats.time_unresolved,
                 non_finite: kvh.non_finite,
                 ..sensor(&self.imu_health, c.last_imu_mono)
             },
@@ -379,6 +381,8 @@ impl FilterThread {
                 compass_contradictions: stats.compass_contradictions,
                 gyro_invalid_frames: stats.gyro_invalid_frames,
                 accel_invalid_frames: stats.accel_invalid_frames,
+                long_gaps: stats.long_gaps,
+                compass_untimed: stats.compass_untimed,
             },
             queue: QueueStatus {
                 capacity: self.queue.capacity(),

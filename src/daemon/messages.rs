@@ -87,6 +87,14 @@ pub struct SensorStatus {
     /// IMU only: host seconds spent undecodable since the start.
     #[serde(default)]
     pub undecodable_s: f64,
+    /// IMU only: gaps longer than the sequence counter's period (whole wraps), found from the
+    /// host clock after a stall or an outage; their frames are in `frames_lost`.
+    #[serde(default)]
+    pub wrap_gaps: u64,
+    /// IMU only: times the host clock and the counter could not settle IMU time after a stall
+    /// (it may be off by up to a counter period): attitude σ widened, status `degraded`.
+    #[serde(default)]
+    pub time_unresolved: u64,
 }
 
 /// Filter counters in `{prefix}/status`.
@@ -119,6 +127,14 @@ pub struct FilterStatusMsg {
     pub compass_contradictions: u64,
     pub gyro_invalid_frames: u64,
     pub accel_invalid_frames: u64,
+    /// IMU gaps coasted over (longer than 0.1 s): attitude σ widened, status `degraded` until
+    /// the accelerometer and compass bring it back.
+    #[serde(default)]
+    pub long_gaps: u64,
+    /// Headings not used because their time was unknown (a backlog of several in one read,
+    /// or IMU time unsettled after a stall).
+    #[serde(default)]
+    pub compass_untimed: u64,
 }
 
 /// Queue counters in `{prefix}/status`.

@@ -45,6 +45,24 @@ const OUTAGE_S: f64 = 0.01;
 /// Angular rate assumed unknown during an outage for the attitude σ it adds (the seed's peak
 /// roll rate, 60 deg/s), rad/s.
 const OUTAGE_RATE_RPS: f64 = 1.05;
+/// An IMU gap longer than this is coasted over (`Ekf::coast`): the tilt held, the yaw moved
+/// at the mean yaw rate before it, the attitude σ widened for what is unknown, and the status
+/// `degraded` until the accelerometer and compass bring σ back. Shorter gaps are integrated
+/// with the sample after them, s.
+const LONG_GAP_S: f64 = 0.1;
+/// Largest σ a long gap adds to roll and pitch: the hull stays within its wave motion, and
+/// the accelerometer brings the tilt back from anywhere in it, rad (30°).
+const GAP_TILT_STD_MAX_RAD: f64 = 0.52;
+/// Yaw rate assumed unknown on top of the rate at the gap's edge (a turn starting or ending
+/// inside the gap, the waves' yaw), rad/s (5 deg/s).
+const GAP_YAW_RATE_RPS: f64 = 0.087;
+/// Time constant of the yaw-rate mean a long gap is coasted with, s.
+const YAW_RATE_TAU_S: f64 = 1.0;
+/// After a long gap the status is `degraded` for at least this long, and until every
+/// attitude σ is back within this factor of its value before the gap (or `GAP_RECOVERED_DEG`).
+const GAP_SUSPECT_S: f64 = 1.0;
+const GAP_RECOVERED_FACTOR: f64 = 2.0;
+const GAP_RECOVERED_DEG: f64 = 0.5;
 /// A heading older than this (IMU time) is not used to start the filter, s.
 const INIT_HEADING_MAX_AGE_S: f64 = 1.0;
 /// Consecutive compass rejections after which the next heading is forced in (a filter that
@@ -88,6 +106,17 @@ pub struct EstimatorStats {
     /// Times the accelerometer's one-second tilt innovation mean contradicted roll or pitch
     /// (see `consistency`). Status `degraded` for a second each.
     pub accel_contradictions: u64,
+    /// IMU gaps longer than the counter's period, found from the host clock (see `clock`).
+    pub wrap_gaps: u64,
+    /// Times the host clock and the counter did not settle the IMU time after a stall: it may
+    /// be off by up to a counter period; the attitude σ was widened for it and the status is
+    /// `degraded` until the aiding sensors bring it back.
+    pub time_unresolved: u64,
+    /// Long IMU gaps coasted over (`LONG_GAP_S`): σ widened, status `degraded` until back.
+    pub long_gaps: u64,
+    /// Headings not used because their time was not known: the older ones of a read holding
+    /// several (a backlog), and those that came while IMU time was unsettled.
+    pub compass_untimed: u64,
     pub reinitializations: u64,
     /// Re-initialisations because the filter's state or covariance stopped being a valid
     /// one (non-finite, or a variance ≤ 0): never expected; each is a defect to report.
@@ -157,6 +186,12 @@ pub struct Estimator {
     earth_body: Vector3<f64>,
     earth_countdown: u32,
     course_rate: LowPass,
+    /// Mean Euler yaw rate (bias-corrected), for coasting over a long gap, rad/s.
+    yaw_rate: LowPass,
+    /// IMU time may lack whole wraps (the clock's episode is open).
+    unsettled: bool,
+    /// Recovering from a long gap: since (IMU s) and the σ (rad) each axis must be back to.
+    recovery: Option<(f64, Vector3<f64>)>,
     /// The accelerometer's effective noise, learnt from the innovations.
     accel_noise: AccelNoise,
     last_heading: Option<(f64, f64)>,
@@ -210,6 +245,9 @@ impl Estimator {
             earth_body: Vector3::zeros(),
             earth_countdown: 0,
             course_rate: LowPass::default(),
+            yaw_rate: LowPass::default(),
+            unsettled: false,
+            recovery: None,
             accel_noise: AccelNoise::new(
                 accel_noise_floor(&cfg),
                 cfg.noise.accel_noise_std_mps2,
@@ -245,6 +283,8 @@ impl Estimator {
             seq_gaps: self.clock.gaps,
             frames_lost: self.clock.lost_frames,
             duplicate_frames: self.clock.duplicates,
+            wrap_gaps: self.clock.wrap_gaps,
+            time_unresolved: self.clock.unresolved,
             ..self.stats
         }
     }
@@ -301,7 +341,9 @@ impl Estimator {
         let step = self.clock.on_frame(frame.seq, arrival_s, trust_host)?;
         self.stats.imu_frames += 1;
         self.imu_time_s = step.imu_time_s;
-        let dt = step.ticks.max(1) as f64 / self.cfg.imu_rate_hz;
+        self.unsettled = step.unsettled;
+        let period = 1.0 / self.cfg.imu_rate_hz;
+        let dt = step.ticks.max(1) as f64 * period;
 
         // Units, mounting; an invalid gyro axis holds its last value, never the bad one.
         let raw_g = Vector3::new(
@@ -399,6 +441,38 @@ impl Estimator {
             return Some(self.imu_time_s);
         };
 
+        // A long gap is coasted over, and the sample after it integrated over its own period.
+        let gap = dt - period;
+        let long = gap > LONG_GAP_S || step.unresolved;
+        let dt = if long {
+            let wrap_s = if step.unresolved { 128.0 * period } else { 0.0 };
+            let (d_att, var) = gap_motion(
+                self.yaw_rate.value(),
+                &ekf.euler_rates(&gyro),
+                gap.max(0.0),
+                wrap_s,
+            );
+            let before = ekf.attitude_std();
+            ekf.coast(&d_att, &var, gap);
+            if let Some(p) = self.probation.as_mut() {
+                p.shadow.coast(&d_att, &var, gap);
+            }
+            self.stats.long_gaps += u64::from(gap > LONG_GAP_S);
+            let mut limit =
+                before.map(|s| (GAP_RECOVERED_FACTOR * s).max(GAP_RECOVERED_DEG.to_radians()));
+            // A gap while still recovering from one (the counter's part of a long gap, then
+            // the wraps the host clock found) keeps the σ from before the first.
+            if let Some((_, earlier)) = self.recovery {
+                limit = limit.inf(&earlier);
+            }
+            self.recovery = Some((self.imu_time_s, limit));
+            // The means of the innovations before the gap say nothing of the state after it.
+            self.tilt_mean = [InnovationMean::default(); 2];
+            self.heading_mean = InnovationMean::default();
+            period
+        } else {
+            dt
+        };
         ekf.predict(&gyro, dt);
         if let Some(p) = self.probation.as_mut() {
             p.shadow.predict(&gyro, dt);
@@ -413,9 +487,11 @@ impl Estimator {
                 p.shadow.inflate_attitude(var);
             }
         }
-        if dt > OUTAGE_S {
+        if dt > OUTAGE_S || long {
             self.prev_rate = None;
         }
+        let euler = ekf.euler_rates(&gyro);
+        self.yaw_rate.update(euler.z, dt, YAW_RATE_TAU_S);
 
         let rate = ekf.corrected_rate(&gyro);
         let mut known = Vector3::zeros();
@@ -425,15 +501,17 @@ impl Estimator {
         }
         self.prev_rate = Some(rate);
         if let Some(v) = self.cfg.speed_mps {
-            let yaw_rate = ekf.euler_rates(&gyro).z;
-            let course_rate = self.course_rate.update(yaw_rate, dt, COURSE_RATE_TAU_S);
+            let course_rate = self.course_rate.update(euler.z, dt, COURSE_RATE_TAU_S);
             known += turn_accel(v, course_rate, ekf.trig());
         }
         let y = accel - known;
         let g = self.cfg.gravity_mps2;
         // The innovation before the update: it teaches the noise and checks the tilt.
+        // While IMU time is unsettled or the attitude is coming back from a gap, the
+        // innovations are the state's error, not the sensor's: neither learnt nor judged.
+        let judge = !self.unsettled && self.recovery.is_none();
         let nu = accel_ok.then(|| y - crate::filter::model::gravity_specific_force(ekf.trig(), g));
-        if let Some(nu) = &nu {
+        if let Some(nu) = nu.as_ref().filter(|_| judge) {
             self.accel_noise.push(nu, dt);
         }
         let var = self.cfg.noise.accel_variance_from(
@@ -445,7 +523,7 @@ impl Estimator {
         for d in &mut self.doubt {
             *d *= fade;
         }
-        if let Some(nu) = nu {
+        if let Some(nu) = nu.filter(|_| judge) {
             // Does the accelerometer, on average over the last second, contradict the tilt?
             let std = ekf.attitude_std();
             let mut contradiction = 0.0f64;
@@ -495,6 +573,12 @@ impl Estimator {
             let Some(ekf) = self.ekf.as_ref() else {
                 return Some(self.imu_time_s);
             };
+            if let Some((since, limit)) = self.recovery {
+                let std = ekf.attitude_std();
+                if self.imu_time_s - since >= GAP_SUSPECT_S && (0..3).all(|i| std[i] <= limit[i]) {
+                    self.recovery = None;
+                }
+            }
             let max_std = ekf.bias_std().amax().to_degrees();
             self.convergence.update(max_std);
             self.memory.offer(self.imu_time_s, || belief_of(ekf));
@@ -505,6 +589,11 @@ impl Estimator {
     /// Feeds one compass heading (true, deg) that arrived while the IMU was at the latest frame.
     pub fn on_heading(&mut self, true_heading_deg: f64) {
         if !true_heading_deg.is_finite() {
+            return;
+        }
+        if self.unsettled && self.ekf.is_some() {
+            // Which IMU frame it belongs to is not known until IMU time is settled.
+            self.stats.compass_untimed += 1;
             return;
         }
         let heading = true_heading_deg.to_radians();
@@ -523,11 +612,16 @@ impl Estimator {
                 self.last_contradiction_s = self.imu_time_s;
             }
         }
-        // Does the compass, on average over the last second, contradict the yaw?
+        // Does the compass, on average over the last second, contradict the yaw? (Not while
+        // the yaw is coming back from a gap.)
         let dt = (self.imu_time_s - self.last_heading_t).clamp(0.0, consistency::MEAN_TAU_S);
         self.last_heading_t = self.imu_time_s;
         let std = ekf.attitude_std().z;
-        if let Some(by) = self.heading_mean.push(v, dt, n.compass_variance(), std) {
+        let judged = self.recovery.is_none();
+        if let Some(by) = judged
+            .then(|| self.heading_mean.push(v, dt, n.compass_variance(), std))
+            .flatten()
+        {
             let since = self.imu_time_s - self.last_gyro_anomaly_s;
             contradicted(ekf, &mut self.doubt, by, since);
             self.stats.compass_contradictions += 1;
@@ -571,6 +665,12 @@ impl Estimator {
         }
     }
 
+    /// A heading whose time is not known (an older one of a read holding several): counted,
+    /// not used.
+    pub fn on_untimed_heading(&mut self) {
+        self.stats.compass_untimed += 1;
+    }
+
     /// The estimate at the latest frame (None while initializing).
     pub fn estimate(&self) -> Option<Estimate> {
         let ekf = self.ekf.as_ref()?;
@@ -603,7 +703,9 @@ impl Estimator {
                 || t - self.last_gyro_invalid_s < SUSPECT_S
                 || t - self.last_contradiction_s < SUSPECT_S
                 || t < self.step_suspect_until_s
-                || self.compass_reject_run >= 2);
+                || self.compass_reject_run >= 2
+                || self.unsettled
+                || self.recovery.is_some());
         status::status(self.ekf.is_some(), self.convergence.converged(), degraded)
     }
 
@@ -745,6 +847,34 @@ fn accel_noise_floor(cfg: &EstimatorConfig) -> f64 {
     } else {
         cfg.noise.accel_noise_std_mps2
     }
+}
+
+/// What a gap of `gap_s` is coasted with: the attitude change (the yaw at the mean yaw rate
+/// before it, the tilt held) and the variance of what is not known. The yaw may have turned
+/// at another rate (`GAP_YAW_RATE_RPS` more than the edge's), the tilt anywhere in the waves
+/// (`OUTAGE_RATE_RPS` over the gap, at most `GAP_TILT_STD_MAX_RAD`). `unaccounted_s` is time
+/// the IMU clock may be off by (a counter period when the host clock did not settle it): each
+/// axis may be off by its rate at the gap's edge over that time, and more.
+fn gap_motion(
+    yaw_rate: f64,
+    euler_rates: &Vector3<f64>,
+    gap_s: f64,
+    unaccounted_s: f64,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let yaw_rate = if yaw_rate.is_finite() { yaw_rate } else { 0.0 };
+    let d_att = Vector3::new(0.0, 0.0, yaw_rate * gap_s);
+    let tilt = (OUTAGE_RATE_RPS * gap_s).min(GAP_TILT_STD_MAX_RAD);
+    let yaw = ((yaw_rate.abs() + GAP_YAW_RATE_RPS) * gap_s).min(std::f64::consts::PI);
+    let var = Vector3::new(tilt * tilt, tilt * tilt, yaw * yaw)
+        + euler_rates.map(|r| {
+            let r = if r.is_finite() {
+                r.abs()
+            } else {
+                OUTAGE_RATE_RPS
+            };
+            ((r + GAP_YAW_RATE_RPS) * unaccounted_s).powi(2)
+        });
+    (d_att, var)
 }
 
 /// The filter's bias and σ in deg/s.
@@ -940,6 +1070,66 @@ mod tests {
         for (b, t) in e.bias_dps.iter().zip(truth) {
             assert!((b - f64::from(t).to_degrees()).abs() < 0.05, "{e:?}");
         }
+    }
+
+    #[test]
+    fn a_stall_the_host_clock_cannot_settle_widens_sigma_and_is_degraded_until_back() {
+        let mut est = Estimator::new(EstimatorConfig::default());
+        let level = |k| frame(k, [0.0; 3], level_accel_g(), STATUS_ALL_VALID);
+        // Turning at 10 deg/s on level ground, a heading every 100 frames.
+        let rate = 10f64.to_radians();
+        let turning = |k| {
+            frame(
+                k,
+                [0.0, 0.0, rate as f32],
+                level_accel_g(),
+                STATUS_ALL_VALID,
+            )
+        };
+        let heading = |k: u64| (45.0 + 10.0 * k as f64 * 0.001).rem_euclid(360.0);
+        run(&mut est, 30_000, level);
+        for k in 30_000..40_000u64 {
+            est.on_imu(&turning(k), k as f64 * 0.001);
+            if k % 100 == 0 {
+                est.on_heading(heading(k));
+            }
+        }
+        assert_ne!(est.status(), FilterStatus::Degraded);
+        let before = est.estimate().expect("running").std_deg;
+        // The host stalls 5 s and loses 4,431 frames; afterwards every read is a backlog (never
+        // live): IMU time is unsettled until the clock's timeout settles it on a best guess.
+        let mut settled_at = None;
+        for k in 44_431..52_000u64 {
+            let unsettled_before = est.clock.unsettled();
+            est.on_imu_stamped(&turning(k), k as f64 * 0.001, false);
+            if k % 100 == 0 {
+                est.on_heading(heading(k));
+            }
+            if unsettled_before && !est.clock.unsettled() && settled_at.is_none() {
+                settled_at = Some(k);
+                let e = est.estimate().expect("running");
+                assert_eq!(e.status, FilterStatus::Degraded);
+                // Widened by at least the yaw rate over a counter period (1.3°).
+                assert!(e.std_deg[2] > before[2].hypot(1.2), "{e:?} vs σ {before:?}");
+            } else if est.clock.unsettled() {
+                assert_eq!(est.status(), FilterStatus::Degraded, "frame {k}");
+            }
+        }
+        assert!(settled_at.is_some());
+        let s = est.stats();
+        assert_eq!(s.time_unresolved, 1, "{s:?}");
+        assert!(s.compass_untimed > 40, "{s:?}");
+        // Live again: the compass and accelerometer bring it back.
+        for k in 52_000..60_000u64 {
+            est.on_imu(&turning(k), k as f64 * 0.001);
+            if k % 100 == 0 {
+                est.on_heading(heading(k));
+            }
+        }
+        let e = est.estimate().expect("running");
+        assert_ne!(e.status, FilterStatus::Degraded, "{e:?}");
+        let yaw_err = (e.yaw_deg - heading(59_999) + 540.0).rem_euclid(360.0) - 180.0;
+        assert!(yaw_err.abs() < 3.0 * e.std_deg[2], "{yaw_err} vs {e:?}");
     }
 
     #[test]

@@ -205,6 +205,25 @@ impl Ekf {
         }
     }
 
+    /// Carries the filter over `dt_s` without gyro samples (an IMU gap): the attitude moves by
+    /// `d_att_rad`, what is assumed of the motion, and each attitude variance grows by
+    /// `var_rad2`, what is not known of it; the bias's random walk over the gap is added. The
+    /// linearised step of `predict` is not taken: over seconds it would integrate one sample's
+    /// rate (a wave's roll rate) into the attitude, and its Jacobian would be meaningless.
+    /// Adding to the diagonal keeps P positive semi-definite.
+    pub fn coast(&mut self, d_att_rad: &Vector3<f64>, var_rad2: &Vector3<f64>, dt_s: f64) {
+        self.att += d_att_rad;
+        self.att.z = model::wrap_pi(self.att.z);
+        let q_b = self.bias_psd * dt_s.max(0.0);
+        for i in 0..3 {
+            self.p_aa[(i, i)] += var_rad2[i].max(0.0);
+            self.p_bb[(i, i)] += q_b;
+        }
+        self.hold_floors();
+        self.trig = Trig::new(self.att.x, self.att.y);
+        self.trig_steps = 0;
+    }
+
     /// Adds `var_rad2` to the variance of attitude axis `axis` (0 roll, 1 pitch, 2 yaw): an
     /// angle a measurement contradicts.
     pub fn inflate_attitude_axis(&mut self, axis: usize, var_rad2: f64) {
@@ -597,6 +616,35 @@ mod tests {
         let e = model::euler_rate_matrix(&t);
         assert!((euler_mul(&e, &m) - e * m).amax() < 1e-14);
         assert!((euler_gram(&e) - e * e.transpose()).amax() < 1e-14);
+    }
+
+    #[test]
+    fn coast_moves_the_attitude_and_only_widens_p() {
+        let noise = NoiseParams::default();
+        let mut ekf = Ekf::new(Vector3::new(0.1, -0.05, 3.1), Vector3::zeros(), &noise);
+        for _ in 0..1000 {
+            ekf.predict(&Vector3::new(0.2, -0.1, 0.05), 0.001);
+        }
+        let (p0, att0) = (ekf.covariance(), ekf.attitude());
+        ekf.coast(
+            &Vector3::new(0.0, 0.0, 0.2),
+            &Vector3::new(0.01, 0.01, 0.04),
+            5.0,
+        );
+        let att = ekf.attitude();
+        assert!((att.x - att0.x).abs() < 1e-15 && (att.y - att0.y).abs() < 1e-15);
+        // Yaw wrapped past π.
+        assert!((model::wrap_pi(att.z - att0.z) - 0.2).abs() < 1e-12 && att.z < 0.0);
+        let d = ekf.covariance() - p0;
+        for i in 0..6 {
+            for k in 0..6 {
+                if i != k {
+                    assert_eq!(d[(i, k)], 0.0);
+                }
+            }
+        }
+        assert!((d[(2, 2)] - 0.04).abs() < 1e-15 && d[(3, 3)] > 0.0);
+        assert!(ekf.is_healthy());
     }
 
     #[test]
