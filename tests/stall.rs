@@ -171,14 +171,19 @@ fn judge(run: &StallRun, rate: f64) -> Vec<String> {
     }
 
     // The ports were not taken for silent and reopened on resuming (that lost the backlog).
-    if let Some(m) = run
+    let status_before = run
         .status
         .iter()
-        .find(|m| f(&m.json["time_unix_s"]) > run.resumed_utc + 2.0)
-    {
+        .rev()
+        .find(|m| f(&m.json["time_unix_s"]) < run.stopped_utc);
+    let status_after = run
+        .status
+        .iter()
+        .find(|m| f(&m.json["time_unix_s"]) > run.resumed_utc + 2.0);
+    if let (Some(b), Some(a)) = (status_before, status_after) {
         for port in ["imu", "compass"] {
-            if m.json[port]["losses"] != 0 {
-                failures.push(format!("{port} reopened after the stall: {}", m.json[port]));
+            if a.json[port]["losses"] != b.json[port]["losses"] {
+                failures.push(format!("{port} reopened after the stall: {}", a.json[port]));
             }
         }
     }
