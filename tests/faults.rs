@@ -135,19 +135,9 @@ fn absurd_gyro_frames_never_leave_a_trusted_wrong_attitude() {
                             let run = attituded::replay::run(&capture, pipeline, 100.0);
                             let acc = attituded::replay::accuracy(&run.estimates, &capture.truth);
                             let mut trusted_wrong = Vec::new();
-                            let mut ti = 0;
-                            for e in run.estimates.iter().filter(|e| e.imu_time_s >= 74.9) {
-                                while ti + 1 < capture.truth.len()
-                                    && capture.truth[ti + 1].t_s <= e.imu_time_s + 1e-6
-                                {
-                                    ti += 1;
-                                }
-                                let t = &capture.truth[ti];
-                                let err = [
-                                    e.roll_deg - t.roll_deg,
-                                    e.pitch_deg - t.pitch_deg,
-                                    (e.yaw_deg - t.yaw_deg + 540.0).rem_euclid(360.0) - 180.0,
-                                ];
+                            for (e, err) in
+                                crate::common::errors_from(&run.estimates, &capture.truth, 74.9)
+                            {
                                 let within = (0..3).all(|i| err[i].abs() <= 3.0 * e.std_deg[i]);
                                 if !within && e.status != FilterStatus::Degraded {
                                     trusted_wrong.push((e.imu_time_s, err, e.std_deg, e.status));

@@ -408,19 +408,9 @@ fn stalls_of_one_to_ten_seconds_at_100_hz_and_1_khz_straight_and_turning() {
                             let mut wrong = Vec::new();
                             let mut not_back = Vec::new();
                             let mut worst = [0.0f64; 3];
-                            let mut ti = 0;
-                            for e in run.estimates.iter().filter(|e| e.imu_time_s >= at) {
-                                while ti + 1 < capture.truth.len()
-                                    && capture.truth[ti + 1].t_s <= e.imu_time_s + 1e-6
-                                {
-                                    ti += 1;
-                                }
-                                let t = &capture.truth[ti];
-                                let err = [
-                                    e.roll_deg - t.roll_deg,
-                                    e.pitch_deg - t.pitch_deg,
-                                    (e.yaw_deg - t.yaw_deg + 540.0).rem_euclid(360.0) - 180.0,
-                                ];
+                            for (e, err) in
+                                crate::common::errors_from(&run.estimates, &capture.truth, at)
+                            {
                                 for i in 0..3 {
                                     worst[i] = worst[i].max(err[i].abs());
                                 }
