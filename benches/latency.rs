@@ -26,8 +26,8 @@
 //! Targets (issue): p99 ≤ 1 ms, CPU ≤ 10 %, RSS ≤ 50 MB; aim p99 ≤ 300 µs, CPU ≤ 5 %, RSS ≤ 30 MB.
 
 use std::collections::HashMap;
-use std::io::{Read, Write};
-use std::net::{TcpListener, TcpStream};
+use std::io::Write;
+use std::net::TcpStream;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::AtomicBool;
@@ -39,6 +39,11 @@ use anyhow::{Context, Result, anyhow, bail};
 use attituded::feeder;
 use attituded::pty::Pty;
 use attituded::sim::{Chunk, Port, SimConfig, SimEvent, Simulator};
+
+mod common;
+use common::{
+    clk_tck, cpu_ticks, daemon_log, fail_if_exited, free_port, holds_open, status_kb, write_config,
+};
 
 /// Frames before the measured window (start-up window of ~2 s plus settling).
 const WARMUP_S: f64 = 5.0;
@@ -58,30 +63,6 @@ struct Arrival {
     /// The daemon's host stamp of the read that brought the frame (its `time_unix_s`).
     time_unix_s: f64,
     status: String,
-}
-
-/// utime + stime of a process, clock ticks (/proc/<pid>/stat fields 14 and 15).
-fn cpu_ticks(pid: u32) -> Result<u64> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat"))?;
-    // The command name (field 2) is in parentheses and may hold spaces: split after it.
-    let rest = &stat[stat.rfind(')').ok_or_else(|| anyhow!("bad /proc stat"))? + 2..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    // rest starts at field 3, so field 14 is f[11] and field 15 is f[12].
-    Ok(f[11].parse::<u64>()? + f[12].parse::<u64>()?)
-}
-
-/// A `VmXXX:` line of /proc/<pid>/status, kB.
-fn status_kb(pid: u32, key: &str) -> Result<u64> {
-    let s = std::fs::read_to_string(format!("/proc/{pid}/status"))?;
-    let line = s
-        .lines()
-        .find(|l| l.starts_with(key))
-        .ok_or_else(|| anyhow!("{key} not in /proc/{pid}/status"))?;
-    Ok(line
-        .split_whitespace()
-        .nth(1)
-        .ok_or_else(|| anyhow!("bad {key} line"))?
-        .parse()?)
 }
 
 /// utime+stime of every process but `skip`, by pid.
@@ -150,81 +131,11 @@ fn ctxt_switches(pid: u32) -> u64 {
     n
 }
 
-fn clk_tck() -> f64 {
-    // SAFETY: sysconf has no preconditions.
-    (unsafe { libc::sysconf(libc::_SC_CLK_TCK) }) as f64
-}
-
-fn free_port() -> Result<u16> {
-    let l = TcpListener::bind("127.0.0.1:0")?;
-    Ok(l.local_addr()?.port())
-}
-
-/// True once the process holds every path open (its /proc/<pid>/fd links point at them).
-fn holds_open(pid: u32, paths: &[&Path]) -> bool {
-    let Ok(dir) = std::fs::read_dir(format!("/proc/{pid}/fd")) else {
-        return false;
-    };
-    let open: Vec<PathBuf> = dir
-        .flatten()
-        .filter_map(|e| std::fs::read_link(e.path()).ok())
-        .collect();
-    paths.iter().all(|p| open.iter().any(|o| o == p))
-}
-
-fn write_config(dir: &Path, imu: &Path, compass: &Path, port: u16) -> Result<PathBuf> {
-    let manifest = env!("CARGO_MANIFEST_DIR");
-    let base = std::fs::read_to_string(format!("{manifest}/config/attituded.toml"))
-        .context("reading config/attituded.toml")?;
-    let mut t: toml::Table = base.parse().context("parsing config/attituded.toml")?;
-    t.insert("log_level".into(), "warn".into());
-    let sect = |t: &mut toml::Table, name: &str| -> Result<toml::Table> {
-        t.remove(name)
-            .and_then(|v| v.as_table().cloned())
-            .ok_or_else(|| anyhow!("config has no [{name}]"))
-    };
-    let mut imu_t = sect(&mut t, "imu")?;
-    imu_t.insert("port".into(), imu.display().to_string().into());
-    t.insert("imu".into(), imu_t.into());
-    let mut compass_t = sect(&mut t, "compass")?;
-    compass_t.insert("port".into(), compass.display().to_string().into());
-    t.insert("compass".into(), compass_t.into());
-    let mut z = sect(&mut t, "zenoh")?;
-    z.insert(
-        "listen".into(),
-        toml::Value::Array(vec![format!("tcp/127.0.0.1:{port}").into()]),
-    );
-    z.insert("connect".into(), toml::Value::Array(vec![]));
-    z.insert("multicast_scouting".into(), false.into());
-    t.insert("zenoh".into(), z.into());
-    let mut p = sect(&mut t, "publish")?;
-    p.insert("attitude_rate_hz".into(), IMU_RATE_HZ.into());
-    t.insert("publish".into(), p.into());
-    let path = dir.join("attituded.toml");
-    std::fs::write(&path, toml::to_string(&t)?)?;
-    Ok(path)
-}
-
 /// Nearest-rank percentile of sorted values.
 fn pct(sorted: &[u64], p: f64) -> u64 {
     let n = sorted.len();
     let rank = ((p / 100.0) * n as f64).ceil() as usize;
     sorted[rank.clamp(1, n) - 1]
-}
-
-fn daemon_log(path: &Path) -> String {
-    let mut s = String::new();
-    if let Ok(mut f) = std::fs::File::open(path) {
-        let _ = f.read_to_string(&mut s);
-    }
-    s
-}
-
-fn fail_if_exited(child: &mut Child, log: &Path) -> Result<()> {
-    if let Some(st) = child.try_wait()? {
-        bail!("daemon exited early ({st}); its log:\n{}", daemon_log(log));
-    }
-    Ok(())
 }
 
 fn main() -> Result<()> {
@@ -271,7 +182,13 @@ fn main() -> Result<()> {
     let compass = Arc::new(Pty::open().context("opening compass pty")?);
     let dir = tempfile::tempdir()?;
     let zport = free_port()?;
-    let cfg_path = write_config(dir.path(), imu.path(), compass.path(), zport)?;
+    let cfg_path = write_config(
+        dir.path(),
+        imu.path(),
+        compass.path(),
+        zport,
+        Some(IMU_RATE_HZ),
+    )?;
     let log_path = dir.path().join("daemon.log");
 
     eprintln!(
