@@ -684,7 +684,7 @@ impl Estimator {
             imu_time_s: self.imu_time_s,
             roll_deg: att.x,
             pitch_deg: att.y,
-            yaw_deg: att.z.rem_euclid(360.0),
+            yaw_deg: crate::filter::model::wrap_360_deg(att.z),
             rate_dps: rate.into(),
             std_deg: std.into(),
             bias_dps: bias.into(),

@@ -157,6 +157,14 @@ pub fn rotation_body_from_level(roll_rad: f64, pitch_rad: f64, yaw_rad: f64) -> 
     )
 }
 
+/// Wraps degrees into [0, 360): `rem_euclid` alone gives exactly 360.0 for a tiny negative
+/// input (−1e-15 rounds up), which a heading field must never read.
+#[inline]
+pub fn wrap_360_deg(deg: f64) -> f64 {
+    let w = deg.rem_euclid(360.0);
+    if w >= 360.0 { 0.0 } else { w }
+}
+
 /// Wraps an angle to (−π, π].
 #[inline]
 pub fn wrap_pi(a: f64) -> f64 {
@@ -267,6 +275,22 @@ mod tests {
         assert!((t.sin_pitch - exact.sin_pitch).abs() < 1e-12);
         assert!((t.cos_pitch - exact.cos_pitch).abs() < 1e-12);
         assert!(!t.advance(0.02, 0.0));
+    }
+
+    #[test]
+    fn wrap_360_never_reads_360() {
+        assert_eq!((-1e-15f64).rem_euclid(360.0), 360.0, "the case this guards");
+        for (input, want) in [
+            (-1e-15, 0.0),
+            (-0.0, 0.0),
+            (360.0, 0.0),
+            (-90.0, 270.0),
+            (725.0, 5.0),
+        ] {
+            let got = wrap_360_deg(input);
+            assert!((0.0..360.0).contains(&got), "{input} -> {got}");
+            assert!((got - want).abs() < 1e-9, "{input} -> {got}, want {want}");
+        }
     }
 
     #[test]
