@@ -42,7 +42,8 @@ use attituded::sim::{Chunk, Port, SimConfig, SimEvent, Simulator};
 
 mod common;
 use common::{
-    clk_tck, cpu_ticks, daemon_log, fail_if_exited, free_port, holds_open, status_kb, write_config,
+    clk_tck, cpu_ticks, daemon_binary, daemon_log, fail_if_exited, free_port, holds_open,
+    seconds_from_env, status_kb, write_config,
 };
 
 /// Frames before the measured window (start-up window of ~2 s plus settling).
@@ -140,25 +141,8 @@ fn pct(sorted: &[u64], p: f64) -> u64 {
 
 fn main() -> Result<()> {
     // `cargo bench` passes `--bench` (and maybe a filter); nothing to parse.
-    let window_s: f64 = match std::env::var("LATENCY_SECONDS") {
-        Ok(v) => v
-            .parse()
-            .with_context(|| format!("LATENCY_SECONDS={v:?} is not a number"))?,
-        Err(_) => 60.0,
-    };
-    if window_s.is_nan() || window_s <= 0.0 {
-        bail!("LATENCY_SECONDS must be > 0");
-    }
-    let daemon = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/target/release/attituded"
-    ));
-    if !daemon.is_file() {
-        bail!(
-            "daemon binary {} is missing: run `cargo build --release` first",
-            daemon.display()
-        );
-    }
+    let window_s = seconds_from_env("LATENCY_SECONDS", 60.0)?;
+    let daemon = daemon_binary()?;
 
     // Byte streams, generated up front so the feeder only writes.
     let sim = Simulator::new(SimConfig {

@@ -18,10 +18,8 @@
 //!     cargo build --release
 //!     SOAK_SECONDS=900 cargo bench --bench soak
 
-use std::io::{Read, Write};
-use std::net::{TcpListener, TcpStream};
-use std::os::fd::AsRawFd;
-use std::path::PathBuf;
+use std::io::Write;
+use std::net::TcpStream;
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -35,8 +33,13 @@ use attituded::pty::Pty;
 use attituded::sim::{Port, SimConfig, SimEvent, Simulator};
 
 mod common;
+#[path = "../tests/stalling_proxy.rs"]
+mod stalling_proxy;
+use stalling_proxy::stalling_proxy;
+
 use common::{
-    clk_tck, cpu_ticks, daemon_log, fail_if_exited, free_port, holds_open, status_kb, write_config,
+    clk_tck, cpu_ticks, daemon_binary, daemon_log, fail_if_exited, free_port, holds_open,
+    seconds_from_env, status_kb, write_config,
 };
 
 const PREFIX: &str = "umv/umv1/nav";
@@ -74,64 +77,6 @@ fn open(zc: zenoh::Config) -> Result<zenoh::Session> {
     zenoh::Wait::wait(zenoh::open(zc)).map_err(|e| anyhow!("zenoh open: {e}"))
 }
 
-/// A TCP proxy on `listen` to `upstream` (as in tests/peers.rs) that stops reading what the
-/// daemon sends once `stall` is set, with a small receive buffer so the daemon backs up fast.
-/// Counts connections in `conns`.
-fn stalling_proxy(listen: u16, upstream: u16, stall: Arc<AtomicBool>, conns: Arc<AtomicU64>) {
-    let l = TcpListener::bind(("127.0.0.1", listen)).expect("proxy bind");
-    std::thread::spawn(move || {
-        for client in l.incoming() {
-            let Ok(client) = client else { return };
-            let Ok(server) = TcpStream::connect(("127.0.0.1", upstream)) else {
-                return;
-            };
-            conns.fetch_add(1, Ordering::Relaxed);
-            let small: libc::c_int = 4096;
-            // SAFETY: a valid socket and a c_int option of the right size.
-            unsafe {
-                libc::setsockopt(
-                    server.as_raw_fd(),
-                    libc::SOL_SOCKET,
-                    libc::SO_RCVBUF,
-                    (&small as *const libc::c_int).cast(),
-                    std::mem::size_of::<libc::c_int>() as libc::socklen_t,
-                );
-            }
-            let (Ok(mut c_r), Ok(mut s_w)) = (client.try_clone(), server.try_clone()) else {
-                return;
-            };
-            std::thread::spawn(move || {
-                let mut buf = [0u8; 16384];
-                while let Ok(n) = c_r.read(&mut buf) {
-                    if n == 0 || s_w.write_all(&buf[..n]).is_err() {
-                        break;
-                    }
-                }
-            });
-            let (mut s_r, mut c_w) = (server, client);
-            let stall = stall.clone();
-            std::thread::spawn(move || {
-                let mut buf = [0u8; 1024];
-                loop {
-                    if stall.load(Ordering::Relaxed) {
-                        // Holds the socket open and never reads again.
-                        std::thread::sleep(Duration::from_secs(3600));
-                        continue;
-                    }
-                    match s_r.read(&mut buf) {
-                        Ok(0) | Err(_) => break,
-                        Ok(n) => {
-                            if c_w.write_all(&buf[..n]).is_err() {
-                                break;
-                            }
-                        }
-                    }
-                }
-            });
-        }
-    });
-}
-
 /// One 10 s sample.
 struct Sample {
     t_s: f64,
@@ -163,25 +108,8 @@ fn field(st: &Option<Value>, path: &str) -> u64 {
 }
 
 fn main() -> Result<()> {
-    let soak_s: f64 = match std::env::var("SOAK_SECONDS") {
-        Ok(v) => v
-            .parse()
-            .with_context(|| format!("SOAK_SECONDS={v:?} is not a number"))?,
-        Err(_) => 3600.0,
-    };
-    if soak_s.is_nan() || soak_s <= 0.0 {
-        bail!("SOAK_SECONDS must be > 0");
-    }
-    let daemon = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/target/release/attituded"
-    ));
-    if !daemon.is_file() {
-        bail!(
-            "{} is missing: run `cargo build --release`",
-            daemon.display()
-        );
-    }
+    let soak_s = seconds_from_env("SOAK_SECONDS", 3600.0)?;
+    let daemon = daemon_binary()?;
     let imu = Arc::new(Pty::open().context("opening IMU pty")?);
     let compass = Arc::new(Pty::open().context("opening compass pty")?);
     let dir = tempfile::tempdir()?;
@@ -306,8 +234,7 @@ fn main() -> Result<()> {
     // 3. The stalled subscriber behind the proxy.
     let proxy_port = free_port()?;
     let stall = Arc::new(AtomicBool::new(false));
-    let proxy_conns = Arc::new(AtomicU64::new(0));
-    stalling_proxy(proxy_port, zport, stall.clone(), proxy_conns.clone());
+    let proxy_conns = stalling_proxy(proxy_port, zport, stall.clone());
     let stalled = open(peer_config("client", proxy_port)?)?;
     let stalled_got = Arc::new(AtomicU64::new(0));
     let _stalled_sub =

@@ -1,9 +1,6 @@
 //! Peers that misbehave on the bus: a querier whose link stops reading must not stall the
 //! filter thread or any other subscriber.
 
-use std::io::{Read, Write};
-use std::net::{TcpListener, TcpStream};
-use std::os::fd::AsRawFd;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -13,63 +10,9 @@ use attituded::sim::SimConfig;
 use crate::fixture::{
     Daemon, Sensors, Subscriber, config_for, feed_in_background, free_port, simulate,
 };
+use crate::stalling_proxy::stalling_proxy;
 
 const PREFIX: &str = "umv/umv1/nav";
-
-/// A TCP proxy on `listen` to `upstream`. Both directions are copied until `stall` is set;
-/// then the proxy stops reading what the upstream (the daemon) sends, as a congested shore
-/// link would, while still passing what the client sends.
-fn stalling_proxy(listen: u16, upstream: u16, stall: Arc<AtomicBool>) {
-    let l = TcpListener::bind(("127.0.0.1", listen)).unwrap();
-    std::thread::spawn(move || {
-        for client in l.incoming() {
-            let Ok(client) = client else { return };
-            let Ok(server) = TcpStream::connect(("127.0.0.1", upstream)) else {
-                return;
-            };
-            // A small receive buffer so that a stalled reader backs the daemon up quickly.
-            let small: libc::c_int = 4096;
-            // SAFETY: a valid socket and a c_int option of the right size.
-            unsafe {
-                libc::setsockopt(
-                    server.as_raw_fd(),
-                    libc::SOL_SOCKET,
-                    libc::SO_RCVBUF,
-                    (&small as *const libc::c_int).cast(),
-                    std::mem::size_of::<libc::c_int>() as libc::socklen_t,
-                );
-            }
-            let (mut c_r, mut s_w) = (client.try_clone().unwrap(), server.try_clone().unwrap());
-            std::thread::spawn(move || {
-                let mut buf = [0u8; 16384];
-                while let Ok(n) = c_r.read(&mut buf) {
-                    if n == 0 || s_w.write_all(&buf[..n]).is_err() {
-                        break;
-                    }
-                }
-            });
-            let (mut s_r, mut c_w) = (server, client);
-            let stall = stall.clone();
-            std::thread::spawn(move || {
-                let mut buf = [0u8; 1024];
-                loop {
-                    if stall.load(Ordering::Relaxed) {
-                        // Holds the socket open and never reads again.
-                        std::thread::sleep(Duration::from_secs(3600));
-                    }
-                    match s_r.read(&mut buf) {
-                        Ok(0) | Err(_) => break,
-                        Ok(n) => {
-                            if c_w.write_all(&buf[..n]).is_err() {
-                                break;
-                            }
-                        }
-                    }
-                }
-            });
-        }
-    });
-}
 
 fn client_config(port: u16) -> zenoh::Config {
     let mut zc = zenoh::Config::default();

@@ -35,5 +35,6 @@ mod record;
 mod report;
 mod seas;
 mod stall;
+mod stalling_proxy;
 mod sweep;
 mod warm_start;

@@ -1,6 +1,7 @@
 //! Helpers shared by the daemon benches (`latency`, `soak`): /proc readings of the daemon
 //! process (CPU ticks, RSS), a free loopback port, the daemon's config for two ptys and a
-//! loopback zenoh listener, and its log.
+//! loopback zenoh listener, and its log; the run length from the environment and the built
+//! daemon binary.
 
 use std::io::Read;
 use std::net::TcpListener;
@@ -115,4 +116,33 @@ pub fn fail_if_exited(child: &mut Child, log: &Path) -> Result<()> {
         bail!("daemon exited early ({st}); its log:\n{}", daemon_log(log));
     }
     Ok(())
+}
+
+/// Seconds from the environment variable `var` (`default` when unset); must be > 0.
+pub fn seconds_from_env(var: &str, default: f64) -> Result<f64> {
+    let s: f64 = match std::env::var(var) {
+        Ok(v) => v
+            .parse()
+            .with_context(|| format!("{var}={v:?} is not a number"))?,
+        Err(_) => default,
+    };
+    if s.is_nan() || s <= 0.0 {
+        bail!("{var} must be > 0");
+    }
+    Ok(s)
+}
+
+/// The built daemon under test, `target/release/attituded`.
+pub fn daemon_binary() -> Result<PathBuf> {
+    let daemon = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/target/release/attituded"
+    ));
+    if !daemon.is_file() {
+        bail!(
+            "daemon binary {} is missing: run `cargo build --release` first",
+            daemon.display()
+        );
+    }
+    Ok(daemon)
 }
