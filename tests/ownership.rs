@@ -9,11 +9,10 @@
 //! `attituded monitor` on both: the daemon's id and its token's shown, the forgery flagged and
 //! never shown as converged.
 
-use std::io::Read;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use attituded::daemon::config::ZenohSection;
@@ -601,20 +600,7 @@ fn without_the_acl_an_outsiders_forgeries_get_through_and_the_monitor_flags_them
     }
     let child = rig.monitor().stdout(Stdio::piped()).spawn().unwrap();
     let mut child = Reap(Some(child));
-    let out: Arc<Mutex<String>> = Arc::default();
-    let mut pipe = child.0.as_mut().unwrap().stdout.take().unwrap();
-    let sink = out.clone();
-    std::thread::spawn(move || {
-        let mut buf = [0u8; 8192];
-        while let Ok(n) = pipe.read(&mut buf) {
-            if n == 0 {
-                break;
-            }
-            sink.lock()
-                .unwrap()
-                .push_str(&String::from_utf8_lossy(&buf[..n]));
-        }
-    });
+    let out = crate::fixture::collect(child.0.as_mut().unwrap().stdout.take().unwrap());
     let t0 = Instant::now();
     // The second id (none) named beside the daemon's token's; the bad statuses and the
     // forged attitudes counted, with the key of the last.
