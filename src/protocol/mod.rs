@@ -5,6 +5,7 @@
 //! [`ImuFramer`], so another IMU protocol is one more file here (see `docs/architecture.md`).
 
 pub mod compass;
+pub mod gnss;
 pub mod kvh;
 
 /// A wrapping sample counter, as an IMU numbers its frames: `value` in `0..modulus`.
