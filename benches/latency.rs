@@ -212,6 +212,7 @@ struct Rig {
     spawned_at: Instant,
     imu: Arc<Pty>,
     compass: Arc<Pty>,
+    gnss: Arc<Pty>,
     _dir: tempfile::TempDir,
 }
 
@@ -219,6 +220,8 @@ impl Rig {
     fn spawn(daemon: &Path, window_s: f64) -> Result<Self> {
         let imu = Arc::new(Pty::open().context("opening IMU pty")?);
         let compass = Arc::new(Pty::open().context("opening compass pty")?);
+        // The GNSS stream's pty: the trial sends nothing on it (the daemon's GNSS is off).
+        let gnss = Arc::new(Pty::open().context("opening GNSS pty")?);
         let dir = tempfile::tempdir()?;
         let zport = free_port()?;
         let cfg_path = write_config(
@@ -246,6 +249,7 @@ impl Rig {
             spawned_at,
             imu,
             compass,
+            gnss,
             _dir: dir,
         })
     }
@@ -412,7 +416,7 @@ fn start_feeder(
     rig: &Rig,
     stop: Arc<AtomicBool>,
 ) -> Result<std::thread::JoinHandle<Result<Fed>>> {
-    let (imu, compass) = (rig.imu.clone(), rig.compass.clone());
+    let (imu, compass, gnss) = (rig.imu.clone(), rig.compass.clone(), rig.gnss.clone());
     let pid = rig.child.id();
     let Plan {
         chunks,
@@ -432,6 +436,7 @@ fn start_feeder(
                 let outs = attituded::stream::PerPort::from_fn(|p| match p {
                     Port::Imu => imu.master(),
                     Port::Compass => compass.master(),
+                    Port::Gnss => gnss.master(),
                 });
                 feeder::feed(chunks, &outs, 1.0, &stop, |c, at| {
                     if c.port != Port::Imu {

@@ -112,6 +112,8 @@ fn main() -> Result<()> {
     let daemon = daemon_binary()?;
     let imu = Arc::new(Pty::open().context("opening IMU pty")?);
     let compass = Arc::new(Pty::open().context("opening compass pty")?);
+    // The GNSS stream's pty: the trial sends nothing on it (the daemon's GNSS is off).
+    let gnss = Arc::new(Pty::open().context("opening GNSS pty")?);
     let dir = tempfile::tempdir()?;
     let zport = free_port()?;
     // The daemon's default publish rates (attitude 100 Hz).
@@ -252,6 +254,7 @@ fn main() -> Result<()> {
             let outs = attituded::stream::PerPort::from_fn(|p| match p {
                 Port::Imu => imu.master(),
                 Port::Compass => compass.master(),
+                Port::Gnss => gnss.master(),
             });
             feeder::feed(chunks, &outs, 1.0, &stop, |c, _| {
                 if c.port == Port::Imu {

@@ -136,9 +136,11 @@ fn simulate(cfg: SimConfig) -> Vec<(f64, Port, Vec<u8>)> {
     Simulator::new(cfg)
         .filter_map(|ev| match ev {
             SimEvent::Chunk(c) => {
+                // The pipeline fuzz input has no GNSS port (its own fuzz target reads it).
                 let port = match c.port {
                     attituded::sim::Port::Imu => Port::Imu,
                     attituded::sim::Port::Compass => Port::Compass,
+                    attituded::sim::Port::Gnss => return None,
                 };
                 Some((c.t_s, port, c.bytes))
             }

@@ -65,6 +65,16 @@ pub struct OverrideArgs {
     /// Compass serial port.
     #[arg(long)]
     pub compass_port: Option<PathBuf>,
+    /// GNSS receiver on this serial port (NMEA 0183), instead of gpsd.
+    #[arg(long, conflicts_with_all = ["gpsd", "no_gnss"])]
+    pub gnss_port: Option<PathBuf>,
+    /// Read the GNSS receiver through gpsd at HOST:PORT (the default source, at
+    /// 127.0.0.1:2947).
+    #[arg(long, value_name = "HOST:PORT", conflicts_with = "no_gnss")]
+    pub gpsd: Option<String>,
+    /// No GNSS: the filter runs unaided.
+    #[arg(long)]
+    pub no_gnss: bool,
     /// Vehicle id (key prefix umv/<ID>/nav).
     #[arg(long)]
     pub vehicle: Option<String>,
@@ -96,6 +106,9 @@ impl OverrideArgs {
             imu_format: self.imu_format,
             imu_rate_hz: self.imu_rate,
             compass_port: self.compass_port.clone(),
+            gnss_port: self.gnss_port.clone(),
+            gpsd: self.gpsd.clone(),
+            no_gnss: self.no_gnss,
             vehicle: self.vehicle.clone(),
             latitude_deg: self.latitude,
             listen: self.listen.clone(),

@@ -572,6 +572,7 @@ fn sensor_row(out: &mut String, name: &str, s: Option<&SensorStatus>, imu: bool,
     let state_paint = match s.state {
         PortState::Open => Paint::Good,
         PortState::Opening => Paint::Warn,
+        PortState::Off => Paint::Bold,
         PortState::Lost | PortState::Unknown => Paint::Bad,
     };
     // IMU samples come at hundreds of Hz, compass headings at 1-20 Hz.

@@ -8,6 +8,7 @@
 
 use crate::estimator::{Estimator, EstimatorConfig};
 use crate::protocol::compass::{CompassCorrection, CompassError, CompassReader};
+use crate::protocol::gnss::{GnssError, GnssReader};
 use crate::protocol::kvh::{FrameError, ImuFormat, KvhFramer};
 use crate::protocol::{ImuFramer, ImuSample};
 use crate::stream::Port;
@@ -27,6 +28,7 @@ pub enum Event<'a, E = FrameError> {
     Frame(&'a Estimator),
     ImuError(E),
     CompassError(CompassError),
+    GnssError(GnssError),
 }
 
 /// The framers and the estimator.
@@ -34,6 +36,7 @@ pub struct Pipeline<F: ImuFramer = KvhFramer> {
     /// The IMU stream's framer.
     pub imu: F,
     pub compass: CompassReader,
+    pub gnss: GnssReader,
     pub estimator: Estimator,
     /// Frames of the chunk being processed (reused buffer).
     frames: Vec<Result<ImuSample, F::Error>>,
@@ -56,6 +59,7 @@ impl<F: ImuFramer> Pipeline<F> {
         Self {
             imu,
             compass: CompassReader::new(correction),
+            gnss: GnssReader::new(),
             estimator: Estimator::new(cfg),
             frames: Vec::new(),
             pending_headings: std::collections::VecDeque::new(),
@@ -75,14 +79,17 @@ impl<F: ImuFramer> Pipeline<F> {
         match port {
             Port::Imu => self.imu_bytes(bytes, arrival_s, on),
             Port::Compass => self.compass_bytes(bytes, arrival_s, on),
+            Port::Gnss => self.gnss_bytes(bytes, on),
         }
     }
 
-    /// Frames stream `port`'s framer has decoded so far (IMU frames, compass sentences).
+    /// Frames stream `port`'s framer has decoded so far (IMU frames, compass sentences, GNSS
+    /// reports).
     pub fn frames(&self, port: Port) -> u64 {
         match port {
             Port::Imu => self.imu.stats().frames,
             Port::Compass => self.compass.stats().sentences,
+            Port::Gnss => self.gnss.stats().reports,
         }
     }
 
@@ -170,5 +177,16 @@ impl<F: ImuFramer> Pipeline<F> {
             }
         }
         self.pending_headings.push_back((arrival_s, heading));
+    }
+
+    /// GNSS stream bytes (NMEA sentences or gpsd reports). A report is applied at the IMU
+    /// frame it arrives after: a speed that changes over seconds does not need the compass's
+    /// alignment, and the receiver's own latency (0.1-0.5 s) dwarfs that of the read.
+    pub fn gnss_bytes(&mut self, bytes: &[u8], mut on: impl FnMut(Event<'_, F::Error>)) {
+        let estimator = &mut self.estimator;
+        self.gnss.push(bytes, |r| match r {
+            Ok(report) => estimator.on_gnss(&report),
+            Err(e) => on(Event::GnssError(e)),
+        });
     }
 }

@@ -9,6 +9,7 @@ use crate::estimator::{Estimate, EstimatorStats};
 use crate::filter::status::FilterStatus;
 use crate::pipeline::{Event, Pipeline};
 use crate::protocol::compass::CompassStats;
+use crate::protocol::gnss::GnssStats;
 use crate::protocol::kvh::KvhStats;
 use crate::stream::TruthRow;
 use crate::stream::capture::Capture;
@@ -29,9 +30,11 @@ pub struct ReplayRun {
     pub frames: u64,
     pub kvh: KvhStats,
     pub compass: CompassStats,
+    pub gnss: GnssStats,
     pub estimator: EstimatorStats,
     pub imu_errors: u64,
     pub compass_errors: u64,
+    pub gnss_errors: u64,
 }
 
 /// Replays `capture` through `pipeline`, sampling an estimate every `1 / sample_rate_hz`
@@ -42,7 +45,7 @@ pub fn run(capture: &Capture, mut pipeline: Pipeline, sample_rate_hz: f64) -> Re
     // Sample k is taken at the first frame at or after k·period (half a frame of slack).
     let slack = 0.5 / pipeline.estimator.config().imu_rate_hz;
     let mut next_sample = 0.0f64;
-    let (mut imu_errors, mut compass_errors) = (0u64, 0u64);
+    let (mut imu_errors, mut compass_errors, mut gnss_errors) = (0u64, 0u64, 0u64);
     for (row, bytes) in capture.chunks() {
         pipeline.push(row.port, bytes, row.t_s, |e| match e {
             Event::Frame(est) => {
@@ -56,11 +59,14 @@ pub fn run(capture: &Capture, mut pipeline: Pipeline, sample_rate_hz: f64) -> Re
             }
             Event::ImuError(_) => imu_errors += 1,
             Event::CompassError(_) => compass_errors += 1,
+            Event::GnssError(_) => gnss_errors += 1,
         });
     }
     out.frames = pipeline.imu.stats().frames;
     out.kvh = *pipeline.imu.stats();
     out.compass = *pipeline.compass.stats();
+    out.gnss = *pipeline.gnss.stats();
+    out.gnss_errors = gnss_errors;
     out.estimator = pipeline.estimator.stats();
     out.imu_errors = imu_errors;
     out.compass_errors = compass_errors;

@@ -59,7 +59,13 @@ fn five_times_real_time_trial_meets_the_contract_and_the_target() {
         ..SimConfig::default()
     };
     let (chunks, truth) = simulate(sim);
-    let feeder = feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 5.0);
+    let feeder = feed_in_background(
+        chunks,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        &sensors.gnss,
+        5.0,
+    );
     let stats = feeder.join().unwrap();
     assert!(stats.bytes[attituded::stream::Port::Imu] > 10_000_000);
     sub.wait_for(Duration::from_secs(10), "attitude at 300 s", |m| {
@@ -252,6 +258,7 @@ fn same_estimates_at_one_and_five_times_real_time() {
                         chunks,
                         sensors.imu.as_ref().unwrap(),
                         &sensors.compass,
+                        &sensors.gnss,
                         speed,
                     )
                     .join()
@@ -348,6 +355,7 @@ fn unplugged_imu_is_reopened_and_the_filter_state_kept() {
         first.to_vec(),
         sensors.imu.as_ref().unwrap(),
         &sensors.compass,
+        &sensors.gnss,
         4.0,
     )
     .join()
@@ -376,6 +384,7 @@ fn unplugged_imu_is_reopened_and_the_filter_state_kept() {
         second_half,
         sensors.imu.as_ref().unwrap(),
         &sensors.compass,
+        &sensors.gnss,
         1.0,
     );
     sub.wait_for(
@@ -516,7 +525,13 @@ fn format_c_bytes_on_a_port_configured_for_a_are_reported() {
         ..SimConfig::default()
     };
     let (chunks, _) = simulate(sim);
-    let feeder = feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 1.0);
+    let feeder = feed_in_background(
+        chunks,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        &sensors.gnss,
+        1.0,
+    );
     sub.wait_for(Duration::from_secs(15), "an undecodable status", |m| {
         !degraded_for(m, "imu_undecodable").is_empty()
     });
@@ -549,7 +564,13 @@ fn an_imu_at_a_tenth_of_its_configured_rate_is_not_ok() {
         ..SimConfig::default()
     };
     let (chunks, _) = simulate(sim);
-    let feeder = feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 1.0);
+    let feeder = feed_in_background(
+        chunks,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        &sensors.gnss,
+        1.0,
+    );
     sub.wait_for(Duration::from_secs(15), "a low-rate status", |m| {
         !degraded_for(m, "imu_rate_low").is_empty()
     });

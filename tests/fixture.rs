@@ -31,11 +31,12 @@ pub fn free_port() -> u16 {
     }
 }
 
-/// Two pty sensors linked as `dir/imu` and `dir/compass`.
+/// Three pty sensors linked as `dir/imu`, `dir/compass` and `dir/gnss`.
 pub struct Sensors {
     pub dir: tempfile::TempDir,
     pub imu: Option<Pty>,
     pub compass: Pty,
+    pub gnss: Pty,
 }
 
 impl Sensors {
@@ -43,12 +44,15 @@ impl Sensors {
         let dir = tempfile::tempdir().unwrap();
         let imu = Pty::open().unwrap();
         let compass = Pty::open().unwrap();
+        let gnss = Pty::open().unwrap();
         pty::link(imu.path(), &dir.path().join("imu")).unwrap();
         pty::link(compass.path(), &dir.path().join("compass")).unwrap();
+        pty::link(gnss.path(), &dir.path().join("gnss")).unwrap();
         Self {
             dir,
             imu: Some(imu),
             compass,
+            gnss,
         }
     }
 
@@ -58,6 +62,10 @@ impl Sensors {
 
     pub fn compass_link(&self) -> PathBuf {
         self.dir.path().join("compass")
+    }
+
+    pub fn gnss_link(&self) -> PathBuf {
+        self.dir.path().join("gnss")
     }
 
     /// Unplugs the IMU (closes the pty: the daemon's reads fail, and its reopens find no
@@ -86,9 +94,19 @@ pub fn config_for(sensors: &Sensors, port: u16) -> Config {
             .estimator;
     c.imu.port = sensors.imu_link();
     c.compass.port = sensors.compass_link();
+    // The GNSS pty is there, off unless a test turns it on (`with_gnss`): a daemon reading an
+    // idle port would report it lost every few seconds.
+    c.gnss.source = attituded::daemon::config::GnssSource::None;
+    c.gnss.port = sensors.gnss_link();
     c.zenoh.listen = vec![format!("tcp/127.0.0.1:{port}")];
     c.zenoh.multicast_scouting = Some(false);
     c.log_level = "info".into();
+    c
+}
+
+/// `c` reading the sensors' GNSS pty.
+pub fn with_gnss(mut c: Config) -> Config {
+    c.gnss.source = attituded::daemon::config::GnssSource::Serial;
     c
 }
 
@@ -382,27 +400,31 @@ pub fn feed_in_background(
     chunks: Vec<attituded::sim::Chunk>,
     imu: &Pty,
     compass: &Pty,
+    gnss: &Pty,
     speed: f64,
 ) -> std::thread::JoinHandle<attituded::stream::feeder::FeedStats> {
-    let (i, c) = (
+    let (i, c, g) = (
         imu.master().try_clone().unwrap(),
         compass.master().try_clone().unwrap(),
+        gnss.master().try_clone().unwrap(),
     );
     std::thread::spawn(move || {
         let stop = std::sync::atomic::AtomicBool::new(false);
-        attituded::stream::feeder::feed(chunks, &outs(&i, &c), speed, &stop, |_, _| {}).unwrap()
+        attituded::stream::feeder::feed(chunks, &outs(&i, &c, &g), speed, &stop, |_, _| {}).unwrap()
     })
 }
 
-/// The two streams' pty masters, as the feeder takes them.
+/// The streams' pty masters, as the feeder takes them.
 pub fn outs<'a>(
     imu: &'a std::fs::File,
     compass: &'a std::fs::File,
+    gnss: &'a std::fs::File,
 ) -> attituded::stream::PerPort<&'a std::fs::File> {
     use attituded::stream::{PerPort, Port};
     PerPort::from_fn(|p| match p {
         Port::Imu => imu,
         Port::Compass => compass,
+        Port::Gnss => gnss,
     })
 }
 

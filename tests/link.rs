@@ -270,9 +270,15 @@ fn tls_link_refuses_strangers_and_shore_writes_and_downsamples_attitude() {
         ..SimConfig::default()
     });
     let t_start = Instant::now();
-    feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 2.0)
-        .join()
-        .unwrap();
+    feed_in_background(
+        chunks,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        &sensors.gnss,
+        2.0,
+    )
+    .join()
+    .unwrap();
     let t_end = Instant::now();
     on_boat.wait_for(
         Duration::from_secs(10),

@@ -46,6 +46,7 @@ fn rig(
         chunks,
         sensors.imu.as_ref().unwrap(),
         &sensors.compass,
+        &sensors.gnss,
         speed,
     );
     (sensors, daemon, port, feeder)

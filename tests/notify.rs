@@ -54,9 +54,15 @@ fn ready_then_watchdog_while_frames_flow_and_silence_after() {
         ..SimConfig::default()
     });
     let feeding_from = t0.elapsed();
-    feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 1.0)
-        .join()
-        .unwrap();
+    feed_in_background(
+        chunks,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        &sensors.gnss,
+        1.0,
+    )
+    .join()
+    .unwrap();
     let fed_until = t0.elapsed();
     recv_until(fed_until + Duration::from_secs(3), &mut got);
 

@@ -210,9 +210,15 @@ impl Rig {
             duration_s: 4.0,
             ..SimConfig::default()
         });
-        feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 4.0)
-            .join()
-            .unwrap();
+        feed_in_background(
+            chunks,
+            sensors.imu.as_ref().unwrap(),
+            &sensors.compass,
+            &sensors.gnss,
+            4.0,
+        )
+        .join()
+        .unwrap();
         at_reader.wait_for(
             Duration::from_secs(10),
             "the daemon's attitude at 3.9 s at the reader",

@@ -64,7 +64,13 @@ fn a_stalled_querier_stalls_neither_the_filter_nor_another_subscriber() {
         duration_s: 40.0,
         ..SimConfig::default()
     });
-    let feeder = feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 1.0);
+    let feeder = feed_in_background(
+        chunks,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        &sensors.gnss,
+        1.0,
+    );
     sub.wait_for(Duration::from_secs(20), "attitude flowing", |m| {
         m.iter().filter(|m| m.is(Topic::Attitude)).count() > 200
     });

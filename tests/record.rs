@@ -33,9 +33,15 @@ fn recorded_run_replays_to_identical_estimates_and_drives_a_pty_replay() {
         duration_s: 30.0,
         ..SimConfig::default()
     });
-    feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 3.0)
-        .join()
-        .unwrap();
+    feed_in_background(
+        chunks,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        &sensors.gnss,
+        3.0,
+    )
+    .join()
+    .unwrap();
     sub.wait_for(Duration::from_secs(10), "attitude at 30 s", |m| {
         m.iter()
             .any(|m| m.is(Topic::Attitude) && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 29.9)
@@ -229,7 +235,13 @@ fn recording_survives_a_full_disk_and_resumes_when_space_returns() {
         duration_s: 45.0,
         ..SimConfig::default()
     });
-    let feeder = feed_in_background(chunks, sensors.imu.as_ref().unwrap(), &sensors.compass, 3.0);
+    let feeder = feed_in_background(
+        chunks,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        &sensors.gnss,
+        3.0,
+    );
     let record_status = |m: &crate::fixture::Msg| m.json["record"].clone();
     sub.wait_for(Duration::from_secs(20), "a write error in status", |m| {
         m.iter()

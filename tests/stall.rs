@@ -70,6 +70,7 @@ fn stalled_run(sim: SimConfig, stall_at_s: f64, stall_s: f64) -> StallRun {
     sub.wait_ports_open();
     let imu = sensors.imu.as_ref().unwrap().master().try_clone().unwrap();
     let compass = sensors.compass.master().try_clone().unwrap();
+    let gnss = sensors.gnss.master().try_clone().unwrap();
     let (tx, rx) = mpsc::channel();
     let feeder = std::thread::spawn(move || {
         let stop = AtomicBool::new(false);
@@ -77,7 +78,7 @@ fn stalled_run(sim: SimConfig, stall_at_s: f64, stall_s: f64) -> StallRun {
         let mut lost_in_stall = 0u64;
         attituded::stream::feeder::feed_with(
             chunks,
-            &crate::fixture::outs(&imu, &compass),
+            &crate::fixture::outs(&imu, &compass, &gnss),
             1.0,
             Overflow::Drop,
             &stop,

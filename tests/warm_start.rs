@@ -43,13 +43,18 @@ impl Feed {
     fn start(chunks: Vec<Chunk>, sensors: &Sensors, speed: f64) -> Self {
         let imu = sensors.imu.as_ref().unwrap().master().try_clone().unwrap();
         let compass = sensors.compass.master().try_clone().unwrap();
+        let gnss = sensors.gnss.master().try_clone().unwrap();
         let stop = Arc::new(AtomicBool::new(false));
         let last_t = Arc::new(AtomicU64::new(f64::NAN.to_bits()));
         let (s, l) = (stop.clone(), last_t.clone());
         let handle = std::thread::spawn(move || {
-            attituded::stream::feeder::feed(chunks, &outs(&imu, &compass), speed, &s, |c, _| {
-                l.store(c.t_s.to_bits(), Ordering::Relaxed)
-            })
+            attituded::stream::feeder::feed(
+                chunks,
+                &outs(&imu, &compass, &gnss),
+                speed,
+                &s,
+                |c, _| l.store(c.t_s.to_bits(), Ordering::Relaxed),
+            )
             .unwrap();
         });
         Self {

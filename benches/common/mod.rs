@@ -86,6 +86,10 @@ pub fn write_config(
     let mut compass_t = sect(&mut t, "compass")?;
     compass_t.insert("port".into(), compass.display().to_string().into());
     t.insert("compass".into(), compass_t.into());
+    // The simulated trial has no GNSS receiver.
+    let mut gnss_t = sect(&mut t, "gnss")?;
+    gnss_t.insert("source".into(), "none".into());
+    t.insert("gnss".into(), gnss_t.into());
     let mut z = sect(&mut t, "zenoh")?;
     z.insert(
         "listen".into(),

@@ -99,22 +99,21 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         "demo: --duration {}: must be > 0",
         args.duration
     );
-    let imu = Pty::open().context("demo: opening a pseudo-terminal")?;
-    let compass = Pty::open().context("demo: opening a pseudo-terminal")?;
+    let ptys = PerPort::try_from_fn(|_| Pty::open()).context("demo: opening a pseudo-terminal")?;
     std::fs::create_dir_all(&args.link_dir)
         .with_context(|| format!("demo: {}", args.link_dir.display()))?;
-    let (imu_link, compass_link) = (args.link_dir.join("imu"), args.link_dir.join("compass"));
-    pty::link(imu.path(), &imu_link)
-        .with_context(|| format!("demo: linking {}", imu_link.display()))?;
-    pty::link(compass.path(), &compass_link)
-        .with_context(|| format!("demo: linking {}", compass_link.display()))?;
-    println!(
-        "simulated sensors: imu {} -> {}, compass {} -> {}",
-        imu_link.display(),
-        imu.path().display(),
-        compass_link.display(),
-        compass.path().display()
-    );
+    let links = PerPort::from_fn(|p| args.link_dir.join(p.as_str()));
+    let mut shown = Vec::new();
+    for (p, link) in links.iter() {
+        pty::link(ptys[p].path(), link)
+            .with_context(|| format!("demo: linking {}", link.display()))?;
+        shown.push(format!(
+            "{p} {} -> {}",
+            link.display(),
+            ptys[p].path().display()
+        ));
+    }
+    println!("simulated sensors: {}", shown.join(", "));
     let sim_cfg = SimConfig {
         duration_s: args.duration,
         seed: args.seed,
@@ -127,7 +126,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     let feeder = {
         let (truth, done, stop, speed) = (truth.clone(), done.clone(), stop.clone(), args.speed);
-        let (imu_m, compass_m) = (imu.master().try_clone()?, compass.master().try_clone()?);
+        let masters = PerPort::try_from_fn(|p| ptys[p].master().try_clone())?;
         std::thread::spawn(move || {
             let sim = Simulator::new(sim_cfg);
             let chunks = sim.filter_map(|ev| match ev {
@@ -139,10 +138,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
                     None
                 }
             });
-            let outs = PerPort::from_fn(|p| match p {
-                Port::Imu => &imu_m,
-                Port::Compass => &compass_m,
-            });
+            let outs = masters.map(|_, m| m);
             let r = feeder::feed(chunks, &outs, speed, &stop, |_, _| {});
             done.store(true, Ordering::Relaxed);
             r
@@ -150,20 +146,22 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     };
     if args.no_daemon {
         println!(
-            "feeding {:.0} s at {}x; run: {} run --config config/attituded.toml --imu-port {} --compass-port {}",
+            "feeding {:.0} s at {}x; run: {} run --config config/attituded.toml --imu-port {} --compass-port {} --gnss-port {}",
             args.duration,
             args.speed,
             program(),
-            imu_link.display(),
-            compass_link.display()
+            links[Port::Imu].display(),
+            links[Port::Compass].display(),
+            links[Port::Gnss].display()
         );
         let stats = feeder
             .join()
             .map_err(|_| anyhow::anyhow!("demo: feeder panicked"))??;
         println!(
-            "done: {} IMU bytes, {} compass bytes",
+            "done: {} IMU bytes, {} compass bytes, {} GNSS bytes",
             stats.bytes[Port::Imu],
-            stats.bytes[Port::Compass]
+            stats.bytes[Port::Compass],
+            stats.bytes[Port::Gnss]
         );
         return Ok(());
     }
@@ -173,8 +171,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     cfg.estimator = settings.estimator;
     cfg.compass.deviation_deg = settings.compass_deviation_deg;
     cfg.compass.declination_deg = settings.compass_declination_deg;
-    cfg.imu.port = imu.path().to_path_buf();
-    cfg.compass.port = compass.path().to_path_buf();
+    cfg.imu.port = ptys[Port::Imu].path().to_path_buf();
+    cfg.compass.port = ptys[Port::Compass].path().to_path_buf();
+    cfg.gnss.source = attituded::daemon::config::GnssSource::Serial;
+    cfg.gnss.port = ptys[Port::Gnss].path().to_path_buf();
     cfg.zenoh.listen = vec![endpoint.clone()];
     cfg.zenoh.multicast_scouting = Some(false);
     let prefix = cfg.key_prefix();

@@ -228,17 +228,22 @@ fn run_pty(args: &ReplayArgs, capture: &Capture) -> Result<()> {
         "replay: --speed {}: must be > 0",
         args.speed
     );
-    let imu = Pty::open().context("replay: opening a pseudo-terminal")?;
-    let compass = Pty::open().context("replay: opening a pseudo-terminal")?;
-    println!("imu pty: {}", imu.path().display());
-    println!("compass pty: {}", compass.path().display());
+    let ptys =
+        PerPort::try_from_fn(|_| Pty::open()).context("replay: opening a pseudo-terminal")?;
+    for (p, t) in ptys.iter() {
+        println!("{p} pty: {}", t.path().display());
+    }
     if let Some(dir) = &args.link_dir {
         std::fs::create_dir_all(dir).with_context(|| format!("replay: {}", dir.display()))?;
-        pty::link(imu.path(), &dir.join("imu"))
-            .with_context(|| format!("replay: linking {}/imu", dir.display()))?;
-        pty::link(compass.path(), &dir.join("compass"))
-            .with_context(|| format!("replay: linking {}/compass", dir.display()))?;
-        println!("linked as {0}/imu and {0}/compass", dir.display());
+        for (p, t) in ptys.iter() {
+            pty::link(t.path(), &dir.join(p.as_str()))
+                .with_context(|| format!("replay: linking {}/{p}", dir.display()))?;
+        }
+        let names: Vec<_> = Port::ALL
+            .iter()
+            .map(|p| format!("{}/{p}", dir.display()))
+            .collect();
+        println!("linked as {}", names.join(", "));
     }
     let span = match (capture.timeline.first(), capture.timeline.last()) {
         (Some(a), Some(b)) => b.t_s - a.t_s,
@@ -271,16 +276,14 @@ fn run_pty(args: &ReplayArgs, capture: &Capture) -> Result<()> {
             bytes: bytes.to_vec(),
         });
     let stop = std::sync::atomic::AtomicBool::new(false);
-    let outs = PerPort::from_fn(|p| match p {
-        Port::Imu => imu.master(),
-        Port::Compass => compass.master(),
-    });
+    let outs = ptys.map(|_, t| t.master());
     let stats = attituded::stream::feeder::feed(chunks, &outs, args.speed, &stop, |_, _| {})
         .context("replay: writing to the pseudo-terminals")?;
     println!(
-        "done: {} IMU bytes, {} compass bytes",
+        "done: {} IMU bytes, {} compass bytes, {} GNSS bytes",
         stats.bytes[Port::Imu],
-        stats.bytes[Port::Compass]
+        stats.bytes[Port::Compass],
+        stats.bytes[Port::Gnss]
     );
     Ok(())
 }

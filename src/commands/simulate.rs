@@ -170,14 +170,11 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     )?;
     let sim = Simulator::new(cfg.clone());
     let stats = motion_stats(sim.motion(), cfg.duration_s, 200.0);
-    let (mut imu_bytes, mut compass_bytes) = (0usize, 0usize);
+    let mut bytes = attituded::stream::PerPort::<usize>::default();
     for ev in sim {
         match ev {
             SimEvent::Chunk(c) => {
-                match c.port {
-                    attituded::sim::Port::Imu => imu_bytes += c.bytes.len(),
-                    attituded::sim::Port::Compass => compass_bytes += c.bytes.len(),
-                }
+                bytes[c.port] += c.bytes.len();
                 w.chunk(c.t_s, c.port, &c.bytes)?;
             }
             SimEvent::Truth(t) => w.truth(&t)?,
@@ -186,12 +183,13 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     w.flush()
         .with_context(|| format!("simulate: writing {}", args.out.display()))?;
     println!(
-        "simulated {:.0} s (seed {}, {} sentences): {} IMU bytes, {} compass bytes -> {}",
+        "simulated {:.0} s (seed {}, {} sentences): {} IMU bytes, {} compass bytes, {} GNSS bytes -> {}",
         cfg.duration_s,
         cfg.seed,
         cfg.compass_sentence.as_str(),
-        imu_bytes,
-        compass_bytes,
+        bytes[attituded::sim::Port::Imu],
+        bytes[attituded::sim::Port::Compass],
+        bytes[attituded::sim::Port::Gnss],
         args.out.display()
     );
     print!("{}", format_table(&stats, &asked(&cfg)));

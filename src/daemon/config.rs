@@ -39,6 +39,34 @@ pub const MAX_VEHICLE_LEN: usize = 64;
 /// The longest key prefix once the vehicle id is filled in, characters.
 pub const MAX_KEY_PREFIX_LEN: usize = keys::MAX_PREFIX_LEN;
 
+/// A `HOST:PORT` address (gpsd's): a host name or IP literal (IPv6 in brackets), a port
+/// 1-65535.
+fn validate_host_port(addr: &str) -> Result<(), String> {
+    let shown = abridged(addr);
+    let (host, port) = addr
+        .rsplit_once(':')
+        .ok_or_else(|| format!("{shown}: must be HOST:PORT, e.g. {DEFAULT_GPSD}"))?;
+    let host = host
+        .strip_prefix('[')
+        .and_then(|h| h.strip_suffix(']'))
+        .unwrap_or(host);
+    let host_ok = host.parse::<std::net::IpAddr>().is_ok()
+        || (!host.is_empty()
+            && host.len() <= 253
+            && host
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '.'));
+    if !host_ok {
+        return Err(format!(
+            "{shown}: {host:?} is not a host name or IP address"
+        ));
+    }
+    match port.parse::<u16>() {
+        Ok(p) if p > 0 => Ok(()),
+        _ => Err(format!("{shown}: port {port:?} must be 1-65535")),
+    }
+}
+
 /// Endpoint protocols this build of zenoh carries.
 const ENDPOINT_PROTOCOLS: [&str; 2] = ["tcp", "tls"];
 
@@ -151,6 +179,68 @@ impl Default for CompassSection {
     }
 }
 
+/// Where the GNSS receiver's reports come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GnssSource {
+    /// gpsd's JSON reports over TCP (`gnss.gpsd`): what a Linux boat already runs.
+    #[default]
+    Gpsd,
+    /// NMEA 0183 sentences on a serial port (`gnss.port`).
+    Serial,
+    /// No GNSS: the filter runs unaided (the configured speed, if any).
+    None,
+}
+
+impl GnssSource {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Gpsd => "gpsd",
+            Self::Serial => "serial",
+            Self::None => "none",
+        }
+    }
+}
+
+/// gpsd's usual address: the local daemon, its registered port.
+pub const DEFAULT_GPSD: &str = "127.0.0.1:2947";
+
+/// `[gnss]`: the GNSS receiver, read through gpsd (the default) or on its own serial port.
+/// Optional: the daemon is ready without it, and the filter is aided while it reports a fix.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GnssSection {
+    pub source: GnssSource,
+    /// gpsd's address, `HOST:PORT` (source `gpsd`).
+    pub gpsd: String,
+    /// The receiver's serial port and line settings (source `serial`).
+    pub port: PathBuf,
+    pub baud: u32,
+    pub parity: Parity,
+    pub data_bits: u8,
+    pub stop_bits: u8,
+    /// No bytes for this long marks the source lost and reconnects it, s (gpsd sends a TPV
+    /// every epoch, 1-10 Hz).
+    pub silence_timeout_s: f64,
+    pub reopen_interval_s: f64,
+}
+
+impl Default for GnssSection {
+    fn default() -> Self {
+        Self {
+            source: GnssSource::Gpsd,
+            gpsd: DEFAULT_GPSD.into(),
+            port: PathBuf::from("/dev/umv-gnss"),
+            baud: 9600,
+            parity: Parity::None,
+            data_bits: 8,
+            stop_bits: 1,
+            silence_timeout_s: 5.0,
+            reopen_interval_s: 2.0,
+        }
+    }
+}
+
 /// The serial line settings of a section that has the seven serial keys (`[imu]`,
 /// `[compass]`: serde cannot flatten a shared struct and still reject unknown keys).
 macro_rules! serial_config {
@@ -165,6 +255,20 @@ macro_rules! serial_config {
             reopen_interval_s: $s.reopen_interval_s,
         }
     };
+}
+
+impl GnssSection {
+    /// The serial settings (source `serial`; for `gpsd`, the timeouts apply to the socket and
+    /// the port is the address, as the status names it).
+    pub fn serial(&self) -> SerialConfig {
+        let mut s = serial_config!(self);
+        match self.source {
+            GnssSource::Gpsd => s.port = PathBuf::from(format!("gpsd://{}", self.gpsd)),
+            GnssSource::None => s.port = PathBuf::from("none"),
+            GnssSource::Serial => {}
+        }
+        s
+    }
 }
 
 impl ImuSection {
@@ -371,6 +475,7 @@ pub struct Config {
     pub log_level: String,
     pub imu: ImuSection,
     pub compass: CompassSection,
+    pub gnss: GnssSection,
     pub estimator: EstimatorConfig,
     pub publish: PublishSection,
     pub zenoh: ZenohSection,
@@ -386,6 +491,7 @@ impl Default for Config {
             log_level: "info".into(),
             imu: ImuSection::default(),
             compass: CompassSection::default(),
+            gnss: GnssSection::default(),
             estimator: EstimatorConfig::default(),
             publish: PublishSection::default(),
             zenoh: ZenohSection::default(),
@@ -403,6 +509,12 @@ pub struct Overrides {
     pub imu_format: Option<ImuFormat>,
     pub imu_rate_hz: Option<f64>,
     pub compass_port: Option<PathBuf>,
+    /// `--gnss-port`: source `serial` on this port.
+    pub gnss_port: Option<PathBuf>,
+    /// `--gpsd HOST:PORT`: source `gpsd` at this address.
+    pub gpsd: Option<String>,
+    /// `--no-gnss`: source `none`.
+    pub no_gnss: bool,
     pub vehicle: Option<String>,
     pub latitude_deg: Option<f64>,
     pub listen: Vec<String>,
@@ -514,6 +626,17 @@ impl Config {
         if let Some(p) = &o.compass_port {
             self.compass.port = p.clone();
         }
+        if let Some(p) = &o.gnss_port {
+            self.gnss.source = GnssSource::Serial;
+            self.gnss.port = p.clone();
+        }
+        if let Some(a) = &o.gpsd {
+            self.gnss.source = GnssSource::Gpsd;
+            self.gnss.gpsd = a.clone();
+        }
+        if o.no_gnss {
+            self.gnss.source = GnssSource::None;
+        }
         if let Some(v) = &o.vehicle {
             self.vehicle = v.clone();
         }
@@ -616,10 +739,24 @@ impl Config {
                 format!("{:?} is not a tracing filter", self.log_level),
             ));
         }
+        if self.gnss.source == GnssSource::Gpsd {
+            validate_host_port(&self.gnss.gpsd).map_err(|reason| bad("gnss.gpsd", reason))?;
+        }
+        let gnss_serial =
+            (self.gnss.source == GnssSource::Serial).then(|| ("gnss", self.gnss.serial()));
+        let gnss_timing = (self.gnss.source == GnssSource::Gpsd).then(|| SerialConfig {
+            port: PathBuf::from("gpsd"),
+            baud: 9600,
+            ..self.gnss.serial()
+        });
         for (name, s) in [
             ("imu", self.imu.serial()),
             ("compass", self.compass.serial()),
-        ] {
+        ]
+        .into_iter()
+        .chain(gnss_serial)
+        .chain(gnss_timing.map(|s| ("gnss", s)))
+        {
             if s.port.as_os_str().is_empty() {
                 return Err(bad(&format!("{name}.port"), "must not be empty".into()));
             }

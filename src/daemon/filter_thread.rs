@@ -15,8 +15,8 @@ use super::ratelimit::RateLimit;
 use super::serial::{Input, unix_now_s};
 use crate::contract::Message;
 use crate::contract::messages::{
-    AttitudeMsg, FilterStatusMsg, GyroBiasMsg, Health, QueueStatus, SensorStatus, StatusMsg,
-    TelemetryMsg,
+    AttitudeMsg, FilterStatusMsg, GnssStatus, GyroBiasMsg, Health, QueueStatus, SensorStatus,
+    StatusMsg, TelemetryMsg,
 };
 use crate::estimator::Estimate;
 use crate::filter::FilterStatus;
@@ -74,6 +74,7 @@ struct Counters {
     last_sample_mono: PerPort<Option<f64>>,
     imu_frames_at_status: u64,
     headings_at_status: u64,
+    gnss_reports_at_status: u64,
     status_mono: f64,
     /// Re-initialisations already logged.
     reinits_logged: u64,
@@ -124,6 +125,7 @@ impl FilterThread {
             last_sample_mono: PerPort::default(),
             imu_frames_at_status: 0,
             headings_at_status: 0,
+            gnss_reports_at_status: 0,
             status_mono: 0.0,
             reinits_logged: 0,
             input_errors: PerPort::default(),
@@ -220,6 +222,7 @@ impl FilterThread {
             }
             Event::ImuError(e) => warn(Port::Imu, &e, c),
             Event::CompassError(e) => warn(Port::Compass, &e, c),
+            Event::GnssError(e) => warn(Port::Gnss, &e, c),
         });
         let decoded = pipeline.frames(chunk.port) - frames_before;
         if chunk.port != Port::Imu && decoded > 0 {
@@ -259,6 +262,7 @@ impl FilterThread {
         });
         let kvh = pipeline.imu.stats();
         let cs = pipeline.compass.stats();
+        let gs = *pipeline.gnss.stats();
         let elapsed = (now - c.status_mono).max(period_s * 0.5);
         let imu_silent_s = c.last_sample_mono[Port::Imu].map_or(f64::INFINITY, |t| now - t);
         let mut st = est.status_with_imu_silence(imu_silent_s);
@@ -328,6 +332,26 @@ impl FilterThread {
                     c.last_sample_mono[Port::Compass],
                 )
             },
+            gnss: SensorStatus {
+                frames: gs.reports,
+                rate_hz: (gs.reports - c.gnss_reports_at_status) as f64 / elapsed,
+                checksum_errors: gs.checksum_errors,
+                bad_input: gs.bad_fields + gs.malformed,
+                ..sensor(&self.health[Port::Gnss], c.last_sample_mono[Port::Gnss])
+            },
+            aiding: {
+                let (a, fix, latest) = est.gnss();
+                GnssStatus {
+                    source: self.cfg.gnss.source.as_str().into(),
+                    aiding: est.aiding().as_str().into(),
+                    fix: fix.map(|f| f.as_str().into()),
+                    speed_mps: latest.map(|l| l.0),
+                    track_deg: latest.and_then(|l| l.1),
+                    speeds_used: a.gnss_speeds,
+                    no_fix: a.gnss_no_fix,
+                    lapses: a.gnss_lapses,
+                }
+            },
             filter: FilterStatusMsg {
                 status: st.into(),
                 converged: est.estimate().is_some_and(|e: Estimate| e.converged),
@@ -368,6 +392,7 @@ impl FilterThread {
         };
         c.imu_frames_at_status = kvh.frames;
         c.headings_at_status = cs.sentences;
+        c.gnss_reports_at_status = gs.reports;
         c.status_mono = now;
         self.outbox.push(Message::Status(Box::new(msg)));
     }

@@ -35,6 +35,7 @@ impl PortHealth {
         match self.state.load(Ordering::Relaxed) {
             1 => PortState::Open,
             2 => PortState::Lost,
+            3 => PortState::Off,
             _ => PortState::Opening,
         }
     }
@@ -42,6 +43,11 @@ impl PortHealth {
     pub fn set_open(&self) {
         self.opens.fetch_add(1, Ordering::Relaxed);
         self.state.store(1, Ordering::Relaxed);
+    }
+
+    /// The stream is not configured (`gnss.source = "none"`): nothing reads it.
+    pub fn set_off(&self) {
+        self.state.store(3, Ordering::Relaxed);
     }
 
     pub fn set_lost(&self, why: &str) {

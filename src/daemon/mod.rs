@@ -4,6 +4,7 @@
 //!
 //! - `config`: the TOML file and the command-line overrides;
 //! - `serial`: one task per port, with reopen on loss;
+//! - `gpsd`: the GNSS stream read from gpsd's socket, reconnected on loss;
 //! - `queue`: the bounded drop-oldest queue to the filter thread;
 //! - `filter_thread`: pipeline, decimation in IMU time, status;
 //! - `outbox`: the filter thread's non-blocking hand-over to the publishing thread, and the
@@ -18,6 +19,7 @@
 
 pub mod config;
 pub mod filter_thread;
+pub mod gpsd;
 pub mod health;
 pub mod input_watch;
 pub mod notify;
@@ -92,7 +94,34 @@ fn serial_config(cfg: &Config, port: Port) -> SerialConfig {
     match port {
         Port::Imu => cfg.imu.serial(),
         Port::Compass => cfg.compass.serial(),
+        Port::Gnss => cfg.gnss.serial(),
     }
+}
+
+/// The task that reads stream `port`, or None for a stream that is off (`gnss.source =
+/// "none"`).
+fn port_task(
+    cfg: &Config,
+    port: Port,
+    epoch: Instant,
+    queue: Arc<DropOldestQueue<Input>>,
+    health: Arc<PortHealth>,
+    stop: watch::Receiver<bool>,
+) -> Option<tokio::task::JoinHandle<()>> {
+    use config::GnssSource;
+    let serial =
+        |sc| serial::port_task(port, sc, epoch, queue.clone(), health.clone(), stop.clone());
+    Some(match (port, cfg.gnss.source) {
+        (Port::Gnss, GnssSource::None) => return None,
+        (Port::Gnss, GnssSource::Gpsd) => tokio::spawn(gpsd::gpsd_task(
+            cfg.gnss.clone(),
+            epoch,
+            queue.clone(),
+            health.clone(),
+            stop.clone(),
+        )),
+        _ => tokio::spawn(serial(serial_config(cfg, port))),
+    })
 }
 
 /// What a serial task's end says: None when it ended as asked, else the error.
@@ -181,14 +210,17 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
 
     let mut tasks = JoinSet::new();
     for port in Port::ALL {
-        let task = tokio::spawn(serial::port_task(
+        let Some(task) = port_task(
+            &cfg,
             port,
-            serial_config(&cfg, port),
             epoch,
             queue.clone(),
             health[port].clone(),
             stop_rx.clone(),
-        ));
+        ) else {
+            health[port].set_off();
+            continue;
+        };
         // The wrapper only awaits: it never panics, and says which port's task ended.
         tasks.spawn(async move { (port, task.await) });
     }
@@ -259,15 +291,15 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
     }
 }
 
-/// Tells systemd that the service is up, once every port is open; zenoh is already up when
-/// this runs.
+/// Tells systemd that the service is up, once every required port is open (an optional one,
+/// GNSS, aids the filter when it comes); zenoh is already up when this runs.
 async fn announce_ready(notifier: notify::Notifier, health: PerPort<Arc<PortHealth>>) {
     use health::PortState::Open;
-    while health.values().any(|h| h.state() != Open) {
+    let required = || health.iter().filter(|(port, _)| port.required());
+    while required().any(|(_, h)| h.state() != Open) {
         tokio::time::sleep(std::time::Duration::from_millis(20)).await;
     }
-    let ports: Vec<String> = health
-        .iter()
+    let ports: Vec<String> = required()
         .map(|(port, h)| format!("{port} {}", h.path))
         .collect();
     let status = format!("READY=1\nSTATUS={} open; publishing", ports.join(" and "));

@@ -46,6 +46,10 @@ pub enum PortError {
     Read(#[source] std::io::Error),
     #[error("silent for {silence_s:.1} s")]
     Silent { silence_s: f64 },
+    #[error("failed to connect: {0}")]
+    Connect(#[source] std::io::Error),
+    #[error("failed to ask for reports: {0}")]
+    Watch(#[source] std::io::Error),
 }
 
 /// Largest single read.
@@ -86,23 +90,70 @@ fn open(cfg: &SerialConfig) -> Result<tokio_serial::SerialStream, PortError> {
         .map_err(|e| PortError::Open(e.into()))
 }
 
-/// Runs until `shutdown` turns true.
+/// Runs the serial port of stream `port` until `shutdown` turns true.
 pub async fn port_task(
     port: Port,
     cfg: SerialConfig,
     epoch: Instant,
     queue: Arc<DropOldestQueue<Input>>,
     health: Arc<PortHealth>,
-    mut shutdown: watch::Receiver<bool>,
+    shutdown: watch::Receiver<bool>,
 ) {
-    let name = port.as_str();
-    let path = cfg.port.display().to_string();
-    let silence = Duration::from_secs_f64(cfg.silence_timeout_s);
-    let reopen = Duration::from_secs_f64(cfg.reopen_interval_s);
+    let what = format!("at {} baud", cfg.baud);
+    let opener = || {
+        let opened = open(&cfg).map(|s| Box::new(s) as Box<dyn Source>);
+        std::future::ready(opened)
+    };
+    let line = Line {
+        port,
+        path: cfg.port.display().to_string(),
+        silence: Duration::from_secs_f64(cfg.silence_timeout_s),
+        reopen: Duration::from_secs_f64(cfg.reopen_interval_s),
+        opened: what,
+    };
+    read_task(line, opener, epoch, queue, health, shutdown).await;
+}
+
+/// A byte source a reading task reads (a serial port, a socket).
+pub trait Source: tokio::io::AsyncRead + Unpin + Send {}
+impl<T: tokio::io::AsyncRead + Unpin + Send> Source for T {}
+
+/// What a reading task needs to know of its line besides how to open it.
+pub struct Line {
+    pub port: Port,
+    /// The device or address, as logs and the status name it.
+    pub path: String,
+    /// No bytes for this long is a loss.
+    pub silence: Duration,
+    /// Wait between (re)open attempts.
+    pub reopen: Duration,
+    /// Said in the log once open ("at 4800 baud").
+    pub opened: String,
+}
+
+/// Opens with `open`, reads, stamps and queues each read as stream `line.port`, and reopens on
+/// loss, until `shutdown` turns true. Shared by the serial ports and the gpsd socket.
+pub async fn read_task<F, Fut>(
+    line: Line,
+    mut open: F,
+    epoch: Instant,
+    queue: Arc<DropOldestQueue<Input>>,
+    health: Arc<PortHealth>,
+    mut shutdown: watch::Receiver<bool>,
+) where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = Result<Box<dyn Source>, PortError>>,
+{
+    let (port, name, path) = (line.port, line.port.as_str(), &line.path);
+    let (silence, reopen) = (line.silence, line.reopen);
     let mut open_warn = RateLimit::new(Duration::from_secs(60));
     let mut buf = vec![0u8; READ_BUF];
     while !*shutdown.borrow() {
-        let mut stream = match open(&cfg) {
+        let opened = tokio::select! {
+            _ = shutdown.changed() => return,
+            r = open() => r,
+        };
+        let mut stream = match opened {
             Ok(s) => s,
             Err(e) => {
                 let msg = e.to_string();
@@ -119,7 +170,7 @@ pub async fn port_task(
                 continue;
             }
         };
-        tracing::info!("{name} {path}: open at {} baud", cfg.baud);
+        tracing::info!("{name} {path}: open {}", line.opened);
         health.set_open();
         let why = loop {
             let mut read = tokio::select! {

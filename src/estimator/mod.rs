@@ -7,6 +7,7 @@
 //! the published status. It reads no clock: every call carries the host arrival time.
 
 pub mod accel_noise;
+pub mod aiding;
 pub mod bias_memory;
 pub mod clock;
 pub mod compensation;
@@ -25,6 +26,8 @@ use crate::filter::status::{self, ConvergenceTracker};
 use crate::filter::{Ekf, FilterStatus, UpdateOutcome};
 use crate::protocol::ImuSample;
 use accel_noise::AccelNoise;
+pub use aiding::{Aiding, AidingStats};
+use aiding::{GnssAiding, surge_accel};
 pub use bias_memory::BiasBelief;
 use bias_memory::BiasMemory;
 use clock::ImuClock;
@@ -186,6 +189,10 @@ pub struct Estimator {
     earth_body: Vector3<f64>,
     earth_countdown: u32,
     course_rate: LowPass,
+    /// The GNSS receiver's speed and surge for the turn term (see `aiding`).
+    gnss: GnssAiding,
+    /// What the latest frame's turn term came from.
+    aiding: Aiding,
     /// Mean Euler yaw rate (bias-corrected), for coasting over a long gap, rad/s.
     yaw_rate: LowPass,
     /// IMU time may lack whole wraps (the clock's episode is open).
@@ -245,6 +252,8 @@ impl Estimator {
             earth_body: Vector3::zeros(),
             earth_countdown: 0,
             course_rate: LowPass::default(),
+            gnss: GnssAiding::default(),
+            aiding: Aiding::None,
             yaw_rate: LowPass::default(),
             unsettled: false,
             recovery: None,
@@ -502,9 +511,14 @@ impl Estimator {
             known += lever_arm_accel(&rate, &alpha, r);
         }
         self.prev_rate = Some(rate);
-        if let Some(v) = self.cfg.speed_mps {
+        let horizontal = self.gnss.horizontal(self.imu_time_s, self.cfg.speed_mps);
+        self.aiding = horizontal.aiding;
+        if let Some(v) = horizontal.speed_mps {
             let course_rate = self.course_rate.update(euler.z, dt, COURSE_RATE_TAU_S);
             known += turn_accel(v, course_rate, ekf.trig());
+        }
+        if horizontal.surge_mps2 != 0.0 {
+            known += surge_accel(horizontal.surge_mps2, ekf.trig());
         }
         let y = accel - known;
         let g = self.cfg.gravity_mps2;
@@ -665,6 +679,29 @@ impl Estimator {
                 self.compass_reject_run += 1;
             }
         }
+    }
+
+    /// One report of the GNSS receiver, arrived while the IMU was at the latest frame: its
+    /// speed over ground aids the turn term (see `aiding`).
+    pub fn on_gnss(&mut self, report: &crate::protocol::gnss::GnssReport) {
+        self.gnss.on_report(report, self.imu_time_s);
+    }
+
+    /// What the latest frame's turn term came from (`gnss`, `configured`, `none`).
+    pub fn aiding(&self) -> Aiding {
+        self.aiding
+    }
+
+    /// The GNSS aiding's counters, its receiver's last stated fix, and the latest valid speed
+    /// (m/s) and course over ground (deg).
+    pub fn gnss(
+        &self,
+    ) -> (
+        AidingStats,
+        Option<crate::protocol::gnss::FixMode>,
+        Option<(f64, Option<f64>)>,
+    ) {
+        (self.gnss.stats(), self.gnss.fix(), self.gnss.latest())
     }
 
     /// A heading whose time is not known (an older one of a read holding several): counted,

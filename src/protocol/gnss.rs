@@ -51,6 +51,17 @@ pub enum FixMode {
     Fix3d,
 }
 
+impl FixMode {
+    /// The word in the status message (`none`, `2d`, `3d`).
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Fix2d => "2d",
+            Self::Fix3d => "3d",
+        }
+    }
+}
+
 /// Which line a report came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub enum GnssSentence {

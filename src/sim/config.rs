@@ -30,6 +30,10 @@ pub struct Faults {
     /// The reader of both ports stopped for a while (a host stall): the port buffers fill and
     /// lose what does not fit, and the reader resumes on a backlog (see `sim::stall`).
     pub host_stall: Option<super::stall::HostStall>,
+    /// GNSS receiver silent from `.0` s for `.1` s (an outage: no sentences).
+    pub gnss_outage: Option<(f64, f64)>,
+    /// GNSS receiver without a fix from `.0` s for `.1` s (sentences say so, no speed).
+    pub gnss_no_fix: Option<(f64, f64)>,
 }
 
 /// `frames` frames from `start_s` on report `rate_rps` on gyro axis `axis` (0-2).
@@ -340,6 +344,16 @@ pub struct SimConfig {
     pub compass_uncompensated_deg: [f64; 3],
     /// Which sentence the compass sends.
     pub compass_sentence: CompassSentence,
+    /// Speed change around `speed_mps`: V(t) = speed + this · sin(2π t / `speed_period_s`),
+    /// m/s (a boat slowing and sprinting; 0: constant).
+    pub speed_variation_mps: f64,
+    pub speed_period_s: f64,
+    /// GNSS receiver epochs per second (RMC, VTG, GGA each; 0: no receiver).
+    pub gnss_rate_hz: f64,
+    /// Delay from a GNSS fix's instant to its sentences' arrival, s.
+    pub gnss_latency_s: f64,
+    /// Velocity noise of the receiver per horizontal axis, m/s.
+    pub gnss_speed_noise_mps: f64,
     /// Rate of truth rows, Hz.
     pub truth_rate_hz: f64,
     pub faults: Faults,
@@ -388,6 +402,11 @@ impl Default for SimConfig {
             compass_residual_deg: 0.2,
             compass_uncompensated_deg: [0.0; 3],
             compass_sentence: CompassSentence::Hdg,
+            speed_variation_mps: 0.0,
+            speed_period_s: 120.0,
+            gnss_rate_hz: 0.0,
+            gnss_latency_s: 0.15,
+            gnss_speed_noise_mps: 0.05,
             truth_rate_hz: 100.0,
             faults: Faults::default(),
         }
@@ -429,6 +448,19 @@ impl SimConfig {
         Vector3::from(self.lever_arm_m)
     }
 
+    /// Speed through the water at `t_s` and its rate of change: (m/s, m/s²).
+    pub fn speed_at(&self, t_s: f64) -> (f64, f64) {
+        if self.speed_variation_mps == 0.0 {
+            return (self.speed_mps, 0.0);
+        }
+        let w = std::f64::consts::TAU / self.speed_period_s;
+        let (s, c) = (w * t_s).sin_cos();
+        (
+            self.speed_mps + self.speed_variation_mps * s,
+            self.speed_variation_mps * w * c,
+        )
+    }
+
     /// Checks the settings that would make the simulation meaningless.
     pub fn validate(&self) -> Result<(), String> {
         let positive = [
@@ -455,12 +487,17 @@ impl SimConfig {
             ("heave_accel_rms_mps2", self.heave_accel_rms_mps2),
             ("compass_lag_s", self.compass_lag_s),
             ("compass_noise_deg", self.compass_noise_deg),
+            ("speed_variation_mps", self.speed_variation_mps),
+            ("gnss_rate_hz", self.gnss_rate_hz),
+            ("gnss_latency_s", self.gnss_latency_s),
+            ("gnss_speed_noise_mps", self.gnss_speed_noise_mps),
         ];
         if let Some((name, v)) = crate::validate::first_negative(&non_negative) {
             return Err(format!("{name} = {v}: must be finite and >= 0"));
         }
         if let Some((name, v)) = crate::validate::first_not_positive(&[
             ("gyro_bias_gm_tau_s", self.gyro_bias_gm_tau_s),
+            ("speed_period_s", self.speed_period_s),
             ("turn_rate_dps", self.turn_rate_dps.unwrap_or(1.0)),
             ("turn_radius_m", self.turn_radius_m.unwrap_or(1.0)),
         ]) {
@@ -486,6 +523,18 @@ impl SimConfig {
         ];
         if let Some((name, v)) = finite.iter().find(|(_, v)| !v.is_finite()) {
             return Err(format!("{name} = {v}: must be finite"));
+        }
+        if self.speed_variation_mps > self.speed_mps {
+            return Err(format!(
+                "speed_variation_mps = {}: at most speed_mps ({}), a boat does not sail backwards",
+                self.speed_variation_mps, self.speed_mps
+            ));
+        }
+        if self.gnss_rate_hz > 20.0 {
+            return Err(format!(
+                "gnss_rate_hz = {}: at most 20 Hz",
+                self.gnss_rate_hz
+            ));
         }
         if self.turn_rate_dps.is_some() && self.turn_radius_m.is_some() {
             return Err("turn_rate_dps and turn_radius_m: give one, not both".into());

@@ -12,6 +12,7 @@
 
 pub mod bias;
 pub mod config;
+pub mod gnss;
 pub mod motion;
 pub mod rng;
 pub mod scenario;

@@ -7,6 +7,7 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use super::bias::BiasDrift;
 use super::config::{CompassSentence, SimConfig};
+use super::gnss::{Receiver, Track};
 use super::motion::{Motion, Spectrum, SurveyTrack};
 use super::rng::Rng;
 use super::sensors::{self, CompassErrors, ImuErrors};
@@ -27,6 +28,11 @@ pub struct Simulator {
     imu_frames: u64,
     compass_k: u64,
     compass_frames: u64,
+    gnss: Receiver,
+    /// The GNSS receiver's noise (its own stream: the others are as without a receiver).
+    gnss_rng: Rng,
+    gnss_k: u64,
+    gnss_frames: u64,
     truth_k: u64,
     truth_rows: u64,
     next_garbage_s: f64,
@@ -38,6 +44,10 @@ pub struct Simulator {
 
 /// Offset of compass sampling instants from the IMU's, so the two are not phase-locked.
 const COMPASS_PHASE_S: f64 = 0.0123;
+/// Offset of GNSS epochs from whole seconds of IMU time.
+const GNSS_PHASE_S: f64 = 0.0371;
+/// Seed offset of the GNSS receiver's noise stream.
+const GNSS_STREAM: u64 = 0x6E55_6E55_6E55_6E55;
 /// Seed offset of the bias-instability stream (its own, so the main stream is unchanged).
 const BIAS_STREAM: u64 = 0xB1A5_D21F_7B1A_5D21;
 /// Faults start after this time (see `Faults`).
@@ -114,6 +124,9 @@ impl Simulator {
         // Both ends are included: a 300 s trial has frames at 0 and at 300 s.
         let imu_frames = (cfg.duration_s * cfg.imu_rate_hz + 1e-9).floor() as u64 + 1;
         let compass_frames = (cfg.duration_s * cfg.compass_rate_hz).floor() as u64;
+        let gnss_frames = (cfg.duration_s * cfg.gnss_rate_hz).floor() as u64;
+        let gnss = Receiver::new(cfg.latitude_deg, cfg.gnss_speed_noise_mps);
+        let gnss_rng = Rng::new(cfg.seed ^ GNSS_STREAM);
         let truth_rows = (cfg.duration_s * cfg.truth_rate_hz + 1e-9).floor() as u64 + 1;
         let tx_s = cfg.imu_format.frame_len() as f64 * 10.0 / cfg.imu_baud as f64;
         let fault_rng = Rng::new(cfg.seed ^ 0xFA17_FA17_FA17_FA17);
@@ -135,6 +148,10 @@ impl Simulator {
             imu_frames,
             compass_k: 0,
             compass_frames,
+            gnss,
+            gnss_rng,
+            gnss_k: 0,
+            gnss_frames,
             truth_k: 0,
             truth_rows,
             next_garbage_s,
@@ -159,6 +176,10 @@ impl Simulator {
 
     fn compass_sample_time(&self) -> f64 {
         self.compass_k as f64 / self.cfg.compass_rate_hz + COMPASS_PHASE_S
+    }
+
+    fn gnss_sample_time(&self) -> f64 {
+        self.gnss_k as f64 / self.cfg.gnss_rate_hz + GNSS_PHASE_S
     }
 
     fn truth_time(&self) -> f64 {
@@ -201,13 +222,12 @@ impl Simulator {
         let mid = self.motion.state(t - 0.5 * dt);
         let now = self.motion.state(t);
         let alpha = self.motion.angular_accel(t);
-        let f = sensors::specific_force(
-            &now,
-            &alpha,
-            &self.lever_arm,
-            self.cfg.speed_mps,
-            self.cfg.gravity_mps2,
-        );
+        let (speed, surge) = self.cfg.speed_at(t);
+        let mut f =
+            sensors::specific_force(&now, &alpha, &self.lever_arm, speed, self.cfg.gravity_mps2);
+        if surge != 0.0 {
+            f += sensors::surge_force(&now, surge);
+        }
         let f =
             f + sensors::wave_following_force(&now, self.cfg.wave_following, self.cfg.gravity_mps2);
         let drift = Vector3::from(self.bias_drift.at(t)).map(f64::to_radians);
@@ -279,6 +299,28 @@ impl Simulator {
         })
     }
 
+    /// The GNSS receiver's sentences of epoch `gnss_k`, or None in an outage.
+    fn gnss_chunk(&mut self) -> Option<Chunk> {
+        let t = self.gnss_sample_time();
+        let within = |w: Option<(f64, f64)>| w.is_some_and(|(a, len)| t >= a && t < a + len);
+        if within(self.cfg.faults.gnss_outage) {
+            return None;
+        }
+        let fix = !within(self.cfg.faults.gnss_no_fix);
+        let m = self.motion.state(t);
+        let track = Track {
+            t_s: t,
+            speed_mps: self.cfg.speed_at(t).0,
+            course_rad: m.course_rad,
+        };
+        let bytes = self.gnss.epoch(track, fix, &mut self.gnss_rng);
+        Some(Chunk {
+            t_s: t + self.cfg.gnss_latency_s,
+            port: Port::Gnss,
+            bytes,
+        })
+    }
+
     fn garbage_chunk(&mut self, port: Port, t_s: f64) -> Chunk {
         let n = 1 + (self.fault_rng.next_u64() % 64) as usize;
         let bytes = (0..n).map(|_| self.fault_rng.next_u64() as u8).collect();
@@ -338,6 +380,11 @@ impl Simulator {
             } else {
                 f64::INFINITY
             };
+            let gnss_t = if self.gnss_k < self.gnss_frames {
+                self.gnss_sample_time() + self.cfg.gnss_latency_s
+            } else {
+                f64::INFINITY
+            };
             let truth_t = if self.truth_k < self.truth_rows {
                 self.truth_time()
             } else {
@@ -348,7 +395,7 @@ impl Simulator {
             } else {
                 f64::INFINITY
             };
-            let first = imu_t.min(compass_t).min(truth_t).min(garbage_t);
+            let first = imu_t.min(compass_t).min(gnss_t).min(truth_t).min(garbage_t);
             if first == f64::INFINITY {
                 return None;
             }
@@ -369,6 +416,14 @@ impl Simulator {
             if imu_t == first {
                 let chunk = self.imu_chunk();
                 self.imu_k += 1;
+                if let Some(c) = chunk {
+                    return Some(SimEvent::Chunk(c));
+                }
+                continue;
+            }
+            if gnss_t == first && compass_t != first {
+                let chunk = self.gnss_chunk();
+                self.gnss_k += 1;
                 if let Some(c) = chunk {
                     return Some(SimEvent::Chunk(c));
                 }

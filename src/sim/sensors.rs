@@ -31,6 +31,14 @@ pub fn specific_force(
         + w.cross(&w.cross(lever_arm_m))
 }
 
+/// Specific force of an along-track acceleration `surge_mps2` (the boat speeding up along its
+/// course) in body axes, m/s².
+pub fn surge_force(m: &MotionState, surge_mps2: f64) -> Vector3<f64> {
+    let (sc, cc) = m.course_rad.sin_cos();
+    rotation_body_from_level(m.att.x, m.att.y, m.att.z)
+        * Vector3::new(surge_mps2 * cc, surge_mps2 * sc, 0.0)
+}
+
 /// Horizontal wave acceleration, level frame (north, east, down), m/s², of a hull that
 /// follows the wave surface by `following` (0: none, 1: a raft riding the slope): the orbital
 /// acceleration that tilts the apparent vertical towards the surface normal, so that the

@@ -27,6 +27,9 @@ pub enum Port {
     Imu,
     /// The heading sensor (NMEA 0183 sentences).
     Compass,
+    /// The GNSS receiver: NMEA 0183 sentences from a serial port, or gpsd's JSON reports.
+    /// Optional: the filter runs unaided without it.
+    Gnss,
 }
 
 /// What the layers below the daemon know of a stream.
@@ -41,7 +44,7 @@ pub struct StreamSpec {
 impl Port {
     /// Every stream, in the order the daemon opens their ports and a capture lists their
     /// files. The index of a port in this list is [`Port::index`].
-    pub const ALL: [Port; 2] = [Port::Imu, Port::Compass];
+    pub const ALL: [Port; 3] = [Port::Imu, Port::Compass, Port::Gnss];
 
     /// How many streams there are.
     pub const COUNT: usize = Self::ALL.len();
@@ -57,6 +60,19 @@ impl Port {
                 name: "compass",
                 capture_file: "compass.nmea",
             },
+            Self::Gnss => StreamSpec {
+                name: "gnss",
+                capture_file: "gnss.log",
+            },
+        }
+    }
+
+    /// Whether the estimate needs the stream: the daemon is ready once every required port is
+    /// open. An optional stream (GNSS) aids the filter while it talks.
+    pub const fn required(self) -> bool {
+        match self {
+            Self::Imu | Self::Compass => true,
+            Self::Gnss => false,
         }
     }
 
@@ -65,7 +81,7 @@ impl Port {
         self as usize
     }
 
-    /// The stream's name (`imu`, `compass`).
+    /// The stream's name (`imu`, `compass`, `gnss`).
     pub const fn as_str(self) -> &'static str {
         self.spec().name
     }
@@ -123,7 +139,7 @@ impl<T> PerPort<T> {
     }
 
     /// A value for each stream, made from this one's.
-    pub fn map<U>(&self, mut f: impl FnMut(Port, &T) -> U) -> PerPort<U> {
+    pub fn map<'a, U>(&'a self, mut f: impl FnMut(Port, &'a T) -> U) -> PerPort<U> {
         PerPort(self.iter().map(|(p, v)| f(p, v)).collect())
     }
 }
@@ -187,6 +203,7 @@ mod tests {
         // Captures already on disk name these files.
         assert_eq!(Port::Imu.spec().capture_file, "imu.bin");
         assert_eq!(Port::Compass.spec().capture_file, "compass.nmea");
+        assert!(Port::Imu.required() && Port::Compass.required() && !Port::Gnss.required());
     }
 
     #[test]
@@ -196,6 +213,6 @@ mod tests {
         assert_eq!(m[Port::Imu], 0);
         assert_eq!(m[Port::Compass], 11);
         let names: Vec<_> = m.iter().map(|(p, v)| format!("{p}={v}")).collect();
-        assert_eq!(names, ["imu=0", "compass=11"]);
+        assert_eq!(names, ["imu=0", "compass=11", "gnss=20"]);
     }
 }
