@@ -260,6 +260,18 @@ pub struct SeaArgs {
     /// Boat speed, m/s.
     #[arg(long)]
     pub speed_mps: Option<f64>,
+    /// Speed change around the speed: AMPLITUDE,PERIOD (m/s, s), V = speed + A sin(2π t / P).
+    #[arg(long, value_parser = parse_pair_f64)]
+    pub speed_variation: Option<(f64, f64)>,
+    /// A GNSS receiver sending RMC, VTG and GGA this many times a second [default: none].
+    #[arg(long)]
+    pub gnss_rate: Option<f64>,
+    /// GNSS receiver latency, fix instant to arrival, s [default: 0.15].
+    #[arg(long)]
+    pub gnss_latency_s: Option<f64>,
+    /// GNSS velocity noise per horizontal axis, m/s [default: 0.05].
+    #[arg(long)]
+    pub gnss_speed_noise_mps: Option<f64>,
     /// Length of each straight leg, s.
     #[arg(long)]
     pub leg_s: Option<f64>,
@@ -310,6 +322,19 @@ pub struct SweepArgs {
     /// A TOML file of `[estimator.noise]` keys to try instead of the defaults (a tuning).
     #[arg(long)]
     pub noise: Option<PathBuf>,
+    /// Compare the installation told, not told, and not told with a GNSS receiver (5 Hz)
+    /// instead of told and not told.
+    #[arg(long)]
+    pub gnss: bool,
+    /// Every trial's boat changes speed: AMPLITUDE,PERIOD (m/s, s).
+    #[arg(long, value_parser = parse_pair_f64)]
+    pub speed_variation: Option<(f64, f64)>,
+    /// Every trial's compass has this unreported deviation A,B,C, deg.
+    #[arg(long, value_parser = parse_triple, allow_negative_numbers = true)]
+    pub compass_deviation: Option<[f64; 3]>,
+    /// Every trial's compass lags by this much, s.
+    #[arg(long)]
+    pub compass_lag: Option<f64>,
 }
 
 #[derive(Debug, Args)]
@@ -337,6 +362,12 @@ pub struct FaultArgs {
     /// a pty's) keeps what fits and loses the rest, and the reader resumes on the backlog.
     #[arg(long, value_parser = parse_pair_f64)]
     pub host_stall: Option<(f64, f64)>,
+    /// GNSS receiver silent: START,LENGTH in s.
+    #[arg(long, value_parser = parse_pair_f64)]
+    pub gnss_outage: Option<(f64, f64)>,
+    /// GNSS receiver without a fix (its sentences say so): START,LENGTH in s.
+    #[arg(long, value_parser = parse_pair_f64)]
+    pub gnss_no_fix: Option<(f64, f64)>,
 }
 
 fn parse_spike(s: &str) -> Result<attituded::sim::GyroSpike, String> {

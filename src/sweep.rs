@@ -74,8 +74,39 @@ pub struct Trial {
     pub seed: u64,
     /// Whether the estimator is told the installation (lever arm and speed).
     pub told: bool,
+    /// Whether the boat carries a GNSS receiver (`GNSS_RATE_HZ`) whose speed aids the filter.
+    pub gnss: bool,
     pub gyro: GyroClass,
     pub duration_s: f64,
+    /// What every trial of the grid changes from the default boat.
+    pub boat: BoatChanges,
+}
+
+/// Changes to the simulated boat that every trial of a grid shares (`attituded sweep
+/// --speed-variation`, `--compass-deviation`, `--compass-lag`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct BoatChanges {
+    /// Speed change around the speed: amplitude m/s, period s (`SimConfig::speed_at`).
+    pub speed_variation: Option<(f64, f64)>,
+    /// The compass's unreported deviation A, B, C, deg.
+    pub compass_deviation_deg: Option<[f64; 3]>,
+    /// The compass's lag, s.
+    pub compass_lag_s: Option<f64>,
+}
+
+impl BoatChanges {
+    fn apply(&self, cfg: &mut SimConfig) {
+        if let Some((a, p)) = self.speed_variation {
+            cfg.speed_variation_mps = a;
+            cfg.speed_period_s = p;
+        }
+        if let Some(d) = self.compass_deviation_deg {
+            cfg.compass_uncompensated_deg = d;
+        }
+        if let Some(l) = self.compass_lag_s {
+            cfg.compass_lag_s = l;
+        }
+    }
 }
 
 impl Trial {
@@ -90,6 +121,10 @@ impl Trial {
             sea.apply(&mut cfg);
         }
         self.gyro.apply(&mut cfg);
+        if self.gnss {
+            cfg.gnss_rate_hz = GNSS_RATE_HZ;
+        }
+        self.boat.apply(&mut cfg);
         cfg
     }
 
@@ -105,19 +140,39 @@ impl Trial {
     }
 }
 
+/// GNSS epochs per second in the trials with a receiver (a common survey receiver's rate).
+pub const GNSS_RATE_HZ: f64 = 5.0;
+
+/// The installations a grid compares: (told, gnss).
+pub const INSTALLATIONS: [(bool, bool); 2] = [(true, false), (false, false)];
+/// The aiding grid's: the installation told, not told, and not told but with GNSS.
+pub const AIDING_INSTALLATIONS: [(bool, bool); 3] = [(true, false), (false, false), (false, true)];
+
 /// The grid: every sea × told (yes, no) × gyro (FOG, MEMS) × `seeds` seeds (1, 2, ...).
 pub fn grid(seas: &[SeaPoint], seeds: u32, duration_s: f64) -> Vec<Trial> {
+    grid_of(seas, &INSTALLATIONS, seeds, duration_s)
+}
+
+/// The grid over the given installations (told, gnss).
+pub fn grid_of(
+    seas: &[SeaPoint],
+    installations: &[(bool, bool)],
+    seeds: u32,
+    duration_s: f64,
+) -> Vec<Trial> {
     let mut out = Vec::new();
     for sea in seas {
-        for told in [true, false] {
+        for &(told, gnss) in installations {
             for gyro in [GyroClass::Fog, GyroClass::Mems] {
                 for seed in 1..=u64::from(seeds) {
                     out.push(Trial {
                         sea: *sea,
                         seed,
                         told,
+                        gnss,
                         gyro,
                         duration_s,
+                        boat: BoatChanges::default(),
                     });
                 }
             }
@@ -282,18 +337,19 @@ fn f3(v: &[f64; 3], digits: usize) -> String {
 /// The Markdown table, one row per trial.
 pub fn markdown(results: &[TrialResult]) -> String {
     let mut out = String::from(
-        "| sea | seed | told | gyro | reinit | \\|bias err\\| end r/p/y deg/s | att RMS r/p/y deg \
+        "| sea | seed | told | gnss | gyro | reinit | \\|bias err\\| end r/p/y deg/s | att RMS r/p/y deg \
          | att in 3σ | bias in 3σ | att RMS/σ r/p/y | bias RMS/σ r/p/y | conv. & bias > 0.05 | result |\n\
-         |---|---:|:-:|---|---:|---|---|---:|---:|---|---|---:|---|\n",
+         |---|---:|:-:|:-:|---|---:|---|---|---:|---:|---|---|---:|---|\n",
     );
     for r in results {
         let a = &r.accuracy;
         let t = &r.trial;
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {} | {} | {} | {} |\n",
             t.sea.label,
             t.seed,
             if t.told { "y" } else { "n" },
+            if t.gnss { "y" } else { "n" },
             t.gyro.as_str(),
             r.reinitializations,
             f3(&a.bias_err_end_dps.map(f64::abs), 4),

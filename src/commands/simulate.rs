@@ -51,6 +51,12 @@ pub fn config_from_args(a: &SimulateArgs) -> Result<SimConfig> {
     if f.gyro_spike.is_some() {
         faults.gyro_spike = f.gyro_spike;
     }
+    if f.gnss_outage.is_some() {
+        faults.gnss_outage = f.gnss_outage;
+    }
+    if f.gnss_no_fix.is_some() {
+        faults.gnss_no_fix = f.gnss_no_fix;
+    }
     if let Some((start, length)) = f.host_stall {
         faults.host_stall = Some(attituded::sim::HostStall::new(start, length));
     }
@@ -132,6 +138,13 @@ fn apply_sea_flags(cfg: &mut SimConfig, s: &SeaArgs) -> Result<()> {
     set(&mut cfg.gyro_bias_rw_dps_rt_s, s.gyro_bias_rw_dps_rt_s);
     set(&mut cfg.gyro_bias_dps, s.gyro_bias_dps);
     set(&mut cfg.speed_mps, s.speed_mps);
+    if let Some((amplitude, period)) = s.speed_variation {
+        cfg.speed_variation_mps = amplitude;
+        cfg.speed_period_s = period;
+    }
+    set(&mut cfg.gnss_rate_hz, s.gnss_rate);
+    set(&mut cfg.gnss_latency_s, s.gnss_latency_s);
+    set(&mut cfg.gnss_speed_noise_mps, s.gnss_speed_noise_mps);
     set(&mut cfg.leg_s, s.leg_s);
     if s.turn_rate_dps.is_some() {
         cfg.turn_rate_dps = s.turn_rate_dps;

@@ -15,11 +15,30 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     if seeds == 0 {
         anyhow::bail!("sweep: --seeds 0: need at least one");
     }
-    let trials = if a.short {
-        sweep::short_grid(seeds, a.duration)
+    let seas = if a.short {
+        sweep::short_seas()
     } else {
-        sweep::full_grid(seeds, a.duration)
+        sweep::seas()
     };
+    let installations: &[(bool, bool)] = if a.gnss {
+        &sweep::AIDING_INSTALLATIONS
+    } else {
+        &sweep::INSTALLATIONS
+    };
+    let boat = sweep::BoatChanges {
+        speed_variation: a.speed_variation,
+        compass_deviation_deg: a.compass_deviation,
+        compass_lag_s: a.compass_lag,
+    };
+    let mut trials = sweep::grid_of(&seas, installations, seeds, a.duration);
+    for t in &mut trials {
+        t.boat = boat;
+    }
+    if let Some(t) = trials.first() {
+        t.sim_config()
+            .validate()
+            .map_err(|e| anyhow::anyhow!("sweep: {e}"))?;
+    }
     let threads = a.threads.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(2, std::num::NonZeroUsize::get)
     });
