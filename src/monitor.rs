@@ -634,7 +634,6 @@ pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
     // Who publishes, and what was not shown.
     let _ = writeln!(out, "{}", from_line(state, now, colour));
     let _ = writeln!(out, "{}", payloads_line(state, colour));
-    out.push('\n');
 
     // Attitude and gyro bias side by side. A status word is shown only for a message whose id
     // is the daemon's token's; any other reads "unverified".
@@ -693,7 +692,6 @@ pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
             opt(bias.map(|b| b.std_dps[i]), |v| format!("{v:.5}"), 11),
         );
     }
-    out.push('\n');
 
     // Status: health, filter counters, sensors, queue.
     let status = state.status.as_ref().map(|r| &r.msg);
@@ -737,6 +735,19 @@ pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
         false,
         colour,
     );
+    sensor_row(&mut out, "gnss", status.map(|s| &s.gnss), false, colour);
+    if let Some(a) = status.map(|s| &s.aiding) {
+        let aiding = if a.aiding.is_empty() { "-" } else { &a.aiding };
+        let _ = writeln!(
+            out,
+            "aiding    {:<10} fix {:<4} speed {} m/s  course {} deg  lapses {}",
+            aiding,
+            a.fix.as_deref().unwrap_or("-"),
+            opt(a.speed_mps, |v| format!("{v:.2}"), 5),
+            opt(a.track_deg, |v| format!("{v:.1}"), 5),
+            a.lapses
+        );
+    }
     match status {
         Some(s) => {
             let drops = format!("{}", s.queue.drops);
@@ -787,7 +798,7 @@ pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
     // One line of trouble, if any: a sensor's last error, or a payload we could not read.
     let trouble = status
         .and_then(|s| {
-            [("imu", &s.imu), ("compass", &s.compass)]
+            [("imu", &s.imu), ("compass", &s.compass), ("gnss", &s.gnss)]
                 .into_iter()
                 .find(|(_, p)| !p.last_error.is_empty())
                 .map(|(n, p)| format!("{n} {} last error: {}", p.port, p.last_error))
@@ -877,6 +888,25 @@ mod tests {
                 last_error: "no bytes for 5 s".into(),
                 ..SensorStatus::default()
             },
+            gnss: SensorStatus {
+                port: "gpsd://127.0.0.1:2947".into(),
+                state: PortState::Open,
+                frames: 1500,
+                rate_hz: 15.0,
+                last_sample_age_s: Some(0.05),
+                opens: 1,
+                ..SensorStatus::default()
+            },
+            aiding: crate::contract::messages::GnssStatus {
+                source: "gpsd".into(),
+                aiding: "gnss".into(),
+                fix: Some("3d".into()),
+                speed_mps: Some(1.52),
+                track_deg: Some(30.4),
+                speeds_used: 1000,
+                no_fix: 0,
+                lapses: 1,
+            },
             filter: FilterStatusMsg {
                 status: FilterState::Converged,
                 converged: true,
@@ -956,6 +986,19 @@ mod tests {
         // lag = reception's UNIX time minus the daemon's stamp.
         let att_row = screen.lines().find(|l| l.starts_with("attitude ")).unwrap();
         assert!(att_row.contains("0.010"), "{att_row}");
+        let gnss = screen.lines().find(|l| l.starts_with("gnss ")).unwrap();
+        let cols: Vec<&str> = gnss.split_whitespace().collect();
+        assert_eq!(&cols[..4], ["gnss", "open", "1500", "15.0"], "{gnss}");
+        let aiding = screen.lines().find(|l| l.starts_with("aiding ")).unwrap();
+        let cols: Vec<&str> = aiding.split_whitespace().collect();
+        assert_eq!(
+            cols,
+            [
+                "aiding", "gnss", "fix", "3d", "speed", "1.52", "m/s", "course", "30.4", "deg",
+                "lapses", "1"
+            ],
+            "{aiding}"
+        );
     }
 
     #[test]
