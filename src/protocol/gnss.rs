@@ -834,7 +834,7 @@ pub fn decode_gpsd(line: &str) -> Result<GnssReport, GnssError> {
 /// non-blank byte is `{`, else an NMEA sentence from its last `$`, else malformed.
 pub fn decode_line(line: &[u8]) -> Result<GnssReport, GnssError> {
     let line = line.strip_suffix(b"\r").unwrap_or(line);
-    let start = line.iter().position(|b| !matches!(b, b' ' | b'\t'));
+    let start = line.iter().position(|b| !matches!(b, b' ' | b'\t' | b'\r'));
     if start.is_some_and(|i| line[i] == b'{') {
         if line.len() > LINE_MAX_LEN {
             return Err(GnssError::TooLong {
@@ -1119,6 +1119,18 @@ mod tests {
 
     fn close(a: Option<f64>, b: f64, tol: f64) -> bool {
         a.is_some_and(|a| (a - b).abs() <= tol)
+    }
+
+    /// The promises of a report: speed and track only with a valid fix, in range.
+    fn sane(r: &GnssReport) -> bool {
+        let valid = matches!(r.mode, Some(FixMode::Fix2d | FixMode::Fix3d));
+        let speed_ok = r
+            .speed_mps
+            .is_none_or(|v| valid && v.is_finite() && v >= 0.0);
+        let track_ok = r
+            .track_deg
+            .is_none_or(|v| valid && (0.0..360.0).contains(&v));
+        speed_ok && track_ok
     }
 
     /// Feeds `chunks` to a fresh reader; returns every result and the reader.
@@ -1633,6 +1645,10 @@ mod tests {
             r#" {"class":"SKY","satellites":[{"used":true},{"used":false},{"PRN":3},{"used":true}]}"#,
         );
         assert_eq!((r.satellites_used, r.hdop), (Some(2), None));
+        let r = ok("\r{\"class\":\"SKY\",\"uSat\":5}");
+        assert_eq!(r.satellites_used, Some(5));
+        let (got, _) = read([b"\r \t{\"class\":\"SKY\",\"uSat\":5}\r\n".as_slice()]);
+        assert_eq!(got, [Ok(r)]);
         let r = ok(r#"{"class":"TPV","mode":3,"track":360.0}"#);
         assert_eq!(r.track_deg, Some(0.0));
     }
@@ -1969,12 +1985,7 @@ mod tests {
             prop_assert_eq!(&got, &whole);
             prop_assert_eq!(reader.stats().lines(), got.len() as u64);
             for r in got.iter().flatten() {
-                if let Some(track) = r.track_deg {
-                    prop_assert!((0.0..360.0).contains(&track));
-                }
-                if let Some(speed) = r.speed_mps {
-                    prop_assert!(speed.is_finite() && speed >= 0.0);
-                }
+                prop_assert!(sane(r), "{:?}", r);
             }
         }
 
@@ -1992,10 +2003,14 @@ mod tests {
             // With the checksum recomputed, the mutation reaches the field decoders.
             if let Ok(text) = std::str::from_utf8(&bytes) {
                 if let Some((body, _)) = text.split_once('*') {
-                    let _ = decode(&finish(body.to_owned()));
+                    if let Ok(r) = decode(&finish(body.to_owned())) {
+                        prop_assert!(sane(&r), "{:?}", r);
+                    }
                 }
             }
-            let _ = decode_line(&bytes);
+            if let Ok(r) = decode_line(&bytes) {
+                prop_assert!(sane(&r), "{:?}", r);
+            }
         }
     }
 }
