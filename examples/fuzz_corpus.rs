@@ -4,8 +4,9 @@
 //! Short simulated trials, clean and with the simulator's faults, as the targets read them:
 //! `kvh_framer/` and `compass_framer/` get a port's raw bytes behind the target's first byte,
 //! `pipeline/` gets both ports in the record format of `fuzz/src/input.rs` with settings that
-//! match the trial. The files are rewritten each run (same names, same bytes: the simulator is
-//! seeded); libFuzzer's own finds in the same directories are left alone.
+//! match the trial; `gnss_reader/` gets lines from the GNSS encoders and gpsd-style JSON. The
+//! files are rewritten each run (same names, same bytes: the simulator is seeded); libFuzzer's
+//! own finds in the same directories are left alone.
 
 use std::path::{Path, PathBuf};
 
@@ -211,7 +212,43 @@ fn main() -> Result<()> {
         let compass = raw(0x15, &long, Port::Compass, 1024);
         write(&root.join("compass_framer"), trial.name, &compass)?;
     }
-    Ok(())
+    gnss_seeds(&root.join("gnss_reader"))
+}
+
+/// Seeds of `gnss_reader` from the GNSS encoders: 2 s of RMC, VTG and GGA at 5 Hz with a
+/// ZDA a second and a no-fix stretch, and gpsd's JSON reports. The first byte (0x01) has the
+/// target recompute checksums after mutation.
+fn gnss_seeds(dir: &Path) -> Result<()> {
+    use attituded::protocol::gnss::{encode_gga, encode_rmc, encode_vtg, encode_zda};
+    let t0 = 1_797_490_800.0; // 2026-12-17T07:00:00Z
+    let pos = [43.123456, -70.654321];
+    let mut nmea = String::from("\u{1}");
+    for i in 0..10 {
+        let t = t0 + f64::from(i) * 0.2;
+        let valid = !(5..8).contains(&i);
+        let (speed, track) = (2.5 + 0.1 * f64::from(i), 10.0 * f64::from(i));
+        nmea += &encode_rmc("GP", t, pos, speed, track, valid);
+        nmea += &encode_vtg("GP", speed, track, valid);
+        nmea += &encode_gga("GN", t, pos, u8::from(valid), 8, 0.9, 12.3);
+        if i % 5 == 0 {
+            nmea += &encode_zda("GP", t);
+        }
+    }
+    write(dir, "nmea-5hz", nmea.as_bytes())?;
+    let json = concat!(
+        "\u{1}",
+        r#"{"class":"VERSION","release":"3.22","rev":"3.22","proto_major":3,"proto_minor":14}"#,
+        "\n",
+        r#"{"class":"TPV","mode":3,"time":"2026-12-17T07:00:02.200Z","track":50.0,"speed":2.6,"climb":0.0,"eps":102.85}"#,
+        "\n",
+        r#"{"class":"TPV","mode":1,"time":"2026-12-17T07:00:03.000Z"}"#,
+        "\n",
+        r#"{"class":"SKY","hdop":0.9,"uSat":2,"satellites":[{"PRN":4,"used":true},{"PRN":5,"used":false}]}"#,
+        "\n",
+        r#"{"class":"ERROR","message":"Unrecognized request"}"#,
+        "\n",
+    );
+    write(dir, "gpsd-json", json.as_bytes())
 }
 
 /// Frames through the pipeline and how many had an estimate, for the seed `seed`.

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Fuzzing: writes the seed corpora of the cargo-fuzz targets in fuzz/ (kvh_framer,
-# compass_framer, pipeline) from the simulator, builds the targets, and runs each for SECONDS
-# (default 60). Fails on the first crash, leaving the input in fuzz/artifacts/TARGET/.
-# CI runs `scripts/fuzz.sh 60`; README (Fuzzing) has the longer run.
+# compass_framer, pipeline from the simulator; gnss_reader from the GNSS encoders), builds the
+# targets, and runs each for SECONDS (default 60). Fails on the first crash, leaving the input
+# in fuzz/artifacts/TARGET/. CI runs `scripts/fuzz.sh 60`; README (Fuzzing) has the longer run.
 #
 # Usage: scripts/fuzz.sh [SECONDS] [TARGET...]
 #
@@ -14,7 +14,7 @@ cd "$(dirname "$0")/.."
 seconds=${1:-60}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(kvh_framer compass_framer pipeline)
+[ ${#targets[@]} -gt 0 ] || targets=(kvh_framer compass_framer pipeline gnss_reader)
 export CARGO_TERM_COLOR=${CARGO_TERM_COLOR:-never}
 if ! cargo fuzz --version >/dev/null 2>&1; then
     cargo install cargo-fuzz --version 0.13.2 --locked
