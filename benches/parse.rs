@@ -1,9 +1,10 @@
-//! Throughput of the wire-format framers (docs/wire-formats.md): KVH frames and NMEA heading lines
-//! pushed as one contiguous buffer through a fresh framer. No I/O.
+//! Throughput of the wire-format framers (docs/wire-formats.md): KVH frames, NMEA heading lines
+//! and GNSS lines pushed as one contiguous buffer through a fresh framer. No I/O.
 
 use std::hint::black_box;
 
 use attituded::protocol::compass::{CompassCorrection, CompassReader, encode_hdg};
+use attituded::protocol::gnss::{GnssReader, encode_gga, encode_rmc, encode_vtg};
 use attituded::protocol::kvh::{ImuFormat, ImuFrame, KvhFramer, STATUS_ALL_VALID, encode};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
@@ -65,5 +66,35 @@ fn compass_parse(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, kvh_parse, compass_parse);
+/// One second of a 5 Hz receiver: RMC, VTG and GGA five times (docs/wire-formats.md §3).
+fn gnss_parse(c: &mut Criterion) {
+    let text: String = (0..5)
+        .flat_map(|i| {
+            let (t, speed, track) = (1.8e9 + 0.2 * f64::from(i), 2.5, 10.0 * f64::from(i));
+            [
+                encode_rmc("GN", t, [43.1, -70.6], speed, track, true),
+                encode_vtg("GN", speed, track, true),
+                encode_gga("GN", t, [43.1, -70.6], 1, 12, 0.8, 10.0),
+            ]
+        })
+        .collect();
+    let mut group = c.benchmark_group("gnss_parse");
+    group.throughput(Throughput::Elements(15));
+    group.bench_function("rmc_vtg_gga_5hz_1s", |b| {
+        b.iter(|| {
+            let mut reader = GnssReader::new();
+            let mut sum = 0.0f64;
+            reader.push(black_box(text.as_bytes()), |r| {
+                if let Ok(r) = r {
+                    sum += r.speed_mps.unwrap_or(0.0);
+                }
+            });
+            assert_eq!(reader.stats().reports, 15);
+            black_box(sum)
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, kvh_parse, compass_parse, gnss_parse);
 criterion_main!(benches);
