@@ -3,6 +3,8 @@
 //! - `accuracy`: the default trial replayed through the estimator, against the source report's
 //!   0.05 deg/s target (docs/source-report.md);
 //! - `faults`: damaged byte streams and silent sensors;
+//! - `gnss`: GNSS aiding offline (aided against unaided, an outage), the daemon on an NMEA pty
+//!   with garbage, and a real gpsd fed by `gpsfake` that dies and comes back;
 //! - `cli`: the `simulate` and `replay` subcommands of the built binary;
 //! - `daemon`: the built daemon on pty sensors with a zenoh subscriber (`fixture` has the rig);
 //! - `notify`: systemd's READY=1 / WATCHDOG=1 protocol against a socket the test owns;
@@ -29,6 +31,7 @@ mod common;
 mod daemon;
 mod faults;
 mod fixture;
+mod gnss;
 mod layers;
 mod link;
 mod monitor;

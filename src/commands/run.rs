@@ -30,12 +30,13 @@ pub fn run(args: &RunArgs) -> Result<()> {
         .build()?;
     rt.block_on(async move {
         tracing::info!(
-            "attituded {} starting: imu {} ({:?}, {} Hz), compass {}",
+            "attituded {} starting: imu {} ({:?}, {} Hz), compass {}, gnss {}",
             env!("CARGO_PKG_VERSION"),
             cfg.imu.port.display(),
             cfg.imu.format,
             cfg.estimator.imu_rate_hz,
-            cfg.compass.port.display()
+            cfg.compass.port.display(),
+            cfg.gnss.serial().port.display()
         );
         daemon::run(cfg, daemon::termination_signal()).await
     })?;

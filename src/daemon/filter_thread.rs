@@ -340,16 +340,16 @@ impl FilterThread {
                 ..sensor(&self.health[Port::Gnss], c.last_sample_mono[Port::Gnss])
             },
             aiding: {
-                let (a, fix, latest) = est.gnss();
+                let g = est.gnss();
                 GnssStatus {
                     source: self.cfg.gnss.source.as_str().into(),
                     aiding: est.aiding().as_str().into(),
-                    fix: fix.map(|f| f.as_str().into()),
-                    speed_mps: latest.map(|l| l.0),
-                    track_deg: latest.and_then(|l| l.1),
-                    speeds_used: a.gnss_speeds,
-                    no_fix: a.gnss_no_fix,
-                    lapses: a.gnss_lapses,
+                    fix: g.fix.map(|f| f.as_str().into()),
+                    speed_mps: g.speed_mps,
+                    track_deg: g.track_deg,
+                    speeds_used: g.stats.gnss_speeds,
+                    no_fix: g.stats.gnss_no_fix,
+                    lapses: g.stats.gnss_lapses,
                 }
             },
             filter: FilterStatusMsg {

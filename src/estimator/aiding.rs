@@ -74,6 +74,17 @@ pub struct AidingStats {
     pub gnss_lapses: u64,
 }
 
+/// The aiding as the status message shows it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GnssView {
+    pub stats: AidingStats,
+    /// The fix the receiver last stated (None before any report stated one).
+    pub fix: Option<FixMode>,
+    /// The latest valid speed over ground, m/s, and its course over ground, deg.
+    pub speed_mps: Option<f64>,
+    pub track_deg: Option<f64>,
+}
+
 /// The GNSS aiding state.
 #[derive(Clone, Debug, Default)]
 pub struct GnssAiding {
@@ -153,13 +164,18 @@ impl GnssAiding {
         self.fix
     }
 
-    /// The latest valid speed over ground, m/s, and course over ground, deg.
-    pub fn latest(&self) -> Option<(f64, Option<f64>)> {
-        self.latest.map(|(v, _)| (v, self.track_deg))
-    }
-
     pub fn stats(&self) -> AidingStats {
         self.stats
+    }
+
+    /// What the status message shows of the aiding.
+    pub fn view(&self) -> GnssView {
+        GnssView {
+            stats: self.stats,
+            fix: self.fix,
+            speed_mps: self.latest.map(|(v, _)| v),
+            track_deg: self.latest.and(self.track_deg),
+        }
     }
 }
 

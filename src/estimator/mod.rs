@@ -692,16 +692,9 @@ impl Estimator {
         self.aiding
     }
 
-    /// The GNSS aiding's counters, its receiver's last stated fix, and the latest valid speed
-    /// (m/s) and course over ground (deg).
-    pub fn gnss(
-        &self,
-    ) -> (
-        AidingStats,
-        Option<crate::protocol::gnss::FixMode>,
-        Option<(f64, Option<f64>)>,
-    ) {
-        (self.gnss.stats(), self.gnss.fix(), self.gnss.latest())
+    /// The GNSS aiding's counters, its receiver's last stated fix and latest valid speed.
+    pub fn gnss(&self) -> aiding::GnssView {
+        self.gnss.view()
     }
 
     /// A heading whose time is not known (an older one of a read holding several): counted,

@@ -1,0 +1,342 @@
+//! GNSS aiding end to end: offline (aided against unaided on the same trial, an outage
+//! degrading without a jump), the built daemon reading NMEA on a pty with garbage and bad
+//! checksums on it, and the daemon reading a real gpsd that `gpsfake` (gpsd's own pty replay)
+//! feeds a simulated receiver's log, through gpsd dying and coming back.
+//!
+//! The estimator is told nothing of the installation but its ports (no lever arm, no speed):
+//! what the GNSS receiver gives is what it has.
+
+use std::io::Write;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use attituded::contract::Topic;
+use attituded::estimator::{Aiding, EstimatorConfig};
+use attituded::sim::{Faults, SimConfig};
+use attituded::stream::Port;
+use serde_json::Value;
+
+use crate::common::{errors_from, matching_estimator, simulate_and_replay};
+use crate::fixture::{
+    Daemon, Sensors, Subscriber, config_for, feed_in_background, free_port, keys, simulate,
+    with_gnss,
+};
+
+/// The estimator of a boat whose installation was not described.
+fn untold(sim: &SimConfig) -> EstimatorConfig {
+    EstimatorConfig {
+        lever_arm_m: [0.0; 3],
+        speed_mps: None,
+        ..matching_estimator(sim)
+    }
+}
+
+fn with_receiver(sim: SimConfig) -> SimConfig {
+    SimConfig {
+        gnss_rate_hz: 5.0,
+        ..sim
+    }
+}
+
+#[test]
+fn gnss_speed_takes_the_turns_out_of_the_tilt_and_the_bias() {
+    let sim = SimConfig::default();
+    let (_, unaided) = simulate_and_replay(&sim, untold(&sim));
+    let aided_sim = with_receiver(sim.clone());
+    let (run, aided) = simulate_and_replay(&aided_sim, untold(&aided_sim));
+    println!("unaided {unaided:?}\naided {aided:?}");
+    assert_eq!(run.gnss_errors, 0);
+    assert_eq!(run.gnss.reports, 3 * 1500, "{:?}", run.gnss);
+    // Without the speed, the 180° turns' centripetal acceleration is taken for tilt.
+    assert!(unaided.bias_err_end_dps[1].abs() > 0.005, "{unaided:?}");
+    for axis in 0..2 {
+        assert!(
+            aided.bias_err_end_dps[axis].abs() <= 0.003,
+            "axis {axis}: {aided:?}"
+        );
+        assert!(
+            aided.att_rms_deg[axis] < 0.5 * unaided.att_rms_deg[axis],
+            "axis {axis}: aided {:?} unaided {:?}",
+            aided.att_rms_deg,
+            unaided.att_rms_deg
+        );
+    }
+    assert!(aided.att_within_3sigma >= 0.95, "{aided:?}");
+}
+
+#[test]
+fn a_gnss_outage_and_a_lost_fix_degrade_to_unaided_without_a_jump() {
+    let sim = with_receiver(SimConfig {
+        duration_s: 200.0,
+        faults: Faults {
+            gnss_outage: Some((80.0, 30.0)),
+            gnss_no_fix: Some((140.0, 20.0)),
+            ..Faults::default()
+        },
+        ..SimConfig::default()
+    });
+    let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
+        sim.clone(),
+    ));
+    let settings = attituded::settings::ReplaySettings {
+        estimator: untold(&sim),
+        ..attituded::settings::ReplaySettings::for_simulation(&sim)
+    };
+    let mut pipeline = settings.pipeline();
+    let mut aiding_at = Vec::new();
+    let mut prev: Option<(f64, [f64; 2])> = None;
+    let mut worst_step = 0.0f64;
+    for (row, bytes) in capture.chunks() {
+        pipeline.push(row.port, bytes, row.t_s, |e| {
+            if let attituded::pipeline::Event::Frame(est) = e {
+                let t = est.imu_time_s();
+                if let Some(e) = est.estimate() {
+                    let now = [e.roll_deg, e.pitch_deg];
+                    if let Some((tp, p)) = prev {
+                        // Per frame, beyond what the boat's own rate moves it (60 deg/s).
+                        let dt = t - tp;
+                        for i in 0..2 {
+                            worst_step = worst_step.max((now[i] - p[i]).abs() - 60.0 * dt);
+                        }
+                    }
+                    prev = Some((t, now));
+                }
+                if (t * 10.0).fract() < 1e-3 {
+                    aiding_at.push((t, est.aiding()));
+                }
+            }
+        });
+    }
+    let at = |t: f64| {
+        aiding_at
+            .iter()
+            .find(|(s, _)| *s >= t)
+            .map(|(_, a)| *a)
+            .unwrap()
+    };
+    assert_eq!(at(60.0), Aiding::Gnss);
+    // Held 2 s and faded over 5 s, then unaided (no speed configured).
+    assert_eq!(at(81.5), Aiding::Gnss);
+    assert_eq!(at(95.0), Aiding::None);
+    assert_eq!(at(120.0), Aiding::Gnss);
+    assert_eq!(at(150.0), Aiding::None);
+    assert_eq!(at(190.0), Aiding::Gnss);
+    let stats = pipeline.estimator.gnss().stats;
+    assert_eq!(stats.gnss_lapses, 2, "{stats:?}");
+    assert!(stats.gnss_no_fix >= 20 * 5, "{stats:?}");
+    assert!(
+        worst_step < 0.01,
+        "attitude stepped by {worst_step} deg in a frame"
+    );
+    // And the estimate stayed within its σ throughout.
+    let run = attituded::replay::run(&capture, settings.pipeline(), 100.0);
+    let within = errors_from(&run.estimates, &capture.truth, 30.0)
+        .filter(|(e, err)| (0..2).all(|i| err[i].abs() <= 3.0 * e.std_deg[i]))
+        .count() as f64
+        / errors_from(&run.estimates, &capture.truth, 30.0).count() as f64;
+    assert!(within >= 0.95, "{within}");
+}
+
+/// The messages' `status.aiding` and `status.gnss` sections, latest first.
+fn last_status(sub: &Subscriber) -> Value {
+    sub.of(Topic::Status)
+        .last()
+        .map(|m| m.json.clone())
+        .unwrap_or(Value::Null)
+}
+
+#[test]
+fn the_daemon_reads_nmea_on_its_gnss_port_and_counts_the_garbage() {
+    let sensors = Sensors::new();
+    let port = free_port();
+    let sim = with_receiver(SimConfig {
+        duration_s: 100.0,
+        seed: 5,
+        ..SimConfig::default()
+    });
+    let mut cfg = with_gnss(config_for(&sensors, port));
+    cfg.estimator = untold(&sim);
+    let mut daemon = Daemon::start(&cfg, sensors.dir.path());
+    let sub = Subscriber::new(port, &keys().all());
+    sub.wait_ports_open();
+    sub.wait_for(Duration::from_secs(10), "the gnss port open", |m| {
+        m.iter()
+            .any(|m| m.is(Topic::Status) && m.json["gnss"]["state"] == "open")
+    });
+    // Garbage, a bad checksum and an overlong line before the receiver talks.
+    let mut g = sensors.gnss.master().try_clone().unwrap();
+    g.write_all(b"\x00\xff\x13garbage\r\n$GNRMC,000000.00,A,3442.0000,N,13742.0000,E,2.9,30.0,010626,,,A*00\r\n")
+        .unwrap();
+    g.write_all(&[b'x'; 9000]).unwrap();
+    g.write_all(b"\r\n").unwrap();
+    let (chunks, _) = simulate(sim);
+    assert!(chunks.iter().any(|c| c.port == Port::Gnss));
+    feed_in_background(
+        chunks,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        &sensors.gnss,
+        4.0,
+    )
+    .join()
+    .unwrap();
+    sub.wait_for(Duration::from_secs(10), "a status at 95 s", |m| {
+        m.iter()
+            .any(|m| m.is(Topic::Status) && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 95.0)
+    });
+    let st = last_status(&sub);
+    assert_eq!(st["aiding"]["source"], "serial", "{st}");
+    assert_eq!(st["aiding"]["aiding"], "gnss", "{st}");
+    assert!(st["aiding"]["speed_mps"].as_f64().unwrap() > 1.0, "{st}");
+    assert_eq!(st["gnss"]["state"], "open");
+    assert!(st["gnss"]["frames"].as_u64().unwrap() > 3 * 5 * 80, "{st}");
+    assert_eq!(st["gnss"]["checksum_errors"], 1, "{st}");
+    // The garbage line and the overlong one.
+    assert!(st["gnss"]["bad_input"].as_u64().unwrap() >= 2, "{st}");
+    assert!(daemon.running(), "{}", daemon.stderr());
+    let (exit, _) = daemon.terminate();
+    assert!(exit.success(), "{}", daemon.stderr());
+    // The first bad line is named in the log (the rest are counted, and held back a minute).
+    assert!(
+        daemon.stderr().contains("gnss") && daemon.stderr().contains("malformed line"),
+        "{}",
+        daemon.stderr()
+    );
+}
+
+/// `gpsfake` serving `log` on `port` (looping), or a panic naming the package to install.
+fn gpsfake(log: &std::path::Path, port: u16) -> Child {
+    let child = Command::new("gpsfake")
+        .args(["-q", "-c", "0.02", "-P", &port.to_string()])
+        .arg(log)
+        .env("PATH", "/usr/local/bin:/usr/bin:/bin:/usr/sbin:/sbin")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn();
+    match child {
+        Ok(c) => c,
+        Err(e) => panic!(
+            "gpsfake: {e}: this test needs gpsd's own replay tool (Debian: apt-get install \
+             gpsd gpsd-clients; .ci/run installs them)"
+        ),
+    }
+}
+
+/// Waits until something accepts TCP connections on 127.0.0.1:`port`.
+fn wait_listening(port: u16, timeout: Duration) {
+    let t0 = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(t0.elapsed() < timeout, "nothing listens on {port}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn stop(mut c: Child) {
+    let _ = nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(c.id() as i32),
+        nix::sys::signal::Signal::SIGTERM,
+    );
+    let _ = c.wait();
+}
+
+#[test]
+fn a_real_gpsd_fed_by_gpsfake_aids_the_daemon_and_may_die_and_return() {
+    let sim = with_receiver(SimConfig {
+        seed: 21,
+        ..SimConfig::default()
+    });
+    let (chunks, truth) = simulate(sim.clone());
+    // The receiver's sentences, one per line, as gpsfake replays a log.
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("receiver.nmea");
+    let nmea: Vec<u8> = chunks
+        .iter()
+        .filter(|c| c.port == Port::Gnss)
+        .flat_map(|c| c.bytes.clone())
+        .collect();
+    std::fs::write(&log, &nmea).unwrap();
+    let gpsd_port = free_port();
+    let fake = gpsfake(&log, gpsd_port);
+    wait_listening(gpsd_port, Duration::from_secs(15));
+
+    let sensors = Sensors::new();
+    let port = free_port();
+    let mut cfg = config_for(&sensors, port);
+    cfg.estimator = untold(&sim);
+    cfg.gnss.source = attituded::daemon::config::GnssSource::Gpsd;
+    cfg.gnss.gpsd = format!("127.0.0.1:{gpsd_port}");
+    cfg.gnss.silence_timeout_s = 1.0;
+    cfg.gnss.reopen_interval_s = 0.5;
+    let mut daemon = Daemon::start(&cfg, sensors.dir.path());
+    let sub = Subscriber::new(port, &keys().all());
+    sub.wait_ports_open();
+    sub.wait_for(Duration::from_secs(15), "gpsd reports in status", |m| {
+        m.iter().any(|m| {
+            m.is(Topic::Status)
+                && m.json["gnss"]["state"] == "open"
+                && m.json["gnss"]["frames"].as_u64().unwrap_or(0) > 0
+        })
+    });
+    // The trial at 4× real time; gpsd dies a quarter of the way in and comes back.
+    let sensor_chunks: Vec<_> = chunks
+        .into_iter()
+        .filter(|c| c.port != Port::Gnss)
+        .collect();
+    let feeder = feed_in_background(
+        sensor_chunks,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        &sensors.gnss,
+        4.0,
+    );
+    std::thread::sleep(Duration::from_secs(18));
+    stop(fake);
+    sub.wait_for(Duration::from_secs(10), "gnss lost in status", |m| {
+        m.iter()
+            .any(|m| m.is(Topic::Status) && m.json["gnss"]["state"] != "open")
+    });
+    std::thread::sleep(Duration::from_secs(4));
+    let fake = gpsfake(&log, gpsd_port);
+    sub.wait_for(Duration::from_secs(15), "gnss back in status", |m| {
+        m.iter().rev().take(3).any(|m| {
+            m.is(Topic::Status)
+                && m.json["gnss"]["state"] == "open"
+                && m.json["gnss"]["opens"].as_u64().unwrap_or(0) >= 2
+                && m.json["aiding"]["aiding"] == "gnss"
+        })
+    });
+    feeder.join().unwrap();
+    sub.wait_for(Duration::from_secs(10), "gyro bias at 300 s", |m| {
+        m.iter()
+            .any(|m| m.is(Topic::GyroBias) && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 299.0)
+    });
+    let st = last_status(&sub);
+    stop(fake);
+    assert_eq!(st["aiding"]["source"], "gpsd", "{st}");
+    assert!(st["aiding"]["lapses"].as_u64().unwrap() >= 1, "{st}");
+    assert!(st["gnss"]["losses"].as_u64().unwrap() >= 1, "{st}");
+    assert_eq!(st["gnss"]["checksum_errors"], 0, "{st}");
+    assert!(st["gnss"]["port"].as_str().unwrap().starts_with("gpsd://"));
+    // The aided targets, end to end: roll and pitch bias within 0.003 deg/s at 300 s.
+    let bias = sub.of(Topic::GyroBias);
+    let last = bias
+        .iter()
+        .rev()
+        .find(|m| m.json["imu_time_s"].as_f64().unwrap() >= 299.0)
+        .unwrap();
+    let truth_bias = truth.last().unwrap().bias_dps;
+    for (axis, truth) in truth_bias.iter().enumerate().take(2) {
+        let b = last.json["bias_dps"][axis].as_f64().unwrap();
+        assert!(
+            (b - truth).abs() <= 0.003,
+            "axis {axis}: {b} vs {truth} ({st})"
+        );
+    }
+    let (exit, _) = daemon.terminate();
+    assert!(exit.success(), "{}", daemon.stderr());
+    assert!(
+        daemon.stderr().contains("gnss gpsd://"),
+        "the loss is logged with the address: {}",
+        daemon.stderr()
+    );
+}
