@@ -906,6 +906,7 @@ mod tests {
                 speeds_used: 1000,
                 no_fix: 0,
                 lapses: 1,
+                fix_delay_s: Some(0.2),
             },
             filter: FilterStatusMsg {
                 status: FilterState::Converged,

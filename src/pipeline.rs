@@ -37,6 +37,8 @@ pub struct Pipeline<F: ImuFramer = KvhFramer> {
     pub imu: F,
     pub compass: CompassReader,
     pub gnss: GnssReader,
+    /// UTC of the latest GNSS fix that stated one (RMC, ZDA, gpsd TPV), s since 1970.
+    pub gnss_fix_utc_s: Option<f64>,
     pub estimator: Estimator,
     /// Frames of the chunk being processed (reused buffer).
     frames: Vec<Result<ImuSample, F::Error>>,
@@ -60,6 +62,7 @@ impl<F: ImuFramer> Pipeline<F> {
             imu,
             compass: CompassReader::new(correction),
             gnss: GnssReader::new(),
+            gnss_fix_utc_s: None,
             estimator: Estimator::new(cfg),
             frames: Vec::new(),
             pending_headings: std::collections::VecDeque::new(),
@@ -184,8 +187,14 @@ impl<F: ImuFramer> Pipeline<F> {
     /// alignment, and the receiver's own latency (0.1-0.5 s) dwarfs that of the read.
     pub fn gnss_bytes(&mut self, bytes: &[u8], mut on: impl FnMut(Event<'_, F::Error>)) {
         let estimator = &mut self.estimator;
+        let utc = &mut self.gnss_fix_utc_s;
         self.gnss.push(bytes, |r| match r {
-            Ok(report) => estimator.on_gnss(&report),
+            Ok(report) => {
+                if report.time_unix_s.is_some() {
+                    *utc = report.time_unix_s;
+                }
+                estimator.on_gnss(&report);
+            }
             Err(e) => on(Event::GnssError(e)),
         });
     }

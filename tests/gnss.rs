@@ -317,6 +317,8 @@ fn a_real_gpsd_fed_by_gpsfake_aids_the_daemon_and_may_die_and_return() {
     assert!(st["gnss"]["losses"].as_u64().unwrap() >= 1, "{st}");
     assert_eq!(st["gnss"]["checksum_errors"], 0, "{st}");
     assert!(st["gnss"]["port"].as_str().unwrap().starts_with("gpsd://"));
+    // gpsfake replays a log of June 2026: the host clock is months from the fixes' time.
+    assert!(st["aiding"]["fix_delay_s"].as_f64().unwrap() > 1e6, "{st}");
     // The aided targets, end to end: roll and pitch bias within 0.003 deg/s at 300 s.
     let bias = sub.of(Topic::GyroBias);
     let last = bias

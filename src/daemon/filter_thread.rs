@@ -75,6 +75,8 @@ struct Counters {
     imu_frames_at_status: u64,
     headings_at_status: u64,
     gnss_reports_at_status: u64,
+    /// Host UTC at arrival minus fix UTC of the latest timed GNSS report, s.
+    gnss_fix_delay_s: Option<f64>,
     status_mono: f64,
     /// Re-initialisations already logged.
     reinits_logged: u64,
@@ -126,6 +128,7 @@ impl FilterThread {
             imu_frames_at_status: 0,
             headings_at_status: 0,
             gnss_reports_at_status: 0,
+            gnss_fix_delay_s: None,
             status_mono: 0.0,
             reinits_logged: 0,
             input_errors: PerPort::default(),
@@ -166,6 +169,11 @@ impl FilterThread {
                         }
                         due_status |= status.due(t, slack);
                     });
+                    if chunk.port == Port::Gnss {
+                        if let Some(fix) = pipeline.gnss_fix_utc_s.take() {
+                            c.gnss_fix_delay_s = Some(utc_s - fix);
+                        }
+                    }
                     if due_status {
                         self.publish_status(&pipeline, &mut c, status_period_s, keeper.as_mut());
                     }
@@ -350,6 +358,7 @@ impl FilterThread {
                     speeds_used: g.stats.gnss_speeds,
                     no_fix: g.stats.gnss_no_fix,
                     lapses: g.stats.gnss_lapses,
+                    fix_delay_s: c.gnss_fix_delay_s,
                 }
             },
             filter: FilterStatusMsg {
