@@ -12,6 +12,7 @@ pub mod clock;
 pub mod compensation;
 pub mod config;
 pub mod consistency;
+pub mod deviation;
 pub mod plausibility;
 pub mod probation;
 

@@ -1,0 +1,1045 @@
+//! Compass deviation and lag learnt in flight (docs/model.md §14): a small Kalman filter,
+//! separate from the attitude EKF and fed by it, that compares the compass with a heading
+//! integrated from the bias-corrected gyro alone.
+//!
+//! The compass reads `ψ_c(t) = ψ(t − L) + A + B sin ψ + C cos ψ + v`. The gyro heading ψ_g is
+//! the true heading less an unknown constant, so `ψ_c − ψ_g(t − L)` is linear in
+//! `x = (c0, c1, B, C, L, A, k)`: c0 the integration constant (it absorbs A), c1 its drift (a
+//! residual gyro bias), L the lag, A the constant deviation (seen only against GNSS course over
+//! ground), k the crab angle (leeway, current) that course over ground carries. B, C and L are
+//! offered once their σ is below the configured thresholds; A once its σ is, which a course
+//! over ground alone can bring no lower than the crab bound.
+//!
+//! Pure: no clock, no I/O, no allocation after `new`. `on_gyro` is a few flops per IMU frame;
+//! the filter step runs once per compass line or used course over ground. It does not apply the
+//! correction itself: the estimator subtracts `correction_rad` from the raw heading, adds
+//! `extra_variance_rad2` to the compass variance and uses `lag_s` as the compass latency.
+
+use nalgebra::{SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+
+use crate::filter::model::wrap_pi;
+
+/// Number of states: c0, c1, B, C, L, A, k.
+const N: usize = 7;
+type Vec7 = SVector<f64, N>;
+type Mat7 = SMatrix<f64, N, N>;
+
+const I_C0: usize = 0;
+const I_C1: usize = 1;
+const I_B: usize = 2;
+const I_C: usize = 3;
+const I_L: usize = 4;
+const I_A: usize = 5;
+const I_K: usize = 6;
+
+/// Spacing of the stored gyro heading, s: linear interpolation between samples this far apart
+/// errs by ψ'' h²/8 ≈ 1e-4° for wave yaw accelerations of 8 deg/s² (the simulator's peaks).
+const HISTORY_STEP_S: f64 = 0.01;
+/// Stored gyro headings: 2.56 s at `HISTORY_STEP_S`, more than `MAX_LAG_S` and the course
+/// window `COURSE_WINDOW_S`.
+const HISTORY_LEN: usize = 256;
+/// Largest compass lag looked up, s (a compass lag of 0.05-0.5 s is usual; 1 s is generous).
+pub const MAX_LAG_S: f64 = 1.0;
+/// Window over which the mean turn rate is taken before a course over ground is used, s.
+const COURSE_WINDOW_S: f64 = 2.0;
+/// A gyro step longer than this breaks the gyro heading (the motion inside it is unknown), s.
+const MAX_GYRO_DT_S: f64 = 0.1;
+/// χ²(1) 99.9 % gate on each compass and course innovation.
+const GATE_CHI2: f64 = 10.83;
+/// Consecutive compass rejections after which the gyro heading is taken as lost: c0 and c1
+/// start again from the next line (a jump in the compass, or a reference broken unseen).
+const REJECT_RUN_BREAK: u32 = 50;
+/// σ given to c0 when it is set from the first compass line of a reference: the line's noise
+/// and the curve's uncertainty are far below it, rad (10°).
+const C0_PRIOR_STD_RAD: f64 = 0.175;
+/// The gyro heading is moved back by whole turns once it passes this size, rad, so a boat
+/// circling for days keeps its precision.
+const REBASE_RAD: f64 = 64.0 * std::f64::consts::PI;
+
+/// Settings of the deviation learner (`[estimator.deviation]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DeviationConfig {
+    /// Time constant of the exponential forgetting of B, C, L and A, s: their information
+    /// fades like exp(−t/τ), so a curve that changes (a new load, a new engine) is followed.
+    pub forgetting_tau_s: f64,
+    /// White noise of one compass line, deg (the sensor's own, not the filter's effective σ).
+    pub compass_noise_std_deg: f64,
+    /// B and C are offered once both their σ are at most this, deg.
+    pub bc_std_max_deg: f64,
+    /// The lag is offered once its σ is at most this, s.
+    pub lag_std_max_s: f64,
+    /// A is offered once its σ (crab bound included) is at most this, deg.
+    pub a_std_max_deg: f64,
+    /// Learn the lag (else it stays `lag_seed_s` and `lag_s()` offers nothing).
+    pub learn_lag: bool,
+    /// Lag the learner starts from (and keeps when `learn_lag` is off), s: the filter's
+    /// `compass_latency_s`.
+    pub lag_seed_s: f64,
+    /// σ of the lag before any data, s.
+    pub lag_prior_std_s: f64,
+    /// σ of B and C before any data, deg.
+    pub bc_prior_std_deg: f64,
+    /// σ of A before any data, deg.
+    pub a_prior_std_deg: f64,
+    /// σ of the residual gyro bias (c1) when a reference starts, deg/s.
+    pub ramp_prior_std_dps: f64,
+    /// Random walk of the gyro heading (the gyro's angle random walk), deg/√s.
+    pub heading_rw_deg_rt_s: f64,
+    /// Random walk of the residual bias (the bias's in-run drift), deg/s/√s.
+    pub ramp_rw_dps_rt_s: f64,
+    /// Course over ground is used only at or above this speed, m/s.
+    pub course_min_speed_mps: f64,
+    /// σ of one course over ground against the hull's heading, deg: the receiver's course
+    /// noise and the wave yaw the course does not share.
+    pub course_noise_std_deg: f64,
+    /// Least time between two courses used, s: the wave yaw in their difference is then
+    /// roughly independent from one to the next.
+    pub course_interval_s: f64,
+    /// Course over ground is used only while the mean turn rate over 2 s is at most this,
+    /// deg/s (in a turn, the hull skids and the receiver's latency matters).
+    pub course_max_turn_rate_dps: f64,
+    /// Bound on the crab angle (leeway and current) between heading and course over ground,
+    /// deg: the σ of a constant crab state, so A is never claimed better than this from
+    /// course over ground.
+    pub crab_bound_deg: f64,
+}
+
+impl Default for DeviationConfig {
+    fn default() -> Self {
+        Self {
+            forgetting_tau_s: 900.0,
+            compass_noise_std_deg: 0.5,
+            bc_std_max_deg: 0.2,
+            lag_std_max_s: 0.05,
+            a_std_max_deg: 1.0,
+            learn_lag: true,
+            lag_seed_s: 0.05,
+            lag_prior_std_s: 0.3,
+            bc_prior_std_deg: 5.0,
+            a_prior_std_deg: 10.0,
+            ramp_prior_std_dps: 0.01,
+            heading_rw_deg_rt_s: 1e-3,
+            ramp_rw_dps_rt_s: 3e-5,
+            course_min_speed_mps: 1.0,
+            course_noise_std_deg: 2.0,
+            course_interval_s: 2.0,
+            course_max_turn_rate_dps: 1.0,
+            crab_bound_deg: 2.0,
+        }
+    }
+}
+
+/// Why a deviation configuration cannot be used: the key and the rule.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("deviation.{key} = {value}: {rule}")]
+pub struct DeviationConfigError {
+    pub key: &'static str,
+    pub value: String,
+    pub rule: &'static str,
+}
+
+impl DeviationConfig {
+    /// Checks every value; the error names the key.
+    pub fn validate(&self) -> Result<(), DeviationConfigError> {
+        let ranged: [(&'static str, f64, f64, f64, &'static str); 17] = [
+            (
+                "forgetting_tau_s",
+                self.forgetting_tau_s,
+                10.0,
+                1e7,
+                "must be in [10, 1e7] s",
+            ),
+            (
+                "compass_noise_std_deg",
+                self.compass_noise_std_deg,
+                0.01,
+                10.0,
+                "must be in [0.01, 10] deg",
+            ),
+            (
+                "bc_std_max_deg",
+                self.bc_std_max_deg,
+                0.001,
+                10.0,
+                "must be in [0.001, 10] deg",
+            ),
+            (
+                "lag_std_max_s",
+                self.lag_std_max_s,
+                1e-4,
+                1.0,
+                "must be in [1e-4, 1] s",
+            ),
+            (
+                "a_std_max_deg",
+                self.a_std_max_deg,
+                0.001,
+                10.0,
+                "must be in [0.001, 10] deg",
+            ),
+            (
+                "lag_seed_s",
+                self.lag_seed_s,
+                0.0,
+                MAX_LAG_S,
+                "must be in [0, 1] s",
+            ),
+            (
+                "lag_prior_std_s",
+                self.lag_prior_std_s,
+                1e-3,
+                1.0,
+                "must be in [0.001, 1] s",
+            ),
+            (
+                "bc_prior_std_deg",
+                self.bc_prior_std_deg,
+                0.01,
+                30.0,
+                "must be in [0.01, 30] deg",
+            ),
+            (
+                "a_prior_std_deg",
+                self.a_prior_std_deg,
+                0.01,
+                30.0,
+                "must be in [0.01, 30] deg",
+            ),
+            (
+                "ramp_prior_std_dps",
+                self.ramp_prior_std_dps,
+                1e-6,
+                1.0,
+                "must be in [1e-6, 1] deg/s",
+            ),
+            (
+                "heading_rw_deg_rt_s",
+                self.heading_rw_deg_rt_s,
+                0.0,
+                1.0,
+                "must be in [0, 1] deg/√s",
+            ),
+            (
+                "ramp_rw_dps_rt_s",
+                self.ramp_rw_dps_rt_s,
+                0.0,
+                0.1,
+                "must be in [0, 0.1] deg/s/√s",
+            ),
+            (
+                "course_min_speed_mps",
+                self.course_min_speed_mps,
+                0.1,
+                50.0,
+                "must be in [0.1, 50] m/s",
+            ),
+            (
+                "course_noise_std_deg",
+                self.course_noise_std_deg,
+                0.01,
+                30.0,
+                "must be in [0.01, 30] deg",
+            ),
+            (
+                "course_interval_s",
+                self.course_interval_s,
+                0.0,
+                3600.0,
+                "must be in [0, 3600] s",
+            ),
+            (
+                "course_max_turn_rate_dps",
+                self.course_max_turn_rate_dps,
+                0.01,
+                90.0,
+                "must be in [0.01, 90] deg/s",
+            ),
+            (
+                "crab_bound_deg",
+                self.crab_bound_deg,
+                0.01,
+                30.0,
+                "must be in [0.01, 30] deg",
+            ),
+        ];
+        for (key, value, lo, hi, rule) in ranged {
+            if !(value.is_finite() && (lo..=hi).contains(&value)) {
+                return Err(DeviationConfigError {
+                    key,
+                    value: value.to_string(),
+                    rule,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// σ of a deviation curve's terms.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DeviationStd {
+    /// σ of A, deg; `None` when A is unknown.
+    pub a_deg: Option<f64>,
+    pub b_deg: f64,
+    pub c_deg: f64,
+    pub lag_s: f64,
+}
+
+/// A compass deviation curve A + B sin ψ + C cos ψ and lag, with σ: what the learner reports,
+/// and what seeds it (configured, or from the warm-start file). ψ is the heading the filter
+/// hands in (its yaw); without A known that is the true heading plus A, and B, C are the true
+/// curve's turned by A, which the correction, evaluated at the same heading, does not notice.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DeviationCurve {
+    /// Constant deviation, deg; `None` when unknown (no course over ground yet).
+    pub a_deg: Option<f64>,
+    pub b_deg: f64,
+    pub c_deg: f64,
+    /// Compass lag: delay from the heading's instant to the line's arrival, s.
+    pub lag_s: f64,
+    pub std: DeviationStd,
+}
+
+/// What the learner saw and did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct DeviationCounters {
+    /// Headings that updated the curve.
+    pub headings_used: u64,
+    /// Headings gated out (χ²(1) 99.9 %).
+    pub headings_rejected: u64,
+    /// Headings before enough gyro history (just after a start or a break).
+    pub headings_unreferenced: u64,
+    /// Courses over ground that updated A.
+    pub courses_used: u64,
+    /// Courses gated out.
+    pub courses_rejected: u64,
+    /// Non-finite or impossible inputs, ignored.
+    pub nonfinite_inputs: u64,
+    /// Times the gyro heading was broken (asked, a gyro step too long, a run of rejections).
+    pub reference_breaks: u64,
+    /// Times the covariance stopped being valid and the learner went back to its seed.
+    pub numerical_resets: u64,
+    /// Seeds not used because a value or σ was not finite or not positive.
+    pub seeds_rejected: u64,
+}
+
+/// The learner. See the module doc.
+#[derive(Clone, Debug)]
+pub struct DeviationLearner {
+    cfg: DeviationConfig,
+    x: Vec7,
+    p: Mat7,
+    /// State and covariance to go back to on a numerical failure.
+    x_seed: Vec7,
+    p_seed: Mat7,
+    /// Forgetting stops raising a variance past this (the prior's, or the seed's if larger).
+    p_cap: Vec7,
+    /// Compass noise variance, rad².
+    r_compass: f64,
+    /// Course noise variance, rad².
+    r_course: f64,
+    /// Gyro clock (sum of the steps, s) and gyro heading (rad, unwrapped).
+    t_g: f64,
+    psi_g: f64,
+    last_rate_rps: f64,
+    /// Ring of (time, gyro heading), one per `HISTORY_STEP_S`.
+    hist_t: [f64; HISTORY_LEN],
+    hist_psi: [f64; HISTORY_LEN],
+    hist_head: usize,
+    hist_len: usize,
+    /// Gyro time up to which the state has been propagated.
+    t_state: f64,
+    /// c0 is to be set from the next compass line.
+    fresh: bool,
+    last_course_t: f64,
+    reject_run: u32,
+    counters: DeviationCounters,
+}
+
+fn seed_ok(s: &DeviationCurve) -> bool {
+    let finite_pos = |v: f64| v.is_finite() && v > 0.0;
+    s.b_deg.is_finite()
+        && s.c_deg.is_finite()
+        && s.lag_s.is_finite()
+        && s.a_deg.is_none_or(f64::is_finite)
+        && finite_pos(s.std.b_deg)
+        && finite_pos(s.std.c_deg)
+        && finite_pos(s.std.lag_s)
+        && s.std.a_deg.is_none_or(finite_pos)
+}
+
+impl DeviationLearner {
+    /// A learner with the configuration's priors, or a seed's curve and σ. A seed with a
+    /// non-finite value or a σ not > 0 is not used (counted in `seeds_rejected`).
+    pub fn new(cfg: DeviationConfig, seed: Option<DeviationCurve>) -> Self {
+        let rad = f64::to_radians;
+        let mut x = Vec7::zeros();
+        let mut var = Vec7::zeros();
+        var[I_C0] = C0_PRIOR_STD_RAD.powi(2);
+        var[I_C1] = rad(cfg.ramp_prior_std_dps).powi(2);
+        var[I_B] = rad(cfg.bc_prior_std_deg).powi(2);
+        var[I_C] = var[I_B];
+        x[I_L] = cfg.lag_seed_s;
+        var[I_L] = if cfg.learn_lag {
+            cfg.lag_prior_std_s.powi(2)
+        } else {
+            0.0
+        };
+        var[I_A] = rad(cfg.a_prior_std_deg).powi(2);
+        var[I_K] = rad(cfg.crab_bound_deg).powi(2);
+        let mut cap = var;
+        let mut counters = DeviationCounters::default();
+        match seed {
+            Some(s) if seed_ok(&s) => {
+                x[I_B] = rad(s.b_deg);
+                x[I_C] = rad(s.c_deg);
+                var[I_B] = rad(s.std.b_deg).powi(2);
+                var[I_C] = rad(s.std.c_deg).powi(2);
+                if cfg.learn_lag {
+                    x[I_L] = s.lag_s.clamp(0.0, MAX_LAG_S);
+                    var[I_L] = s.std.lag_s.powi(2);
+                }
+                if let (Some(a), Some(a_std)) = (s.a_deg, s.std.a_deg) {
+                    x[I_A] = rad(a);
+                    var[I_A] = rad(a_std).powi(2);
+                }
+            }
+            Some(_) => counters.seeds_rejected += 1,
+            None => {}
+        }
+        for i in 0..N {
+            cap[i] = cap[i].max(var[i]);
+        }
+        let p = Mat7::from_diagonal(&var);
+        Self {
+            r_compass: rad(cfg.compass_noise_std_deg).powi(2),
+            r_course: rad(cfg.course_noise_std_deg).powi(2),
+            cfg,
+            x,
+            p,
+            x_seed: x,
+            p_seed: p,
+            p_cap: cap,
+            t_g: 0.0,
+            psi_g: 0.0,
+            last_rate_rps: 0.0,
+            hist_t: [0.0; HISTORY_LEN],
+            hist_psi: [0.0; HISTORY_LEN],
+            hist_head: 0,
+            hist_len: 0,
+            t_state: 0.0,
+            fresh: true,
+            last_course_t: f64::NEG_INFINITY,
+            reject_run: 0,
+            counters,
+        }
+    }
+
+    /// One IMU frame: the bias-corrected Euler yaw rate (rad/s) over `dt_s`. A non-finite rate
+    /// is counted and the last good one used; a step that is not finite and > 0 is counted and
+    /// ignored; a step over 0.1 s breaks the reference (the motion inside it is unknown).
+    pub fn on_gyro(&mut self, yaw_rate_rps: f64, dt_s: f64) {
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            self.counters.nonfinite_inputs += 1;
+            return;
+        }
+        if dt_s > MAX_GYRO_DT_S {
+            self.break_reference();
+        }
+        let rate = if yaw_rate_rps.is_finite() {
+            self.last_rate_rps = yaw_rate_rps;
+            yaw_rate_rps
+        } else {
+            self.counters.nonfinite_inputs += 1;
+            self.last_rate_rps
+        };
+        self.t_g += dt_s;
+        self.psi_g += rate * dt_s;
+        if self.psi_g.abs() > REBASE_RAD {
+            self.rebase();
+        }
+        let newest = self.newest();
+        if newest.is_none_or(|(t, _)| self.t_g - t >= HISTORY_STEP_S) {
+            self.push(self.t_g, self.psi_g);
+        }
+    }
+
+    /// Starts the gyro heading again (an IMU gap, a re-initialised filter): c0 and c1 become
+    /// unknown; B, C, L and A are kept.
+    pub fn break_reference(&mut self) {
+        self.counters.reference_breaks += 1;
+        self.hist_len = 0;
+        self.fresh = true;
+        self.reject_run = 0;
+        for i in [I_C0, I_C1] {
+            for j in 0..N {
+                self.p[(i, j)] = 0.0;
+                self.p[(j, i)] = 0.0;
+            }
+            self.p[(i, i)] = self.p_seed[(i, i)];
+        }
+        self.x[I_C1] = 0.0;
+        self.t_state = self.t_g;
+    }
+
+    /// One compass line, at the IMU frame of its arrival: the raw heading (rad, uncorrected,
+    /// true north) and the filter's yaw now (rad).
+    pub fn on_heading(&mut self, compass_rad: f64, yaw_est_rad: f64) {
+        if !(compass_rad.is_finite() && yaw_est_rad.is_finite()) {
+            self.counters.nonfinite_inputs += 1;
+            return;
+        }
+        let lag = self.x[I_L].clamp(0.0, MAX_LAG_S);
+        let Some((psi_d, rate_d)) = self.history_at(self.t_g - lag) else {
+            self.counters.headings_unreferenced += 1;
+            return;
+        };
+        self.predict();
+        // The filter's heading at the instant the line describes.
+        let psi_arg = yaw_est_rad - (self.psi_g - psi_d);
+        let (s, c) = psi_arg.sin_cos();
+        let curve = self.x[I_B] * s + self.x[I_C] * c;
+        if self.fresh {
+            self.x[I_C0] = wrap_pi(compass_rad - psi_d - curve);
+            self.fresh = false;
+        }
+        // The prediction at the state's lag, extrapolated from the looked-up instant when the
+        // state has wandered outside [0, MAX_LAG_S].
+        let predicted = psi_d - rate_d * (self.x[I_L] - lag) + self.x[I_C0] + curve;
+        let nu = wrap_pi(compass_rad - predicted);
+        let mut h = Vec7::zeros();
+        h[I_C0] = 1.0;
+        h[I_B] = s;
+        h[I_C] = c;
+        h[I_L] = -rate_d;
+        if self.update(&h, nu, self.r_compass) {
+            self.counters.headings_used += 1;
+            self.reject_run = 0;
+        } else {
+            self.counters.headings_rejected += 1;
+            self.reject_run += 1;
+            if self.reject_run >= REJECT_RUN_BREAK {
+                self.break_reference();
+            }
+        }
+    }
+
+    /// One GNSS course over ground (rad, true) at `speed_mps`, at the IMU frame it arrived.
+    /// Used at or above `course_min_speed_mps`, at most every `course_interval_s`, while the
+    /// boat holds its course (mean turn rate over 2 s at most `course_max_turn_rate_dps`).
+    pub fn on_course(&mut self, cog_rad: f64, speed_mps: f64) {
+        if !(cog_rad.is_finite() && speed_mps.is_finite()) {
+            self.counters.nonfinite_inputs += 1;
+            return;
+        }
+        if self.fresh
+            || speed_mps < self.cfg.course_min_speed_mps
+            || self.t_g - self.last_course_t < self.cfg.course_interval_s
+        {
+            return;
+        }
+        let Some((psi_w, _)) = self.history_at(self.t_g - COURSE_WINDOW_S) else {
+            return;
+        };
+        let mean_rate = (self.psi_g - psi_w) / COURSE_WINDOW_S;
+        if mean_rate.abs() > self.cfg.course_max_turn_rate_dps.to_radians() {
+            return;
+        }
+        self.predict();
+        self.last_course_t = self.t_g;
+        // course = ψ + k = ψ_g + c0 − A + k.
+        let nu = wrap_pi(cog_rad - (self.psi_g + self.x[I_C0] - self.x[I_A] + self.x[I_K]));
+        let mut h = Vec7::zeros();
+        h[I_C0] = 1.0;
+        h[I_A] = -1.0;
+        h[I_K] = 1.0;
+        if self.update(&h, nu, self.r_course) {
+            self.counters.courses_used += 1;
+        } else {
+            self.counters.courses_rejected += 1;
+        }
+    }
+
+    fn bc_identified(&self) -> bool {
+        let max = self.cfg.bc_std_max_deg.to_radians().powi(2);
+        self.p[(I_B, I_B)] <= max && self.p[(I_C, I_C)] <= max
+    }
+
+    fn a_identified(&self) -> bool {
+        self.p[(I_A, I_A)] <= self.cfg.a_std_max_deg.to_radians().powi(2)
+    }
+
+    fn lag_identified(&self) -> bool {
+        self.cfg.learn_lag && self.p[(I_L, I_L)] <= self.cfg.lag_std_max_s.powi(2)
+    }
+
+    /// The gradient of the offered correction at `heading_rad` (zeros for what is not offered).
+    fn correction_gradient(&self, heading_rad: f64) -> Vec7 {
+        let mut g = Vec7::zeros();
+        if self.bc_identified() {
+            let (s, c) = heading_rad.sin_cos();
+            g[I_B] = s;
+            g[I_C] = c;
+        }
+        if self.a_identified() {
+            g[I_A] = 1.0;
+        }
+        g
+    }
+
+    /// What to subtract from a raw compass heading, rad: the identified part of the curve at
+    /// `heading_rad` (the filter's yaw at the reading's instant); 0 until identifiable.
+    pub fn correction_rad(&self, heading_rad: f64) -> f64 {
+        if !heading_rad.is_finite() {
+            return 0.0;
+        }
+        self.correction_gradient(heading_rad).dot(&self.x)
+    }
+
+    /// The variance of `correction_rad(heading_rad)`, rad²: to add to the compass variance.
+    pub fn extra_variance_rad2(&self, heading_rad: f64) -> f64 {
+        if !heading_rad.is_finite() {
+            return 0.0;
+        }
+        let g = self.correction_gradient(heading_rad);
+        (g.transpose() * self.p * g)[(0, 0)].max(0.0)
+    }
+
+    /// The learnt compass lag, s, once identified (the compass latency to use instead of the
+    /// configured one).
+    pub fn lag_s(&self) -> Option<f64> {
+        self.lag_identified()
+            .then(|| self.x[I_L].clamp(0.0, MAX_LAG_S))
+    }
+
+    /// The curve, once any part of it is offered (B and C, or A): what `status` and the
+    /// warm-start file carry. A is `None` while not offered.
+    pub fn curve(&self) -> Option<DeviationCurve> {
+        let a = self.a_identified();
+        if !(self.bc_identified() || a) {
+            return None;
+        }
+        let deg = f64::to_degrees;
+        let sd = |i: usize| self.p[(i, i)].max(0.0).sqrt();
+        Some(DeviationCurve {
+            a_deg: a.then(|| deg(self.x[I_A])),
+            b_deg: deg(self.x[I_B]),
+            c_deg: deg(self.x[I_C]),
+            lag_s: self.x[I_L],
+            std: DeviationStd {
+                a_deg: a.then(|| deg(sd(I_A))),
+                b_deg: deg(sd(I_B)),
+                c_deg: deg(sd(I_C)),
+                lag_s: sd(I_L),
+            },
+        })
+    }
+
+    /// What the learner saw and did.
+    pub fn counters(&self) -> DeviationCounters {
+        self.counters
+    }
+
+    /// Moves the state to the gyro clock: c0 drifts by c1, the heading and ramp random walks
+    /// grow c0 and c1, and B, C, L, A forget (P_ii ← P_ii e^{dt/τ}, up to their cap).
+    fn predict(&mut self) {
+        let dt = self.t_g - self.t_state;
+        self.t_state = self.t_g;
+        if dt <= 0.0 {
+            return;
+        }
+        // P ← F P Fᵀ with F = I + dt e_c0 e_c1ᵀ: row c0 += dt row c1, then column likewise.
+        self.x[I_C0] += self.x[I_C1] * dt;
+        for j in 0..N {
+            let v = self.p[(I_C1, j)];
+            self.p[(I_C0, j)] += dt * v;
+        }
+        for i in 0..N {
+            let v = self.p[(i, I_C1)];
+            self.p[(i, I_C0)] += dt * v;
+        }
+        self.p[(I_C0, I_C0)] += self.cfg.heading_rw_deg_rt_s.to_radians().powi(2) * dt;
+        self.p[(I_C1, I_C1)] += self.cfg.ramp_rw_dps_rt_s.to_radians().powi(2) * dt;
+        // Forgetting as P ← D P D, D diagonal: a congruence, so P stays positive semi-definite.
+        let grow = (dt / (2.0 * self.cfg.forgetting_tau_s)).exp();
+        let mut d = [1.0; N];
+        for i in [I_B, I_C, I_L, I_A] {
+            if self.p[(i, i)] > 0.0 && self.p[(i, i)] * grow * grow <= self.p_cap[i] {
+                d[i] = grow;
+            }
+        }
+        for i in 0..N {
+            for j in 0..N {
+                self.p[(i, j)] *= d[i] * d[j];
+            }
+        }
+    }
+
+    /// A scalar update with row `h`, innovation `nu` and noise `r`; false when gated out. A
+    /// covariance that stops being valid sends the learner back to its seed.
+    fn update(&mut self, h: &Vec7, nu: f64, r: f64) -> bool {
+        let ph = self.p * h;
+        let s = h.dot(&ph) + r;
+        if !(s.is_finite() && s > 0.0) || nu * nu / s > GATE_CHI2 {
+            if !(s.is_finite() && s > 0.0) {
+                self.reset_to_seed();
+            }
+            return false;
+        }
+        let k = ph / s;
+        self.x += k * nu;
+        self.p -= k * ph.transpose();
+        self.p = (self.p + self.p.transpose()) * 0.5;
+        if !self.valid() {
+            self.reset_to_seed();
+        }
+        true
+    }
+
+    fn valid(&self) -> bool {
+        let lag_var_ok = |v: f64| {
+            if self.cfg.learn_lag {
+                v > 0.0
+            } else {
+                v >= 0.0
+            }
+        };
+        self.x.iter().all(|v| v.is_finite())
+            && self.p.iter().all(|v| v.is_finite())
+            && (0..N).all(|i| {
+                let v = self.p[(i, i)];
+                if i == I_L { lag_var_ok(v) } else { v > 0.0 }
+            })
+    }
+
+    fn reset_to_seed(&mut self) {
+        self.counters.numerical_resets += 1;
+        self.x = self.x_seed;
+        self.p = self.p_seed;
+        self.break_reference();
+    }
+
+    fn newest(&self) -> Option<(f64, f64)> {
+        (self.hist_len > 0).then(|| {
+            let i = (self.hist_head + HISTORY_LEN - 1) % HISTORY_LEN;
+            (self.hist_t[i], self.hist_psi[i])
+        })
+    }
+
+    fn push(&mut self, t: f64, psi: f64) {
+        self.hist_t[self.hist_head] = t;
+        self.hist_psi[self.hist_head] = psi;
+        self.hist_head = (self.hist_head + 1) % HISTORY_LEN;
+        self.hist_len = (self.hist_len + 1).min(HISTORY_LEN);
+    }
+
+    fn rebase(&mut self) {
+        let turns = (self.psi_g / std::f64::consts::TAU).round() * std::f64::consts::TAU;
+        self.psi_g -= turns;
+        for v in &mut self.hist_psi {
+            *v -= turns;
+        }
+    }
+
+    /// The gyro heading at gyro time `t` and the mean rate around it (linear interpolation
+    /// between stored samples, the newest point being the current heading); `None` when `t` is
+    /// older than the history.
+    fn history_at(&self, t: f64) -> Option<(f64, f64)> {
+        let (t_new, _) = self.newest()?;
+        // Points from the newest to the oldest: now (when newer than the last stored), then
+        // the stored samples.
+        let now_first = self.t_g > t_new;
+        let point = |k: usize| -> Option<(f64, f64)> {
+            match (now_first, k) {
+                (true, 0) => Some((self.t_g, self.psi_g)),
+                (true, k) => self.sample(k - 1),
+                (false, k) => self.sample(k),
+            }
+        };
+        let mut hi = point(0)?;
+        let mut k = 1;
+        loop {
+            let lo = point(k)?;
+            if t >= lo.0 {
+                let span = hi.0 - lo.0;
+                if span <= 0.0 {
+                    return None;
+                }
+                let rate = (hi.1 - lo.1) / span;
+                let t = t.min(hi.0);
+                return Some((lo.1 + rate * (t - lo.0), rate));
+            }
+            hi = lo;
+            k += 1;
+        }
+    }
+
+    /// The stored sample `back` places before the newest (0: the newest).
+    fn sample(&self, back: usize) -> Option<(f64, f64)> {
+        (back < self.hist_len).then(|| {
+            let i = (self.hist_head + 2 * HISTORY_LEN - 1 - back) % HISTORY_LEN;
+            (self.hist_t[i], self.hist_psi[i])
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::motion::Motion;
+    use crate::sim::rng::Rng;
+    use crate::sim::{SimConfig, Simulator};
+
+    /// Gyro rate of the synthetic runs, Hz (the daemon's is 1000; the learner does not care).
+    const GYRO_HZ: f64 = 500.0;
+    const COMPASS_HZ: f64 = 10.0;
+    /// The compass's white noise in the runs, deg (the simulator's default).
+    const COMPASS_NOISE_DEG: f64 = 0.3;
+    /// The latency the filter assumes today (its default `compass_latency_s`), s.
+    const FILTER_LATENCY_S: f64 = 0.05;
+
+    /// One synthetic run: the simulator's true motion (survey legs and 180° turns, wave yaw),
+    /// a FOG yaw rate with a residual bias error and angle random walk, a compass with an
+    /// unreported curve, a lag and white noise, and a stand-in for the filter's yaw (the gyro
+    /// pulled to the corrected compass with a 20 s time constant).
+    #[derive(Clone, Copy)]
+    struct Run {
+        dev_deg: [f64; 3],
+        lag_s: f64,
+        seed: u64,
+        duration_s: f64,
+        straight: bool,
+        bias_err_dps: f64,
+        /// GNSS course over ground at 1 Hz with this speed, m/s.
+        course_speed_mps: Option<f64>,
+        /// A 5 s IMU and compass gap starting here, s.
+        gap_at_s: Option<f64>,
+        /// Every n-th gyro, heading and course input is replaced by a non-finite one.
+        nonfinite_every: Option<u64>,
+    }
+
+    impl Default for Run {
+        fn default() -> Self {
+            Self {
+                dev_deg: [0.0; 3],
+                lag_s: 0.05,
+                seed: 1,
+                duration_s: 600.0,
+                straight: false,
+                bias_err_dps: 0.001,
+                course_speed_mps: None,
+                gap_at_s: None,
+                nonfinite_every: None,
+            }
+        }
+    }
+
+    struct Outcome {
+        learner: DeviationLearner,
+        /// Mean of (filter yaw − true yaw) over the second half, rad: the heading the curve is
+        /// expressed against is the truth turned by this.
+        delta_rad: f64,
+        /// Heading now from the compass vs truth, RMS over the run, deg: raw (with the
+        /// filter's 0.05 s latency) and corrected (with the learnt curve and lag).
+        raw_rms_deg: f64,
+        corrected_rms_deg: f64,
+        /// Whether anything was offered before `offered_by_s`... the first time B and C were.
+        first_offered_s: Option<f64>,
+    }
+
+    fn motion(run: &Run) -> Motion {
+        let mut cfg = SimConfig {
+            seed: run.seed,
+            duration_s: run.duration_s,
+            ..SimConfig::default()
+        };
+        if run.straight {
+            cfg.leg_s = 1e7;
+        }
+        Simulator::new(cfg).motion().clone()
+    }
+
+    fn curve_rad(dev_deg: &[f64; 3], psi: f64) -> f64 {
+        let (s, c) = psi.sin_cos();
+        (dev_deg[0] + dev_deg[1] * s + dev_deg[2] * c).to_radians()
+    }
+
+    fn simulate(run: &Run, cfg: DeviationConfig, seed: Option<DeviationCurve>) -> Outcome {
+        let motion = motion(run);
+        let mut rng = Rng::new(run.seed ^ 0xDE71);
+        let mut learner = DeviationLearner::new(cfg, seed);
+        let dt = 1.0 / GYRO_HZ;
+        let bias = run.bias_err_dps.to_radians();
+        // The simulator's default gyro: 0.05 deg/√h.
+        let arw_std = (0.05f64 / 60.0).to_radians() / dt.sqrt();
+        let n = (run.duration_s * GYRO_HZ) as u64;
+        let mut yaw_est = motion.state(0.0).att.z + 3f64.to_radians();
+        // From 1 s: the track is defined for t ≥ 0 only, and a line describes t − lag.
+        let mut next_line = 1.0123;
+        let mut next_course = 0.5;
+        let (mut raw_sq, mut cor_sq, mut count) = (0.0, 0.0, 0u64);
+        let (mut delta_sum, mut delta_n) = (0.0, 0u64);
+        let mut first_offered_s = None;
+        let mut inputs = 0u64;
+        let mut poison = |v: f64| {
+            inputs += 1;
+            match run.nonfinite_every {
+                Some(k) if inputs % k == 0 => [f64::NAN, f64::INFINITY][(inputs / k % 2) as usize],
+                _ => v,
+            }
+        };
+        let mut in_gap = false;
+        for k in 1..=n {
+            let t = k as f64 * dt;
+            let truth = motion.state(t);
+            if let Some(g) = run.gap_at_s {
+                if (g..g + 5.0).contains(&t) {
+                    in_gap = true;
+                    continue;
+                }
+                if in_gap {
+                    in_gap = false;
+                    learner.break_reference();
+                    // The filter comes out of the gap with its yaw off by a degree.
+                    yaw_est = truth.att.z + 1f64.to_radians();
+                    next_line = t;
+                }
+            }
+            let rate = truth.att_rate.z + bias + rng.normal() * arw_std;
+            learner.on_gyro(poison(rate), dt);
+            yaw_est += rate * dt;
+            if t >= next_line {
+                next_line += 1.0 / COMPASS_HZ;
+                let psi_then = motion.state(t - run.lag_s).att.z;
+                let raw = wrap_pi(
+                    psi_then
+                        + curve_rad(&run.dev_deg, psi_then)
+                        + rng.normal() * COMPASS_NOISE_DEG.to_radians(),
+                );
+                learner.on_heading(poison(raw), poison(yaw_est));
+                let lag = learner.lag_s().unwrap_or(FILTER_LATENCY_S);
+                let corrected = raw - learner.correction_rad(yaw_est - rate * lag);
+                let raw_now = raw + FILTER_LATENCY_S * rate;
+                let corrected_now = corrected + lag * rate;
+                raw_sq += wrap_pi(raw_now - truth.att.z).powi(2);
+                cor_sq += wrap_pi(corrected_now - truth.att.z).powi(2);
+                count += 1;
+                yaw_est += wrap_pi(corrected_now - yaw_est) / 200.0;
+                if t > run.duration_s / 2.0 {
+                    delta_sum += wrap_pi(yaw_est - truth.att.z);
+                    delta_n += 1;
+                }
+                if first_offered_s.is_none() && learner.bc_identified() {
+                    first_offered_s = Some(t);
+                }
+            }
+            if let Some(speed) = run.course_speed_mps {
+                if t >= next_course {
+                    next_course += 1.0;
+                    let cog = wrap_pi(truth.course_rad + rng.normal() * 0.2f64.to_radians());
+                    learner.on_course(poison(cog), speed);
+                }
+            }
+        }
+        Outcome {
+            learner,
+            delta_rad: delta_sum / delta_n.max(1) as f64,
+            raw_rms_deg: (raw_sq / count.max(1) as f64).sqrt().to_degrees(),
+            corrected_rms_deg: (cor_sq / count.max(1) as f64).sqrt().to_degrees(),
+            first_offered_s,
+        }
+    }
+
+    /// The true (B, C) expressed against the filter's heading ψ + δ, deg.
+    fn turned_bc(dev_deg: &[f64; 3], delta_rad: f64) -> (f64, f64) {
+        let (sd, cd) = delta_rad.sin_cos();
+        (
+            dev_deg[1] * cd + dev_deg[2] * sd,
+            dev_deg[2] * cd - dev_deg[1] * sd,
+        )
+    }
+
+    fn test_cfg() -> DeviationConfig {
+        DeviationConfig {
+            compass_noise_std_deg: COMPASS_NOISE_DEG,
+            ..DeviationConfig::default()
+        }
+    }
+
+    /// Errors (learnt − true) of B, C (deg) and lag (s), with their σ.
+    fn errors(o: &Outcome, run: &Run) -> Option<[(f64, f64); 3]> {
+        let c = o.learner.curve()?;
+        let (b, cc) = turned_bc(&run.dev_deg, o.delta_rad);
+        Some([
+            (c.b_deg - b, c.std.b_deg),
+            (c.c_deg - cc, c.std.c_deg),
+            (c.lag_s - run.lag_s, c.std.lag_s),
+        ])
+    }
+
+    #[test]
+    fn learns_b_c_and_lag_on_survey_legs_within_tolerance_and_3_sigma() {
+        let cases = [
+            ([0.5, 0.8, -0.6], 0.05, "±1°, 0.05 s"),
+            ([0.5, 0.8, -0.6], 0.5, "±1°, 0.5 s"),
+            ([1.0, 3.0, -2.0], 0.05, "±3.6°, 0.05 s"),
+            ([1.0, 3.0, -2.0], 0.5, "±3.6°, 0.5 s"),
+        ];
+        let seeds = 1..=8u64;
+        for (dev, lag, name) in cases {
+            let mut outside_3sigma = [0usize; 3];
+            let (mut raw, mut cor) = (0.0, 0.0);
+            let mut worst = [0.0f64; 3];
+            for seed in seeds.clone() {
+                let run = Run {
+                    dev_deg: dev,
+                    lag_s: lag,
+                    seed,
+                    ..Run::default()
+                };
+                let o = simulate(&run, test_cfg(), None);
+                let e = errors(&o, &run).unwrap_or_else(|| panic!("{name} seed {seed}: no curve"));
+                assert!(
+                    o.learner.lag_s().is_some(),
+                    "{name} seed {seed}: lag not offered"
+                );
+                for (i, (err, sd)) in e.iter().enumerate() {
+                    worst[i] = worst[i].max(err.abs());
+                    if err.abs() > 3.0 * sd {
+                        outside_3sigma[i] += 1;
+                    }
+                }
+                assert!(
+                    e[0].0.abs() <= 0.2 && e[1].0.abs() <= 0.2,
+                    "{name} seed {seed}: {e:?}"
+                );
+                assert!(e[2].0.abs() <= 0.05, "{name} seed {seed}: {e:?}");
+                raw += o.raw_rms_deg.powi(2);
+                cor += o.corrected_rms_deg.powi(2);
+                assert!(o.corrected_rms_deg < o.raw_rms_deg, "{name} seed {seed}");
+                if seed == 1 {
+                    println!(
+                        "{name} seed 1: B {:+.3}±{:.3}°, C {:+.3}±{:.3}°, lag {:+.4}±{:.4} s (errors), \
+                         B and C offered from {:?} s",
+                        e[0].0, e[0].1, e[1].0, e[1].1, e[2].0, e[2].1, o.first_offered_s
+                    );
+                }
+            }
+            let k = seeds.clone().count() as f64;
+            println!(
+                "{name}: over {k} seeds of 600 s, worst |error| B {:.3}°, C {:.3}°, lag {:.4} s; \
+                 outside 3σ: {outside_3sigma:?}; compass heading yaw RMS raw {:.2}°, corrected {:.2}°",
+                worst[0],
+                worst[1],
+                worst[2],
+                (raw / k).sqrt(),
+                (cor / k).sqrt()
+            );
+            for (i, out) in outside_3sigma.iter().enumerate() {
+                assert!(*out <= 1, "{name}: term {i} outside 3σ on {out} seeds");
+            }
+        }
+    }
+}
