@@ -662,17 +662,15 @@ impl DeviationLearner {
         }
         self.p[(I_C0, I_C0)] += self.cfg.heading_rw_deg_rt_s.to_radians().powi(2) * dt;
         self.p[(I_C1, I_C1)] += self.cfg.ramp_rw_dps_rt_s.to_radians().powi(2) * dt;
-        // Forgetting as P ← D P D, D diagonal: a congruence, so P stays positive semi-definite.
-        let grow = (dt / (2.0 * self.cfg.forgetting_tau_s)).exp();
-        let mut d = [1.0; N];
+        // Forgetting as process noise: each P_ii grows by P_ii (e^{dt/τ} − 1), a diagonal
+        // added to P, so P stays positive semi-definite. (Scaling whole rows, P ← D P D, would
+        // also keep it so, but leaks information into the crab state through A's correlation
+        // with it: only A − k is ever seen.)
+        let grow = (dt / self.cfg.forgetting_tau_s).exp_m1();
         for i in [I_B, I_C, I_L, I_A] {
-            if self.p[(i, i)] > 0.0 && self.p[(i, i)] * grow * grow <= self.p_cap[i] {
-                d[i] = grow;
-            }
-        }
-        for i in 0..N {
-            for j in 0..N {
-                self.p[(i, j)] *= d[i] * d[j];
+            let v = self.p[(i, i)];
+            if v > 0.0 && v < self.p_cap[i] {
+                self.p[(i, i)] = (v * (1.0 + grow)).min(self.p_cap[i]);
             }
         }
     }
@@ -680,12 +678,17 @@ impl DeviationLearner {
     /// A scalar update with row `h`, innovation `nu` and noise `r`; false when gated out. A
     /// covariance that stops being valid sends the learner back to its seed.
     fn update(&mut self, h: &Vec7, nu: f64, r: f64) -> bool {
+        if !self.valid() {
+            self.reset_to_seed();
+            return false;
+        }
         let ph = self.p * h;
         let s = h.dot(&ph) + r;
-        if !(s.is_finite() && s > 0.0) || nu * nu / s > GATE_CHI2 {
-            if !(s.is_finite() && s > 0.0) {
-                self.reset_to_seed();
-            }
+        if !(s.is_finite() && s > 0.0) {
+            self.reset_to_seed();
+            return false;
+        }
+        if nu * nu / s > GATE_CHI2 {
             return false;
         }
         let k = ph / s;
@@ -845,7 +848,10 @@ mod tests {
         /// filter's 0.05 s latency) and corrected (with the learnt curve and lag).
         raw_rms_deg: f64,
         corrected_rms_deg: f64,
-        /// Whether anything was offered before `offered_by_s`... the first time B and C were.
+        /// The same over the second half of the run, deg.
+        raw_rms_late_deg: f64,
+        corrected_rms_late_deg: f64,
+        /// When B and C were first offered, s.
         first_offered_s: Option<f64>,
     }
 
@@ -880,6 +886,7 @@ mod tests {
         let mut next_line = 1.0123;
         let mut next_course = 0.5;
         let (mut raw_sq, mut cor_sq, mut count) = (0.0, 0.0, 0u64);
+        let (mut raw_late, mut cor_late, mut count_late) = (0.0, 0.0, 0u64);
         let (mut delta_sum, mut delta_n) = (0.0, 0u64);
         let mut first_offered_s = None;
         let mut inputs = 0u64;
@@ -928,6 +935,9 @@ mod tests {
                 count += 1;
                 yaw_est += wrap_pi(corrected_now - yaw_est) / 200.0;
                 if t > run.duration_s / 2.0 {
+                    raw_late += wrap_pi(raw_now - truth.att.z).powi(2);
+                    cor_late += wrap_pi(corrected_now - truth.att.z).powi(2);
+                    count_late += 1;
                     delta_sum += wrap_pi(yaw_est - truth.att.z);
                     delta_n += 1;
                 }
@@ -948,6 +958,8 @@ mod tests {
             delta_rad: delta_sum / delta_n.max(1) as f64,
             raw_rms_deg: (raw_sq / count.max(1) as f64).sqrt().to_degrees(),
             corrected_rms_deg: (cor_sq / count.max(1) as f64).sqrt().to_degrees(),
+            raw_rms_late_deg: (raw_late / count_late.max(1) as f64).sqrt().to_degrees(),
+            corrected_rms_late_deg: (cor_late / count_late.max(1) as f64).sqrt().to_degrees(),
             first_offered_s,
         }
     }
@@ -990,7 +1002,7 @@ mod tests {
         let seeds = 1..=8u64;
         for (dev, lag, name) in cases {
             let mut outside_3sigma = [0usize; 3];
-            let (mut raw, mut cor) = (0.0, 0.0);
+            let (mut raw, mut cor, mut raw_late, mut cor_late) = (0.0, 0.0, 0.0, 0.0);
             let mut worst = [0.0f64; 3];
             for seed in seeds.clone() {
                 let run = Run {
@@ -1018,6 +1030,8 @@ mod tests {
                 assert!(e[2].0.abs() <= 0.05, "{name} seed {seed}: {e:?}");
                 raw += o.raw_rms_deg.powi(2);
                 cor += o.corrected_rms_deg.powi(2);
+                raw_late += o.raw_rms_late_deg.powi(2);
+                cor_late += o.corrected_rms_late_deg.powi(2);
                 assert!(o.corrected_rms_deg < o.raw_rms_deg, "{name} seed {seed}");
                 if seed == 1 {
                     println!(
@@ -1030,16 +1044,362 @@ mod tests {
             let k = seeds.clone().count() as f64;
             println!(
                 "{name}: over {k} seeds of 600 s, worst |error| B {:.3}°, C {:.3}°, lag {:.4} s; \
-                 outside 3σ: {outside_3sigma:?}; compass heading yaw RMS raw {:.2}°, corrected {:.2}°",
+                 outside 3σ: {outside_3sigma:?}; compass heading yaw RMS raw {:.2}°, corrected {:.2}° \
+                 (second half: raw {:.2}°, corrected {:.2}°; A = {}° not corrected without GNSS)",
                 worst[0],
                 worst[1],
                 worst[2],
                 (raw / k).sqrt(),
-                (cor / k).sqrt()
+                (cor / k).sqrt(),
+                (raw_late / k).sqrt(),
+                (cor_late / k).sqrt(),
+                dev[0]
             );
             for (i, out) in outside_3sigma.iter().enumerate() {
                 assert!(*out <= 1, "{name}: term {i} outside 3σ on {out} seeds");
             }
         }
+    }
+
+    #[test]
+    fn a_straight_course_offers_no_curve_and_the_compass_passes_through() {
+        for seed in 1..=4 {
+            let run = Run {
+                dev_deg: [1.0, 3.0, -2.0],
+                lag_s: 0.5,
+                seed,
+                straight: true,
+                ..Run::default()
+            };
+            let o = simulate(&run, test_cfg(), None);
+            assert_eq!(o.first_offered_s, None, "seed {seed}");
+            assert!(o.learner.curve().is_none(), "seed {seed}");
+            for deg in (0..360).step_by(15) {
+                let h = f64::from(deg).to_radians();
+                assert_eq!(o.learner.correction_rad(h), 0.0);
+                assert_eq!(o.learner.extra_variance_rad2(h), 0.0);
+            }
+            // The wave yaw alone shows the lag (the compass trails the gyro's wiggles); that is
+            // no deviation, and it is right.
+            if let Some(lag) = o.learner.lag_s() {
+                assert!((lag - 0.5).abs() < 0.05, "seed {seed}: lag {lag}");
+            }
+        }
+    }
+
+    #[test]
+    fn zero_deviation_learns_about_zero_and_does_not_worsen_the_compass() {
+        for seed in 1..=4 {
+            let run = Run {
+                seed,
+                ..Run::default()
+            };
+            let o = simulate(&run, test_cfg(), None);
+            let c = o.learner.curve().expect("a curve after 600 s of survey");
+            assert!(
+                c.b_deg.abs() < 0.1 && c.c_deg.abs() < 0.1,
+                "seed {seed}: {c:?}"
+            );
+            assert!(
+                o.corrected_rms_deg <= o.raw_rms_deg * 1.02,
+                "seed {seed}: raw {:.3}°, corrected {:.3}°",
+                o.raw_rms_deg,
+                o.corrected_rms_deg
+            );
+            if seed == 1 {
+                println!(
+                    "zero deviation, seed 1: B {:+.3}°, C {:+.3}°; compass yaw RMS raw {:.3}°, \
+                     corrected {:.3}°",
+                    c.b_deg, c.c_deg, o.raw_rms_deg, o.corrected_rms_deg
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_gap_breaks_the_gyro_heading_but_keeps_the_curve() {
+        let run = Run {
+            dev_deg: [1.0, 3.0, -2.0],
+            lag_s: 0.5,
+            gap_at_s: Some(300.0),
+            ..Run::default()
+        };
+        let o = simulate(&run, test_cfg(), None);
+        let counters = o.learner.counters();
+        assert!(counters.reference_breaks >= 1, "{counters:?}");
+        assert_eq!(counters.numerical_resets, 0);
+        let e = errors(&o, &run).expect("curve kept across the gap");
+        assert!(e[0].0.abs() <= 0.2 && e[1].0.abs() <= 0.2, "{e:?}");
+        assert!(e[2].0.abs() <= 0.05, "{e:?}");
+        // The break itself: c0 and c1 unknown again, B and C as they were.
+        let mut l = o.learner.clone();
+        let before = l.p;
+        l.break_reference();
+        assert_eq!(l.p[(I_C0, I_C0)], l.p_seed[(I_C0, I_C0)]);
+        assert_eq!(l.p[(I_C0, I_B)], 0.0);
+        assert_eq!(l.p[(I_B, I_B)], before[(I_B, I_B)]);
+        assert_eq!(l.p[(I_L, I_C)], before[(I_L, I_C)]);
+        assert_eq!(l.curve(), o.learner.curve());
+        // No heading is used until there is gyro history to look the lag up in.
+        let unreferenced = l.counters().headings_unreferenced;
+        l.on_heading(0.1, 0.1);
+        assert_eq!(l.counters().headings_unreferenced, unreferenced + 1);
+    }
+
+    #[test]
+    fn a_wrong_seed_is_corrected_and_a_confident_one_is_used_at_once() {
+        let run = Run {
+            dev_deg: [1.0, 3.0, -2.0],
+            lag_s: 0.5,
+            ..Run::default()
+        };
+        let wrong = DeviationCurve {
+            a_deg: None,
+            b_deg: 1.0,
+            c_deg: 0.0,
+            lag_s: 0.1,
+            std: DeviationStd {
+                a_deg: None,
+                b_deg: 1.0,
+                c_deg: 1.0,
+                lag_s: 0.1,
+            },
+        };
+        let o = simulate(&run, test_cfg(), Some(wrong));
+        let e = errors(&o, &run).expect("curve");
+        assert!(e[0].0.abs() <= 0.2 && e[1].0.abs() <= 0.2, "{e:?}");
+        assert!(e[2].0.abs() <= 0.05, "{e:?}");
+
+        // A confident seed is offered before any turn, and kept on a straight course.
+        let right = DeviationCurve {
+            b_deg: 3.0,
+            c_deg: -2.0,
+            lag_s: 0.5,
+            std: DeviationStd {
+                a_deg: None,
+                b_deg: 0.1,
+                c_deg: 0.1,
+                lag_s: 0.02,
+            },
+            ..wrong
+        };
+        let fresh = DeviationLearner::new(test_cfg(), Some(right));
+        assert!(fresh.curve().is_some_and(|c| (c.b_deg - 3.0).abs() < 1e-9));
+        assert_eq!(fresh.lag_s(), Some(0.5));
+        let h = 1.0f64;
+        let want = (3.0 * h.sin() - 2.0 * h.cos()).to_radians();
+        assert!((fresh.correction_rad(h) - want).abs() < 1e-12);
+        let straight = Run {
+            straight: true,
+            duration_s: 300.0,
+            ..run
+        };
+        let o = simulate(&straight, test_cfg(), Some(right));
+        assert!(
+            o.first_offered_s.is_some_and(|t| t < 1.1),
+            "offered from the first line: {:?}",
+            o.first_offered_s
+        );
+        let c = o.learner.curve().expect("seed kept");
+        assert!(
+            (c.b_deg - 3.0).abs() < 0.1 && (c.c_deg + 2.0).abs() < 0.1,
+            "{c:?}"
+        );
+    }
+
+    #[test]
+    fn a_seed_with_a_bad_value_is_not_used() {
+        let bad = DeviationCurve {
+            a_deg: Some(f64::NAN),
+            b_deg: 1.0,
+            c_deg: 1.0,
+            lag_s: 0.1,
+            std: DeviationStd {
+                a_deg: Some(1.0),
+                b_deg: 0.1,
+                c_deg: 0.1,
+                lag_s: 0.0,
+            },
+        };
+        let l = DeviationLearner::new(test_cfg(), Some(bad));
+        assert_eq!(l.counters().seeds_rejected, 1);
+        assert!(l.curve().is_none());
+        assert_eq!(l.correction_rad(0.3), 0.0);
+    }
+
+    #[test]
+    fn non_finite_inputs_are_counted_and_do_not_poison_the_curve() {
+        let run = Run {
+            dev_deg: [1.0, 3.0, -2.0],
+            lag_s: 0.5,
+            nonfinite_every: Some(997),
+            ..Run::default()
+        };
+        let o = simulate(&run, test_cfg(), None);
+        let counters = o.learner.counters();
+        assert!(counters.nonfinite_inputs > 300, "{counters:?}");
+        assert_eq!(counters.numerical_resets, 0);
+        assert!(o.learner.x.iter().all(|v| v.is_finite()));
+        let e = errors(&o, &run).expect("curve");
+        assert!(e[0].0.abs() <= 0.2 && e[1].0.abs() <= 0.2, "{e:?}");
+        assert!(e[2].0.abs() <= 0.05, "{e:?}");
+        let mut l = o.learner.clone();
+        let x = l.x;
+        l.on_gyro(0.1, f64::NAN);
+        l.on_gyro(0.1, -1.0);
+        l.on_heading(f64::INFINITY, 0.0);
+        l.on_course(0.0, f64::NAN);
+        assert_eq!(l.x, x);
+        assert_eq!(l.counters().nonfinite_inputs, counters.nonfinite_inputs + 4);
+        assert_eq!(l.correction_rad(f64::NAN), 0.0);
+    }
+
+    #[test]
+    fn a_covariance_gone_non_positive_resets_to_the_seed() {
+        let run = Run {
+            dev_deg: [1.0, 3.0, -2.0],
+            duration_s: 200.0,
+            ..Run::default()
+        };
+        let seed = DeviationCurve {
+            a_deg: None,
+            b_deg: 2.0,
+            c_deg: -1.0,
+            lag_s: 0.2,
+            std: DeviationStd {
+                a_deg: None,
+                b_deg: 2.0,
+                c_deg: 2.0,
+                lag_s: 0.2,
+            },
+        };
+        let mut l = simulate(&run, test_cfg(), Some(seed)).learner;
+        assert!(l.curve().is_some());
+        l.p[(I_B, I_B)] = -1e-6;
+        // Feed gyro so there is history, then one heading: the update finds P invalid.
+        for _ in 0..100 {
+            l.on_gyro(0.01, 0.002);
+        }
+        l.on_heading(0.5, 0.5);
+        assert_eq!(l.counters().numerical_resets, 1);
+        assert_eq!(l.x[I_B], 2f64.to_radians());
+        assert_eq!(l.p[(I_B, I_B)], 2f64.to_radians().powi(2));
+        assert!(l.fresh, "the gyro heading starts again");
+        assert!(
+            l.curve().is_none(),
+            "the seed's σ is not small enough to offer"
+        );
+    }
+
+    #[test]
+    fn course_over_ground_gives_a_within_the_crab_bound() {
+        let run = Run {
+            dev_deg: [2.5, 3.0, -2.0],
+            lag_s: 0.2,
+            course_speed_mps: Some(2.0),
+            ..Run::default()
+        };
+        // Default: a 2° crab bound; A is learnt but its σ never falls below 2°, so not offered.
+        let o = simulate(&run, test_cfg(), None);
+        let sd_a = o.learner.p[(I_A, I_A)].sqrt().to_degrees();
+        assert!(o.learner.counters().courses_used > 100);
+        assert!((1.9..2.1).contains(&sd_a), "σ(A) {sd_a}");
+        assert_eq!(o.learner.curve().and_then(|c| c.a_deg), None);
+        // A crab bound of 0.3° (no current, no leeway, as on the simulator): A is offered.
+        let cfg = DeviationConfig {
+            crab_bound_deg: 0.3,
+            ..test_cfg()
+        };
+        for seed in 1..=4 {
+            let o = simulate(&Run { seed, ..run }, cfg.clone(), None);
+            let c = o.learner.curve().expect("curve");
+            let (a, sd) = (c.a_deg.expect("A offered"), c.std.a_deg.unwrap_or(0.0));
+            assert!((a - 2.5).abs() <= 3.0 * sd, "seed {seed}: A {a} ± {sd}");
+            assert!((a - 2.5).abs() <= 0.5, "seed {seed}: A {a} ± {sd}");
+            let e = errors(&o, &run).expect("curve");
+            assert!(e[0].0.abs() <= 0.2 && e[1].0.abs() <= 0.2, "{e:?}");
+            if seed == 1 {
+                println!(
+                    "A from course over ground, crab bound 0.3°, seed 1: A {a:.3} ± {sd:.3}° \
+                     (true 2.5); compass yaw RMS raw {:.2}°, corrected {:.2}° (second half \
+                     {:.2}° → {:.2}°)",
+                    o.raw_rms_deg,
+                    o.corrected_rms_deg,
+                    o.raw_rms_late_deg,
+                    o.corrected_rms_late_deg
+                );
+            }
+        }
+        // Too slow for course over ground to mean anything: nothing used.
+        let slow = simulate(
+            &Run {
+                course_speed_mps: Some(0.5),
+                ..run
+            },
+            cfg,
+            None,
+        );
+        assert_eq!(slow.learner.counters().courses_used, 0);
+    }
+
+    #[test]
+    fn extra_variance_is_the_offered_terms_variance() {
+        let seed = DeviationCurve {
+            a_deg: Some(1.0),
+            b_deg: 2.0,
+            c_deg: -1.0,
+            lag_s: 0.2,
+            std: DeviationStd {
+                a_deg: Some(0.5),
+                b_deg: 0.1,
+                c_deg: 0.2,
+                lag_s: 0.01,
+            },
+        };
+        let l = DeviationLearner::new(test_cfg(), Some(seed));
+        let h = 0.7f64;
+        let want = (0.5f64.powi(2) + (0.1 * h.sin()).powi(2) + (0.2 * h.cos()).powi(2))
+            .to_radians()
+            .to_radians();
+        assert!((l.extra_variance_rad2(h) - want).abs() < 1e-15);
+        let want_corr = (1.0 + 2.0 * h.sin() - h.cos()).to_radians();
+        assert!((l.correction_rad(h) - want_corr).abs() < 1e-12);
+    }
+
+    #[test]
+    fn config_validation_names_the_bad_key_and_curve_round_trips() {
+        assert_eq!(DeviationConfig::default().validate(), Ok(()));
+        type Edit = fn(&mut DeviationConfig);
+        let cases: [(Edit, &str); 4] = [
+            (|c| c.forgetting_tau_s = 0.0, "forgetting_tau_s"),
+            (
+                |c| c.compass_noise_std_deg = f64::NAN,
+                "compass_noise_std_deg",
+            ),
+            (|c| c.lag_seed_s = 2.0, "lag_seed_s"),
+            (|c| c.crab_bound_deg = -1.0, "crab_bound_deg"),
+        ];
+        for (edit, key) in cases {
+            let mut c = DeviationConfig::default();
+            edit(&mut c);
+            let err = c.validate().expect_err(key);
+            assert_eq!(err.key, key);
+            assert!(err.to_string().starts_with(&format!("deviation.{key} = ")));
+        }
+        let curve = DeviationCurve {
+            a_deg: None,
+            b_deg: 1.5,
+            c_deg: -0.5,
+            lag_s: 0.3,
+            std: DeviationStd {
+                a_deg: None,
+                b_deg: 0.05,
+                c_deg: 0.06,
+                lag_s: 0.002,
+            },
+        };
+        let text = serde_json::to_string(&curve).expect("serialise");
+        let back: DeviationCurve = serde_json::from_str(&text).expect("deserialise");
+        assert_eq!(back, curve);
     }
 }
