@@ -485,9 +485,9 @@ impl DeviationLearner {
     }
 
     /// One compass line, at the IMU frame of its arrival: the raw heading (rad, uncorrected,
-    /// true north) and the filter's yaw now (rad).
-    pub fn on_heading(&mut self, compass_rad: f64, yaw_est_rad: f64) {
-        if !(compass_rad.is_finite() && yaw_est_rad.is_finite()) {
+    /// true north).
+    pub fn on_heading(&mut self, compass_rad: f64) {
+        if !compass_rad.is_finite() {
             self.counters.nonfinite_inputs += 1;
             return;
         }
@@ -497,20 +497,40 @@ impl DeviationLearner {
             return;
         };
         self.predict();
-        // The filter's heading at the instant the line describes.
-        let psi_arg = yaw_est_rad - (self.psi_g - psi_d);
-        let (s, c) = psi_arg.sin_cos();
-        let curve = self.x[I_B] * s + self.x[I_C] * c;
+        // The curve is a function of the learner's own heading at the instant the line
+        // describes: the gyro heading plus c0, less A once offered. That is the heading the
+        // filter settles to on the corrected compass, and the filter's transients do not move
+        // it. The line's own offset is c0 less the curve's value there: a fixed point, found by
+        // iterating (the curve's slope is below 0.1, so three steps leave < 1e-3 of the first
+        // guess's error).
+        let a_offered = self.a_identified();
+        let a_used = if a_offered { self.x[I_A] } else { 0.0 };
+        let curve_at = |x: &Vec7, psi: f64| {
+            let (s, c) = psi.sin_cos();
+            x[I_B] * s + x[I_C] * c
+        };
         if self.fresh {
-            self.x[I_C0] = wrap_pi(compass_rad - psi_d - curve);
+            let mut c0 = wrap_pi(compass_rad - psi_d);
+            for _ in 0..3 {
+                c0 = wrap_pi(compass_rad - psi_d - curve_at(&self.x, psi_d + c0 - a_used));
+            }
+            self.x[I_C0] = c0;
             self.fresh = false;
         }
+        let psi_arg = psi_d + self.x[I_C0] - a_used;
+        let (s, c) = psi_arg.sin_cos();
+        let curve = self.x[I_B] * s + self.x[I_C] * c;
+        // ∂curve/∂ψ_arg, through which c0 (and an offered A) also enter.
+        let slope = self.x[I_B] * c - self.x[I_C] * s;
         // The prediction at the state's lag, extrapolated from the looked-up instant when the
         // state has wandered outside [0, MAX_LAG_S].
         let predicted = psi_d - rate_d * (self.x[I_L] - lag) + self.x[I_C0] + curve;
         let nu = wrap_pi(compass_rad - predicted);
         let mut h = Vec7::zeros();
-        h[I_C0] = 1.0;
+        h[I_C0] = 1.0 + slope;
+        if a_offered {
+            h[I_A] = -slope;
+        }
         h[I_B] = s;
         h[I_C] = c;
         h[I_L] = -rate_d;
@@ -590,7 +610,9 @@ impl DeviationLearner {
     }
 
     /// What to subtract from a raw compass heading, rad: the identified part of the curve at
-    /// `heading_rad` (the filter's yaw at the reading's instant); 0 until identifiable.
+    /// `heading_rad`, the heading at the reading's instant (the filter's yaw carried back by
+    /// the lag; `heading_rad()` is the same heading to within the filter's yaw error, and a
+    /// 0.3° difference moves a 3.6° curve by 0.02°); 0 until identifiable.
     pub fn correction_rad(&self, heading_rad: f64) -> f64 {
         if !heading_rad.is_finite() {
             return 0.0;
@@ -605,6 +627,18 @@ impl DeviationLearner {
         }
         let g = self.correction_gradient(heading_rad);
         (g.transpose() * self.p * g)[(0, 0)].max(0.0)
+    }
+
+    /// The learner's heading now, rad in (−π, π]: the gyro heading plus c0, less A once
+    /// offered (the heading its curve is a function of); `None` until a compass line has set c0
+    /// after a start or a break.
+    pub fn heading_rad(&self) -> Option<f64> {
+        let a = if self.a_identified() {
+            self.x[I_A]
+        } else {
+            0.0
+        };
+        (!self.fresh).then(|| wrap_pi(self.psi_g + self.x[I_C0] - a))
     }
 
     /// The learnt compass lag, s, once identified (the compass latency to use instead of the
@@ -821,6 +855,8 @@ mod tests {
         gap_at_s: Option<f64>,
         /// Every n-th gyro, heading and course input is replaced by a non-finite one.
         nonfinite_every: Option<u64>,
+        /// From this time on the compass reads this much more (time s, step deg).
+        compass_step: Option<(f64, f64)>,
     }
 
     impl Default for Run {
@@ -835,14 +871,15 @@ mod tests {
                 course_speed_mps: None,
                 gap_at_s: None,
                 nonfinite_every: None,
+                compass_step: None,
             }
         }
     }
 
     struct Outcome {
         learner: DeviationLearner,
-        /// Mean of (filter yaw − true yaw) over the second half, rad: the heading the curve is
-        /// expressed against is the truth turned by this.
+        /// Mean of (learner's heading − true yaw) over the second half, rad: the heading the
+        /// curve is expressed against is the truth turned by this.
         delta_rad: f64,
         /// Heading now from the compass vs truth, RMS over the run, deg: raw (with the
         /// filter's 0.05 s latency) and corrected (with the learnt curve and lag).
@@ -920,12 +957,17 @@ mod tests {
             if t >= next_line {
                 next_line += 1.0 / COMPASS_HZ;
                 let psi_then = motion.state(t - run.lag_s).att.z;
+                let step = run
+                    .compass_step
+                    .filter(|(from, _)| t >= *from)
+                    .map_or(0.0, |(_, deg)| deg.to_radians());
                 let raw = wrap_pi(
                     psi_then
+                        + step
                         + curve_rad(&run.dev_deg, psi_then)
                         + rng.normal() * COMPASS_NOISE_DEG.to_radians(),
                 );
-                learner.on_heading(poison(raw), poison(yaw_est));
+                learner.on_heading(poison(raw));
                 let lag = learner.lag_s().unwrap_or(FILTER_LATENCY_S);
                 let corrected = raw - learner.correction_rad(yaw_est - rate * lag);
                 let raw_now = raw + FILTER_LATENCY_S * rate;
@@ -938,8 +980,10 @@ mod tests {
                     raw_late += wrap_pi(raw_now - truth.att.z).powi(2);
                     cor_late += wrap_pi(corrected_now - truth.att.z).powi(2);
                     count_late += 1;
-                    delta_sum += wrap_pi(yaw_est - truth.att.z);
-                    delta_n += 1;
+                    if let Some(h) = learner.heading_rad() {
+                        delta_sum += wrap_pi(h - truth.att.z);
+                        delta_n += 1;
+                    }
                 }
                 if first_offered_s.is_none() && learner.bc_identified() {
                     first_offered_s = Some(t);
@@ -1142,7 +1186,7 @@ mod tests {
         assert_eq!(l.curve(), o.learner.curve());
         // No heading is used until there is gyro history to look the lag up in.
         let unreferenced = l.counters().headings_unreferenced;
-        l.on_heading(0.1, 0.1);
+        l.on_heading(0.1);
         assert_eq!(l.counters().headings_unreferenced, unreferenced + 1);
     }
 
@@ -1247,7 +1291,7 @@ mod tests {
         let x = l.x;
         l.on_gyro(0.1, f64::NAN);
         l.on_gyro(0.1, -1.0);
-        l.on_heading(f64::INFINITY, 0.0);
+        l.on_heading(f64::INFINITY);
         l.on_course(0.0, f64::NAN);
         assert_eq!(l.x, x);
         assert_eq!(l.counters().nonfinite_inputs, counters.nonfinite_inputs + 4);
@@ -1280,7 +1324,7 @@ mod tests {
         for _ in 0..100 {
             l.on_gyro(0.01, 0.002);
         }
-        l.on_heading(0.5, 0.5);
+        l.on_heading(0.5);
         assert_eq!(l.counters().numerical_resets, 1);
         assert_eq!(l.x[I_B], 2f64.to_radians());
         assert_eq!(l.p[(I_B, I_B)], 2f64.to_radians().powi(2));
@@ -1401,5 +1445,49 @@ mod tests {
         let text = serde_json::to_string(&curve).expect("serialise");
         let back: DeviationCurve = serde_json::from_str(&text).expect("deserialise");
         assert_eq!(back, curve);
+    }
+
+    #[test]
+    fn a_compass_that_steps_is_gated_then_taken_as_a_new_reference() {
+        // A 3° step at 400 s (a ferrous object put down near the compass, say).
+        let run = Run {
+            dev_deg: [1.0, 3.0, -2.0],
+            lag_s: 0.2,
+            compass_step: Some((400.0, 3.0)),
+            ..Run::default()
+        };
+        let o = simulate(&run, test_cfg(), None);
+        let counters = o.learner.counters();
+        assert_eq!(counters.reference_breaks, 1, "{counters:?}");
+        assert!(
+            (50..80).contains(&counters.headings_rejected),
+            "{counters:?}"
+        );
+        // c0 takes the step. The curve's argument (the compass-implied heading) moved by 3°
+        // too, which turns the curve by 3° (0.19° here): B and C follow it.
+        let e = errors(&o, &run).expect("curve");
+        assert!(e[0].0.abs() <= 0.25 && e[1].0.abs() <= 0.25, "{e:?}");
+        assert!(e[2].0.abs() <= 0.05, "{e:?}");
+    }
+
+    #[test]
+    fn with_lag_learning_off_the_lag_stays_put_and_is_not_offered() {
+        let cfg = DeviationConfig {
+            learn_lag: false,
+            lag_seed_s: 0.05,
+            ..test_cfg()
+        };
+        let run = Run {
+            dev_deg: [1.0, 3.0, -2.0],
+            lag_s: 0.05,
+            ..Run::default()
+        };
+        let o = simulate(&run, cfg, None);
+        assert_eq!(o.learner.lag_s(), None);
+        assert_eq!(o.learner.x[I_L], 0.05);
+        assert_eq!(o.learner.counters().numerical_resets, 0);
+        let e = errors(&o, &run).expect("curve");
+        assert!(e[0].0.abs() <= 0.2 && e[1].0.abs() <= 0.2, "{e:?}");
+        assert_eq!(e[2].1, 0.0, "the lag's σ is zero: not a state");
     }
 }
