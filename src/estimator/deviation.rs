@@ -53,6 +53,10 @@ const REJECT_RUN_BREAK: u32 = 50;
 /// σ given to c0 when it is set from the first compass line of a reference: the line's noise
 /// and the curve's uncertainty are far below it, rad (10°).
 const C0_PRIOR_STD_RAD: f64 = 0.175;
+/// Forgetting raises an identified term's σ to at most this share of its threshold.
+const IDENTIFIED_CAP: f64 = 0.9;
+/// Least lag σ a seed is taken with when the lag is learnt, s (a σ of 0 would freeze it).
+const LAG_SEED_STD_MIN_S: f64 = 1e-3;
 /// The gyro heading is moved back by whole turns once it passes this size, rad, so a boat
 /// circling for days keeps its precision.
 const REBASE_RAD: f64 = 64.0 * std::f64::consts::PI;
@@ -366,13 +370,15 @@ fn seed_ok(s: &DeviationCurve) -> bool {
         && s.a_deg.is_none_or(f64::is_finite)
         && finite_pos(s.std.b_deg)
         && finite_pos(s.std.c_deg)
-        && finite_pos(s.std.lag_s)
+        && s.std.lag_s.is_finite()
+        && s.std.lag_s >= 0.0
         && s.std.a_deg.is_none_or(finite_pos)
 }
 
 impl DeviationLearner {
     /// A learner with the configuration's priors, or a seed's curve and σ. A seed with a
-    /// non-finite value or a σ not > 0 is not used (counted in `seeds_rejected`).
+    /// non-finite value, a σ of B or C not > 0 or a negative lag σ is not used (counted in
+    /// `seeds_rejected`); a lag σ of 0 (a curve saved with lag learning off) is taken as 1 ms.
     pub fn new(cfg: DeviationConfig, seed: Option<DeviationCurve>) -> Self {
         let rad = f64::to_radians;
         let mut x = Vec7::zeros();
@@ -399,7 +405,7 @@ impl DeviationLearner {
                 var[I_C] = rad(s.std.c_deg).powi(2);
                 if cfg.learn_lag {
                     x[I_L] = s.lag_s.clamp(0.0, MAX_LAG_S);
-                    var[I_L] = s.std.lag_s.powi(2);
+                    var[I_L] = s.std.lag_s.max(LAG_SEED_STD_MIN_S).powi(2);
                 }
                 if let (Some(a), Some(a_std)) = (s.a_deg, s.std.a_deg) {
                     x[I_A] = rad(a);
@@ -700,11 +706,25 @@ impl DeviationLearner {
         // added to P, so P stays positive semi-definite. (Scaling whole rows, P ← D P D, would
         // also keep it so, but leaks information into the crab state through A's correlation
         // with it: only A − k is ever seen.)
+        // An identified term forgets only up to 0.9 of its threshold: forgetting keeps the
+        // learner able to follow a changed curve, but does not by itself withdraw a curve on a
+        // long straight course, where no new data could restore it.
         let grow = (dt / self.cfg.forgetting_tau_s).exp_m1();
-        for i in [I_B, I_C, I_L, I_A] {
+        let thresholds = [
+            (I_B, self.cfg.bc_std_max_deg.to_radians()),
+            (I_C, self.cfg.bc_std_max_deg.to_radians()),
+            (I_L, self.cfg.lag_std_max_s),
+            (I_A, self.cfg.a_std_max_deg.to_radians()),
+        ];
+        for (i, thr) in thresholds {
             let v = self.p[(i, i)];
-            if v > 0.0 && v < self.p_cap[i] {
-                self.p[(i, i)] = (v * (1.0 + grow)).min(self.p_cap[i]);
+            let cap = if v <= thr * thr {
+                self.p_cap[i].min((IDENTIFIED_CAP * thr).powi(2))
+            } else {
+                self.p_cap[i]
+            };
+            if v > 0.0 && v < cap {
+                self.p[(i, i)] = (v * (1.0 + grow)).min(cap);
             }
         }
     }
@@ -1233,9 +1253,10 @@ mod tests {
         let h = 1.0f64;
         let want = (3.0 * h.sin() - 2.0 * h.cos()).to_radians();
         assert!((fresh.correction_rad(h) - want).abs() < 1e-12);
+        // An hour on a straight course: forgetting alone does not withdraw it.
         let straight = Run {
             straight: true,
-            duration_s: 300.0,
+            duration_s: 3600.0,
             ..run
         };
         let o = simulate(&straight, test_cfg(), Some(right));
@@ -1269,6 +1290,12 @@ mod tests {
         assert_eq!(l.counters().seeds_rejected, 1);
         assert!(l.curve().is_none());
         assert_eq!(l.correction_rad(0.3), 0.0);
+        // A lag σ of 0 (saved with lag learning off) is fine: taken as 1 ms.
+        let saved = DeviationCurve { a_deg: None, ..bad };
+        let l = DeviationLearner::new(test_cfg(), Some(saved));
+        assert_eq!(l.counters().seeds_rejected, 0);
+        assert_eq!(l.p[(I_L, I_L)], 1e-6);
+        assert_eq!(l.lag_s(), Some(0.1));
     }
 
     #[test]
