@@ -292,9 +292,10 @@ pub struct DeviationStd {
 }
 
 /// A compass deviation curve A + B sin ψ + C cos ψ and lag, with σ: what the learner reports,
-/// and what seeds it (configured, or from the warm-start file). ψ is the heading the filter
-/// hands in (its yaw); without A known that is the true heading plus A, and B, C are the true
-/// curve's turned by A, which the correction, evaluated at the same heading, does not notice.
+/// and what seeds it (configured, or from the warm-start file). ψ is the compass-implied
+/// heading less an offered A (the learner's `heading_rad`, which the filter's yaw settles to);
+/// without A known that is the true heading plus A, and B, C are the true curve's turned by A,
+/// which the correction, evaluated at the same heading, does not notice.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DeviationCurve {
     /// Constant deviation, deg; `None` when unknown (no course over ground yet).
