@@ -335,6 +335,9 @@ pub struct SweepArgs {
     /// Every trial's compass lags by this much, s.
     #[arg(long)]
     pub compass_lag: Option<f64>,
+    /// The estimator learns the compass deviation and lag (`estimator.learn_deviation`).
+    #[arg(long)]
+    pub learn_deviation: bool,
 }
 
 #[derive(Debug, Args)]

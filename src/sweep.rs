@@ -80,6 +80,8 @@ pub struct Trial {
     pub duration_s: f64,
     /// What every trial of the grid changes from the default boat.
     pub boat: BoatChanges,
+    /// Whether the estimator learns the compass deviation (`learn_deviation`).
+    pub learn_deviation: bool,
 }
 
 /// Changes to the simulated boat that every trial of a grid shares (`attituded sweep
@@ -136,6 +138,7 @@ impl Trial {
             s.estimator.lever_arm_m = [0.0; 3];
             s.estimator.speed_mps = None;
         }
+        s.estimator.learn_deviation = self.learn_deviation;
         s
     }
 }
@@ -173,6 +176,7 @@ pub fn grid_of(
                         gyro,
                         duration_s,
                         boat: BoatChanges::default(),
+                        learn_deviation: false,
                     });
                 }
             }

@@ -61,6 +61,12 @@ pub struct EstimatorConfig {
     /// Range and step limits of the IMU's samples (`[estimator.plausibility]`).
     pub plausibility: super::plausibility::PlausibilityConfig,
     pub noise: NoiseParams,
+    /// Learn the compass's deviation curve and lag in flight (`[estimator.deviation]`,
+    /// docs/model.md §14), and correct the compass by what is learnt.
+    pub learn_deviation: bool,
+    pub deviation: super::deviation::DeviationConfig,
+    /// A deviation curve to start from (a configured one; a warm-start file's replaces it).
+    pub deviation_seed: Option<super::deviation::DeviationCurve>,
 }
 
 impl Default for EstimatorConfig {
@@ -83,6 +89,9 @@ impl Default for EstimatorConfig {
             reinit_bias_allowance_dps: 0.01,
             plausibility: super::plausibility::PlausibilityConfig::default(),
             noise: NoiseParams::default(),
+            learn_deviation: false,
+            deviation: super::deviation::DeviationConfig::default(),
+            deviation_seed: None,
         }
     }
 }
@@ -228,6 +237,11 @@ impl EstimatorConfig {
         if let Some((k, v)) = crate::validate::first_not_positive(&limits) {
             return Err(bad(k, v, "must be finite and > 0"));
         }
+        self.deviation.validate().map_err(|e| ConfigError {
+            key: format!("deviation.{}", e.key),
+            value: e.value,
+            rule: e.rule,
+        })?;
         self.noise.validate().map_err(|e| ConfigError {
             key: format!("noise.{}", e.name),
             value: e.value.to_string(),

@@ -79,7 +79,8 @@ pub struct DeviationConfig {
     /// Learn the lag (else it stays `lag_seed_s` and `lag_s()` offers nothing).
     pub learn_lag: bool,
     /// Lag the learner starts from (and keeps when `learn_lag` is off), s: the filter's
-    /// `compass_latency_s`.
+    /// `compass_latency_s`, which the estimator sets here (not a key of its own).
+    #[serde(skip)]
     pub lag_seed_s: f64,
     /// σ of the lag before any data, s.
     pub lag_prior_std_s: f64,

@@ -35,6 +35,7 @@ use clock::ImuClock;
 use compensation::{LowPass, lever_arm_accel, turn_accel};
 pub use config::EstimatorConfig;
 use consistency::{InnovationMean, contradicted};
+use deviation::DeviationLearner;
 use plausibility::{GyroGuard, GyroVerdict, accel_plausible};
 use probation::{Probation, Verdict};
 
@@ -194,6 +195,12 @@ pub struct Estimator {
     gnss: GnssAiding,
     /// What the latest frame's turn term came from.
     aiding: Aiding,
+    /// The compass's deviation curve and lag, learnt while the filter is converged
+    /// (`learn_deviation`).
+    deviation: Option<DeviationLearner>,
+    /// Whether the learner was fed at the last frame (it starts a new reference when feeding
+    /// resumes).
+    deviation_fed: bool,
     /// Mean Euler yaw rate (bias-corrected), for coasting over a long gap, rad/s.
     yaw_rate: LowPass,
     /// IMU time may lack whole wraps (the clock's episode is open).
@@ -255,6 +262,14 @@ impl Estimator {
             course_rate: LowPass::default(),
             gnss: GnssAiding::default(),
             aiding: Aiding::None,
+            deviation: cfg.learn_deviation.then(|| {
+                let d = deviation::DeviationConfig {
+                    lag_seed_s: cfg.compass_latency_s,
+                    ..cfg.deviation.clone()
+                };
+                DeviationLearner::new(d, cfg.deviation_seed)
+            }),
+            deviation_fed: false,
             yaw_rate: LowPass::default(),
             unsettled: false,
             recovery: None,
@@ -504,6 +519,18 @@ impl Estimator {
         }
         let euler = ekf.euler_rates(&gyro);
         self.yaw_rate.update(euler.z, dt, YAW_RATE_TAU_S);
+        // The learner integrates the gyro heading only while the bias is known: a bias still
+        // moving would bend the heading it fits the compass against.
+        if let Some(d) = self.deviation.as_mut() {
+            let feed = self.convergence.converged() && !long && self.recovery.is_none();
+            if feed {
+                if !self.deviation_fed {
+                    d.break_reference();
+                }
+                d.on_gyro(euler.z, dt);
+            }
+            self.deviation_fed = feed;
+        }
 
         let rate = ekf.corrected_rate(&gyro);
         let mut known = Vector3::zeros();
@@ -613,12 +640,26 @@ impl Estimator {
             self.stats.compass_untimed += 1;
             return;
         }
-        let heading = true_heading_deg.to_radians();
+        let raw = true_heading_deg.to_radians();
+        // The learnt deviation and lag (none until identified, docs/model.md §14): the
+        // correction is the curve at the heading of the reading's instant.
+        let (heading, extra_var, latency) = match (self.deviation.as_mut(), self.ekf.as_ref()) {
+            (Some(d), Some(ekf)) => {
+                if self.deviation_fed {
+                    d.on_heading(raw);
+                }
+                let lag = d.lag_s().unwrap_or(self.cfg.compass_latency_s);
+                let at = ekf.attitude().z - ekf.euler_rates(&self.gyro).z * lag;
+                (raw - d.correction_rad(at), d.extra_variance_rad2(at), lag)
+            }
+            _ => (raw, 0.0, self.cfg.compass_latency_s),
+        };
         self.last_heading = Some((heading, self.imu_time_s));
         let Some(ekf) = self.ekf.as_mut() else {
             return;
         };
         let n = &self.cfg.noise;
+        let compass_var = n.compass_variance() + extra_var;
         let v = crate::filter::model::wrap_pi(heading - ekf.attitude().z);
         if self.compass_reject_run + 1 >= COMPASS_CONTRADICTION_RUN {
             // Widen yaw σ by the disagreement before this heading is judged.
@@ -636,7 +677,7 @@ impl Estimator {
         let std = ekf.attitude_std().z;
         let judged = self.recovery.is_none();
         if let Some(by) = judged
-            .then(|| self.heading_mean.push(v, dt, n.compass_variance(), std))
+            .then(|| self.heading_mean.push(v, dt, compass_var, std))
             .flatten()
         {
             let since = self.imu_time_s - self.last_gyro_anomaly_s;
@@ -653,19 +694,13 @@ impl Estimator {
         if let Some(p) = self.probation.as_mut() {
             p.shadow.update_heading(
                 heading,
-                self.cfg.compass_latency_s,
+                latency,
                 &self.gyro,
-                n.compass_variance(),
+                compass_var,
                 n.compass_gate_chi2,
             );
         }
-        let out = ekf.update_heading(
-            heading,
-            self.cfg.compass_latency_s,
-            &self.gyro,
-            n.compass_variance(),
-            gate,
-        );
+        let out = ekf.update_heading(heading, latency, &self.gyro, compass_var, gate);
         match out {
             UpdateOutcome::Applied { .. } => {
                 self.stats.compass_updates += 1;
@@ -686,6 +721,25 @@ impl Estimator {
     /// speed over ground aids the turn term (see `aiding`).
     pub fn on_gnss(&mut self, report: &crate::protocol::gnss::GnssReport) {
         self.gnss.on_report(report, self.imu_time_s);
+        // A course over ground (from a valid fix: the reader gives none otherwise) tells the
+        // deviation learner the curve's constant A.
+        if let (Some(d), Some(track), Some(speed)) =
+            (self.deviation.as_mut(), report.track_deg, report.speed_mps)
+        {
+            if self.deviation_fed {
+                d.on_course(track.to_radians(), speed);
+            }
+        }
+    }
+
+    /// The learnt compass deviation curve and lag, once any part of it is identified.
+    pub fn deviation(&self) -> Option<deviation::DeviationCurve> {
+        self.deviation.as_ref().and_then(DeviationLearner::curve)
+    }
+
+    /// The deviation learner's counters (None when it is off).
+    pub fn deviation_counters(&self) -> Option<deviation::DeviationCounters> {
+        self.deviation.as_ref().map(DeviationLearner::counters)
     }
 
     /// What the latest frame's turn term came from (`gnss`, `configured`, `none`).
