@@ -342,3 +342,58 @@ fn a_real_gpsd_fed_by_gpsfake_aids_the_daemon_and_may_die_and_return() {
         daemon.stderr()
     );
 }
+
+/// Yaw RMS error against truth from IMU time `from_s` on, deg.
+fn yaw_rms_from(
+    run: &attituded::replay::ReplayRun,
+    truth: &[attituded::sim::TruthRow],
+    from_s: f64,
+) -> f64 {
+    let errs: Vec<f64> = errors_from(&run.estimates, truth, from_s)
+        .map(|(_, e)| e[2])
+        .collect();
+    (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt()
+}
+
+#[test]
+fn a_compass_deviation_is_learnt_from_the_gyro_and_taken_out_of_the_yaw() {
+    for (b, lag, target) in [(0.7, 0.05, 0.3), (2.5, 0.5, 0.6)] {
+        let sim = with_receiver(SimConfig {
+            compass_uncompensated_deg: [0.0, b, b],
+            compass_lag_s: lag,
+            ..SimConfig::default()
+        });
+        let capture = attituded::stream::capture::Capture::from_events(
+            attituded::sim::Simulator::new(sim.clone()),
+        );
+        let run_with = |learn: bool| {
+            let mut settings = attituded::settings::ReplaySettings::for_simulation(&sim);
+            settings.estimator.learn_deviation = learn;
+            let mut pipeline = settings.pipeline();
+            let run = attituded::replay::run(&capture, settings.pipeline(), 100.0);
+            for (row, bytes) in capture.chunks() {
+                pipeline.push(row.port, bytes, row.t_s, |_| {});
+            }
+            (run, pipeline.estimator.deviation())
+        };
+        let (plain, none) = run_with(false);
+        let (learnt, curve) = run_with(true);
+        assert!(none.is_none());
+        let curve = curve.expect("a curve learnt over the trial's turns");
+        // The simulated compass also carries 0.2 sin(ψ + 1) it does not report: B and C hold it.
+        let (b_true, c_true) = (b + 0.2 * 1f64.cos(), b + 0.2 * 1f64.sin());
+        println!("±{b}° lag {lag} s: {curve:?}");
+        assert!((curve.b_deg - b_true).abs() < 0.2, "{curve:?}");
+        assert!((curve.c_deg - c_true).abs() < 0.2, "{curve:?}");
+        assert!((curve.lag_s - lag).abs() < 0.05, "{curve:?}");
+        // Once learnt (the first turn ends at 90 s), the yaw is the FOG's.
+        let (before, after) = (
+            yaw_rms_from(&plain, &capture.truth, 120.0),
+            yaw_rms_from(&learnt, &capture.truth, 120.0),
+        );
+        println!("yaw RMS from 120 s: {before:.3}° without learning, {after:.3}° with");
+        // On the legs (30° and 210°) the curve is ±1.37 b.
+        assert!(before > b, "{before}");
+        assert!(after <= target, "{after}");
+    }
+}

@@ -1058,6 +1058,20 @@ mod tests {
     /// The shipped file documents the built-in defaults: the same keys, the same values (a
     /// key whose default is "unset" is only a comment there), so the two cannot drift apart.
     #[test]
+    fn the_shipped_deviation_seed_example_parses_as_a_seed() {
+        let text = include_str!("../../config/attituded.toml");
+        let line = text
+            .lines()
+            .find(|l| l.starts_with("# deviation_seed = "))
+            .unwrap();
+        let uncommented = text.replace(line, &line[2..]);
+        let cfg = Config::parse(&uncommented, "example").unwrap();
+        let seed = cfg.estimator.deviation_seed.unwrap();
+        assert_eq!((seed.b_deg, seed.c_deg, seed.lag_s), (0.5, -0.3, 0.1));
+        assert_eq!(seed.a_deg, None);
+    }
+
+    #[test]
     fn shipped_file_says_the_built_in_defaults_key_by_key() {
         let text = include_str!("../../config/attituded.toml");
         let file: toml::Table = text.parse().unwrap();
@@ -1198,6 +1212,7 @@ mod tests {
                         }
                         .into()
                     }
+                    toml::Value::Boolean(b) => *b = !*b,
                     other => panic!("a new kind of key: {other:?}"),
                 }
             }

@@ -383,6 +383,7 @@ impl FilterThread {
                 accel_invalid_frames: stats.accel_invalid_frames,
                 long_gaps: stats.long_gaps,
                 compass_untimed: stats.compass_untimed,
+                deviation: est.deviation(),
             },
             queue: QueueStatus {
                 capacity: self.queue.capacity(),

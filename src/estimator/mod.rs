@@ -201,6 +201,9 @@ pub struct Estimator {
     /// Whether the learner was fed at the last frame (it starts a new reference when feeding
     /// resumes).
     deviation_fed: bool,
+    /// Whether the learner offered a correction at the last heading: when it starts to, the
+    /// yaw and its bias, learnt against the uncorrected compass, are widened (see `on_heading`).
+    deviation_offered: bool,
     /// Mean Euler yaw rate (bias-corrected), for coasting over a long gap, rad/s.
     yaw_rate: LowPass,
     /// IMU time may lack whole wraps (the clock's episode is open).
@@ -270,6 +273,7 @@ impl Estimator {
                 DeviationLearner::new(d, cfg.deviation_seed)
             }),
             deviation_fed: false,
+            deviation_offered: false,
             yaw_rate: LowPass::default(),
             unsettled: false,
             recovery: None,
@@ -643,6 +647,7 @@ impl Estimator {
         let raw = true_heading_deg.to_radians();
         // The learnt deviation and lag (none until identified, docs/model.md §14): the
         // correction is the curve at the heading of the reading's instant.
+        let mut newly_offered = None;
         let (heading, extra_var, latency) = match (self.deviation.as_mut(), self.ekf.as_ref()) {
             (Some(d), Some(ekf)) => {
                 if self.deviation_fed {
@@ -650,10 +655,23 @@ impl Estimator {
                 }
                 let lag = d.lag_s().unwrap_or(self.cfg.compass_latency_s);
                 let at = ekf.attitude().z - ekf.euler_rates(&self.gyro).z * lag;
+                let offered = d.curve();
+                if !self.deviation_offered {
+                    newly_offered = offered;
+                }
+                self.deviation_offered = offered.is_some();
                 (raw - d.correction_rad(at), d.extra_variance_rad2(at), lag)
             }
             _ => (raw, 0.0, self.cfg.compass_latency_s),
         };
+        if let (Some(c), Some(e)) = (newly_offered, self.ekf.as_mut()) {
+            // The yaw and its bias were learnt against a compass off by up to the curve's
+            // amplitude, which changed sign over each turn: widen both by what that could have
+            // left in them (the amplitude; the amplitude over a turn).
+            let amp = c.b_deg.hypot(c.c_deg).to_radians();
+            e.inflate_attitude_axis(2, amp * amp);
+            e.inflate_bias_axis(2, (amp / DEVIATION_TURN_S).powi(2));
+        }
         self.last_heading = Some((heading, self.imu_time_s));
         let Some(ekf) = self.ekf.as_mut() else {
             return;
@@ -924,6 +942,10 @@ impl Estimator {
         self.earth_body = Vector3::zeros();
     }
 }
+
+/// The time over which a deviation the filter did not know may have moved its yaw bias: a
+/// turn through half the compass rose, s.
+const DEVIATION_TURN_S: f64 = 30.0;
 
 /// How long the status stays `degraded` after a gyro step was taken as real, s: long enough
 /// for the accelerometer and compass checks (one-second means) to judge it.

@@ -232,6 +232,14 @@ impl Ekf {
         }
     }
 
+    /// Adds `var_rps2` to the variance of gyro bias axis `axis`: a bias learnt against a
+    /// measurement model that has since changed (the compass's deviation, once learnt).
+    pub fn inflate_bias_axis(&mut self, axis: usize, var_rps2: f64) {
+        if axis < 3 {
+            self.p_bb[(axis, axis)] += var_rps2;
+        }
+    }
+
     /// Keeps `trig` in step with roll and pitch: small steps rotate it, a large step or every
     /// `TRIG_REFRESH` steps recomputes it exactly.
     #[inline]
@@ -494,6 +502,19 @@ fn jacobian_mul(j: &Matrix3<f64>, m: &Matrix3<f64>) -> Matrix3<f64> {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn inflating_one_bias_axis_widens_only_its_sigma() {
+        let mut ekf = Ekf::new(Vector3::zeros(), Vector3::zeros(), &NoiseParams::default());
+        let before = ekf.bias_std();
+        ekf.inflate_bias_axis(2, 1e-6);
+        let after = ekf.bias_std();
+        assert_eq!((after.x, after.y), (before.x, before.y));
+        assert!((after.z.powi(2) - before.z.powi(2) - 1e-6).abs() < 1e-15);
+        ekf.inflate_bias_axis(3, 1.0);
+        assert_eq!(ekf.bias_std(), after);
+    }
+
     use super::*;
     use crate::filter::model::gravity_specific_force;
 
