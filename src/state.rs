@@ -136,6 +136,10 @@ pub struct StateFile {
     /// Gyro bias, body axes, deg/s, and its σ.
     pub bias_dps: [f64; 3],
     pub std_dps: [f64; 3],
+    /// The compass deviation curve and lag learnt with it (docs/model.md §14), when the
+    /// learner had one; it seeds the next start's learner. Absent from older files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deviation: Option<crate::estimator::deviation::DeviationCurve>,
     pub installation: Installation,
 }
 
@@ -173,6 +177,7 @@ impl StateFile {
             uptime_s,
             bias_dps: belief.bias_dps,
             std_dps: belief.std_dps,
+            deviation: None,
             installation,
         }
     }
@@ -439,6 +444,37 @@ mod tests {
         let b = load(&text, &installation(), NOW - 200.0, &policy()).unwrap();
         assert_eq!(b.age_s, 0.0);
         assert!((b.belief.std_dps[0] - 2.5e-5f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_learnt_deviation_curve_reads_back_and_older_files_have_none() {
+        use crate::estimator::deviation::{DeviationCurve, DeviationStd};
+        let plain = file(NOW).to_text().unwrap();
+        assert!(!plain.contains("deviation"), "{plain}");
+        assert_eq!(
+            load(&plain, &installation(), NOW, &policy())
+                .unwrap()
+                .file
+                .deviation,
+            None
+        );
+        let curve = DeviationCurve {
+            a_deg: None,
+            b_deg: 0.8,
+            c_deg: -0.9,
+            lag_s: 0.45,
+            std: DeviationStd {
+                a_deg: None,
+                b_deg: 0.04,
+                c_deg: 0.03,
+                lag_s: 0.003,
+            },
+        };
+        let mut f = file(NOW);
+        f.deviation = Some(curve);
+        let text = f.to_text().unwrap();
+        let a = load(&text, &installation(), NOW, &policy()).unwrap();
+        assert_eq!(a.file.deviation, Some(curve), "{text}");
     }
 
     #[test]

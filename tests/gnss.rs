@@ -397,3 +397,49 @@ fn a_compass_deviation_is_learnt_from_the_gyro_and_taken_out_of_the_yaw() {
         assert!(after <= target, "{after}");
     }
 }
+
+#[test]
+fn a_curve_kept_from_the_last_run_corrects_the_compass_from_the_start() {
+    let trial = |seed| {
+        with_receiver(SimConfig {
+            seed,
+            compass_uncompensated_deg: [0.0, 2.5, 2.5],
+            compass_lag_s: 0.5,
+            ..SimConfig::default()
+        })
+    };
+    // The first run learns the curve, as the daemon would write it into its state file.
+    let first = trial(1);
+    let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
+        first.clone(),
+    ));
+    let mut settings = attituded::settings::ReplaySettings::for_simulation(&first);
+    settings.estimator.learn_deviation = true;
+    let mut pipeline = settings.pipeline();
+    for (row, bytes) in capture.chunks() {
+        pipeline.push(row.port, bytes, row.t_s, |_| {});
+    }
+    let kept = pipeline.estimator.deviation().expect("a curve after 300 s");
+    // The next run, another sea state of the same boat, starts from it.
+    let second = trial(2);
+    let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
+        second.clone(),
+    ));
+    let run = |warm: bool| {
+        let mut settings = attituded::settings::ReplaySettings::for_simulation(&second);
+        settings.estimator.learn_deviation = true;
+        let mut p = settings.pipeline();
+        if warm {
+            p.estimator.warm_start_deviation(kept);
+        }
+        attituded::replay::run(&capture, p, 100.0)
+    };
+    let (cold, warm) = (run(false), run(true));
+    let (cold_rms, warm_rms) = (
+        yaw_rms_from(&cold, &capture.truth, 30.0),
+        yaw_rms_from(&warm, &capture.truth, 30.0),
+    );
+    println!("yaw RMS from 30 s: {cold_rms:.3}° learning anew, {warm_rms:.3}° from the kept curve");
+    assert!(warm_rms <= 0.6, "{warm_rms}");
+    assert!(warm_rms < 0.5 * cold_rms, "{warm_rms} vs {cold_rms}");
+}

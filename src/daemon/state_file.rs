@@ -214,6 +214,8 @@ pub struct Persistence {
     writer: Option<Writer>,
     /// The belief to hand the estimator before its first start.
     warm: Option<BiasBelief>,
+    /// The loaded file's deviation curve, for the learner's seed.
+    warm_deviation: Option<crate::estimator::deviation::DeviationCurve>,
     epoch: Instant,
     status: StateStatus,
     /// `warm_start_rejected` already looked at.
@@ -242,8 +244,18 @@ impl Persistence {
         let shown = file
             .as_ref()
             .map_or_else(String::new, |f| f.display().to_string());
+        let mut warm_deviation = None;
         let warm = match outcome {
             Ok(a) => {
+                warm_deviation = a.file.deviation;
+                if let Some(c) = &warm_deviation {
+                    tracing::info!(
+                        "warm start from {shown}: compass deviation B {:.2}° C {:.2}°, lag {:.3} s",
+                        c.b_deg,
+                        c.c_deg,
+                        c.lag_s
+                    );
+                }
                 tracing::info!(
                     "warm start from {shown}: gyro bias {:?} deg/s, σ {:?} deg/s (written {:.0} s ago with σ {:?})",
                     a.belief.bias_dps,
@@ -282,6 +294,7 @@ impl Persistence {
             schedule: WriteSchedule::new(cfg.state.write_interval_s),
             writer,
             warm,
+            warm_deviation,
             epoch,
             status,
             rejected_seen: 0,
@@ -291,6 +304,11 @@ impl Persistence {
     /// The loaded belief, once: for `Estimator::warm_start` before the first frame.
     pub fn take_warm(&mut self) -> Option<BiasBelief> {
         self.warm.take()
+    }
+
+    /// The loaded deviation curve, once: for `Estimator::warm_start_deviation`.
+    pub fn take_warm_deviation(&mut self) -> Option<crate::estimator::deviation::DeviationCurve> {
+        self.warm_deviation.take()
     }
 
     /// After each frame with an estimate: hands the belief to the writer when due.
@@ -355,13 +373,15 @@ impl Persistence {
 
     fn record(&self, est: &Estimator, utc_s: f64) -> Option<StateFile> {
         let belief = est.bias_belief()?;
-        Some(StateFile::new(
+        let mut rec = StateFile::new(
             belief,
             self.installation.clone(),
             utc_s,
             est.imu_time_s(),
             self.epoch.elapsed().as_secs_f64(),
-        ))
+        );
+        rec.deviation = est.deviation();
+        Some(rec)
     }
 }
 

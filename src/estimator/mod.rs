@@ -750,6 +750,18 @@ impl Estimator {
         }
     }
 
+    /// Starts the deviation learner (when `learn_deviation` is on) from `curve`, a curve
+    /// learnt before a restart, instead of the configured seed.
+    pub fn warm_start_deviation(&mut self, curve: deviation::DeviationCurve) {
+        if let Some(d) = self.deviation.as_mut() {
+            let cfg = deviation::DeviationConfig {
+                lag_seed_s: self.cfg.compass_latency_s,
+                ..self.cfg.deviation.clone()
+            };
+            *d = DeviationLearner::new(cfg, Some(curve));
+        }
+    }
+
     /// The learnt compass deviation curve and lag, once any part of it is identified.
     pub fn deviation(&self) -> Option<deviation::DeviationCurve> {
         self.deviation.as_ref().and_then(DeviationLearner::curve)
