@@ -335,9 +335,10 @@ pub struct SweepArgs {
     /// Every trial's compass lags by this much, s.
     #[arg(long)]
     pub compass_lag: Option<f64>,
-    /// The estimator learns the compass deviation and lag (`estimator.learn_deviation`).
+    /// The estimator does not learn the compass deviation and lag
+    /// (`estimator.learn_deviation = false`).
     #[arg(long)]
-    pub learn_deviation: bool,
+    pub no_learn_deviation: bool,
 }
 
 #[derive(Debug, Args)]

@@ -6,6 +6,7 @@
 
 use serde::Serialize;
 
+use crate::estimator::EstimatorConfig;
 use crate::filter::NoiseParams;
 use crate::pipeline::Pipeline;
 use crate::replay::{self, Accuracy, TARGET_DPS};
@@ -176,7 +177,7 @@ pub fn grid_of(
                         gyro,
                         duration_s,
                         boat: BoatChanges::default(),
-                        learn_deviation: false,
+                        learn_deviation: EstimatorConfig::default().learn_deviation,
                     });
                 }
             }

@@ -33,7 +33,7 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     let mut trials = sweep::grid_of(&seas, installations, seeds, a.duration);
     for t in &mut trials {
         t.boat = boat;
-        t.learn_deviation = a.learn_deviation;
+        t.learn_deviation &= !a.no_learn_deviation;
     }
     if let Some(t) = trials.first() {
         t.sim_config()

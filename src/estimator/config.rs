@@ -89,7 +89,7 @@ impl Default for EstimatorConfig {
             reinit_bias_allowance_dps: 0.01,
             plausibility: super::plausibility::PlausibilityConfig::default(),
             noise: NoiseParams::default(),
-            learn_deviation: false,
+            learn_deviation: true,
             deviation: super::deviation::DeviationConfig::default(),
             deviation_seed: None,
         }

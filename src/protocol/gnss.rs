@@ -984,7 +984,7 @@ impl GnssReader {
 
 /// Appends `*hh\r\n` to the sentence in `line` (which starts with `$`).
 fn finish(mut line: String) -> String {
-    let checksum = xor_checksum(&line.as_bytes()[1..]);
+    let checksum = xor_checksum(line.as_bytes().get(1..).unwrap_or_default());
     // Writing to a String cannot fail.
     let _ = write!(line, "*{checksum:02X}\r\n");
     line
