@@ -79,6 +79,11 @@ const COMPASS_FORCE_AFTER: u32 = 50;
 const COMPASS_CONTRADICTION_RUN: u32 = 3;
 /// How long after a contradiction or a held-back gyro step the status stays `degraded`, s.
 const SUSPECT_S: f64 = 1.0;
+/// How long after a held-back gyro sample the status stays `degraded`, s: what came through
+/// around the held samples (a fault's ramp the guard let pass) is judged only by the
+/// one-second means of the compass and the accelerometer (`consistency`), which need their
+/// whole window after the fault, and a compass line more, to speak.
+const GYRO_SUSPECT_S: f64 = 2.0 * consistency::MEAN_TAU_S;
 /// Time constant of the fading of a contradiction's doubt, s.
 const DOUBT_TAU_S: f64 = 10.0;
 
@@ -523,10 +528,19 @@ impl Estimator {
         }
         let euler = ekf.euler_rates(&gyro);
         self.yaw_rate.update(euler.z, dt, YAW_RATE_TAU_S);
-        // The learner integrates the gyro heading only while the bias is known: a bias still
-        // moving would bend the heading it fits the compass against.
+        // The learner integrates the gyro heading only while the bias is known and the gyro
+        // above suspicion: a bias still moving would bend the heading it fits the compass
+        // against, and a gyro fault taken into it would teach it a curve that hides the fault
+        // from the compass. Feeding resumes on a new reference.
         if let Some(d) = self.deviation.as_mut() {
-            let feed = self.convergence.converged() && !long && self.recovery.is_none();
+            let t = self.imu_time_s;
+            let feed = self.convergence.converged()
+                && !long
+                && !self.unsettled
+                && self.recovery.is_none()
+                && t - self.last_gyro_anomaly_s > SUSPECT_S
+                && t - self.last_gyro_invalid_s > GYRO_SUSPECT_S
+                && t >= self.step_suspect_until_s;
             if feed {
                 if !self.deviation_fed {
                     d.break_reference();
@@ -817,7 +831,7 @@ impl Estimator {
         let degraded = self.ekf.is_some()
             && (t - self.last_compass_applied_s > self.cfg.compass_timeout_s
                 || t - self.last_accel_applied_s > self.cfg.accel_timeout_s
-                || t - self.last_gyro_invalid_s < SUSPECT_S
+                || t - self.last_gyro_invalid_s < GYRO_SUSPECT_S
                 || t - self.last_contradiction_s < SUSPECT_S
                 || t < self.step_suspect_until_s
                 || self.compass_reject_run >= 2
