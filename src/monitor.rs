@@ -907,6 +907,7 @@ mod tests {
                 no_fix: 0,
                 lapses: 1,
                 fix_delay_s: Some(0.2),
+                ..crate::contract::messages::GnssStatus::default()
             },
             filter: FilterStatusMsg {
                 status: FilterState::Converged,

@@ -362,6 +362,10 @@ impl FilterThread {
                     no_fix: g.stats.gnss_no_fix,
                     lapses: g.stats.gnss_lapses,
                     fix_delay_s: c.gnss_fix_delay_s,
+                    satellites: g.satellites,
+                    hdop: g.hdop,
+                    climb_mps: g.climb_mps,
+                    speed_err_mps: g.speed_err_mps,
                 }
             },
             filter: FilterStatusMsg {

@@ -83,6 +83,12 @@ pub struct GnssView {
     /// The latest valid speed over ground, m/s, and its course over ground, deg.
     pub speed_mps: Option<f64>,
     pub track_deg: Option<f64>,
+    /// The receiver's satellites used, HDOP, vertical speed and speed error (m/s), as last
+    /// stated.
+    pub satellites: Option<u32>,
+    pub hdop: Option<f64>,
+    pub climb_mps: Option<f64>,
+    pub speed_err_mps: Option<f64>,
 }
 
 /// The GNSS aiding state.
@@ -94,6 +100,14 @@ pub struct GnssAiding {
     track_deg: Option<f64>,
     surge: LowPass,
     fix: Option<FixMode>,
+    /// The receiver's quality as last stated: satellites used, HDOP, vertical speed (m/s) and
+    /// speed error (gpsd's `eps`, 95 %, m/s). The speed error is shown, not used to reject a
+    /// speed: gpsd derives it from assumed range errors and stated 100 m/s for fixes whose
+    /// speed was good to centimetres a second (gpsd 3.22, from a simulated log).
+    satellites: Option<u32>,
+    hdop: Option<f64>,
+    climb_mps: Option<f64>,
+    speed_err_mps: Option<f64>,
     /// Whether the last frame used GNSS (for counting lapses).
     was_gnss: bool,
     stats: AidingStats,
@@ -105,6 +119,10 @@ impl GnssAiding {
         if let Some(mode) = r.mode {
             self.fix = Some(mode);
         }
+        self.satellites = r.satellites_used.or(self.satellites);
+        self.hdop = r.hdop.or(self.hdop);
+        self.climb_mps = r.climb_mps.or(self.climb_mps);
+        self.speed_err_mps = r.speed_err_mps.or(self.speed_err_mps);
         if r.mode == Some(FixMode::None) {
             self.stats.gnss_no_fix += 1;
             return;
@@ -175,6 +193,10 @@ impl GnssAiding {
             fix: self.fix,
             speed_mps: self.latest.map(|(v, _)| v),
             track_deg: self.latest.and(self.track_deg),
+            satellites: self.satellites,
+            hdop: self.hdop,
+            climb_mps: self.climb_mps,
+            speed_err_mps: self.speed_err_mps,
         }
     }
 }
@@ -278,6 +300,29 @@ mod tests {
             a.on_report(&report(FixMode::Fix3d, Some(bad)), 0.4);
         }
         assert_eq!(a.stats().gnss_speeds, 0);
+        // The receiver's quality is kept until a report states it again; a stated speed error
+        // does not stop the speed being used.
+        let vague = GnssReport {
+            speed_err_mps: Some(5.0),
+            satellites_used: Some(4),
+            hdop: Some(9.9),
+            climb_mps: Some(0.2),
+            ..report(FixMode::Fix3d, Some(3.0))
+        };
+        a.on_report(&vague, 0.6);
+        assert_eq!(a.stats().gnss_speeds, 1);
+        let v = a.view();
+        assert_eq!(
+            (v.satellites, v.hdop, v.climb_mps, v.speed_err_mps),
+            (Some(4), Some(9.9), Some(0.2), Some(5.0))
+        );
+        a.on_report(&report(FixMode::Fix3d, Some(3.0)), 0.8);
+        assert_eq!(a.stats().gnss_speeds, 2);
+        assert_eq!(
+            a.view().satellites,
+            Some(4),
+            "kept until a report states it"
+        );
     }
 
     #[test]
