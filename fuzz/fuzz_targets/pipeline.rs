@@ -91,11 +91,13 @@ fuzz_target!(|data: &[u8]| {
                     Event::Frame(est) => check_frame(est, &mut seen),
                     Event::ImuError(_) => seen.imu_errors += 1,
                     Event::CompassError(e) => panic!("compass error from IMU bytes: {e}"),
+                    Event::GnssError(e) => panic!("GNSS error from IMU bytes: {e}"),
                 });
             }
             Port::Compass => p.compass_bytes(&c.bytes, c.t_s, |e| match e {
                 Event::CompassError(_) => seen.compass_errors += 1,
                 Event::Frame(_) | Event::ImuError(_) => panic!("IMU event from compass bytes"),
+                Event::GnssError(e) => panic!("GNSS error from compass bytes: {e}"),
             }),
         }
         let k = *p.imu.stats();
