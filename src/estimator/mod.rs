@@ -270,13 +270,9 @@ impl Estimator {
             course_rate: LowPass::default(),
             gnss: GnssAiding::default(),
             aiding: Aiding::None,
-            deviation: cfg.learn_deviation.then(|| {
-                let d = deviation::DeviationConfig {
-                    lag_seed_s: cfg.compass_latency_s,
-                    ..cfg.deviation.clone()
-                };
-                DeviationLearner::new(d, cfg.deviation_seed)
-            }),
+            deviation: cfg
+                .learn_deviation
+                .then(|| deviation_learner(&cfg, cfg.deviation_seed)),
             deviation_fed: false,
             deviation_offered: false,
             yaw_rate: LowPass::default(),
@@ -768,11 +764,7 @@ impl Estimator {
     /// learnt before a restart, instead of the configured seed.
     pub fn warm_start_deviation(&mut self, curve: deviation::DeviationCurve) {
         if let Some(d) = self.deviation.as_mut() {
-            let cfg = deviation::DeviationConfig {
-                lag_seed_s: self.cfg.compass_latency_s,
-                ..self.cfg.deviation.clone()
-            };
-            *d = DeviationLearner::new(cfg, Some(curve));
+            *d = deviation_learner(&self.cfg, Some(curve));
         }
     }
 
@@ -967,6 +959,19 @@ impl Estimator {
         self.convergence.reset();
         self.earth_body = Vector3::zeros();
     }
+}
+
+/// A deviation learner for `cfg`, starting from `seed`: its lag starts at the filter's
+/// `compass_latency_s`.
+fn deviation_learner(
+    cfg: &EstimatorConfig,
+    seed: Option<deviation::DeviationCurve>,
+) -> DeviationLearner {
+    let d = deviation::DeviationConfig {
+        lag_seed_s: cfg.compass_latency_s,
+        ..cfg.deviation.clone()
+    };
+    DeviationLearner::new(d, seed)
 }
 
 /// The time over which a deviation the filter did not know may have moved its yaw bias: a
