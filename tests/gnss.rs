@@ -22,6 +22,11 @@ use crate::fixture::{
     with_gnss,
 };
 
+/// The simulated trial `sim` in memory, as a capture.
+fn capture_of(sim: &SimConfig) -> attituded::stream::capture::Capture {
+    attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(sim.clone()))
+}
+
 /// The estimator of a boat whose installation was not described.
 fn untold(sim: &SimConfig) -> EstimatorConfig {
     EstimatorConfig {
@@ -75,9 +80,7 @@ fn a_gnss_outage_and_a_lost_fix_degrade_to_unaided_without_a_jump() {
         },
         ..SimConfig::default()
     });
-    let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
-        sim.clone(),
-    ));
+    let capture = capture_of(&sim);
     let settings = attituded::settings::ReplaySettings {
         estimator: untold(&sim),
         ..attituded::settings::ReplaySettings::for_simulation(&sim)
@@ -363,9 +366,7 @@ fn a_compass_deviation_is_learnt_from_the_gyro_and_taken_out_of_the_yaw() {
             compass_lag_s: lag,
             ..SimConfig::default()
         });
-        let capture = attituded::stream::capture::Capture::from_events(
-            attituded::sim::Simulator::new(sim.clone()),
-        );
+        let capture = capture_of(&sim);
         let run_with = |learn: bool| {
             let mut settings = attituded::settings::ReplaySettings::for_simulation(&sim);
             settings.estimator.learn_deviation = learn;
@@ -410,9 +411,7 @@ fn a_curve_kept_from_the_last_run_corrects_the_compass_from_the_start() {
     };
     // The first run learns the curve, as the daemon would write it into its state file.
     let first = trial(1);
-    let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
-        first.clone(),
-    ));
+    let capture = capture_of(&first);
     let mut settings = attituded::settings::ReplaySettings::for_simulation(&first);
     settings.estimator.learn_deviation = true;
     let mut pipeline = settings.pipeline();
@@ -422,9 +421,7 @@ fn a_curve_kept_from_the_last_run_corrects_the_compass_from_the_start() {
     let kept = pipeline.estimator.deviation().expect("a curve after 300 s");
     // The next run, another sea state of the same boat, starts from it.
     let second = trial(2);
-    let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
-        second.clone(),
-    ));
+    let capture = capture_of(&second);
     let run = |warm: bool| {
         let mut settings = attituded::settings::ReplaySettings::for_simulation(&second);
         settings.estimator.learn_deviation = true;
