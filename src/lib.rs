@@ -7,7 +7,9 @@
 //! - the service, feature `daemon` (default): [`daemon`] (`attituded run`: serial tasks,
 //!   the filter thread, zenoh publishing) and [`monitor`] (the live view's state and screen);
 //! - the wire contract: [`contract`] (key names, the typed messages, the output encoders;
-//!   no zenoh in it, so the monitor, the demo, the benches and the tests share it);
+//!   no zenoh in it, so the monitor, the demo, the benches and the tests share it), and
+//!   [`outputs`] (the boat's other languages: NMEA 0183, TSS1, Signal K, Keelson, ROS 2;
+//!   pure encoders of the same messages);
 //! - tools behind subcommands: [`sim`] (the sea-trial simulator), [`sweep`] (the sea-state
 //!   sweep), [`report`] (the bias figure);
 //! - the estimate path shared by the daemon and the offline replay: [`replay`],
@@ -30,6 +32,7 @@ pub mod monitor;
 
 // The wire contract.
 pub mod contract;
+pub mod outputs;
 
 // Tools behind subcommands.
 pub mod report;

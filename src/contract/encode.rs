@@ -68,17 +68,40 @@ pub struct EncodeError {
     pub reason: String,
 }
 
-/// One output format.
-pub trait Encoder: Send + Sync {
+/// A key a format puts on, declared once when the session opens.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OutKey {
+    pub key: String,
+    /// The media type of its payloads ("application/json").
+    pub media_type: &'static str,
+    /// The topic whose messages it carries: it decides the key's priority and batching.
+    pub topic: Topic,
+}
+
+/// One payload a format asks to be put.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Put {
+    /// Which of the format's keys ([`Encoder::keys`]), by index.
+    pub slot: usize,
+    pub payload: Vec<u8>,
+    /// zenoh's attachment (ROS 2 puts its sequence number, time stamp and GID there).
+    pub attachment: Option<Vec<u8>>,
+}
+
+/// One output format on zenoh.
+pub trait Encoder: Send {
     /// The format's name, as configured ("json").
     fn name(&self) -> &'static str;
-    /// The media type put on each payload ("application/json").
-    fn media_type(&self) -> &'static str;
-    /// The key this format publishes `topic` on, or None when it carries nothing for it (a
-    /// format with no status sentence, say). Asked once, when the publishers are declared.
-    fn key(&self, keys: &Keys, topic: Topic) -> Option<String>;
-    /// The payload of `msg`, or None when this format carries nothing for it.
-    fn encode(&self, msg: &Message) -> Result<Option<Vec<u8>>, EncodeError>;
+    /// The keys this format puts on, asked once, before the session opens.
+    fn keys(&self, keys: &Keys) -> Vec<OutKey>;
+    /// The liveliness tokens this format declares beside the daemon's own, once the session
+    /// is open and its zenoh id `zid` known (ROS 2 announces its node and publisher so).
+    fn tokens(&mut self, _zid: &str) -> Vec<String> {
+        Vec::new()
+    }
+    /// Appends to `out` the payloads of `msg` (none when this format carries nothing for
+    /// it, or not at this time: a format may put at its own rate).
+    fn encode(&mut self, msg: &Message, out: &mut Vec<Put>) -> Result<(), EncodeError>;
 }
 
 /// The format called `name`, or None for a name no format has.

@@ -2,7 +2,7 @@
 //! `{prefix}/<topic>`, field names as in `messages.rs`. Also the decoder `attituded monitor`
 //! reads them with.
 
-use super::encode::{EncodeError, Encoder, Message};
+use super::encode::{EncodeError, Encoder, Message, OutKey, Put};
 use super::keys::{Keys, Topic};
 
 /// The format's configured name.
@@ -19,26 +19,36 @@ impl Encoder for Json {
         NAME
     }
 
-    fn media_type(&self) -> &'static str {
-        MEDIA_TYPE
+    /// One key per topic, slot = the topic's index.
+    fn keys(&self, keys: &Keys) -> Vec<OutKey> {
+        Topic::ALL
+            .into_iter()
+            .map(|topic| OutKey {
+                key: keys.topic(topic),
+                media_type: MEDIA_TYPE,
+                topic,
+            })
+            .collect()
     }
 
-    fn key(&self, keys: &Keys, topic: Topic) -> Option<String> {
-        Some(keys.topic(topic))
-    }
-
-    fn encode(&self, msg: &Message) -> Result<Option<Vec<u8>>, EncodeError> {
+    fn encode(&mut self, msg: &Message, out: &mut Vec<Put>) -> Result<(), EncodeError> {
         let bytes = match msg {
             Message::Attitude(m) => serde_json::to_vec(m),
             Message::GyroBias(m) => serde_json::to_vec(m),
             Message::Status(m) => serde_json::to_vec(m),
             Message::Telemetry(m) => serde_json::to_vec(m),
         };
-        bytes.map(Some).map_err(|e| EncodeError {
+        let payload = bytes.map_err(|e| EncodeError {
             format: NAME,
             topic: msg.topic().name(),
             reason: e.to_string(),
-        })
+        })?;
+        out.push(Put {
+            slot: msg.topic().index(),
+            payload,
+            attachment: None,
+        });
+        Ok(())
     }
 }
 

@@ -143,7 +143,7 @@ impl Outbox {
 }
 
 /// The publishing thread's loop: puts until `Outgoing::Stop`.
-pub fn run_publisher(outbox: Outbox, publishers: Publishers, latest: Arc<Mutex<Latest>>) {
+pub fn run_publisher(outbox: Outbox, mut publishers: Publishers, latest: Arc<Mutex<Latest>>) {
     let mut warnings = RateLimit::default();
     loop {
         match outbox.queue.pop_timeout(POLL) {

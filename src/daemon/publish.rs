@@ -16,6 +16,7 @@ use zenoh::{Config as ZConfig, Session};
 
 use super::config::{Config, ZenohSection};
 use super::outbox::{Latest, Outbox};
+use crate::contract::encode::Put;
 use crate::contract::{EncodeError, Encoder, Keys, Message, Topic};
 
 /// Failures setting up zenoh; each says which step, and a configuration error the dotted key
@@ -45,6 +46,8 @@ pub enum Step {
     DeclareToken,
     DeclareIdToken,
     DeclareQueryable,
+    /// A format's own liveliness token.
+    DeclareFormatToken(&'static str),
 }
 
 impl std::fmt::Display for Step {
@@ -57,6 +60,9 @@ impl std::fmt::Display for Step {
             Self::DeclareToken => f.write_str("declare liveliness token"),
             Self::DeclareIdToken => f.write_str("declare liveliness token with the id"),
             Self::DeclareQueryable => f.write_str("declare queryable"),
+            Self::DeclareFormatToken(format) => {
+                write!(f, "declare liveliness token ({format})")
+            }
         }
     }
 }
@@ -171,11 +177,10 @@ pub enum PutError {
     Zenoh { key: String, reason: String },
 }
 
-/// One output format and its publishers, one per topic it carries (indexed by topic).
+/// One output format and its publishers, one per key it puts on (indexed by slot).
 struct Output {
     encoder: Box<dyn Encoder>,
-    encoding: Encoding,
-    publishers: [Option<Publisher<'static>>; 4],
+    publishers: Vec<(Publisher<'static>, Encoding)>,
 }
 
 /// The publishers of every output format, used from the publishing thread (`outbox`).
@@ -183,42 +188,43 @@ pub struct Publishers {
     outputs: Vec<Output>,
     /// The session's zenoh id, put into every message (`zid`).
     zid: String,
+    /// The payloads of one message, kept across messages.
+    puts: Vec<Put>,
 }
 
 impl Publishers {
     /// Names the session in `msg`, encodes it in every format, remembers each payload for late
     /// joiners and publishes it. Every format is tried; the first failure is returned, for the
     /// caller to count. A failure never stops anything.
-    pub fn put(&self, mut msg: Message, latest: &Mutex<Latest>) -> Result<(), PutError> {
+    pub fn put(&mut self, mut msg: Message, latest: &Mutex<Latest>) -> Result<(), PutError> {
         msg.set_zid(Some(self.zid.clone()));
-        let topic = msg.topic();
         let mut first_error = None;
-        for out in &self.outputs {
-            let Some(p) = &out.publishers[topic.index()] else {
-                continue;
-            };
-            let payload = match out.encoder.encode(&msg) {
-                Ok(Some(p)) => p,
-                Ok(None) => continue,
-                Err(e) => {
-                    first_error.get_or_insert(PutError::from(e));
-                    continue;
-                }
-            };
-            let bytes = ZBytes::from(payload);
-            match latest.lock() {
-                Ok(mut l) => l.set(p.key_expr(), bytes.clone(), &out.encoding),
-                Err(poisoned) => {
-                    poisoned
-                        .into_inner()
-                        .set(p.key_expr(), bytes.clone(), &out.encoding)
-                }
+        for out in &mut self.outputs {
+            self.puts.clear();
+            if let Err(e) = out.encoder.encode(&msg, &mut self.puts) {
+                first_error.get_or_insert(PutError::from(e));
             }
-            if let Err(e) = p.put(bytes).wait() {
-                first_error.get_or_insert(PutError::Zenoh {
-                    key: p.key_expr().as_str().to_string(),
-                    reason: e.to_string(),
-                });
+            for put in self.puts.drain(..) {
+                let Some((p, encoding)) = out.publishers.get(put.slot) else {
+                    continue;
+                };
+                let bytes = ZBytes::from(put.payload);
+                match latest.lock() {
+                    Ok(mut l) => l.set(p.key_expr(), bytes.clone(), encoding),
+                    Err(poisoned) => poisoned
+                        .into_inner()
+                        .set(p.key_expr(), bytes.clone(), encoding),
+                }
+                let mut builder = p.put(bytes);
+                if let Some(a) = put.attachment {
+                    builder = builder.attachment(a);
+                }
+                if let Err(e) = builder.wait() {
+                    first_error.get_or_insert(PutError::Zenoh {
+                        key: p.key_expr().as_str().to_string(),
+                        reason: e.to_string(),
+                    });
+                }
             }
         }
         first_error.map_or(Ok(()), Err)
@@ -238,6 +244,8 @@ pub struct ZenohSide {
     /// `{prefix}/alive/<zid>`: says which session holds the token (a token carries no id).
     pub id_token: LivelinessToken,
     pub queryable: Queryable<()>,
+    /// The output formats' own tokens (ROS 2's node and publisher).
+    pub format_tokens: Vec<LivelinessToken>,
     pub keys: Keys,
 }
 
@@ -258,13 +266,11 @@ pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError
     // Every key checked before the session opens: a refused key is a configuration error.
     let mut planned = Vec::new();
     for encoder in formats(cfg) {
-        let mut topics = [None, None, None, None];
-        for t in Topic::ALL {
-            if let Some(k) = encoder.key(&keys, t) {
-                topics[t.index()] = Some(key_expr(&k)?);
-            }
+        let mut declared = Vec::new();
+        for k in encoder.keys(&keys) {
+            declared.push((key_expr(&k.key)?, k));
         }
-        planned.push((encoder, topics));
+        planned.push((encoder, declared));
     }
     let alive_key = key_expr(&keys.alive())?;
     let all_key = key_expr(&keys.all())?;
@@ -272,12 +278,11 @@ pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError
         .await
         .map_err(session_err(Step::OpenSession))?;
     let mut outputs = Vec::new();
-    for (encoder, topics) in planned {
-        let encoding = Encoding::from(encoder.media_type());
-        let mut publishers = [None, None, None, None];
-        for (t, key) in Topic::ALL.into_iter().zip(topics) {
-            let Some(key) = key else { continue };
-            let (priority, express) = qos(t);
+    for (encoder, declared) in planned {
+        let mut publishers = Vec::new();
+        for (key, k) in declared {
+            let encoding = Encoding::from(k.media_type);
+            let (priority, express) = qos(k.topic);
             let p = session
                 .declare_publisher(key)
                 .encoding(encoding.clone())
@@ -285,12 +290,11 @@ pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError
                 .congestion_control(CongestionControl::Drop)
                 .express(express)
                 .await
-                .map_err(session_err(Step::DeclarePublisher(encoder.name(), t)))?;
-            publishers[t.index()] = Some(p);
+                .map_err(session_err(Step::DeclarePublisher(encoder.name(), k.topic)))?;
+            publishers.push((p, encoding));
         }
         outputs.push(Output {
             encoder,
-            encoding,
             publishers,
         });
     }
@@ -313,17 +317,30 @@ pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError
         .callback(move |query| asked.ask(query))
         .await
         .map_err(session_err(Step::DeclareQueryable))?;
+    let mut format_tokens = Vec::new();
+    for out in &mut outputs {
+        for t in out.encoder.tokens(&zid) {
+            let token = session
+                .liveliness()
+                .declare_token(key_expr(&t)?)
+                .await
+                .map_err(session_err(Step::DeclareFormatToken(out.encoder.name())))?;
+            format_tokens.push(token);
+        }
+    }
     Ok(ZenohSide {
         session,
         publishers: Publishers {
             outputs,
             zid: zid.clone(),
+            puts: Vec::new(),
         },
         zid,
         latest: Arc::default(),
         token,
         id_token,
         queryable,
+        format_tokens,
         keys,
     })
 }
