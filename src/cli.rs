@@ -97,6 +97,10 @@ pub struct OverrideArgs {
     /// `[state] dir`, else systemd's $STATE_DIRECTORY, else none.
     #[arg(long)]
     pub state_dir: Option<PathBuf>,
+    /// NMEA 0183 out (HDT, ROT, XDR) as UDP datagrams to HOST:PORT, e.g. 127.0.0.1:10110
+    /// for OpenCPN or a Signal K server; `[outputs.nmea0183]` has the rest.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub nmea_udp: Option<String>,
 }
 
 impl OverrideArgs {
@@ -116,6 +120,7 @@ impl OverrideArgs {
             no_multicast_scouting: self.no_multicast_scouting,
             record_dir: self.record.clone(),
             state_dir: self.state_dir.clone(),
+            nmea_udp: self.nmea_udp.clone(),
         }
     }
 }
@@ -143,6 +148,10 @@ pub struct DemoArgs {
     /// looks, or a free port on 127.0.0.1 when that one is taken).
     #[arg(short = 'l', long = "listen")]
     pub listen: Option<String>,
+    /// The daemon also sends NMEA 0183 (HDT, ROT, XDR) as UDP datagrams to HOST:PORT, e.g.
+    /// 127.0.0.1:10110 for OpenCPN.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub nmea_udp: Option<String>,
 }
 
 #[derive(Debug, Args)]

@@ -177,6 +177,14 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     cfg.gnss.port = ptys[Port::Gnss].path().to_path_buf();
     cfg.zenoh.listen = vec![endpoint.clone()];
     cfg.zenoh.multicast_scouting = Some(false);
+    let flags = attituded::daemon::config::Overrides {
+        nmea_udp: args.nmea_udp.clone(),
+        ..Default::default()
+    };
+    let cfg = cfg.with_overrides(&flags, "demo flags")?;
+    if let Some(a) = &cfg.outputs.nmea0183.udp {
+        println!("daemon: NMEA 0183 (HDT, ROT, XDR) to udp {a}");
+    }
     let prefix = cfg.key_prefix();
     let names: Vec<&str> = Topic::ALL.into_iter().map(Topic::name).collect();
     println!(

@@ -482,6 +482,8 @@ pub struct Config {
     pub filter_thread: FilterThreadSection,
     pub record: RecordSection,
     pub state: StateSection,
+    /// The boat's other languages (NMEA 0183, TSS1, Signal K, Keelson, ROS 2): all off.
+    pub outputs: crate::outputs::OutputsConfig,
 }
 
 impl Default for Config {
@@ -498,6 +500,7 @@ impl Default for Config {
             filter_thread: FilterThreadSection::default(),
             record: RecordSection::default(),
             state: StateSection::default(),
+            outputs: crate::outputs::OutputsConfig::default(),
         }
     }
 }
@@ -522,6 +525,8 @@ pub struct Overrides {
     pub no_multicast_scouting: bool,
     pub record_dir: Option<PathBuf>,
     pub state_dir: Option<PathBuf>,
+    /// `--nmea-udp HOST:PORT`: NMEA 0183 out over UDP to this address.
+    pub nmea_udp: Option<String>,
 }
 
 /// Where a daemon's configuration comes from.
@@ -657,6 +662,9 @@ impl Config {
         }
         if let Some(d) = &o.state_dir {
             self.state.dir = Some(d.clone());
+        }
+        if let Some(a) = &o.nmea_udp {
+            self.outputs.nmea0183.udp = Some(a.clone());
         }
     }
 
@@ -833,6 +841,7 @@ impl Config {
             ));
         }
         validate_formats(&p.formats).map_err(|reason| bad("publish.formats", reason))?;
+        self.validate_outputs(origin)?;
         for (k, list) in [
             ("zenoh.listen", &self.zenoh.listen),
             ("zenoh.connect", &self.zenoh.connect),
@@ -997,6 +1006,37 @@ fn validate_endpoint(e: &str) -> Result<(), String> {
 
 fn first_line(s: &str) -> String {
     s.lines().next().unwrap_or(s).trim().to_string()
+}
+
+impl Config {
+    /// `[outputs]`: the profiles' own checks, then every sink's address.
+    fn validate_outputs(&self, origin: &str) -> Result<(), ConfigError> {
+        let bad = |key: String, reason: String| ConfigError::Key {
+            origin: origin.to_string(),
+            key,
+            reason,
+        };
+        let o = &self.outputs;
+        o.validate().map_err(|e| bad(e.key, e.reason))?;
+        for (name, sinks) in [
+            ("nmea0183", o.nmea0183.sinks()),
+            ("tss1", o.tss1.sinks()),
+            ("signalk", o.signalk.sinks()),
+        ] {
+            for (field, addr) in [("udp", &sinks.udp), ("tcp_listen", &sinks.tcp_listen)] {
+                if let Some(a) = addr {
+                    validate_host_port(a).map_err(|r| bad(format!("outputs.{name}.{field}"), r))?;
+                }
+            }
+            if sinks.serial.as_ref().is_some_and(|p| p.as_os_str().is_empty()) {
+                return Err(bad(
+                    format!("outputs.{name}.serial"),
+                    "must not be empty".into(),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// `publish.formats`: at least one, each a format this build has, none twice.

@@ -11,7 +11,10 @@
 //!
 //! Signs, units and frames are each profile's own; each file says which it uses.
 
+pub mod config;
 pub mod rate;
+
+pub use config::OutputsConfig;
 
 use crate::contract::Message;
 
