@@ -36,6 +36,7 @@ mod layers;
 mod link;
 mod monitor;
 mod notify;
+mod outputs;
 mod ownership;
 mod peers;
 mod record;

@@ -394,10 +394,39 @@ pub struct StatusMsg {
     pub state: StateStatus,
     #[serde(default)]
     pub record: RecordStatus,
+    /// The byte-stream outputs (NMEA 0183, TSS1, Signal K), one entry per sink; empty when
+    /// none is configured.
+    #[serde(default)]
+    pub outputs: Vec<OutputStatus>,
     /// The publishing session's zenoh id (the daemon's), as `attituded monitor` compares it with
     /// the id in the liveliness token `{prefix}/alive/<zid>`. Absent from older daemons.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub zid: Option<String>,
+}
+
+/// One byte-stream output's sink in `{prefix}/status`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct OutputStatus {
+    /// `nmea0183`, `tss1` or `signalk`.
+    pub profile: String,
+    /// Where: `udp HOST:PORT`, `tcp HOST:PORT` (a server) or `serial PATH BAUD`.
+    pub sink: String,
+    /// Open now (a TCP server listening, a serial port open).
+    pub open: bool,
+    pub opens: u64,
+    /// Frames (sentences, strings, deltas) and bytes written (to at least one TCP client).
+    pub frames: u64,
+    pub bytes: u64,
+    /// Frames dropped: the sink not open, a full socket or line, a TCP client too far behind
+    /// (counted once per client).
+    pub dropped: u64,
+    /// Failures opening or writing (each logged when it changes).
+    pub errors: u64,
+    /// TCP only: clients connected now, and clients refused beyond the limit.
+    pub clients: u64,
+    pub refused: u64,
+    pub last_error: String,
 }
 
 /// `{prefix}/telemetry`: compact and rounded, for the 3G / wireless-LAN link.
@@ -641,11 +670,24 @@ mod tests {
                 last_write_age_s: Some(12.5),
             },
             record: RecordStatus::default(),
+            outputs: vec![OutputStatus {
+                profile: "nmea0183".into(),
+                sink: "udp 127.0.0.1:10110".into(),
+                open: true,
+                opens: 1,
+                frames: 30,
+                bytes: 900,
+                dropped: 1,
+                errors: 0,
+                clients: 0,
+                refused: 0,
+                last_error: String::new(),
+            }],
             zid: Some(ZID.into()),
         };
         assert_eq!(
             json(&m),
-            r#"{"time_unix_s":1700000000.123456,"imu_time_s":123.456789,"uptime_s":130.5,"health":"degraded","health_reasons":["imu_rate_low: 500.0 Hz of 1000 Hz"],"imu":{"port":"/dev/ttyUSB0","state":"open","frames":123456,"rate_hz":999.5,"checksum_errors":1,"bad_input":2,"seq_gaps":3,"frames_lost":4,"non_finite":5,"last_sample_age_s":0.001,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":1000.0,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":6,"time_unresolved":7},"compass":{"port":"/dev/ttyUSB1","state":"lost","frames":1234,"rate_hz":0.0,"checksum_errors":0,"bad_input":0,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":null,"opens":2,"losses":1,"last_error":"read: EOF","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"gnss":{"port":"gpsd://127.0.0.1:2947","state":"open","frames":600,"rate_hz":5.0,"checksum_errors":1,"bad_input":2,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":0.1,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"aiding":{"source":"gpsd","aiding":"gnss","fix":"3d","speed_mps":1.5,"track_deg":30.25,"speeds_used":590,"no_fix":10,"lapses":1,"fix_delay_s":0.25,"satellites":12,"hdop":0.9,"climb_mps":-0.1,"speed_err_mps":0.4},"filter":{"status":"converged","converged":true,"accel_updates":10,"accel_rejected":11,"compass_updates":12,"compass_rejected":13,"reinitializations":14,"numerical_reinitializations":15,"carried_bias_starts":16,"warm_starts":17,"warm_start_rejected":18,"gyro_out_of_range":19,"gyro_step_rejected":20,"gyro_step_accepted":21,"accel_out_of_range":22,"accel_contradictions":23,"compass_contradictions":24,"gyro_invalid_frames":25,"accel_invalid_frames":26,"long_gaps":27,"compass_untimed":28,"deviation":null},"queue":{"capacity":4096,"drops":1,"max_depth":2},"publish":{"capacity":256,"drops":3,"max_depth":4,"put_failures":5,"queries":6,"queries_dropped":7},"state":{"dir":"/var/lib/attituded","loaded":false,"loaded_age_s":null,"cold_start_reason":"no_file","cold_start_detail":"no state file yet","cold_starts":0,"writes":2,"write_errors":0,"last_write_age_s":12.5},"record":{"dir":null,"segments":0,"bytes":0,"write_errors":0,"episodes":0,"chunks_lost":0,"recording":false},"zid":"a1b2c3d4e5f60718"}"#
+            r#"{"time_unix_s":1700000000.123456,"imu_time_s":123.456789,"uptime_s":130.5,"health":"degraded","health_reasons":["imu_rate_low: 500.0 Hz of 1000 Hz"],"imu":{"port":"/dev/ttyUSB0","state":"open","frames":123456,"rate_hz":999.5,"checksum_errors":1,"bad_input":2,"seq_gaps":3,"frames_lost":4,"non_finite":5,"last_sample_age_s":0.001,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":1000.0,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":6,"time_unresolved":7},"compass":{"port":"/dev/ttyUSB1","state":"lost","frames":1234,"rate_hz":0.0,"checksum_errors":0,"bad_input":0,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":null,"opens":2,"losses":1,"last_error":"read: EOF","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"gnss":{"port":"gpsd://127.0.0.1:2947","state":"open","frames":600,"rate_hz":5.0,"checksum_errors":1,"bad_input":2,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":0.1,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"aiding":{"source":"gpsd","aiding":"gnss","fix":"3d","speed_mps":1.5,"track_deg":30.25,"speeds_used":590,"no_fix":10,"lapses":1,"fix_delay_s":0.25,"satellites":12,"hdop":0.9,"climb_mps":-0.1,"speed_err_mps":0.4},"filter":{"status":"converged","converged":true,"accel_updates":10,"accel_rejected":11,"compass_updates":12,"compass_rejected":13,"reinitializations":14,"numerical_reinitializations":15,"carried_bias_starts":16,"warm_starts":17,"warm_start_rejected":18,"gyro_out_of_range":19,"gyro_step_rejected":20,"gyro_step_accepted":21,"accel_out_of_range":22,"accel_contradictions":23,"compass_contradictions":24,"gyro_invalid_frames":25,"accel_invalid_frames":26,"long_gaps":27,"compass_untimed":28,"deviation":null},"queue":{"capacity":4096,"drops":1,"max_depth":2},"publish":{"capacity":256,"drops":3,"max_depth":4,"put_failures":5,"queries":6,"queries_dropped":7},"state":{"dir":"/var/lib/attituded","loaded":false,"loaded_age_s":null,"cold_start_reason":"no_file","cold_start_detail":"no state file yet","cold_starts":0,"writes":2,"write_errors":0,"last_write_age_s":12.5},"record":{"dir":null,"segments":0,"bytes":0,"write_errors":0,"episodes":0,"chunks_lost":0,"recording":false},"outputs":[{"profile":"nmea0183","sink":"udp 127.0.0.1:10110","open":true,"opens":1,"frames":30,"bytes":900,"dropped":1,"errors":0,"clients":0,"refused":0,"last_error":""}],"zid":"a1b2c3d4e5f60718"}"#
         );
         let opening = SensorStatus {
             state: PortState::Opening,

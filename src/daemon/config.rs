@@ -1028,7 +1028,11 @@ impl Config {
                     validate_host_port(a).map_err(|r| bad(format!("outputs.{name}.{field}"), r))?;
                 }
             }
-            if sinks.serial.as_ref().is_some_and(|p| p.as_os_str().is_empty()) {
+            if sinks
+                .serial
+                .as_ref()
+                .is_some_and(|p| p.as_os_str().is_empty())
+            {
                 return Err(bad(
                     format!("outputs.{name}.serial"),
                     "must not be empty".into(),

@@ -404,7 +404,8 @@ impl FilterThread {
                 .as_ref()
                 .map(|r| r.status())
                 .unwrap_or_default(),
-            // The publishing thread names the session.
+            // The publishing thread fills in the outputs and names the session.
+            outputs: Vec::new(),
             zid: None,
         };
         c.imu_frames_at_status = kvh.frames;

@@ -11,6 +11,9 @@
 //!   answering thread for late joiners' queries;
 //! - `publish`: zenoh session, publishers (one per output format and key), liveliness
 //!   tokens, queryable; the keys and messages are `crate::contract`'s;
+//! - `stream_out`, `sinks`: the byte-stream outputs (NMEA 0183, TSS1, Signal K) on their own
+//!   thread, fed by the publishing thread, written to UDP, TCP clients or a serial port
+//!   without ever blocking;
 //! - `state_file`: the warm-start state file (load at start, atomic writes off the filter
 //!   thread);
 //! - `notify`: systemd's READY=1 / WATCHDOG=1 / STOPPING=1;
@@ -30,7 +33,9 @@ pub mod ratelimit;
 pub mod realtime;
 pub mod recorder;
 pub mod serial;
+pub mod sinks;
 pub mod state_file;
+pub mod stream_out;
 
 use std::any::Any;
 use std::future::Future;
@@ -192,11 +197,15 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
             .spawn(f)
             .map_err(|source| DaemonError::Spawn { thread, source })
     };
+    let streams = stream_out::StreamOutputs::start(&cfg).map_err(|source| DaemonError::Spawn {
+        thread: "outputs",
+        source,
+    })?;
     let publisher = {
         let (o, l) = (outbox.clone(), z.latest.clone());
         spawn(
             "publish",
-            Box::new(move || outbox::run_publisher(o, publishers, l)),
+            Box::new(move || outbox::run_publisher(o, publishers, l, streams)),
         )?
     };
     let answers = {

@@ -25,6 +25,7 @@ use zenoh::query::Query;
 use super::publish::Publishers;
 use super::queue::DropOldestQueue;
 use super::ratelimit::RateLimit;
+use super::stream_out::StreamOutputs;
 use crate::contract::Message;
 use crate::contract::messages::PublishStatus;
 
@@ -142,12 +143,24 @@ impl Outbox {
     }
 }
 
-/// The publishing thread's loop: puts until `Outgoing::Stop`.
-pub fn run_publisher(outbox: Outbox, mut publishers: Publishers, latest: Arc<Mutex<Latest>>) {
+/// The publishing thread's loop: puts until `Outgoing::Stop`, handing the byte-stream
+/// outputs (if any) their copy of each message first and their counters to each status.
+pub fn run_publisher(
+    outbox: Outbox,
+    mut publishers: Publishers,
+    latest: Arc<Mutex<Latest>>,
+    streams: Option<StreamOutputs>,
+) {
     let mut warnings = RateLimit::default();
     loop {
         match outbox.queue.pop_timeout(POLL) {
-            Some(Outgoing::Put(msg)) => {
+            Some(Outgoing::Put(mut msg)) => {
+                if let Some(s) = &streams {
+                    if let Message::Status(st) = &mut msg {
+                        st.outputs = s.status();
+                    }
+                    s.feed(&msg);
+                }
                 if let Err(e) = publishers.put(msg, &latest) {
                     outbox.counts.put_failures.fetch_add(1, Ordering::Relaxed);
                     if let Some(held) = warnings.allow(Instant::now()) {
@@ -158,6 +171,9 @@ pub fn run_publisher(outbox: Outbox, mut publishers: Publishers, latest: Arc<Mut
             Some(Outgoing::Stop) => break,
             None => {}
         }
+    }
+    if let Some(s) = streams {
+        s.stop();
     }
 }
 

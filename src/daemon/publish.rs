@@ -211,9 +211,11 @@ impl Publishers {
                 let bytes = ZBytes::from(put.payload);
                 match latest.lock() {
                     Ok(mut l) => l.set(p.key_expr(), bytes.clone(), encoding),
-                    Err(poisoned) => poisoned
-                        .into_inner()
-                        .set(p.key_expr(), bytes.clone(), encoding),
+                    Err(poisoned) => {
+                        poisoned
+                            .into_inner()
+                            .set(p.key_expr(), bytes.clone(), encoding)
+                    }
                 }
                 let mut builder = p.put(bytes);
                 if let Some(a) = put.attachment {

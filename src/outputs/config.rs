@@ -246,8 +246,7 @@ fn baud(key: &str, v: u32) -> Result<(), Invalid> {
 /// A name that goes into a key or a label: 1-64 characters, letters, digits, `_`, `-`, `.`.
 fn name(key: &str, v: &str) -> Result<(), Invalid> {
     let ok = (1..=64).contains(&v.chars().count())
-        && v
-            .chars()
+        && v.chars()
             .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
     if ok {
         Ok(())
@@ -267,7 +266,10 @@ impl OutputsConfig {
         if !talker_ok {
             return Err(bad(
                 "nmea0183.talker",
-                format!("{:?}: must be two capital letters (\"HE\", \"GP\")", n.talker),
+                format!(
+                    "{:?}: must be two capital letters (\"HE\", \"GP\")",
+                    n.talker
+                ),
             ));
         }
         for (k, v) in [
@@ -310,8 +312,7 @@ impl OutputsConfig {
         name("ros2.frame_id", &r.frame_id)?;
         for (key, v) in [("ros2.namespace", &r.namespace), ("ros2.topic", &r.topic)] {
             let ok = v.len() <= 128
-                && v
-                    .split('/')
+                && v.split('/')
                     .filter(|p| !p.is_empty())
                     .all(|p| name(key, p).is_ok() && !p.starts_with(|c: char| c.is_ascii_digit()))
                 && !v.contains("//")
@@ -344,12 +345,19 @@ mod tests {
 
     #[test]
     fn bad_values_name_their_key() {
-        let cases: [(fn(&mut OutputsConfig), &str); 7] = [
-            (|c| c.nmea0183.talker = "he".into(), "outputs.nmea0183.talker"),
+        type Case = (fn(&mut OutputsConfig), &'static str);
+        let cases: [Case; 7] = [
+            (
+                |c| c.nmea0183.talker = "he".into(),
+                "outputs.nmea0183.talker",
+            ),
             (|c| c.nmea0183.rot_hz = -1.0, "outputs.nmea0183.rot_hz"),
             (|c| c.tss1.rate_hz = f64::NAN, "outputs.tss1.rate_hz"),
             (|c| c.signalk.baud = 0, "outputs.signalk.baud"),
-            (|c| c.keelson.entity_id = Some("a/b".into()), "outputs.keelson.entity_id"),
+            (
+                |c| c.keelson.entity_id = Some("a/b".into()),
+                "outputs.keelson.entity_id",
+            ),
             (|c| c.ros2.domain_id = 300, "outputs.ros2.domain_id"),
             (|c| c.ros2.topic = "imu//data".into(), "outputs.ros2.topic"),
         ];

@@ -12,7 +12,10 @@
 //! Signs, units and frames are each profile's own; each file says which it uses.
 
 pub mod config;
+pub mod nmea0183;
 pub mod rate;
+pub mod signalk;
+pub mod tss1;
 
 pub use config::OutputsConfig;
 

@@ -275,7 +275,7 @@ fn days_from_civil(year: i64, month: u32, day: u32) -> Option<i64> {
 
 /// The civil date (year, month, day) `days` after 1970-01-01: the inverse of
 /// [`days_from_civil`].
-fn civil_from_days(days: i64) -> (i64, u32, u32) {
+pub(crate) fn civil_from_days(days: i64) -> (i64, u32, u32) {
     let z = days + 719_468;
     let era = z.div_euclid(146_097);
     let day_of_era = z - era * 146_097; // [0, 146 096]
