@@ -434,3 +434,177 @@ fn nmea_over_udp_reads_right_in_signal_ks_parser_pynmea2_and_the_nmea_crate_and_
     let (exit, _) = daemon.terminate();
     assert!(exit.success(), "{}", daemon.stderr());
 }
+
+/// A real `signalk-server` with one Signal K input: UDP on `udp_port`; REST on `http_port`.
+struct SignalKServer {
+    child: std::process::Child,
+    _dir: tempfile::TempDir,
+    http_port: u16,
+}
+
+impl SignalKServer {
+    fn start(http_port: u16, udp_port: u16) -> Self {
+        let dir = tempfile::tempdir().unwrap();
+        let settings = serde_json::json!({
+            "ssl": false,
+            "mdns": false,
+            "interfaces": {},
+            "pipedProviders": [{
+                "id": "attituded",
+                "enabled": true,
+                "pipeElements": [{
+                    "type": "providers/simple",
+                    "options": {
+                        "logging": false,
+                        "type": "SignalK",
+                        "subOptions": {"type": "udp", "port": udp_port.to_string()}
+                    }
+                }]
+            }]
+        });
+        std::fs::write(dir.path().join("settings.json"), settings.to_string()).unwrap();
+        std::fs::write(dir.path().join("package.json"), "{}").unwrap();
+        let server = clients_dir().join("node_modules/.bin/signalk-server");
+        assert!(
+            server.exists(),
+            "{}: missing (.ci/run installs the clients: npm ci --prefix tests/clients)",
+            server.display()
+        );
+        let child = Command::new(server)
+            .arg("-c")
+            .arg(dir.path())
+            .args(["-s", "settings.json"])
+            .env("PORT", http_port.to_string())
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let s = Self {
+            child,
+            _dir: dir,
+            http_port,
+        };
+        let t0 = std::time::Instant::now();
+        while s.get("/signalk").is_none() {
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "signalk-server did not answer on port {http_port} within 60 s"
+            );
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        s
+    }
+
+    /// GET `path` on the server's REST API: the JSON, or None (not there yet, not up).
+    fn get(&self, path: &str) -> Option<Value> {
+        let mut c = TcpStream::connect(("127.0.0.1", self.http_port)).ok()?;
+        c.set_read_timeout(Some(Duration::from_secs(5))).ok()?;
+        write!(
+            c,
+            "GET {path} HTTP/1.0\r\nHost: 127.0.0.1\r\nAccept: application/json\r\n\r\n"
+        )
+        .ok()?;
+        let mut text = String::new();
+        std::io::Read::read_to_string(&mut c, &mut text).ok()?;
+        let (head, body) = text.split_once("\r\n\r\n")?;
+        if !head.starts_with("HTTP/1.1 200") && !head.starts_with("HTTP/1.0 200") {
+            return None;
+        }
+        serde_json::from_str(body).ok()
+    }
+}
+
+impl Drop for SignalKServer {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[test]
+fn signal_k_deltas_reach_a_real_signalk_server_and_read_back_as_the_estimate() {
+    let sensors = Sensors::new();
+    let port = free_port();
+    let (http_port, udp_port) = (free_port(), free_port());
+    let server = SignalKServer::start(http_port, udp_port);
+    let mut cfg = config_for(&sensors, port);
+    cfg.outputs.signalk.udp = Some(format!("127.0.0.1:{udp_port}"));
+    cfg.outputs.signalk.source = "attituded.test".into();
+    let sub = Subscriber::new(port, &keys().all());
+    let mut daemon = Daemon::start(&cfg, sensors.dir.path());
+    sub.wait_ports_open();
+    let (chunks, _) = simulate(SimConfig {
+        duration_s: 30.0,
+        seed: 4,
+        ..SimConfig::default()
+    });
+    feed_in_background(
+        chunks,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        &sensors.gnss,
+        2.0,
+    )
+    .join()
+    .unwrap();
+    sub.wait_for(Duration::from_secs(10), "a status at 29 s", |m| {
+        m.iter()
+            .any(|m| m.is(Topic::Status) && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 29.0)
+    });
+    // The sensors are quiet now: what the server holds is the daemon's last delta.
+    std::thread::sleep(Duration::from_millis(500));
+    let base = "/signalk/v1/api/vessels/self/navigation";
+    let attitude = server
+        .get(&format!("{base}/attitude"))
+        .unwrap_or_else(|| panic!("no navigation.attitude on the server\n{}", daemon.stderr()));
+    let heading = server.get(&format!("{base}/headingTrue")).unwrap();
+    let rot = server.get(&format!("{base}/rateOfTurn")).unwrap();
+    for v in [&attitude, &heading, &rot] {
+        assert_eq!(v["$source"], "attituded.test", "{v}");
+    }
+    let stamp = attitude["timestamp"].as_str().unwrap();
+    assert_eq!(heading["timestamp"], stamp);
+    // The one published estimate with that time stamp and those values, in radians.
+    let msgs = sub.of(Topic::Attitude);
+    let m = msgs
+        .iter()
+        .find(|m| {
+            attituded::outputs::signalk::iso8601(m.json["time_unix_s"].as_f64().unwrap()) == stamp
+                && (m.json["roll_deg"].as_f64().unwrap().to_radians()
+                    - attitude["value"]["roll"].as_f64().unwrap())
+                .abs()
+                    < 1e-9
+        })
+        .unwrap_or_else(|| panic!("no published estimate at {stamp}: {attitude}"));
+    let j = &m.json;
+    let rad = |k: &str| j[k].as_f64().unwrap().to_radians();
+    let near = |a: &Value, b: f64| (a.as_f64().unwrap() - b).abs() < 1e-9;
+    assert!(
+        near(&attitude["value"]["pitch"], rad("pitch_deg")),
+        "{attitude} vs {j}"
+    );
+    assert!(
+        near(&attitude["value"]["yaw"], rad("yaw_deg")),
+        "{attitude} vs {j}"
+    );
+    assert!(near(&heading["value"], rad("yaw_deg")), "{heading} vs {j}");
+    let (r, p) = (rad("roll_deg"), rad("pitch_deg"));
+    let rate = |i: usize| j["rate_dps"][i].as_f64().unwrap().to_radians();
+    let heading_rate = (rate(1) * r.sin() + rate(2) * r.cos()) / p.cos();
+    assert!(
+        (rot["value"].as_f64().unwrap() - heading_rate).abs() < 1e-9,
+        "{rot} vs {j}"
+    );
+    assert!(
+        j["status"] == "converging" || j["status"] == "converged",
+        "{j}"
+    );
+    let status = sub.of(Topic::Status).last().unwrap().json.clone();
+    let out = &status["outputs"][0];
+    assert_eq!(out["profile"], "signalk", "{status}");
+    // 10 Hz over the trusted part of 30 s.
+    assert!(out["frames"].as_u64().unwrap() >= 250, "{out}");
+    let (exit, _) = daemon.terminate();
+    assert!(exit.success(), "{}", daemon.stderr());
+}
