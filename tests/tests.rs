@@ -22,6 +22,8 @@
 //! - `stall`: the daemon stopped (SIGSTOP) for seconds while the sensors overflow their
 //!   buffers: IMU time, the frames lost and the attitude afterwards;
 //! - `sweep`: the sea-state sweep harness on its short grid;
+//! - `outputs`: NMEA 0183, TSS1 and Signal K out, read by real clients (Signal K's NMEA
+//!   parser, pynmea2, the nmea crate, a signalk-server); `real_clients` installs them;
 //! - `layers`: the import rule of the layers, checked on the source.
 //! - `references`: nothing refers outside the repository; every `docs/….md` named exists.
 
@@ -39,6 +41,7 @@ mod notify;
 mod outputs;
 mod ownership;
 mod peers;
+mod real_clients;
 mod record;
 mod references;
 mod report;
