@@ -101,6 +101,20 @@ fn a_missing_config_file_is_said_once() {
     assert_eq!(err.matches("os error 2").count(), 1, "{err}");
 }
 
+#[test]
+fn a_bad_nmea_udp_address_names_its_key() {
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/config/attituded.toml");
+    for (cmd, args) in [
+        ("run", vec!["--config", config, "--nmea-udp", "127.0.0.1"]),
+        ("demo", vec!["--duration", "1", "--nmea-udp", "127.0.0.1:0"]),
+    ] {
+        let out = bin().arg(cmd).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{cmd}: {err}");
+        assert!(err.contains("key `outputs.nmea0183.udp`"), "{cmd}: {err}");
+    }
+}
+
 /// A capture of `seconds` in a fresh directory.
 fn simulated(seconds: &str) -> (tempfile::TempDir, std::path::PathBuf) {
     let dir = tempfile::tempdir().unwrap();

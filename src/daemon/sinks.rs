@@ -455,4 +455,24 @@ mod tests {
         assert!(s.status().open);
         assert_eq!(s.status().opens, 1);
     }
+
+    #[test]
+    fn a_serial_line_gets_the_frames_and_a_full_one_drops_them_without_waiting() {
+        let pty = crate::stream::pty::Pty::open().unwrap();
+        let mut s = Sink::serial("tss1", pty.path().to_path_buf(), 19200);
+        let now = Instant::now();
+        s.service(now);
+        assert!(s.status().open, "{}", s.status().last_error);
+        s.write(&frames(2), now);
+        let mut got = vec![0u8; 18];
+        std::io::Read::read_exact(&mut pty.master(), &mut got).unwrap();
+        assert_eq!(got, b"$X,0*00\r\n$X,1*00\r\n");
+        // Nobody reads now: the line fills, and the rest is dropped at once.
+        let big: Vec<Vec<u8>> = (0..2000).map(|_| vec![b'x'; 1000]).collect();
+        let t0 = Instant::now();
+        s.write(&big, now);
+        assert!(t0.elapsed() < Duration::from_secs(2), "a full line blocked");
+        assert!(s.status().dropped > 0);
+        assert!(s.status().open);
+    }
 }
