@@ -21,7 +21,9 @@
 //! every other process during the run, and a jitter probe (1 ms sleeps in this process) that
 //! shows how long the host stalls runnable threads. The feeder thread runs SCHED_FIFO when
 //! allowed (a real IMU writes on time whatever the host does); LATENCY_FEEDER_RT=0 turns that
-//! off. LATENCY_DUMP=DIR writes the raw stamps as CSV.
+//! off. LATENCY_DUMP=DIR writes the raw stamps as CSV. LATENCY_OUTPUTS=all turns on every
+//! output profile at its default rate (NMEA 0183 with all five sentences, TSS1 and Signal K
+//! to a UDP socket this bench drains, Keelson and ROS 2 on the session), for what they cost.
 //!
 //! Targets (the project's budget, README "Latency, CPU and memory of the daemon"): p99 ≤ 1 ms, CPU ≤ 10 %, RSS ≤ 50 MB; aim p99 ≤ 300 µs, CPU ≤ 5 %, RSS ≤ 30 MB.
 
@@ -213,7 +215,50 @@ struct Rig {
     imu: Arc<Pty>,
     compass: Arc<Pty>,
     gnss: Arc<Pty>,
+    /// Datagrams the output drain received (LATENCY_OUTPUTS=all), else None.
+    drained: Option<Arc<std::sync::atomic::AtomicU64>>,
     _dir: tempfile::TempDir,
+}
+
+/// Whether LATENCY_OUTPUTS=all asks for every output profile.
+fn all_outputs() -> bool {
+    std::env::var("LATENCY_OUTPUTS").is_ok_and(|v| v == "all")
+}
+
+/// Turns every output profile on in the configuration at `path`, the byte streams to a UDP
+/// socket drained (and counted) on a thread.
+fn enable_outputs(path: &Path) -> Result<Arc<std::sync::atomic::AtomicU64>> {
+    let drain = std::net::UdpSocket::bind("127.0.0.1:0")?;
+    let to = drain.local_addr()?.to_string();
+    let mut t: toml::Table = std::fs::read_to_string(path)?.parse()?;
+    let outputs: toml::Table = toml::toml! {
+        [nmea0183]
+        phtro_hz = 10.0
+        hdg_hz = 10.0
+        [tss1]
+        [signalk]
+        [keelson]
+        enabled = true
+        [ros2]
+        enabled = true
+    };
+    let mut outputs = outputs;
+    for name in ["nmea0183", "tss1", "signalk"] {
+        if let Some(toml::Value::Table(p)) = outputs.get_mut(name) {
+            p.insert("udp".into(), to.clone().into());
+        }
+    }
+    t.insert("outputs".into(), outputs.into());
+    std::fs::write(path, toml::to_string(&t)?)?;
+    let count = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let c = count.clone();
+    std::thread::spawn(move || {
+        let mut buf = [0u8; 4096];
+        while drain.recv(&mut buf).is_ok() {
+            c.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+    });
+    Ok(count)
 }
 
 impl Rig {
@@ -232,6 +277,11 @@ impl Rig {
             Some(IMU_RATE_HZ),
         )?;
         let log_path = dir.path().join("daemon.log");
+        let drained = if all_outputs() {
+            Some(enable_outputs(&cfg_path)?)
+        } else {
+            None
+        };
 
         eprintln!(
             "latency: daemon {} on {} / {}, zenoh tcp/127.0.0.1:{zport}; {WARMUP_S} s warm-up + \
@@ -250,6 +300,7 @@ impl Rig {
             imu,
             compass,
             gnss,
+            drained,
             _dir: dir,
         })
     }
@@ -843,6 +894,10 @@ fn run(rig: &mut Rig, plan: Plan) -> Result<()> {
         process: &process,
         exit: &exit,
         log_path: &rig.log_path,
+        drained: rig
+            .drained
+            .as_ref()
+            .map(|c| c.load(std::sync::atomic::Ordering::Relaxed)),
     });
     Ok(())
 }
@@ -860,6 +915,8 @@ struct Report<'a> {
     process: &'a Process,
     exit: &'a Exit,
     log_path: &'a Path,
+    /// Datagrams of the byte-stream outputs drained (LATENCY_OUTPUTS=all).
+    drained: Option<u64>,
 }
 
 /// The text report, then one line of JSON with the headline figures.
@@ -961,6 +1018,25 @@ fn report(r: &Report<'_>) {
         println!("  daemon's last status (none received)");
     }
     println!("  statuses in window  {:?}", m.statuses);
+    if let Some(st) = &r.received.last_status {
+        let outs = st["outputs"].as_array().cloned().unwrap_or_default();
+        if !outs.is_empty() {
+            let each: Vec<String> = outs
+                .iter()
+                .map(|o| {
+                    format!(
+                        "{} {} frames, {} dropped",
+                        o["profile"], o["frames"], o["dropped"]
+                    )
+                })
+                .collect();
+            println!(
+                "  outputs             {}; {} datagrams drained",
+                each.join("; "),
+                r.drained.unwrap_or(0)
+            );
+        }
+    }
     println!("  daemon CPU          {cpu_pct:.2} % of one core over {cpu_wall:.2} s");
     println!(
         "  machine CPU         ({ncpu} cores, % of one core) daemon {cpu_pct:.1}, this bench \
@@ -1038,6 +1114,7 @@ fn report(r: &Report<'_>) {
         "peak_rss_mb": (hwm_mb * 10.0).round() / 10.0,
         "exit_ms": (exit_ms * 10.0).round() / 10.0,
         "exit_clean": r.exit.clean,
+        "all_outputs": r.drained.is_some(),
     });
     println!("{json}");
     let _ = std::io::stdout().flush();
