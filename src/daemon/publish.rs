@@ -211,9 +211,11 @@ impl Publishers {
                 let bytes = ZBytes::from(put.payload);
                 match latest.lock() {
                     Ok(mut l) => l.set(p.key_expr(), bytes.clone(), encoding),
-                    Err(poisoned) => poisoned
-                        .into_inner()
-                        .set(p.key_expr(), bytes.clone(), encoding),
+                    Err(poisoned) => {
+                        poisoned
+                            .into_inner()
+                            .set(p.key_expr(), bytes.clone(), encoding)
+                    }
                 }
                 let mut builder = p.put(bytes);
                 if let Some(a) = put.attachment {
@@ -250,13 +252,21 @@ pub struct ZenohSide {
 }
 
 /// The output formats `publish.formats` names (checked when the configuration was loaded, so
-/// a name no format has cannot reach here; it would be skipped).
+/// a name no format has cannot reach here; it would be skipped), then the zenoh profiles of
+/// `[outputs]` that are on.
 fn formats(cfg: &Config) -> Vec<Box<dyn Encoder>> {
-    cfg.publish
+    let mut f: Vec<Box<dyn Encoder>> = cfg
+        .publish
         .formats
         .iter()
         .filter_map(|name| crate::contract::encode::by_name(name))
-        .collect()
+        .collect();
+    if cfg.outputs.ros2.enabled {
+        f.push(Box::new(crate::outputs::ros2::Ros2Imu::new(
+            &cfg.outputs.ros2,
+        )));
+    }
+    f
 }
 
 /// Opens the session and declares publishers, token and queryable.

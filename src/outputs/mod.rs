@@ -13,6 +13,7 @@
 
 pub mod config;
 pub mod rate;
+pub mod ros2;
 
 pub use config::OutputsConfig;
 
