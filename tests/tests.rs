@@ -15,6 +15,7 @@
 //! - `link`: the TLS telemetry link (config/zenoh): ACL, credentials, downsampling;
 //! - `ownership`: the boat router whose ACL lets only the daemon publish on its prefix, an
 //!   outsider's forgeries refused (and let through without the ACL), the monitor flagging them;
+//! - `ros2`: sensor_msgs/msg/Imu as rmw_zenoh carries it, read by eclipse-zenoh and rosbags;
 //! - `report`: the `report` subcommand's figure (SVG/PNG) and its series;
 //! - `seas`: seas beyond the source report's (rough beam sea at 100-1000 Hz) without a re-initialisation;
 //! - `warm_start`: the state file across a `kill -9` and restart; corrupt and
@@ -41,6 +42,7 @@ mod peers;
 mod record;
 mod references;
 mod report;
+mod ros2;
 mod seas;
 mod stall;
 mod stalling_proxy;
