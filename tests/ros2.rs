@@ -255,6 +255,29 @@ fn a_ros2_subscriber_reads_imu_messages_that_match_the_json_attitude() {
             continue;
         };
         matched.push((i, f(&m.json["imu_time_s"])));
+        // Independently of the library's inverse: where the quaternion points the body's
+        // forward axis (x FLU) and how far up its left axis (y FLU), in ENU, from the JSON
+        // roll φ, pitch θ and true heading ψ: forward = (sin ψ cos θ, cos ψ cos θ, sin θ),
+        // left·up = sin φ cos θ.
+        let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            q[3], q[0], q[1], q[2],
+        ));
+        let fwd = r * nalgebra::Vector3::x();
+        let left = r * nalgebra::Vector3::y();
+        let (sr, _) = f(&m.json["roll_deg"]).to_radians().sin_cos();
+        let (sp, cp) = f(&m.json["pitch_deg"]).to_radians().sin_cos();
+        let (sy, cy) = f(&m.json["yaw_deg"]).to_radians().sin_cos();
+        let want_fwd = nalgebra::Vector3::new(sy * cp, cy * cp, sp);
+        assert!(
+            (fwd - want_fwd).norm() < 1e-7,
+            "forward {fwd:?} vs {want_fwd:?}"
+        );
+        assert!(
+            (left.z - sr * cp).abs() < 1e-7,
+            "left·up {} vs {}",
+            left.z,
+            sr * cp
+        );
         let rate: Vec<f64> = fs(&m.json["rate_dps"]);
         let w = fs(&s["angular_velocity"]);
         let want = ros2::rates_flu([rate[0], rate[1], rate[2]]);

@@ -293,7 +293,12 @@ fn encode_puts_at_the_rate_with_a_sequence_from_one_and_skips_initializing() {
         let a = p.attachment.as_ref().unwrap();
         assert_eq!(i64::from_le_bytes(a[..8].try_into().unwrap()), n as i64 + 1);
         let ts = i64::from_le_bytes(a[8..16].try_into().unwrap());
-        assert_eq!(ts, 1_765_000_000_200_000_000 + n as i64 * 100_000_000);
+        let nominal = 1_765_000_000_200_000_000 + n as i64 * 100_000_000;
+        assert!((ts - nominal).abs() < 1_000, "{ts} vs {nominal}");
+        // The same instant as the header's stamp, to the nanosecond.
+        let sec = i32::from_le_bytes(p.payload[4..8].try_into().unwrap());
+        let ns = u32::from_le_bytes(p.payload[8..12].try_into().unwrap());
+        assert_eq!(ts, i64::from(sec) * 1_000_000_000 + i64::from(ns));
         assert_eq!(&a[17..], &gid);
         assert_eq!(p.payload.len(), 4 + 24 + 37 * 8);
     }
