@@ -14,6 +14,7 @@
 pub mod config;
 pub mod nmea0183;
 pub mod rate;
+pub mod ros2;
 pub mod signalk;
 pub mod tss1;
 
