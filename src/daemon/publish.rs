@@ -177,10 +177,18 @@ pub enum PutError {
     Zenoh { key: String, reason: String },
 }
 
+/// One key a format puts on: its publisher, its payloads' encoding, and whether the latest
+/// payload is kept for the queryable (only keys under the prefix, which it answers for).
+struct Slot {
+    publisher: Publisher<'static>,
+    encoding: Encoding,
+    remembered: bool,
+}
+
 /// One output format and its publishers, one per key it puts on (indexed by slot).
 struct Output {
     encoder: Box<dyn Encoder>,
-    publishers: Vec<(Publisher<'static>, Encoding)>,
+    slots: Vec<Slot>,
 }
 
 /// The publishers of every output format, used from the publishing thread (`outbox`).
@@ -205,16 +213,19 @@ impl Publishers {
                 first_error.get_or_insert(PutError::from(e));
             }
             for put in self.puts.drain(..) {
-                let Some((p, encoding)) = out.publishers.get(put.slot) else {
+                let Some(slot) = out.slots.get(put.slot) else {
                     continue;
                 };
+                let (p, encoding) = (&slot.publisher, &slot.encoding);
                 let bytes = ZBytes::from(put.payload);
-                match latest.lock() {
-                    Ok(mut l) => l.set(p.key_expr(), bytes.clone(), encoding),
-                    Err(poisoned) => {
-                        poisoned
-                            .into_inner()
-                            .set(p.key_expr(), bytes.clone(), encoding)
+                if slot.remembered {
+                    match latest.lock() {
+                        Ok(mut l) => l.set(p.key_expr(), bytes.clone(), encoding),
+                        Err(poisoned) => {
+                            poisoned
+                                .into_inner()
+                                .set(p.key_expr(), bytes.clone(), encoding)
+                        }
                     }
                 }
                 let mut builder = p.put(bytes);
@@ -289,8 +300,9 @@ pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError
         .map_err(session_err(Step::OpenSession))?;
     let mut outputs = Vec::new();
     for (encoder, declared) in planned {
-        let mut publishers = Vec::new();
+        let mut slots = Vec::new();
         for (key, k) in declared {
+            let remembered = all_key.includes(&key);
             let encoding = Encoding::from(k.media_type);
             let (priority, express) = qos(k.topic);
             let p = session
@@ -301,12 +313,13 @@ pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError
                 .express(express)
                 .await
                 .map_err(session_err(Step::DeclarePublisher(encoder.name(), k.topic)))?;
-            publishers.push((p, encoding));
+            slots.push(Slot {
+                publisher: p,
+                encoding,
+                remembered,
+            });
         }
-        outputs.push(Output {
-            encoder,
-            publishers,
-        });
+        outputs.push(Output { encoder, slots });
     }
     let token = session
         .liveliness()
