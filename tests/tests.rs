@@ -7,6 +7,8 @@
 //!   with garbage, and a real gpsd fed by `gpsfake` that dies and comes back;
 //! - `cli`: the `simulate` and `replay` subcommands of the built binary;
 //! - `daemon`: the built daemon on pty sensors with a zenoh subscriber (`fixture` has the rig);
+//! - `keelson`: the daemon's Keelson profile read by the real `keelson` Python SDK
+//!   (`tests/clients/keelson_sub.py`) against the JSON attitude;
 //! - `notify`: systemd's READY=1 / WATCHDOG=1 protocol against a socket the test owns;
 //! - `peers`: a querier on a stalled link does not stall the filter or other subscribers;
 //! - `record`: a recorded run replayed offline (identical) and through ptys; a recording on a
@@ -35,6 +37,7 @@ mod daemon;
 mod faults;
 mod fixture;
 mod gnss;
+mod keelson;
 mod layers;
 mod link;
 mod monitor;

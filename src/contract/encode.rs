@@ -74,8 +74,23 @@ pub struct OutKey {
     pub key: String,
     /// The media type of its payloads ("application/json").
     pub media_type: &'static str,
-    /// The topic whose messages it carries: it decides the key's priority and batching.
+    /// The topic whose messages it carries.
     pub topic: Topic,
+    /// How its payloads go out: this decides the key's priority and batching.
+    pub delivery: Delivery,
+}
+
+/// How a key's payloads go out on zenoh.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Delivery {
+    /// The daemon's own keys: the topic's priority, and the attitude express (sent at once,
+    /// never held back for batching), for the autopilot.
+    Topic,
+    /// Another stack's keys (Keelson, ROS 2): zenoh's default priority (data), batched under
+    /// back-pressure, as that stack's own publishers put. A burst of them (Keelson's eleven
+    /// subjects a tick) then shares a batch instead of taking one each from a queue of two,
+    /// and none of it waits in the attitude's queue.
+    Bulk,
 }
 
 /// One payload a format asks to be put.

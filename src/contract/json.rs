@@ -2,7 +2,7 @@
 //! `{prefix}/<topic>`, field names as in `messages.rs`. Also the decoder `attituded monitor`
 //! reads them with.
 
-use super::encode::{EncodeError, Encoder, Message, OutKey, Put};
+use super::encode::{Delivery, EncodeError, Encoder, Message, OutKey, Put};
 use super::keys::{Keys, Topic};
 
 /// The format's configured name.
@@ -27,6 +27,7 @@ impl Encoder for Json {
                 key: keys.topic(topic),
                 media_type: MEDIA_TYPE,
                 topic,
+                delivery: Delivery::Topic,
             })
             .collect()
     }

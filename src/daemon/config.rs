@@ -1156,6 +1156,11 @@ mod tests {
         let connect: Vec<String> =
             serde_json::from_str(&z.get_json("connect/endpoints").unwrap()).unwrap();
         assert!(connect.is_empty(), "{connect:?}");
+        assert_eq!(
+            z.get_json(super::super::publish::ATTITUDE_QUEUE_KEY)
+                .unwrap(),
+            super::super::publish::ATTITUDE_QUEUE_BATCHES.to_string()
+        );
     }
 
     /// With a zenoh file, `mode` and `listen` left at their defaults are the file's (unless
@@ -1179,6 +1184,29 @@ mod tests {
         assert_eq!(z.get_json("mode").unwrap(), "\"client\"");
         assert!(z.get_json("listen/endpoints").unwrap().contains("9999"));
         assert_eq!(z.get_json("scouting/multicast/enabled").unwrap(), "false");
+        assert_eq!(
+            z.get_json(super::super::publish::ATTITUDE_QUEUE_KEY)
+                .unwrap(),
+            "16",
+            "a file silent on the queue gets ours"
+        );
+        let sized = dir.path().join("sized.json5");
+        std::fs::write(
+            &sized,
+            "{ transport: { link: { tx: { queue: { size: { interactive_high: 4 } } } } } }",
+        )
+        .unwrap();
+        let z = super::super::publish::zenoh_config(&ZenohSection {
+            config_file: Some(sized),
+            ..ZenohSection::default()
+        })
+        .unwrap();
+        assert_eq!(
+            z.get_json(super::super::publish::ATTITUDE_QUEUE_KEY)
+                .unwrap(),
+            "4",
+            "the file's own size is kept"
+        );
         section.listen = vec!["tcp/127.0.0.1:8888".into()];
         section.multicast_scouting = Some(true);
         section.mode = ZenohMode::Router;

@@ -16,7 +16,7 @@ use zenoh::{Config as ZConfig, Session};
 
 use super::config::{Config, ZenohSection};
 use super::outbox::{Latest, Outbox};
-use crate::contract::encode::Put;
+use crate::contract::encode::{Delivery, Put};
 use crate::contract::{EncodeError, Encoder, Keys, Message, Topic};
 
 /// Failures setting up zenoh; each says which step, and a configuration error the dotted key
@@ -104,6 +104,12 @@ pub unsafe fn default_zenoh_runtime() {
     }
 }
 
+/// zenoh's key for the number of batches the attitude's priority may queue on a link.
+pub const ATTITUDE_QUEUE_KEY: &str = "transport/link/tx/queue/size/interactive_high";
+/// The daemon's value for it: zenoh's most (its default is 2). Batches are allocated when a
+/// burst first needs them, 64 KiB each.
+pub const ATTITUDE_QUEUE_BATCHES: usize = 16;
+
 /// Builds the zenoh configuration from `[zenoh]` (a JSON5 file first, the keys on top).
 pub fn zenoh_config(z: &ZenohSection) -> Result<ZConfig, ZenohError> {
     let mut c = match &z.config_file {
@@ -116,6 +122,8 @@ pub fn zenoh_config(z: &ZenohSection) -> Result<ZConfig, ZenohError> {
     // Whether the file (if any) sets `listen` to anything but zenoh's own default.
     let zenohs_listen = |c: &ZConfig| c.get_json("listen/endpoints").ok();
     let file_listens = zenohs_listen(&c) != zenohs_listen(&ZConfig::default());
+    let queue = |c: &ZConfig| c.get_json(ATTITUDE_QUEUE_KEY).ok();
+    let file_sizes_queue = queue(&c) != queue(&ZConfig::default());
     let mut set = |ours: &'static str, theirs: &str, json: String| {
         c.insert_json5(theirs, &json)
             .map_err(|e| ZenohError::Config {
@@ -150,6 +158,16 @@ pub fn zenoh_config(z: &ZenohSection) -> Result<ZConfig, ZenohError> {
             m.to_string(),
         )?;
     }
+    // The attitude's queue (express: one batch a message) holds zenoh's 2 batches unless the
+    // file says otherwise: a burst of attitudes (a chunk of frames read at once, a replay)
+    // would otherwise lose all but two of them behind a 1 ms stall of zenoh's tx task.
+    if !file_sizes_queue {
+        set(
+            "zenoh.config_file",
+            ATTITUDE_QUEUE_KEY,
+            ATTITUDE_QUEUE_BATCHES.to_string(),
+        )?;
+    }
     Ok(c)
 }
 
@@ -157,9 +175,13 @@ fn first_line(s: &str) -> &str {
     s.lines().next().unwrap_or(s).trim()
 }
 
-/// Where zenoh puts each topic: attitude first and without batching (the latency-critical
-/// output), status and telemetry behind it. Every publisher drops rather than blocks.
-fn qos(topic: Topic) -> (Priority, bool) {
+/// Where zenoh puts each key: the daemon's own attitude first and without batching (the
+/// latency-critical output), status and telemetry behind it; other stacks' keys at zenoh's
+/// default priority, batched. Every publisher drops rather than blocks.
+fn qos(topic: Topic, delivery: Delivery) -> (Priority, bool) {
+    if delivery == Delivery::Bulk {
+        return (Priority::Data, false);
+    }
     match topic {
         Topic::Attitude => (Priority::InteractiveHigh, true),
         Topic::GyroBias => (Priority::DataHigh, false),
@@ -272,6 +294,12 @@ fn formats(cfg: &Config) -> Vec<Box<dyn Encoder>> {
         .iter()
         .filter_map(|name| crate::contract::encode::by_name(name))
         .collect();
+    if cfg.outputs.keelson.enabled {
+        f.push(Box::new(crate::outputs::keelson::Keelson::new(
+            &cfg.outputs.keelson,
+            &cfg.vehicle,
+        )));
+    }
     if cfg.outputs.ros2.enabled {
         f.push(Box::new(crate::outputs::ros2::Ros2Imu::new(
             &cfg.outputs.ros2,
@@ -304,7 +332,7 @@ pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError
         for (key, k) in declared {
             let remembered = all_key.includes(&key);
             let encoding = Encoding::from(k.media_type);
-            let (priority, express) = qos(k.topic);
+            let (priority, express) = qos(k.topic, k.delivery);
             let p = session
                 .declare_publisher(key)
                 .encoding(encoding.clone())
@@ -366,4 +394,26 @@ pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError
         format_tokens,
         keys,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_the_daemons_own_attitude_skips_batching() {
+        assert_eq!(
+            qos(Topic::Attitude, Delivery::Topic),
+            (Priority::InteractiveHigh, true)
+        );
+        // Keelson's eleven subjects a tick, or a ROS 2 message, each express would take a
+        // batch of their own from the attitude's queue of two and be dropped behind a stall.
+        for topic in Topic::ALL {
+            assert_eq!(
+                qos(topic, Delivery::Bulk),
+                (Priority::Data, false),
+                "{topic:?}"
+            );
+        }
+    }
 }

@@ -12,6 +12,7 @@
 //! Signs, units and frames are each profile's own; each file says which it uses.
 
 pub mod config;
+pub mod keelson;
 pub mod nmea0183;
 pub mod rate;
 pub mod ros2;

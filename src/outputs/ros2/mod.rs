@@ -67,7 +67,7 @@ pub mod cdr;
 use self::cdr::ImuMsg;
 use super::config::Ros2Config;
 use super::rate::Every;
-use crate::contract::encode::{EncodeError, Encoder, Message, OutKey, Put};
+use crate::contract::encode::{Delivery, EncodeError, Encoder, Message, OutKey, Put};
 use crate::contract::messages::{AttitudeMsg, FilterState};
 use crate::contract::{Keys, Topic};
 
@@ -301,6 +301,7 @@ impl Encoder for Ros2Imu {
             key: key(&self.cfg),
             media_type: MEDIA_TYPE,
             topic: Topic::Attitude,
+            delivery: Delivery::Bulk,
         }]
     }
 
