@@ -149,13 +149,13 @@ pub fn run_publisher(
     outbox: Outbox,
     mut publishers: Publishers,
     latest: Arc<Mutex<Latest>>,
-    streams: Option<StreamOutputs>,
+    mut streams: Option<StreamOutputs>,
 ) {
     let mut warnings = RateLimit::default();
     loop {
         match outbox.queue.pop_timeout(POLL) {
             Some(Outgoing::Put(mut msg)) => {
-                if let Some(s) = &streams {
+                if let Some(s) = &mut streams {
                     if let Message::Status(st) = &mut msg {
                         st.outputs = s.status();
                     }

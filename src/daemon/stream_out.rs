@@ -17,6 +17,7 @@ use crate::contract::messages::OutputStatus;
 use crate::outputs::StreamEncoder;
 use crate::outputs::config::Sinks;
 use crate::outputs::nmea0183::Nmea0183;
+use crate::outputs::rate::Every;
 use crate::outputs::signalk::SignalK;
 use crate::outputs::tss1::Tss1;
 
@@ -38,6 +39,10 @@ struct Output {
 
 /// The running thread.
 pub struct StreamOutputs {
+    /// Attitudes go to the thread at the fastest profile's rate, no faster: at 1 kHz
+    /// attitude and 10 Hz NMEA the thread would otherwise wake a thousand times a second
+    /// for nothing.
+    gate: Every,
     queue: Arc<DropOldestQueue<Job>>,
     status: Arc<Mutex<Vec<OutputStatus>>>,
     thread: JoinHandle<()>,
@@ -86,6 +91,7 @@ impl StreamOutputs {
         for s in outs.iter_mut().flat_map(|o| o.sinks.iter_mut()) {
             s.service(now);
         }
+        let fastest = outs.iter().map(|o| o.encoder.rate_hz()).fold(0.0, f64::max);
         let status = Arc::new(Mutex::new(snapshot(&outs)));
         let queue = Arc::new(DropOldestQueue::new(CAPACITY));
         let (q, st) = (queue.clone(), status.clone());
@@ -93,21 +99,28 @@ impl StreamOutputs {
             .name("outputs".into())
             .spawn(move || run(outs, &q, &st))?;
         Ok(Some(Self {
+            gate: Every::new(fastest),
             queue,
             status,
             thread,
         }))
     }
 
-    /// Hands a message over when a byte-stream profile can use it (attitude, status);
-    /// never waits (the oldest waiting one is dropped when full).
-    pub fn feed(&self, msg: &Message) {
-        if matches!(msg, Message::Attitude(_) | Message::Status(_)) {
+    /// Hands a message over when a byte-stream profile can use it (a status; an attitude
+    /// due at the fastest profile's rate); never waits (the oldest waiting one is dropped
+    /// when full).
+    pub fn feed(&mut self, msg: &Message) {
+        let wanted = match msg {
+            Message::Attitude(a) => self.gate.due(a.imu_time_s),
+            Message::Status(_) => true,
+            _ => false,
+        };
+        if wanted {
             self.queue.push(Job::Encode(msg.clone()));
         }
     }
 
-    /// Every sink's counters, as of the thread's latest message.
+    /// Every sink's counters, at most 0.1 s old.
     pub fn status(&self) -> Vec<OutputStatus> {
         let mut s = match self.status.lock() {
             Ok(s) => s.clone(),
@@ -147,6 +160,9 @@ fn run(mut outs: Vec<Output>, queue: &DropOldestQueue<Job>, status: &Mutex<Vec<O
             for s in outs.iter_mut().flat_map(|o| o.sinks.iter_mut()) {
                 s.service(now);
             }
+            // The counters for `status.outputs` (1 Hz): ten times a second is fresh enough,
+            // and spares a copy of every sink's strings per message.
+            publish(&outs, status);
         }
         match job {
             Some(Job::Encode(msg)) => {
@@ -161,10 +177,96 @@ fn run(mut outs: Vec<Output>, queue: &DropOldestQueue<Job>, status: &Mutex<Vec<O
             Some(Job::Stop) => break,
             None => {}
         }
-        let snap = snapshot(&outs);
-        match status.lock() {
-            Ok(mut s) => *s = snap,
-            Err(poisoned) => *poisoned.into_inner() = snap,
+    }
+    publish(&outs, status);
+}
+
+fn publish(outs: &[Output], status: &Mutex<Vec<OutputStatus>>) {
+    let snap = snapshot(outs);
+    match status.lock() {
+        Ok(mut s) => *s = snap,
+        Err(poisoned) => *poisoned.into_inner() = snap,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contract::messages::{AttitudeMsg, FilterState};
+    use crate::outputs::config::OutputsConfig;
+
+    fn attitude(t: f64) -> Message {
+        Message::Attitude(AttitudeMsg {
+            imu_time_s: t,
+            time_unix_s: 1.8e9 + t,
+            roll_deg: 3.0 * (t * 0.7).sin(),
+            pitch_deg: 1.0,
+            yaw_deg: (10.0 * t) % 360.0,
+            rate_dps: [1.0, 2.0, 10.0],
+            std_deg: [0.05, 0.05, 0.5],
+            status: FilterState::Converged,
+            zid: None,
+        })
+    }
+
+    /// What each profile sends from 10 s of 1 kHz attitudes, fed every message or only those
+    /// a gate at its fastest rate lets through, as `feed` does: the same frames.
+    #[test]
+    fn the_gate_at_the_fastest_rate_loses_no_frame_of_any_profile() {
+        let mut cfg = OutputsConfig::default();
+        cfg.nmea0183.phtro_hz = 5.0;
+        // (At 1 Hz or less an output's grid has a millisecond of slack or more, so fed every
+        // 1 kHz message it may send a millisecond early; gated, it sends on the grid.)
+        cfg.nmea0183.hdg_hz = 2.0;
+        let make = || -> Vec<Box<dyn StreamEncoder>> {
+            vec![
+                Box::new(Nmea0183::new(&cfg.nmea0183, 3.0)),
+                Box::new(Tss1::new(&cfg.tss1)),
+                Box::new(SignalK::new(&cfg.signalk)),
+            ]
+        };
+        let (mut all, mut gated) = (make(), make());
+        let fastest = gated.iter().map(|e| e.rate_hz()).fold(0.0, f64::max);
+        assert_eq!(fastest, 100.0, "TSS1's default");
+        let mut gate = Every::new(fastest);
+        let (mut a, mut g) = (vec![Vec::new(); 3], vec![Vec::new(); 3]);
+        let mut passed = 0;
+        for k in 0..10_000 {
+            let msg = attitude(k as f64 * 0.001);
+            for (e, out) in all.iter_mut().zip(&mut a) {
+                e.encode(&msg, out);
+            }
+            let Message::Attitude(m) = &msg else {
+                unreachable!()
+            };
+            if gate.due(m.imu_time_s) {
+                passed += 1;
+                for (e, out) in gated.iter_mut().zip(&mut g) {
+                    e.encode(&msg, out);
+                }
+            }
         }
+        assert_eq!(passed, 1000, "a tenth of the messages reach the thread");
+        for (i, (a, g)) in a.iter().zip(&g).enumerate() {
+            assert!(!a.is_empty(), "profile {i} sent nothing");
+            let text = |v: &[Vec<u8>]| -> Vec<String> {
+                v.iter()
+                    .map(|f| String::from_utf8_lossy(f).into_owned())
+                    .collect()
+            };
+            let first = a.iter().zip(g).position(|(x, y)| x != y);
+            assert!(
+                a.len() == g.len() && first.is_none(),
+                "profile {i}: {} frames against {} gated, first difference at {first:?}: {:?}",
+                a.len(),
+                g.len(),
+                first.map(|k| (
+                    text(&a[k..(k + 3).min(a.len())]),
+                    text(&g[k..(k + 3).min(g.len())])
+                ))
+            );
+        }
+        // NMEA at 10 Hz × 3 sentences + 5 Hz + 2 Hz, TSS1 at 100 Hz, Signal K at 10 Hz.
+        assert_eq!([a[0].len(), a[1].len(), a[2].len()], [370, 1000, 100]);
     }
 }

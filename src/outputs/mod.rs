@@ -27,6 +27,9 @@ use crate::contract::Message;
 pub trait StreamEncoder: Send {
     /// The profile's name ("nmea0183").
     fn name(&self) -> &'static str;
+    /// The most attitude messages a second of IMU time it uses (its fastest rate, Hz): the
+    /// daemon hands it no more than that.
+    fn rate_hz(&self) -> f64;
     /// Appends to `out` the frames (sentences, lines, deltas) `msg` gives at this time, each
     /// complete in itself: a UDP sink sends each as one datagram, a stream sink writes them
     /// one after the other.

@@ -132,6 +132,13 @@ impl StreamEncoder for Nmea0183 {
         NAME
     }
 
+    fn rate_hz(&self) -> f64 {
+        [&self.hdt, &self.rot, &self.xdr, &self.phtro, &self.hdg]
+            .iter()
+            .map(|e| e.rate_hz())
+            .fold(0.0, f64::max)
+    }
+
     fn encode(&mut self, msg: &Message, out: &mut Vec<Vec<u8>>) {
         let Message::Attitude(m) = msg else { return };
         let t = m.imu_time_s;

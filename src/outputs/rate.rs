@@ -22,6 +22,15 @@ impl Every {
         }
     }
 
+    /// The rate, Hz (0: off).
+    pub fn rate_hz(&self) -> f64 {
+        if self.is_on() {
+            1.0 / self.period_s
+        } else {
+            0.0
+        }
+    }
+
     /// Whether the output is on at all.
     pub fn is_on(&self) -> bool {
         self.period_s.is_finite()

@@ -81,6 +81,10 @@ impl StreamEncoder for SignalK {
         NAME
     }
 
+    fn rate_hz(&self) -> f64 {
+        self.rate.rate_hz()
+    }
+
     /// One delta per frame, ending in a newline (the server's TCP input reads lines).
     fn encode(&mut self, msg: &Message, out: &mut Vec<Vec<u8>>) {
         let Message::Attitude(m) = msg else { return };

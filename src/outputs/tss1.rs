@@ -80,6 +80,10 @@ impl StreamEncoder for Tss1 {
         NAME
     }
 
+    fn rate_hz(&self) -> f64 {
+        self.rate.rate_hz()
+    }
+
     fn encode(&mut self, msg: &Message, out: &mut Vec<Vec<u8>>) {
         match msg {
             Message::Status(s) => self.gnss_aided = s.aiding.aiding == "gnss",
