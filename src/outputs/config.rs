@@ -178,38 +178,25 @@ impl Default for Ros2Config {
     }
 }
 
-impl Nmea0183Config {
-    pub fn sinks(&self) -> Sinks {
-        Sinks {
-            udp: self.udp.clone(),
-            tcp_listen: self.tcp_listen.clone(),
-            serial: self.serial.clone(),
-            baud: self.baud,
+/// `sinks()` of each byte-stream profile's section. The four sink keys are spelled out in
+/// each struct because serde's `flatten` does not work with `deny_unknown_fields`.
+macro_rules! sinks_of {
+    ($($section:ty),*) => {$(
+        impl $section {
+            /// Where the profile is written.
+            pub fn sinks(&self) -> Sinks {
+                Sinks {
+                    udp: self.udp.clone(),
+                    tcp_listen: self.tcp_listen.clone(),
+                    serial: self.serial.clone(),
+                    baud: self.baud,
+                }
+            }
         }
-    }
+    )*};
 }
 
-impl Tss1Config {
-    pub fn sinks(&self) -> Sinks {
-        Sinks {
-            udp: self.udp.clone(),
-            tcp_listen: self.tcp_listen.clone(),
-            serial: self.serial.clone(),
-            baud: self.baud,
-        }
-    }
-}
-
-impl SignalKConfig {
-    pub fn sinks(&self) -> Sinks {
-        Sinks {
-            udp: self.udp.clone(),
-            tcp_listen: self.tcp_listen.clone(),
-            serial: self.serial.clone(),
-            baud: self.baud,
-        }
-    }
-}
+sinks_of!(Nmea0183Config, Tss1Config, SignalKConfig);
 
 /// A value `validate` refuses: the dotted key under `outputs` and why.
 #[derive(Clone, Debug, PartialEq, Eq)]
