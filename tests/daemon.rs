@@ -68,10 +68,7 @@ fn five_times_real_time_trial_meets_the_contract_and_the_target() {
     );
     let stats = feeder.join().unwrap();
     assert!(stats.bytes[attituded::stream::Port::Imu] > 10_000_000);
-    sub.wait_for(Duration::from_secs(10), "attitude at 300 s", |m| {
-        m.iter()
-            .any(|m| m.is(Topic::Attitude) && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 299.9)
-    });
+    sub.wait_for_imu_time(Topic::Attitude, 299.9, Duration::from_secs(10));
     std::thread::sleep(Duration::from_millis(1500));
 
     // Every docs/interface.md §2 field, JSON encoding.
@@ -360,10 +357,7 @@ fn unplugged_imu_is_reopened_and_the_filter_state_kept() {
     )
     .join()
     .unwrap();
-    sub.wait_for(Duration::from_secs(5), "attitude at 20 s", |m| {
-        m.iter()
-            .any(|m| m.is(Topic::Attitude) && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 19.9)
-    });
+    sub.wait_for_imu_time(Topic::Attitude, 19.9, Duration::from_secs(5));
     let before = sub
         .of(Topic::GyroBias)
         .last()

@@ -344,6 +344,15 @@ impl Subscriber {
         panic!("timed out after {timeout:?} waiting for {what}");
     }
 
+    /// Waits until a `topic` message of IMU time `t_s` or later has come, or panics after
+    /// `timeout`.
+    pub fn wait_for_imu_time(&self, topic: Topic, t_s: f64, timeout: Duration) {
+        self.wait_for(timeout, &format!("{topic:?} at {t_s} s"), |m| {
+            m.iter()
+                .any(|m| m.is(topic) && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= t_s)
+        });
+    }
+
     /// Waits until a status message shows both serial ports open (feed only then: the
     /// daemon's open flushes what was written before, and a silent IMU is reopened after 1 s).
     pub fn wait_ports_open(&self) {

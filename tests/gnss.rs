@@ -183,10 +183,7 @@ fn the_daemon_reads_nmea_on_its_gnss_port_and_counts_the_garbage() {
     )
     .join()
     .unwrap();
-    sub.wait_for(Duration::from_secs(10), "a status at 95 s", |m| {
-        m.iter()
-            .any(|m| m.is(Topic::Status) && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 95.0)
-    });
+    sub.wait_for_imu_time(Topic::Status, 95.0, Duration::from_secs(10));
     let st = last_status(&sub);
     assert_eq!(st["aiding"]["source"], "serial", "{st}");
     assert_eq!(st["aiding"]["aiding"], "gnss", "{st}");
@@ -309,10 +306,7 @@ fn a_real_gpsd_fed_by_gpsfake_aids_the_daemon_and_may_die_and_return() {
         })
     });
     feeder.join().unwrap();
-    sub.wait_for(Duration::from_secs(10), "gyro bias at 300 s", |m| {
-        m.iter()
-            .any(|m| m.is(Topic::GyroBias) && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 299.0)
-    });
+    sub.wait_for_imu_time(Topic::GyroBias, 299.0, Duration::from_secs(10));
     let st = last_status(&sub);
     stop(fake);
     assert_eq!(st["aiding"]["source"], "gpsd", "{st}");

@@ -168,10 +168,7 @@ fn nmea_over_udp_reads_right_in_signal_ks_parser_pynmea2_and_the_nmea_crate_and_
     )
     .join()
     .unwrap();
-    sub.wait_for(Duration::from_secs(10), "a status at 39 s", |m| {
-        m.iter()
-            .any(|m| m.is(Topic::Status) && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 39.0)
-    });
+    sub.wait_for_imu_time(Topic::Status, 39.0, Duration::from_secs(10));
     std::thread::sleep(Duration::from_millis(300));
     stop.store(true, Ordering::Relaxed);
     let sentences = datagrams.join().unwrap();
@@ -559,10 +556,7 @@ fn signal_k_deltas_reach_a_real_signalk_server_and_read_back_as_the_estimate() {
     )
     .join()
     .unwrap();
-    sub.wait_for(Duration::from_secs(10), "a status at 29 s", |m| {
-        m.iter()
-            .any(|m| m.is(Topic::Status) && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 29.0)
-    });
+    sub.wait_for_imu_time(Topic::Status, 29.0, Duration::from_secs(10));
     // The sensors are quiet now: what the server holds is the daemon's last delta.
     std::thread::sleep(Duration::from_millis(500));
     let base = "/signalk/v1/api/vessels/self/navigation";

@@ -42,10 +42,7 @@ fn recorded_run_replays_to_identical_estimates_and_drives_a_pty_replay() {
     )
     .join()
     .unwrap();
-    sub.wait_for(Duration::from_secs(10), "attitude at 30 s", |m| {
-        m.iter()
-            .any(|m| m.is(Topic::Attitude) && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 29.9)
-    });
+    sub.wait_for_imu_time(Topic::Attitude, 29.9, Duration::from_secs(10));
     let (st, _) = daemon.terminate();
     assert!(st.success(), "{}", daemon.stderr());
     let live = sub.of(Topic::Attitude);
@@ -251,10 +248,7 @@ fn recording_survives_a_full_disk_and_resumes_when_space_returns() {
     println!("disk full; segments: {before:?}");
     std::fs::remove_file(&filler).unwrap();
     feeder.join().unwrap();
-    sub.wait_for(Duration::from_secs(10), "attitude at 44 s", |m| {
-        m.iter()
-            .any(|m| m.is(Topic::Attitude) && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 44.0)
-    });
+    sub.wait_for_imu_time(Topic::Attitude, 44.0, Duration::from_secs(10));
     // The segments opened after the space came back hold the rest of the trial.
     let after = imu_bytes_by_segment(&rec);
     let new: u64 = after
