@@ -29,7 +29,7 @@ pub const NAME: &str = "nmea0183";
 
 /// `$<body>*hh\r\n`: the checksum is the XOR of every byte between `$` and `*`.
 pub fn sentence(body: &str) -> Vec<u8> {
-    let sum = body.bytes().fold(0u8, |a, b| a ^ b);
+    let sum = crate::protocol::xor_checksum(body.as_bytes());
     format!("${body}*{sum:02X}\r\n").into_bytes()
 }
 

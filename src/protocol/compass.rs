@@ -6,6 +6,7 @@
 
 use std::fmt::Write as _;
 
+use super::xor_checksum;
 use nmea::SentenceType;
 
 /// Longest accepted sentence, without CR LF: `nmea::SENTENCE_MAX_LEN` (102, gpsd's
@@ -92,11 +93,6 @@ fn malformed(reason: impl Into<String>) -> CompassError {
     CompassError::Malformed {
         reason: reason.into(),
     }
-}
-
-/// XOR checksum of the bytes between `$` and `*` (NMEA 0183).
-fn xor_checksum(bytes: &[u8]) -> u8 {
-    bytes.iter().fold(0, |c, b| c ^ b)
 }
 
 /// Checks the envelope `$<address>,<data>*hh` that `nmea` does not fully check: one

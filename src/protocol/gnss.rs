@@ -11,6 +11,7 @@
 
 use std::fmt::Write as _;
 
+use super::xor_checksum;
 use nmea::SentenceType;
 use nmea::sentences::rmc::RmcStatusOfFix;
 use nmea::sentences::{FaaMode, FixType};
@@ -450,11 +451,6 @@ fn faa_mode(letter: &str) -> Option<FaaMode> {
 
 // ---------------------------------------------------------------------------------------------
 // NMEA
-
-/// XOR checksum of the bytes between `$` and `*` (NMEA 0183).
-fn xor_checksum(bytes: &[u8]) -> u8 {
-    bytes.iter().fold(0, |c, b| c ^ b)
-}
 
 /// Data field names of the sentences `nmea` decodes, by position (docs/wire-formats.md §3.3).
 const RMC_FIELDS: &[&str] = &[

@@ -8,6 +8,12 @@ pub mod compass;
 pub mod gnss;
 pub mod kvh;
 
+/// XOR checksum of the bytes between `$` and `*` (NMEA 0183): what the compass and GNSS
+/// readers check and the NMEA 0183 output writes.
+pub fn xor_checksum(bytes: &[u8]) -> u8 {
+    bytes.iter().fold(0, |c, b| c ^ b)
+}
+
 /// A wrapping sample counter, as an IMU numbers its frames: `value` in `0..modulus`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Counter {
