@@ -243,41 +243,36 @@ fn same_estimates_at_one_and_five_times_real_time() {
         duration_s: 40.0,
         ..SimConfig::default()
     };
-    let runs: Vec<Vec<Msg>> = std::thread::scope(|s| {
-        let handles: Vec<_> = [1.0, 5.0]
-            .into_iter()
-            .map(|speed| {
-                let sim = sim.clone();
-                s.spawn(move || {
-                    let (sensors, _daemon, sub) = rig();
-                    let (chunks, _) = simulate(sim);
-                    feed_in_background(
-                        chunks,
-                        sensors.imu.as_ref().unwrap(),
-                        &sensors.compass,
-                        &sensors.gnss,
-                        speed,
-                    )
-                    .join()
-                    .unwrap();
-                    sub.wait_for(Duration::from_secs(10), "attitude at 40 s", |m| {
-                        m.iter().any(|m| {
-                            m.is(Topic::Attitude)
-                                && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 39.9
-                        })
-                    });
-                    std::thread::sleep(Duration::from_millis(500));
-                    sub.all()
+    // One after the other: the 5× run's reads are coarse enough on a loaded host without a
+    // second daemon and feeder beside it.
+    let runs: Vec<Vec<Msg>> = [1.0, 5.0]
+        .into_iter()
+        .map(|speed| {
+            let (sensors, _daemon, sub) = rig();
+            let (chunks, _) = simulate(sim.clone());
+            feed_in_background(
+                chunks,
+                sensors.imu.as_ref().unwrap(),
+                &sensors.compass,
+                &sensors.gnss,
+                speed,
+            )
+            .join()
+            .unwrap();
+            sub.wait_for(Duration::from_secs(10), "attitude at 40 s", |m| {
+                m.iter().any(|m| {
+                    m.is(Topic::Attitude) && m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 39.9
                 })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
+            });
+            std::thread::sleep(Duration::from_millis(500));
+            sub.all()
+        })
+        .collect();
     let bias_at = |msgs: &[Msg], t: f64| {
         msgs.iter()
             .filter(|m| m.is(Topic::GyroBias))
             .find(|m| (m.json["imu_time_s"].as_f64().unwrap() - t).abs() < 0.6)
-            .map(|m| arr3(&m.json["bias_dps"]))
+            .map(|m| (arr3(&m.json["bias_dps"]), arr3(&m.json["std_dps"])))
             .unwrap_or_else(|| {
                 let times: Vec<f64> = msgs
                     .iter()
@@ -287,33 +282,38 @@ fn same_estimates_at_one_and_five_times_real_time() {
                 panic!("no gyro_bias at {t}: {times:?}")
             })
     };
-    // Within host read jitter: a compass line is tied to the IMU frame at which it arrived,
-    // and at 5× on a loaded 2-core machine that frame can move by tens of ms of IMU time
-    // between runs (in turns at 12 deg/s, a heading error of a few tenths of a degree).
-    // Typically the biases agree to 3e-5 deg/s; under load up to 0.004 deg/s was seen in
-    // yaw. The bound, 0.01 deg/s, is a fifth of the source report's 0.05 deg/s target (docs/source-report.md §3.5).
+    // Within what host read timing allows: a compass line is tied to the IMU frame it
+    // arrived after, somewhere in a read that at 5× holds five times the IMU time it holds at
+    // 1×, so the start-up heading and every later one land on other frames, and the filter
+    // answers with differences in every state that fade as it converges. Offline, reads of
+    // up to 200 ms of host time at 5× move the bias by at most 0.33 σ and the roll by at most
+    // 0.05 σ (`read_timing`); a lost or misplaced frame moves them by far more.
     for t in [20.0, 30.0, 40.0] {
-        let (a, b) = (bias_at(&runs[0], t), bias_at(&runs[1], t));
+        let ((a, sa), (b, _)) = (bias_at(&runs[0], t), bias_at(&runs[1], t));
         println!(
-            "1x vs 5x at {t} s: bias differences {:?} deg/s",
+            "1x vs 5x at {t} s: bias differences {:?} deg/s, σ {sa:?}",
             [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
         );
         for i in 0..3 {
             assert!(
-                (a[i] - b[i]).abs() < 0.01,
-                "t {t} axis {i}: 1x {} 5x {}",
+                (a[i] - b[i]).abs() < 0.5 * sa[i],
+                "t {t} axis {i}: 1x {} 5x {} (1x σ {})",
                 a[i],
-                b[i]
+                b[i],
+                sa[i]
             );
         }
     }
-    let att = |msgs: &[Msg]| -> std::collections::BTreeMap<i64, f64> {
+    let att = |msgs: &[Msg]| -> std::collections::BTreeMap<i64, (f64, f64)> {
         msgs.iter()
             .filter(|m| m.is(Topic::Attitude))
             .map(|m| {
                 (
                     (m.json["imu_time_s"].as_f64().unwrap() * 1000.0).round() as i64,
-                    m.json["roll_deg"].as_f64().unwrap(),
+                    (
+                        m.json["roll_deg"].as_f64().unwrap(),
+                        m.json["std_deg"][0].as_f64().unwrap(),
+                    ),
                 )
             })
             .collect()
@@ -321,17 +321,17 @@ fn same_estimates_at_one_and_five_times_real_time() {
     let (a1, a5) = (att(&runs[0]), att(&runs[1]));
     let common: Vec<_> = a1.keys().filter(|k| a5.contains_key(k)).collect();
     assert!(common.len() > 3000, "{} common samples", common.len());
-    let worst = common
-        .iter()
-        .map(|k| (a1[k] - a5[k]).abs())
-        .fold(0.0f64, f64::max);
+    let (worst, worst_sigmas) = common.iter().fold((0.0f64, 0.0f64), |(d, r), k| {
+        let diff = (a1[k].0 - a5[k].0).abs();
+        (d.max(diff), r.max(diff / a1[k].1))
+    });
     println!(
-        "1x vs 5x: worst roll difference {worst:.6} deg over {} samples",
+        "1x vs 5x: worst roll difference {worst:.6} deg, at most {worst_sigmas:.3} σ, over {} samples",
         common.len()
     );
     assert!(
-        worst < 0.05,
-        "roll differs by {worst} deg between 1x and 5x"
+        worst_sigmas < 0.1,
+        "roll differs by {worst_sigmas} σ ({worst} deg at worst) between 1x and 5x"
     );
 }
 

@@ -11,6 +11,8 @@
 //!   (`tests/clients/keelson_sub.py`) against the JSON attitude;
 //! - `notify`: systemd's READY=1 / WATCHDOG=1 protocol against a socket the test owns;
 //! - `peers`: a querier on a stalled link does not stall the filter or other subscribers;
+//! - `read_timing`: how far host read timing (a compass line tied to a frame somewhere in a
+//!   read) moves the estimates, offline at 1× and 5×: the bounds the 1×-vs-5× daemon test uses;
 //! - `record`: a recorded run replayed offline (identical) and through ptys; a recording on a
 //!   full tmpfs that resumes when space returns;
 //! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe;
@@ -45,6 +47,7 @@ mod notify;
 mod outputs;
 mod ownership;
 mod peers;
+mod read_timing;
 mod real_clients;
 mod record;
 mod references;
