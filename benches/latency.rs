@@ -24,6 +24,9 @@
 //! off. LATENCY_DUMP=DIR writes the raw stamps as CSV. LATENCY_OUTPUTS=all turns on every
 //! output profile at its default rate (NMEA 0183 with all five sentences, TSS1 and Signal K
 //! to a UDP socket this bench drains, Keelson and ROS 2 on the session), for what they cost.
+//! LATENCY_ATTITUDE_HZ sets the attitude rate (default 1000: every frame; 100 is the shipped
+//! default, and then only the published frames are measured). LATENCY_QUERIERS=N adds N
+//! concurrent queriers on the bench's session, each a `get` of `{prefix}/**` every 100 ms.
 //!
 //! Targets (the project's budget, README "Latency, CPU and memory of the daemon"): p99 ≤ 1 ms, CPU ≤ 10 %, RSS ≤ 50 MB; aim p99 ≤ 300 µs, CPU ≤ 5 %, RSS ≤ 30 MB.
 
@@ -47,7 +50,7 @@ use attituded::stream::pty::Pty;
 mod common;
 use common::{
     clk_tck, cpu_ticks, daemon_binary, daemon_log, fail_if_exited, free_port, holds_open,
-    seconds_from_env, spawn_daemon, status_kb, write_config,
+    positive_from_env, spawn_daemon, status_kb, write_config,
 };
 
 /// Frames before the measured window (start-up window of ~2 s plus settling).
@@ -157,7 +160,7 @@ fn pct(sorted: &[u64], p: f64) -> u64 {
 
 fn main() -> Result<()> {
     // `cargo bench` passes `--bench` (and maybe a filter); nothing to parse.
-    let window_s = seconds_from_env("LATENCY_SECONDS", 60.0)?;
+    let window_s = positive_from_env("LATENCY_SECONDS", 60.0)?;
     let daemon = daemon_binary()?;
     let plan = Plan::new(window_s)?;
     let mut rig = Rig::spawn(&daemon, window_s)?;
@@ -220,6 +223,31 @@ struct Rig {
     _dir: tempfile::TempDir,
 }
 
+/// The attitude rate asked of the daemon (LATENCY_ATTITUDE_HZ, default every frame), Hz.
+fn attitude_hz() -> Result<f64> {
+    let hz = positive_from_env("LATENCY_ATTITUDE_HZ", IMU_RATE_HZ)?;
+    let stride = IMU_RATE_HZ / hz;
+    if (stride - stride.round()).abs() > 1e-9 {
+        bail!("LATENCY_ATTITUDE_HZ={hz} does not divide the {IMU_RATE_HZ} Hz IMU rate");
+    }
+    Ok(hz)
+}
+
+/// Frames per published attitude.
+fn stride() -> Result<usize> {
+    Ok((IMU_RATE_HZ / attitude_hz()?).round() as usize)
+}
+
+/// Concurrent queriers (LATENCY_QUERIERS, default none).
+fn queriers() -> Result<usize> {
+    match std::env::var("LATENCY_QUERIERS") {
+        Ok(v) => v
+            .parse()
+            .with_context(|| format!("LATENCY_QUERIERS={v:?} is not a count")),
+        Err(_) => Ok(0),
+    }
+}
+
 /// Whether LATENCY_OUTPUTS=all asks for every output profile.
 fn all_outputs() -> bool {
     std::env::var("LATENCY_OUTPUTS").is_ok_and(|v| v == "all")
@@ -274,7 +302,7 @@ impl Rig {
             imu.path(),
             compass.path(),
             zport,
-            Some(IMU_RATE_HZ),
+            Some(attitude_hz()?),
         )?;
         let log_path = dir.path().join("daemon.log");
         let drained = if all_outputs() {
@@ -441,6 +469,67 @@ impl Subscription {
             arrivals: std::mem::take(&mut *self.arrivals.lock().unwrap()),
             bad_payloads: *self.bad_payloads.lock().unwrap(),
             last_status,
+        }
+    }
+}
+
+/// LATENCY_QUERIERS: concurrent queriers on the bench's session, each a `get` of
+/// `{prefix}/**` every 100 ms, counting what comes back.
+struct Queries {
+    n: usize,
+    stop: Arc<AtomicBool>,
+    gets: Arc<std::sync::atomic::AtomicU64>,
+    replies: Arc<std::sync::atomic::AtomicU64>,
+}
+
+/// What the queriers got over the run.
+#[derive(Clone, Copy, Debug, Default)]
+struct Queried {
+    queriers: usize,
+    gets: u64,
+    replies: u64,
+}
+
+impl Queries {
+    fn start(rt: &tokio::runtime::Runtime, session: &zenoh::Session, n: usize) -> Self {
+        use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+        let q = Self {
+            n,
+            stop: Arc::new(AtomicBool::new(false)),
+            gets: Arc::new(AtomicU64::new(0)),
+            replies: Arc::new(AtomicU64::new(0)),
+        };
+        let selector = format!("{}/**", default_prefix());
+        for i in 0..n {
+            let (session, selector) = (session.clone(), selector.clone());
+            let (stop, gets, replies) = (q.stop.clone(), q.gets.clone(), q.replies.clone());
+            rt.spawn(async move {
+                // Spread the queriers over the period.
+                tokio::time::sleep(Duration::from_millis((i as u64 * 100) / n as u64)).await;
+                while !stop.load(Relaxed) {
+                    let t = tokio::time::Instant::now();
+                    if let Ok(rx) = session.get(&selector).await {
+                        gets.fetch_add(1, Relaxed);
+                        while let Ok(r) = rx.recv_async().await {
+                            if r.result().is_ok() {
+                                replies.fetch_add(1, Relaxed);
+                            }
+                        }
+                    }
+                    tokio::time::sleep_until(t + Duration::from_millis(100)).await;
+                }
+            });
+        }
+        q
+    }
+
+    fn stop(self) -> Queried {
+        use std::sync::atomic::Ordering::Relaxed;
+        self.stop.store(true, Relaxed);
+        Queried {
+            queriers: self.n,
+            gets: self.gets.load(Relaxed),
+            replies: self.replies.load(Relaxed),
         }
     }
 }
@@ -703,6 +792,7 @@ fn match_samples(
     anchor: Anchor,
     first_measured: usize,
     end_measured: usize,
+    stride: usize,
 ) -> Result<Matched> {
     // Offset j (frames the daemon never decoded): the most common value of
     // (last frame stamped before arrival − n). Not the minimum: a feeder preempted between
@@ -779,7 +869,9 @@ fn match_samples(
         off_grid,
         out_of_order,
         duplicates: seen.values().map(|&n| u64::from(n - 1)).sum(),
-        expected: end_measured - first_measured,
+        expected: (first_measured..end_measured)
+            .filter(|k| k % stride == 0)
+            .count(),
         lat_ns,
         statuses,
         to_read_us,
@@ -844,6 +936,7 @@ fn run(rig: &mut Rig, plan: Plan) -> Result<()> {
     rig.wait_for_listener(deadline)?;
     let capacity = (end_measured + 10_000).max(100_000);
     let sub = rt.block_on(Subscription::open(rig.zport, capacity, deadline))?;
+    let queries = Queries::start(&rt, &sub.session, queriers()?);
     // 2. Both ports open in the daemon (so no frame is flushed by its serial open).
     rig.wait_for_ports(deadline)?;
     let up_s = rig.spawned_at.elapsed().as_secs_f64();
@@ -860,6 +953,7 @@ fn run(rig: &mut Rig, plan: Plan) -> Result<()> {
     let process = read_process(pid)?;
 
     // 4. Stop the daemon.
+    let queried = queries.stop();
     let exit = stop_daemon(rig)?;
     let received = sub.close(&rt);
 
@@ -879,6 +973,7 @@ fn run(rig: &mut Rig, plan: Plan) -> Result<()> {
         anchor,
         first_measured,
         end_measured,
+        stride()?,
     )?;
     let cpu = cpu_over_window(fed.cpu)?;
     let measured_s = (fed.written[end_measured - 1] - fed.written[first_measured]).as_secs_f64();
@@ -894,6 +989,8 @@ fn run(rig: &mut Rig, plan: Plan) -> Result<()> {
         process: &process,
         exit: &exit,
         log_path: &rig.log_path,
+        queried,
+        stride: stride()?,
         drained: rig
             .drained
             .as_ref()
@@ -915,6 +1012,8 @@ struct Report<'a> {
     process: &'a Process,
     exit: &'a Exit,
     log_path: &'a Path,
+    queried: Queried,
+    stride: usize,
     /// Datagrams of the byte-stream outputs drained (LATENCY_OUTPUTS=all).
     drained: Option<u64>,
 }
@@ -1037,7 +1136,18 @@ fn report(r: &Report<'_>) {
             );
         }
     }
-    println!("  daemon CPU          {cpu_pct:.2} % of one core over {cpu_wall:.2} s");
+    println!(
+        "  daemon CPU          {cpu_pct:.2} % of one core over {cpu_wall:.2} s ({:.1} µs a frame)",
+        cpu_pct / 100.0 / IMU_RATE_HZ * 1e6
+    );
+    println!(
+        "  publishing          attitude at {:.0} Hz (every {} frame(s)); {} querier(s): {} gets, {} replies",
+        IMU_RATE_HZ / r.stride as f64,
+        r.stride,
+        r.queried.queriers,
+        r.queried.gets,
+        r.queried.replies
+    );
     println!(
         "  machine CPU         ({ncpu} cores, % of one core) daemon {cpu_pct:.1}, this bench \
          {bench_pct:.1}, all other processes {others_pct:.1} (top: {busiest}){}",
@@ -1115,6 +1225,9 @@ fn report(r: &Report<'_>) {
         "exit_ms": (exit_ms * 10.0).round() / 10.0,
         "exit_clean": r.exit.clean,
         "all_outputs": r.drained.is_some(),
+        "attitude_hz": IMU_RATE_HZ / r.stride as f64,
+        "queriers": r.queried.queriers,
+        "gets": r.queried.gets,
     });
     println!("{json}");
     let _ = std::io::stdout().flush();

@@ -40,7 +40,7 @@ use stalling_proxy::stalling_proxy;
 
 use common::{
     clk_tck, cpu_ticks, daemon_binary, daemon_log, fail_if_exited, free_port, holds_open,
-    seconds_from_env, spawn_daemon, status_kb, write_config,
+    positive_from_env, spawn_daemon, status_kb, write_config,
 };
 
 /// Gaps are measured from this long after the feed starts (filter start-up).
@@ -108,7 +108,7 @@ fn field(st: &Option<Value>, path: &str) -> u64 {
 }
 
 fn main() -> Result<()> {
-    let soak_s = seconds_from_env("SOAK_SECONDS", 3600.0)?;
+    let soak_s = positive_from_env("SOAK_SECONDS", 3600.0)?;
     let daemon = daemon_binary()?;
     let imu = Arc::new(Pty::open().context("opening IMU pty")?);
     let compass = Arc::new(Pty::open().context("opening compass pty")?);

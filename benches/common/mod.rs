@@ -125,8 +125,8 @@ pub fn fail_if_exited(child: &mut Child, log: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Seconds from the environment variable `var` (`default` when unset); must be > 0.
-pub fn seconds_from_env(var: &str, default: f64) -> Result<f64> {
+/// A number from the environment variable `var` (`default` when unset); must be > 0.
+pub fn positive_from_env(var: &str, default: f64) -> Result<f64> {
     let s: f64 = match std::env::var(var) {
         Ok(v) => v
             .parse()
@@ -141,10 +141,16 @@ pub fn seconds_from_env(var: &str, default: f64) -> Result<f64> {
 
 /// The built daemon under test, `target/release/attituded`.
 pub fn daemon_binary() -> Result<PathBuf> {
-    let daemon = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/target/release/attituded"
-    ));
+    // ATTITUDED_BIN: another build, for an A/B pair in one session.
+    let daemon = std::env::var_os("ATTITUDED_BIN").map_or_else(
+        || {
+            PathBuf::from(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/target/release/attituded"
+            ))
+        },
+        PathBuf::from,
+    );
     if !daemon.is_file() {
         bail!(
             "daemon binary {} is missing: run `cargo build --release` first",
