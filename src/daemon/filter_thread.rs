@@ -51,6 +51,58 @@ impl Every {
     }
 }
 
+/// When the filter thread must be awake: when the IMU read bringing the next frame due for
+/// publication arrives. That frame's host arrival is its IMU time plus the lowest offset (read
+/// stamp − IMU time of the read's last frame) seen over the last one to two seconds: reads
+/// come late, never early, so the lowest offset is the stream's own. Until that read, the
+/// thread sleeps and the reads queue up; it then takes them all at once (and at least every
+/// `POLL`). An offset that grew (frames lost, a host stall) makes it wake early for a while,
+/// which costs wake-ups, never a late publication.
+#[derive(Clone, Copy, Debug)]
+struct WakePlan {
+    period_s: f64,
+    window_start_s: f64,
+    window_min: f64,
+    previous_min: f64,
+}
+
+impl WakePlan {
+    /// Length of each of the two windows the lowest offset is taken over, host s.
+    const WINDOW_S: f64 = 1.0;
+
+    fn new(imu_rate_hz: f64) -> Self {
+        Self {
+            period_s: 1.0 / imu_rate_hz,
+            window_start_s: f64::NEG_INFINITY,
+            window_min: f64::INFINITY,
+            previous_min: f64::INFINITY,
+        }
+    }
+
+    /// A read stamped `stamp_s` (host) whose last frame is at `imu_time_s`.
+    fn on_read(&mut self, stamp_s: f64, imu_time_s: f64) {
+        if stamp_s - self.window_start_s >= Self::WINDOW_S {
+            self.previous_min = self.window_min;
+            self.window_min = f64::INFINITY;
+            self.window_start_s = stamp_s;
+        }
+        self.window_min = self.window_min.min(stamp_s - imu_time_s);
+    }
+
+    /// The host stamp from which an IMU read wakes the thread when the next frame due is at
+    /// IMU time `due_s`: half a frame before that frame's arrival. Any read, while no offset
+    /// or no due time is known yet.
+    fn from(&self, due_s: f64) -> f64 {
+        let floor = self.window_min.min(self.previous_min);
+        let from = due_s + floor - 0.5 * self.period_s;
+        if from.is_finite() {
+            from
+        } else {
+            f64::NEG_INFINITY
+        }
+    }
+}
+
 /// Everything the thread needs.
 pub struct FilterThread {
     pub cfg: Config,
@@ -138,50 +190,61 @@ impl FilterThread {
             undecodable: UndecodableWatch::new(self.cfg.imu.format.frame_len()),
             undecodable_warnings: RateLimit::default(),
         };
-        loop {
-            match self.queue.pop_timeout(POLL) {
-                Some(Input::Shutdown) => break,
-                Some(Input::Bytes { chunk, utc_s }) => {
-                    if let Some(r) = self.recorder.as_mut() {
-                        r.chunk(chunk.t_s, chunk.port, &chunk.bytes);
-                    }
-                    let mut due_status = false;
-                    self.feed(&mut pipeline, &chunk, &mut c, |est, pubs, counters| {
-                        let t = est.imu_time_s();
-                        let Some(e) = est.estimate() else {
-                            due_status |= status.due(t, slack);
-                            return;
-                        };
-                        if let Some(k) = keeper.as_mut() {
-                            k.on_frame(est, &e, utc_s);
-                        }
-                        if att.due(t, slack) {
-                            pubs.push(Message::Attitude(AttitudeMsg::new(&e, utc_s)));
-                        }
-                        if bias.due(t, slack) {
-                            pubs.push(Message::GyroBias(GyroBiasMsg::new(&e, utc_s)));
-                        }
-                        if telem.due(t, slack) {
-                            // This frame just arrived, so the IMU is up; the compass is up when a
-                            // heading came within its silence timeout.
-                            let compass_ok = counters.last_sample_mono[Port::Compass]
-                                .is_some_and(|h| chunk.t_s - h <= compass_silence_s);
-                            pubs.push(Message::Telemetry(TelemetryMsg::new(
-                                &e, utc_s, true, compass_ok,
-                            )));
-                        }
+        let mut batch = std::collections::VecDeque::new();
+        let mut wake = WakePlan::new(self.cfg.estimator.imu_rate_hz);
+        'run: loop {
+            // Asleep until the IMU read that should bring the next frame anything is due at.
+            let due = att.next.min(bias.next).min(telem.next).min(status.next);
+            let wake_from = wake.from(due);
+            self.queue
+                .take_due(wake_from, Instant::now() + POLL, &mut batch);
+            while let Some(input) = batch.pop_front() {
+                let (chunk, utc_s) = match input {
+                    Input::Shutdown => break 'run,
+                    Input::Bytes { chunk, utc_s } => (chunk, utc_s),
+                };
+                if let Some(r) = self.recorder.as_mut() {
+                    r.chunk(chunk.t_s, chunk.port, &chunk.bytes);
+                }
+                let mut due_status = false;
+                let frames_before = pipeline.frames(Port::Imu);
+                self.feed(&mut pipeline, &chunk, &mut c, |est, pubs, counters| {
+                    let t = est.imu_time_s();
+                    let Some(e) = est.estimate() else {
                         due_status |= status.due(t, slack);
-                    });
-                    if chunk.port == Port::Gnss {
-                        if let Some(fix) = pipeline.gnss_fix_utc_s.take() {
-                            c.gnss_fix_delay_s = Some(utc_s - fix);
-                        }
+                        return;
+                    };
+                    if let Some(k) = keeper.as_mut() {
+                        k.on_frame(est, &e, utc_s);
                     }
-                    if due_status {
-                        self.publish_status(&pipeline, &mut c, status_period_s, keeper.as_mut());
+                    if att.due(t, slack) {
+                        pubs.push(Message::Attitude(AttitudeMsg::new(&e, utc_s)));
+                    }
+                    if bias.due(t, slack) {
+                        pubs.push(Message::GyroBias(GyroBiasMsg::new(&e, utc_s)));
+                    }
+                    if telem.due(t, slack) {
+                        // This frame just arrived, so the IMU is up; the compass is up when a
+                        // heading came within its silence timeout.
+                        let compass_ok = counters.last_sample_mono[Port::Compass]
+                            .is_some_and(|h| chunk.t_s - h <= compass_silence_s);
+                        pubs.push(Message::Telemetry(TelemetryMsg::new(
+                            &e, utc_s, true, compass_ok,
+                        )));
+                    }
+                    due_status |= status.due(t, slack);
+                });
+                if pipeline.frames(Port::Imu) > frames_before {
+                    wake.on_read(chunk.t_s, pipeline.estimator.imu_time_s());
+                }
+                if chunk.port == Port::Gnss {
+                    if let Some(fix) = pipeline.gnss_fix_utc_s.take() {
+                        c.gnss_fix_delay_s = Some(utc_s - fix);
                     }
                 }
-                None => {}
+                if due_status {
+                    self.publish_status(&pipeline, &mut c, status_period_s, keeper.as_mut());
+                }
             }
             // Host-clock status while the IMU is silent.
             let now = self.epoch.elapsed().as_secs_f64();
@@ -440,7 +503,27 @@ fn log_reinit(est: &crate::estimator::Estimator, c: &mut Counters) {
 
 #[cfg(test)]
 mod tests {
-    use super::Every;
+    use super::{Every, WakePlan};
+
+    #[test]
+    fn the_filter_waits_for_the_read_half_a_frame_before_the_due_frame_from_the_lowest_offset() {
+        let mut w = WakePlan::new(1000.0);
+        // No read yet, or nothing due yet: any read wakes it.
+        assert_eq!(w.from(1.0), f64::NEG_INFINITY);
+        w.on_read(10.0005, 0.0);
+        assert_eq!(w.from(f64::NEG_INFINITY), f64::NEG_INFINITY);
+        // Reads come late, never early: the lowest offset is the stream's own.
+        w.on_read(10.0013, 0.001);
+        w.on_read(10.0021, 0.002);
+        assert!((w.from(0.010) - (10.0001 + 0.010 - 0.0005)).abs() < 1e-12);
+        // A stall adds seconds to every offset: the old, lower one still holds for one to two
+        // windows (early wake-ups, never a late one), then the new one is taken.
+        w.on_read(15.0, 0.003);
+        assert!((w.from(0.010) - 10.0096).abs() < 1e-9);
+        w.on_read(16.2, 1.203);
+        w.on_read(17.4, 2.403);
+        assert!((w.from(2.41) - (14.997 + 2.41 - 0.0005)).abs() < 1e-9);
+    }
 
     #[test]
     fn every_counts_in_the_given_clock() {

@@ -24,6 +24,7 @@ pub mod config;
 pub mod filter_thread;
 pub mod gpsd;
 pub mod health;
+pub mod imu_reader;
 pub mod input_watch;
 pub mod notify;
 pub mod outbox;
@@ -125,6 +126,11 @@ fn port_task(
             health.clone(),
             stop.clone(),
         )),
+        // The IMU on a thread of its own that paces its reads (see `imu_reader`).
+        (Port::Imu, _) => {
+            let (sc, queue, health, stop) = (cfg.imu.serial(), queue, health, stop);
+            tokio::task::spawn_blocking(move || imu_reader::run(sc, epoch, queue, health, stop))
+        }
         _ => tokio::spawn(serial(serial_config(cfg, port))),
     })
 }

@@ -19,7 +19,7 @@ use tokio_serial::{DataBits, SerialPortBuilderExt, StopBits};
 
 use super::config::{Parity, SerialConfig};
 use super::health::PortHealth;
-use super::queue::DropOldestQueue;
+use super::queue::{DropOldestQueue, Urgency};
 use super::ratelimit::RateLimit;
 use crate::stream::{Chunk, Port};
 
@@ -53,7 +53,7 @@ pub enum PortError {
 }
 
 /// Largest single read.
-const READ_BUF: usize = 4096;
+pub(super) const READ_BUF: usize = 4096;
 /// After a silence timeout, how long one more read may take before the port counts as silent.
 const RECHECK: Duration = Duration::from_millis(100);
 
@@ -64,7 +64,8 @@ pub fn unix_now_s() -> f64 {
         .unwrap_or(0.0)
 }
 
-fn open(cfg: &SerialConfig) -> Result<tokio_serial::SerialStream, PortError> {
+/// The port as `cfg` describes it, to open either way.
+pub(super) fn builder(cfg: &SerialConfig) -> tokio_serial::SerialPortBuilder {
     let parity = match cfg.parity {
         Parity::None => tokio_serial::Parity::None,
         Parity::Odd => tokio_serial::Parity::Odd,
@@ -86,6 +87,10 @@ fn open(cfg: &SerialConfig) -> Result<tokio_serial::SerialStream, PortError> {
         .data_bits(data_bits)
         .stop_bits(stop_bits)
         .flow_control(tokio_serial::FlowControl::None)
+}
+
+fn open(cfg: &SerialConfig) -> Result<tokio_serial::SerialStream, PortError> {
+    builder(cfg)
         .open_native_async()
         .map_err(|e| PortError::Open(e.into()))
 }
@@ -99,24 +104,37 @@ pub async fn port_task(
     health: Arc<PortHealth>,
     shutdown: watch::Receiver<bool>,
 ) {
-    let what = format!("at {} baud", cfg.baud);
     let opener = || {
         let opened = open(&cfg).map(|s| Box::new(s) as Box<dyn Source>);
         std::future::ready(opened)
     };
-    let line = Line {
-        port,
-        path: cfg.port.display().to_string(),
-        silence: Duration::from_secs_f64(cfg.silence_timeout_s),
-        reopen: Duration::from_secs_f64(cfg.reopen_interval_s),
-        opened: what,
-    };
-    read_task(line, opener, epoch, queue, health, shutdown).await;
+    read_task(
+        Line::serial(port, &cfg),
+        opener,
+        epoch,
+        queue,
+        health,
+        shutdown,
+    )
+    .await;
 }
 
 /// A byte source a reading task reads (a serial port, a socket).
 pub trait Source: tokio::io::AsyncRead + Unpin + Send {}
 impl<T: tokio::io::AsyncRead + Unpin + Send> Source for T {}
+
+impl Line {
+    /// Serial port `cfg` carrying stream `port`.
+    pub fn serial(port: Port, cfg: &SerialConfig) -> Self {
+        Self {
+            port,
+            path: cfg.port.display().to_string(),
+            silence: Duration::from_secs_f64(cfg.silence_timeout_s),
+            reopen: Duration::from_secs_f64(cfg.reopen_interval_s),
+            opened: format!("at {} baud", cfg.baud),
+        }
+    }
+}
 
 /// What a reading task needs to know of its line besides how to open it.
 pub struct Line {
@@ -131,8 +149,92 @@ pub struct Line {
     pub opened: String,
 }
 
+/// What every reading loop does at each step of its line's life, whichever way it reads: the
+/// log lines, the port's health and the queue (the async tasks here, the IMU's thread in
+/// `imu_reader`).
+pub(super) struct LineLife {
+    pub line: Line,
+    pub epoch: Instant,
+    pub queue: Arc<DropOldestQueue<Input>>,
+    pub health: Arc<PortHealth>,
+    open_warn: RateLimit,
+}
+
+impl LineLife {
+    pub fn new(
+        line: Line,
+        epoch: Instant,
+        queue: Arc<DropOldestQueue<Input>>,
+        health: Arc<PortHealth>,
+    ) -> Self {
+        Self {
+            line,
+            epoch,
+            queue,
+            health,
+            open_warn: RateLimit::new(Duration::from_secs(60)),
+        }
+    }
+
+    /// The line did not open (warned at most once a minute).
+    pub fn open_failed(&mut self, e: &PortError) {
+        let msg = e.to_string();
+        if let Some(held) = self.open_warn.allow(Instant::now()) {
+            tracing::warn!(
+                "{} {}: {msg} (retrying every {:.1} s; {held} similar held back)",
+                self.line.port.as_str(),
+                self.line.path,
+                self.line.reopen.as_secs_f64()
+            );
+        }
+        self.health.set_error(&msg);
+    }
+
+    pub fn opened(&self) {
+        tracing::info!(
+            "{} {}: open {}",
+            self.line.port.as_str(),
+            self.line.path,
+            self.line.opened
+        );
+        self.health.set_open();
+    }
+
+    /// Stamps a read of `bytes` now and queues it. IMU bytes wake the filter thread once it
+    /// waits for them (its next frame to publish); the other streams' lines can wait for that
+    /// wake-up.
+    pub fn bytes(&self, bytes: &[u8]) {
+        let t_s = self.epoch.elapsed().as_secs_f64();
+        self.health
+            .bytes
+            .fetch_add(bytes.len() as u64, Ordering::Relaxed);
+        let port = self.line.port;
+        let urgency = match port {
+            Port::Imu => Urgency::At(t_s),
+            Port::Compass | Port::Gnss => Urgency::Whenever,
+        };
+        let chunk = Chunk {
+            t_s,
+            port,
+            bytes: bytes.to_vec(),
+        };
+        let utc_s = unix_now_s();
+        self.queue.push_at(Input::Bytes { chunk, utc_s }, urgency);
+    }
+
+    pub fn lost(&self, why: &PortError) {
+        tracing::warn!(
+            "{} {}: lost ({why}); reopening in {:.1} s",
+            self.line.port.as_str(),
+            self.line.path,
+            self.line.reopen.as_secs_f64()
+        );
+        self.health.set_lost(&why.to_string());
+    }
+}
+
 /// Opens with `open`, reads, stamps and queues each read as stream `line.port`, and reopens on
-/// loss, until `shutdown` turns true. Shared by the serial ports and the gpsd socket.
+/// loss, until `shutdown` turns true. Shared by the compass and GNSS ports and the gpsd socket.
 pub async fn read_task<F, Fut>(
     line: Line,
     mut open: F,
@@ -144,9 +246,8 @@ pub async fn read_task<F, Fut>(
     F: FnMut() -> Fut,
     Fut: std::future::Future<Output = Result<Box<dyn Source>, PortError>>,
 {
-    let (port, name, path) = (line.port, line.port.as_str(), &line.path);
     let (silence, reopen) = (line.silence, line.reopen);
-    let mut open_warn = RateLimit::new(Duration::from_secs(60));
+    let mut life = LineLife::new(line, epoch, queue, health);
     let mut buf = vec![0u8; READ_BUF];
     while !*shutdown.borrow() {
         let opened = tokio::select! {
@@ -156,22 +257,14 @@ pub async fn read_task<F, Fut>(
         let mut stream = match opened {
             Ok(s) => s,
             Err(e) => {
-                let msg = e.to_string();
-                if let Some(held) = open_warn.allow(Instant::now()) {
-                    tracing::warn!(
-                        "{name} {path}: {msg} (retrying every {:.1} s; {held} similar held back)",
-                        reopen.as_secs_f64()
-                    );
-                }
-                health.set_error(&msg);
+                life.open_failed(&e);
                 if wait_or_shutdown(&mut shutdown, reopen).await {
                     return;
                 }
                 continue;
             }
         };
-        tracing::info!("{name} {path}: open {}", line.opened);
-        health.set_open();
+        life.opened();
         let why = loop {
             let mut read = tokio::select! {
                 _ = shutdown.changed() => return,
@@ -186,18 +279,7 @@ pub async fn read_task<F, Fut>(
             }
             match read {
                 Ok(Ok(0)) => break PortError::EndOfFile,
-                Ok(Ok(n)) => {
-                    let t_s = epoch.elapsed().as_secs_f64();
-                    health.bytes.fetch_add(n as u64, Ordering::Relaxed);
-                    queue.push(Input::Bytes {
-                        chunk: Chunk {
-                            t_s,
-                            port,
-                            bytes: buf[..n].to_vec(),
-                        },
-                        utc_s: unix_now_s(),
-                    });
-                }
+                Ok(Ok(n)) => life.bytes(&buf[..n]),
                 Ok(Err(e)) => break PortError::Read(e),
                 Err(_) => {
                     break PortError::Silent {
@@ -207,11 +289,7 @@ pub async fn read_task<F, Fut>(
             }
         };
         drop(stream);
-        tracing::warn!(
-            "{name} {path}: lost ({why}); reopening in {:.1} s",
-            reopen.as_secs_f64()
-        );
-        health.set_lost(&why.to_string());
+        life.lost(&why);
         if wait_or_shutdown(&mut shutdown, reopen).await {
             return;
         }

@@ -1,0 +1,139 @@
+//! The IMU port's own reading thread. Blocking reads on a thread of its own, not a tokio
+//! task: the runtime's reactor is woken by every frame that reaches an edge-triggered poller,
+//! read or not, so a reader that pauses costs nothing only when it polls the port itself.
+//!
+//! It paces its reads by the filter thread: when the filter next waits for a read far enough
+//! ahead (the frame it will publish next, `DropOldestQueue::wake_from`), the reader sleeps
+//! until shortly before it and then takes the frames that came meanwhile in one read. They are
+//! stamped back from that read at the nominal rate (`pipeline::Pipeline::imu_bytes`), as a USB
+//! adapter's 16 ms batches are; the frame due is read as it arrives. At 100 Hz attitude and a
+//! 1 kHz IMU that is about three reads per ten frames instead of ten. With attitude at every
+//! frame there is never a pause.
+
+use std::io::Read;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use tokio::sync::watch;
+
+use super::config::SerialConfig;
+use super::health::PortHealth;
+use super::queue::DropOldestQueue;
+use super::serial::{Input, Line, LineLife, PortError, READ_BUF, builder};
+use crate::pipeline::BACKLOG_S;
+use crate::stream::Port;
+
+/// How often a blocked read returns to look at the shutdown flag and the silence.
+const POLL: Duration = Duration::from_millis(100);
+/// The reader wakes this long before the read the filter thread waits for (a thread's sleep
+/// here overruns by 0.15 ms at p99), s.
+const PACE_MARGIN_S: f64 = 0.001;
+/// Pauses shorter than this are not worth a sleep, s.
+const PACE_MIN_S: f64 = 0.001;
+/// The longest pause: its backlog must stay well inside what the pipeline still takes for a
+/// live read (`BACKLOG_S`), s.
+const PACE_MAX_S: f64 = BACKLOG_S / 2.0;
+
+/// How long to leave the frames in the port's buffer before the next read (None: read on).
+fn pause(wake_from: Option<f64>, now_s: f64) -> Option<Duration> {
+    let ahead = wake_from? - now_s - PACE_MARGIN_S;
+    (ahead >= PACE_MIN_S).then(|| Duration::from_secs_f64(ahead.min(PACE_MAX_S)))
+}
+
+/// Reads IMU port `cfg` until `shutdown` turns true, reopening it on loss.
+pub fn run(
+    cfg: SerialConfig,
+    epoch: Instant,
+    queue: Arc<DropOldestQueue<Input>>,
+    health: Arc<PortHealth>,
+    shutdown: watch::Receiver<bool>,
+) {
+    let stopping = || *shutdown.borrow();
+    // Sleeps `d` in steps short enough to see a shutdown; true when it came.
+    let wait = |d: Duration| {
+        let end = Instant::now() + d;
+        while !stopping() {
+            let left = end.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return false;
+            }
+            std::thread::sleep(left.min(POLL));
+        }
+        true
+    };
+    let line = Line::serial(Port::Imu, &cfg);
+    let (silence, reopen) = (line.silence, line.reopen);
+    let mut life = LineLife::new(line, epoch, queue, health);
+    let mut buf = vec![0u8; READ_BUF];
+    while !stopping() {
+        let mut port = match builder(&cfg).timeout(POLL).open() {
+            Ok(p) => p,
+            Err(e) => {
+                life.open_failed(&PortError::Open(e.into()));
+                if wait(reopen) {
+                    return;
+                }
+                continue;
+            }
+        };
+        life.opened();
+        let mut last_bytes = Instant::now();
+        // A read that timed out past the silence is tried once more before the port counts
+        // as lost: the first may have timed out while this process was stopped with bytes
+        // queuing up, and the next one returns them at once.
+        let mut recheck = false;
+        let why = loop {
+            if stopping() {
+                return;
+            }
+            match port.read(&mut buf) {
+                Ok(0) => break PortError::EndOfFile,
+                Ok(n) => {
+                    last_bytes = Instant::now();
+                    recheck = false;
+                    life.bytes(&buf[..n]);
+                    let now_s = epoch.elapsed().as_secs_f64();
+                    if let Some(d) = pause(life.queue.wake_from(), now_s) {
+                        std::thread::sleep(d);
+                    }
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {
+                    if last_bytes.elapsed() >= silence {
+                        if recheck {
+                            break PortError::Silent {
+                                silence_s: silence.as_secs_f64(),
+                            };
+                        }
+                        recheck = true;
+                    }
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => break PortError::Read(e),
+            }
+        };
+        drop(port);
+        life.lost(&why);
+        if wait(reopen) {
+            return;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_reader_pauses_until_shortly_before_the_read_the_filter_waits_for() {
+        // Nothing asked, or the filter's read is already close: read on.
+        assert_eq!(pause(None, 1.0), None);
+        assert_eq!(pause(Some(1.0015), 1.0), None);
+        assert_eq!(pause(Some(0.9), 1.0), None);
+        // 8.5 ms ahead: sleep to 1 ms before it.
+        let d = pause(Some(1.0085), 1.0).unwrap();
+        assert!((d.as_secs_f64() - 0.0075).abs() < 1e-9, "{d:?}");
+        // Far ahead (attitude at 1 Hz): never a backlog the pipeline would take for a stall.
+        let d = pause(Some(2.0), 1.0).unwrap();
+        assert!(d.as_secs_f64() <= BACKLOG_S / 2.0, "{d:?}");
+    }
+}
