@@ -25,9 +25,11 @@ use crate::stream::Port;
 
 /// How often a blocked read returns to look at the shutdown flag and the silence.
 const POLL: Duration = Duration::from_millis(100);
-/// The reader wakes this long before the read the filter thread waits for (a thread's sleep
-/// here overruns by 0.15 ms at p99), s.
-const PACE_MARGIN_S: f64 = 0.001;
+/// The reader wakes this long before the read the filter thread waits for, so that the read of
+/// the frames meanwhile does not wake the filter on its own (a thread's sleep here overruns by
+/// 0.15 ms at p99; one that overruns more costs the filter an early wake-up, and only one that
+/// overruns by more than half a frame more delays the frame due), s.
+const PACE_MARGIN_S: f64 = 0.0002;
 /// Pauses shorter than this are not worth a sleep, s.
 const PACE_MIN_S: f64 = 0.001;
 /// The longest pause: its backlog must stay well inside what the pipeline still takes for a
@@ -127,11 +129,11 @@ mod tests {
     fn the_reader_pauses_until_shortly_before_the_read_the_filter_waits_for() {
         // Nothing asked, or the filter's read is already close: read on.
         assert_eq!(pause(None, 1.0), None);
-        assert_eq!(pause(Some(1.0015), 1.0), None);
+        assert_eq!(pause(Some(1.0011), 1.0), None);
         assert_eq!(pause(Some(0.9), 1.0), None);
-        // 8.5 ms ahead: sleep to 1 ms before it.
+        // 8.5 ms ahead: sleep to 0.2 ms before it.
         let d = pause(Some(1.0085), 1.0).unwrap();
-        assert!((d.as_secs_f64() - 0.0075).abs() < 1e-9, "{d:?}");
+        assert!((d.as_secs_f64() - 0.0083).abs() < 1e-9, "{d:?}");
         // Far ahead (attitude at 1 Hz): never a backlog the pipeline would take for a stall.
         let d = pause(Some(2.0), 1.0).unwrap();
         assert!(d.as_secs_f64() <= BACKLOG_S / 2.0, "{d:?}");
