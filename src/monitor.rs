@@ -922,6 +922,7 @@ mod tests {
                 capacity: 4096,
                 drops: 9,
                 max_depth: 3,
+                wakeups: 0,
             },
             zid: Some(DAEMON.into()),
             ..StatusMsg::default()

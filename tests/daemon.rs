@@ -582,3 +582,75 @@ fn an_imu_at_a_tenth_of_its_configured_rate_is_not_ok() {
     assert_eq!(ok, 0);
     daemon.terminate();
 }
+
+/// At the shipped rates (attitude 100 Hz, a 1 kHz IMU) the filter thread wakes about once a
+/// publication, not once a read, and the reads meanwhile wait in the queue (`queue.wakeups`
+/// in the status); with `filter_thread.batch_reads = false` it wakes about once a read. Every
+/// frame goes through the filter and every attitude is published either way.
+#[test]
+fn the_filter_thread_wakes_once_a_publication_unless_told_to_wake_at_every_read() {
+    let mut per_frame = Vec::new();
+    for batch_reads in [true, false] {
+        let sensors = Sensors::new();
+        let port = free_port();
+        let mut cfg = config_for(&sensors, port);
+        cfg.filter_thread.batch_reads = batch_reads;
+        let _daemon = Daemon::start(&cfg, sensors.dir.path());
+        let sub = Subscriber::new(port, &keys().all());
+        sub.wait_ports_open();
+        let sim = SimConfig {
+            seed: 14,
+            duration_s: 12.0,
+            ..SimConfig::default()
+        };
+        let (chunks, _) = simulate(sim);
+        feed_in_background(
+            chunks,
+            sensors.imu.as_ref().unwrap(),
+            &sensors.compass,
+            &sensors.gnss,
+            1.0,
+        )
+        .join()
+        .unwrap();
+        let all_frames = |m: &Msg| m.json["imu"]["frames"].as_u64().unwrap_or(0) >= 12_000;
+        sub.wait_for(Duration::from_secs(10), "a status with every frame", |m| {
+            m.iter().any(|m| m.is(Topic::Status) && all_frames(m))
+        });
+        // Counted after the start-up (the filter wakes at every read until its first estimate).
+        let statuses = sub.of(Topic::Status);
+        let last = statuses.iter().find(|m| all_frames(m)).unwrap();
+        let first = statuses
+            .iter()
+            .find(|m| m.json["imu_time_s"].as_f64().unwrap_or(0.0) >= 4.0)
+            .unwrap();
+        let count = |m: &Msg, a: &str, b: &str| m.json[a][b].as_u64().unwrap() as f64;
+        let frames = count(last, "imu", "frames") - count(first, "imu", "frames");
+        let wakeups = count(last, "queue", "wakeups") - count(first, "queue", "wakeups");
+        let published = sub
+            .of(Topic::Attitude)
+            .iter()
+            .filter(|m| (3.0..11.0).contains(&m.json["imu_time_s"].as_f64().unwrap()))
+            .count();
+        println!(
+            "batch_reads {batch_reads}: {wakeups} wake-ups for {frames} frames ({:.3} a frame), \
+             {published} attitudes in 8 s, queue max depth {}",
+            wakeups / frames,
+            last.json["queue"]["max_depth"]
+        );
+        // A few may be lost in transit on a loaded machine; none is withheld.
+        assert!(published >= 780, "{published} attitudes of 800");
+        assert_eq!(last.json["queue"]["drops"], 0);
+        per_frame.push(wakeups / frames);
+    }
+    assert!(
+        per_frame[0] < 0.3,
+        "batched: {} wake-ups a frame",
+        per_frame[0]
+    );
+    assert!(
+        per_frame[1] > 0.5,
+        "at every read: {} wake-ups a frame",
+        per_frame[1]
+    );
+}

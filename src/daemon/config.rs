@@ -377,6 +377,10 @@ pub struct FilterThreadSection {
     pub realtime_priority: Option<i32>,
     /// Pin the filter thread to this CPU.
     pub cpu: Option<usize>,
+    /// true: the filter thread and the IMU reader sleep between the frames due for
+    /// publication and take the reads meanwhile at once (docs/architecture.md, "The daemon's
+    /// threads and their wake-ups"); false: both wake at every IMU read.
+    pub batch_reads: bool,
 }
 
 impl Default for FilterThreadSection {
@@ -385,6 +389,7 @@ impl Default for FilterThreadSection {
             queue_capacity: 4096,
             realtime_priority: None,
             cpu: None,
+            batch_reads: true,
         }
     }
 }

@@ -192,10 +192,15 @@ impl FilterThread {
         };
         let mut batch = std::collections::VecDeque::new();
         let mut wake = WakePlan::new(self.cfg.estimator.imu_rate_hz);
+        let batch_reads = self.cfg.filter_thread.batch_reads;
         'run: loop {
             // Asleep until the IMU read that should bring the next frame anything is due at.
             let due = att.next.min(bias.next).min(telem.next).min(status.next);
-            let wake_from = wake.from(due);
+            let wake_from = if batch_reads {
+                wake.from(due)
+            } else {
+                f64::NEG_INFINITY
+            };
             self.queue
                 .take_due(wake_from, Instant::now() + POLL, &mut batch);
             while let Some(input) = batch.pop_front() {
@@ -459,6 +464,7 @@ impl FilterThread {
                 capacity: self.queue.capacity(),
                 drops: self.queue.dropped(),
                 max_depth: self.queue.max_depth(),
+                wakeups: self.queue.takes(),
             },
             publish: self.outbox.status(),
             state: state.unwrap_or_default(),

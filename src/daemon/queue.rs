@@ -59,6 +59,8 @@ pub struct DropOldestQueue<T> {
     capacity: usize,
     dropped: AtomicU64,
     max_depth: AtomicU64,
+    /// Returns of `take_due`.
+    takes: AtomicU64,
 }
 
 impl<T> DropOldestQueue<T> {
@@ -74,6 +76,7 @@ impl<T> DropOldestQueue<T> {
             capacity: capacity.max(1),
             dropped: AtomicU64::new(0),
             max_depth: AtomicU64::new(0),
+            takes: AtomicU64::new(0),
         }
     }
 
@@ -132,6 +135,7 @@ impl<T> DropOldestQueue<T> {
             q = self.wait(q, deadline, Inner::due);
         }
         out.extend(q.items.drain(..).map(|(item, _)| item));
+        self.takes.fetch_add(1, Ordering::Relaxed);
     }
 
     /// Sleeps until `done` holds or `deadline` passes; spurious wake-ups wait again.
@@ -168,6 +172,11 @@ impl<T> DropOldestQueue<T> {
 
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// How many times [`Self::take_due`] returned (the consumer's wake-ups).
+    pub fn takes(&self) -> u64 {
+        self.takes.load(Ordering::Relaxed)
     }
 
     pub fn max_depth(&self) -> u64 {
