@@ -50,7 +50,9 @@ pub fn run(
     health: Arc<PortHealth>,
     shutdown: watch::Receiver<bool>,
 ) {
-    let stopping = || *shutdown.borrow();
+    // A thread is not cancelled with the runtime as a task is: a dropped sender (the daemon
+    // gone without saying stop) is a stop too.
+    let stopping = || *shutdown.borrow() || shutdown.has_changed().is_err();
     // Sleeps `d` in steps short enough to see a shutdown; true when it came.
     let wait = |d: Duration| {
         let end = Instant::now() + d;
@@ -137,5 +139,40 @@ mod tests {
         // Far ahead (attitude at 1 Hz): never a backlog the pipeline would take for a stall.
         let d = pause(Some(2.0), 1.0).unwrap();
         assert!(d.as_secs_f64() <= BACKLOG_S / 2.0, "{d:?}");
+    }
+
+    #[test]
+    fn the_reader_stops_on_a_stop_or_when_the_daemon_is_gone_without_one() {
+        let cfg = SerialConfig {
+            port: "/nonexistent/attituded-test-port".into(),
+            reopen_interval_s: 60.0,
+            ..crate::daemon::config::Config::default().imu.serial()
+        };
+        for say_stop in [true, false] {
+            let (tx, rx) = watch::channel(false);
+            let queue = Arc::new(DropOldestQueue::new(16));
+            let health = Arc::new(PortHealth::new("imu", cfg.port.display().to_string()));
+            let (c, h) = (cfg.clone(), health.clone());
+            let t0 = Instant::now();
+            let reader = std::thread::spawn(move || run(c, Instant::now(), queue, h, rx));
+            std::thread::sleep(Duration::from_millis(200));
+            if say_stop {
+                tx.send(true).unwrap();
+            } else {
+                drop(tx);
+            }
+            reader.join().unwrap();
+            // Well before the next reopen, 60 s away.
+            assert!(
+                t0.elapsed() < Duration::from_secs(5),
+                "stop {say_stop}: {:?}",
+                t0.elapsed()
+            );
+            assert!(
+                health.last_error().starts_with("failed to open"),
+                "{}",
+                health.last_error()
+            );
+        }
     }
 }
