@@ -45,8 +45,6 @@ fn rig() -> (Sensors, Daemon, Subscriber) {
 
 #[test]
 fn five_times_real_time_trial_meets_the_contract_and_the_target() {
-    let (sensors, mut daemon, sub) = rig();
-    assert!(sub.alive(&keys().alive()), "no liveliness token");
     let sim = SimConfig {
         seed: 11,
         duration_s: 300.0,
@@ -58,7 +56,10 @@ fn five_times_real_time_trial_meets_the_contract_and_the_target() {
         },
         ..SimConfig::default()
     };
+    // Simulated before the daemon opens the ports (an IMU silent for 1 s is reopened).
     let (chunks, truth) = simulate(sim);
+    let (sensors, mut daemon, sub) = rig();
+    assert!(sub.alive(&keys().alive()), "no liveliness token");
     let feeder = feed_in_background(
         chunks,
         sensors.imu.as_ref().unwrap(),

@@ -25,14 +25,15 @@ fn recorded_run_replays_to_identical_estimates_and_drives_a_pty_replay() {
     let rec = sensors.dir.path().join("rec");
     let mut cfg = config_for(&sensors, port);
     cfg.record.dir = Some(rec.clone());
-    let mut daemon = Daemon::start(&cfg, sensors.dir.path());
-    let sub = Subscriber::new(port, &keys().all());
-    sub.wait_ports_open();
+    // Simulated before the daemon opens the ports: an IMU silent for 1 s is reopened.
     let (chunks, _) = simulate(SimConfig {
         seed: 31,
         duration_s: 30.0,
         ..SimConfig::default()
     });
+    let mut daemon = Daemon::start(&cfg, sensors.dir.path());
+    let sub = Subscriber::new(port, &keys().all());
+    sub.wait_ports_open();
     feed_in_background(
         chunks,
         sensors.imu.as_ref().unwrap(),
@@ -224,14 +225,16 @@ fn recording_survives_a_full_disk_and_resumes_when_space_returns() {
     cfg.record.dir = Some(rec.clone());
     cfg.record.segment_mib = 1;
     cfg.record.max_mib = 4;
-    let mut daemon = Daemon::start(&cfg, sensors.dir.path());
-    let sub = Subscriber::new(port, &keys().all());
-    sub.wait_ports_open();
+    // Simulated before the daemon opens the ports: an IMU silent for 1 s is reopened, and the
+    // frames fed meanwhile are lost (under load, simulating 45 s took longer than that).
     let (chunks, _) = simulate(SimConfig {
         seed: 32,
         duration_s: 45.0,
         ..SimConfig::default()
     });
+    let mut daemon = Daemon::start(&cfg, sensors.dir.path());
+    let sub = Subscriber::new(port, &keys().all());
+    sub.wait_ports_open();
     let feeder = feed_in_background(
         chunks,
         sensors.imu.as_ref().unwrap(),
@@ -291,9 +294,13 @@ fn recording_survives_a_full_disk_and_resumes_when_space_returns() {
     for cut in &capture.cuts {
         println!("{cut}");
     }
-    assert!(
-        capture.timeline.len() > 10_000,
-        "{}",
-        capture.timeline.len()
-    );
+    // Most of the trial's 45 000 IMU frames (1.6 MB; the reads are batched between
+    // publications, so there are far fewer rows than frames): all but those lost to the full
+    // disk.
+    let imu_bytes: usize = capture
+        .chunks()
+        .filter(|(row, _)| row.port == attituded::stream::Port::Imu)
+        .map(|(_, b)| b.len())
+        .sum();
+    assert!(imu_bytes > 1_000_000, "{imu_bytes} IMU bytes read back");
 }
