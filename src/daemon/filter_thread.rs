@@ -52,54 +52,19 @@ impl Every {
 }
 
 /// When the filter thread must be awake: when the IMU read bringing the next frame due for
-/// publication arrives. That frame's host arrival is its IMU time plus the lowest offset (read
-/// stamp − IMU time of the read's last frame) seen over the last one to two seconds: reads
-/// come late, never early, so the lowest offset is the stream's own. Until that read, the
+/// publication (IMU time `due_s`) arrives, from half a frame before that frame's earliest
+/// arrival: its IMU time plus the stream's own host offset (`Estimator::host_offset_s`, the
+/// least over the last second or so: reads come late, never early). Until that read, the
 /// thread sleeps and the reads queue up; it then takes them all at once (and at least every
 /// `POLL`). An offset that grew (frames lost, a host stall) makes it wake early for a while,
-/// which costs wake-ups, never a late publication.
-#[derive(Clone, Copy, Debug)]
-struct WakePlan {
-    period_s: f64,
-    window_start_s: f64,
-    window_min: f64,
-    previous_min: f64,
-}
-
-impl WakePlan {
-    /// Length of each of the two windows the lowest offset is taken over, host s.
-    const WINDOW_S: f64 = 1.0;
-
-    fn new(imu_rate_hz: f64) -> Self {
-        Self {
-            period_s: 1.0 / imu_rate_hz,
-            window_start_s: f64::NEG_INFINITY,
-            window_min: f64::INFINITY,
-            previous_min: f64::INFINITY,
-        }
-    }
-
-    /// A read stamped `stamp_s` (host) whose last frame is at `imu_time_s`.
-    fn on_read(&mut self, stamp_s: f64, imu_time_s: f64) {
-        if stamp_s - self.window_start_s >= Self::WINDOW_S {
-            self.previous_min = self.window_min;
-            self.window_min = f64::INFINITY;
-            self.window_start_s = stamp_s;
-        }
-        self.window_min = self.window_min.min(stamp_s - imu_time_s);
-    }
-
-    /// The host stamp from which an IMU read wakes the thread when the next frame due is at
-    /// IMU time `due_s`: half a frame before that frame's arrival. Any read, while no offset
-    /// or no due time is known yet.
-    fn from(&self, due_s: f64) -> f64 {
-        let floor = self.window_min.min(self.previous_min);
-        let from = due_s + floor - 0.5 * self.period_s;
-        if from.is_finite() {
-            from
-        } else {
-            f64::NEG_INFINITY
-        }
+/// which costs wake-ups, never a late publication. Any read wakes it while no offset or no due
+/// time is known yet.
+fn wake_from(due_s: f64, host_offset_s: Option<f64>, period_s: f64) -> f64 {
+    let from = host_offset_s.map_or(f64::NEG_INFINITY, |o| due_s + o - 0.5 * period_s);
+    if from.is_finite() {
+        from
+    } else {
+        f64::NEG_INFINITY
     }
 }
 
@@ -191,13 +156,13 @@ impl FilterThread {
             undecodable_warnings: RateLimit::default(),
         };
         let mut batch = std::collections::VecDeque::new();
-        let mut wake = WakePlan::new(self.cfg.estimator.imu_rate_hz);
+        let period_s = 1.0 / self.cfg.estimator.imu_rate_hz;
         let batch_reads = self.cfg.filter_thread.batch_reads;
         'run: loop {
             // Asleep until the IMU read that should bring the next frame anything is due at.
             let due = att.next.min(bias.next).min(telem.next).min(status.next);
             let wake_from = if batch_reads {
-                wake.from(due)
+                wake_from(due, pipeline.estimator.host_offset_s(), period_s)
             } else {
                 f64::NEG_INFINITY
             };
@@ -212,7 +177,6 @@ impl FilterThread {
                     r.chunk(chunk.t_s, chunk.port, &chunk.bytes);
                 }
                 let mut due_status = false;
-                let frames_before = pipeline.frames(Port::Imu);
                 self.feed(&mut pipeline, &chunk, &mut c, |est, pubs, counters| {
                     let t = est.imu_time_s();
                     let Some(e) = est.estimate() else {
@@ -239,9 +203,6 @@ impl FilterThread {
                     }
                     due_status |= status.due(t, slack);
                 });
-                if pipeline.frames(Port::Imu) > frames_before {
-                    wake.on_read(chunk.t_s, pipeline.estimator.imu_time_s());
-                }
                 if chunk.port == Port::Gnss {
                     if let Some(fix) = pipeline.gnss_fix_utc_s.take() {
                         c.gnss_fix_delay_s = Some(utc_s - fix);
@@ -509,26 +470,20 @@ fn log_reinit(est: &crate::estimator::Estimator, c: &mut Counters) {
 
 #[cfg(test)]
 mod tests {
-    use super::{Every, WakePlan};
+    use super::{Every, wake_from};
 
     #[test]
     fn the_filter_waits_for_the_read_half_a_frame_before_the_due_frame_from_the_lowest_offset() {
-        let mut w = WakePlan::new(1000.0);
-        // No read yet, or nothing due yet: any read wakes it.
-        assert_eq!(w.from(1.0), f64::NEG_INFINITY);
-        w.on_read(10.0005, 0.0);
-        assert_eq!(w.from(f64::NEG_INFINITY), f64::NEG_INFINITY);
-        // Reads come late, never early: the lowest offset is the stream's own.
-        w.on_read(10.0013, 0.001);
-        w.on_read(10.0021, 0.002);
-        assert!((w.from(0.010) - (10.0001 + 0.010 - 0.0005)).abs() < 1e-12);
-        // A stall adds seconds to every offset: the old, lower one still holds for one to two
-        // windows (early wake-ups, never a late one), then the new one is taken.
-        w.on_read(15.0, 0.003);
-        assert!((w.from(0.010) - 10.0096).abs() < 1e-9);
-        w.on_read(16.2, 1.203);
-        w.on_read(17.4, 2.403);
-        assert!((w.from(2.41) - (14.997 + 2.41 - 0.0005)).abs() < 1e-9);
+        // No frame yet, or nothing due yet: any read wakes it.
+        assert_eq!(wake_from(1.0, None, 0.001), f64::NEG_INFINITY);
+        assert_eq!(
+            wake_from(f64::NEG_INFINITY, Some(10.0), 0.001),
+            f64::NEG_INFINITY
+        );
+        // The stream's own offset (host − IMU time), less half a frame.
+        assert!(
+            (wake_from(0.010, Some(10.0001), 0.001) - (10.0001 + 0.010 - 0.0005)).abs() < 1e-12
+        );
     }
 
     #[test]

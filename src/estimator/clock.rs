@@ -196,6 +196,13 @@ impl ImuClock {
         host_s - ticks as f64 / self.rate_hz
     }
 
+    /// The stream's own offset, host stamp minus IMU time: the least over the last second or
+    /// so of trusted frames (None before the first frame). A frame is due at its IMU time
+    /// plus this, at the earliest.
+    pub fn baseline_offset_s(&self) -> Option<f64> {
+        self.last_seq.map(|_| self.base.value())
+    }
+
     /// Places a frame with sample counter `counter` stamped at host time `host_s` (monotonic,
     /// s; for a frame of a multi-frame read, the read's time less the frames after it at the
     /// nominal rate). `trust_host` false: the frame came in a read too large to be live (a

@@ -324,6 +324,12 @@ impl Estimator {
         self.imu_time_s
     }
 
+    /// Host arrival minus IMU time of the stream, the least of the last second or so
+    /// (`clock::ImuClock::baseline_offset_s`); None before the first frame.
+    pub fn host_offset_s(&self) -> Option<f64> {
+        self.clock.baseline_offset_s()
+    }
+
     /// Starts the next filter (the first, or the next after a re-initialisation) from
     /// `belief` instead of a zero bias with the prior σ: a bias learnt before a restart.
     /// An unusable belief (non-finite, σ ≤ 0) is ignored.
