@@ -222,6 +222,8 @@ mod tests {
             yaw_deg: 359.5,
             rate_dps: [0.0; 3],
             bias_dps: [0.5, -0.7, 0.9],
+            heave_m: 0.0,
+            heave_velocity_mps: 0.0,
         }
     }
 

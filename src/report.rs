@@ -994,6 +994,8 @@ mod tests {
                     yaw_deg: (355.0 + t) % 360.0,
                     rate_dps: [0.0; 3],
                     bias_dps: [0.5, -0.7, 0.9],
+                    heave_m: 0.0,
+                    heave_velocity_mps: 0.0,
                 }
             })
             .collect();
@@ -1065,6 +1067,8 @@ mod tests {
                 yaw_deg: 0.0,
                 rate_dps: [0.0; 3],
                 bias_dps: [0.5, -0.7, 0.9],
+                heave_m: 0.0,
+                heave_velocity_mps: 0.0,
             })
             .collect();
         let m = match_truth(&s, &truth);

@@ -3,6 +3,7 @@
 //! - `accuracy`: the default trial replayed through the estimator, against the source report's
 //!   0.05 deg/s target (docs/source-report.md);
 //! - `faults`: damaged byte streams and silent sensors;
+//! - `heave`: real-time heave and its period on a sweep of heave seas, against the truth;
 //! - `gnss`: GNSS aiding offline (aided against unaided, an outage), the daemon on an NMEA pty
 //!   with garbage, and a real gpsd fed by `gpsfake` that dies and comes back;
 //! - `cli`: the `simulate` and `replay` subcommands of the built binary;
@@ -39,6 +40,7 @@ mod daemon;
 mod faults;
 mod fixture;
 mod gnss;
+mod heave;
 mod keelson;
 mod layers;
 mod link;

@@ -1295,6 +1295,11 @@ mod tests {
             }
         }
         nudge(&mut est);
+        // An empty list has no leaf to nudge: the heave's output points get one.
+        if let Some(toml::Value::Table(h)) = est.get_mut("heave") {
+            let point = toml::Value::Array(vec![1.0.into(), 0.5.into(), 2.0.into()]);
+            h.insert("points_m".into(), toml::Value::Array(vec![point]));
+        }
         est.insert("latitude_deg".into(), 12.5.into());
         est.insert("speed_mps".into(), 2.5.into());
         let mut file = toml::Table::new();

@@ -70,6 +70,8 @@ mod tests {
             course_rad: 0.8,
             course_rate_rps: 0.2,
             heave_accel_mps2: 0.0,
+            heave_m: 0.0,
+            heave_velocity_mps: 0.0,
         };
         let alpha = Vector3::new(3.0, -1.0, 0.2);
         let r = Vector3::new(0.4, 0.1, -0.3);

@@ -67,6 +67,8 @@ pub struct EstimatorConfig {
     pub deviation: super::deviation::DeviationConfig,
     /// A deviation curve to start from (a configured one; a warm-start file's replaces it).
     pub deviation_seed: Option<super::deviation::DeviationCurve>,
+    /// Heave and the sea's periods (`[estimator.heave]`, docs/model.md §15).
+    pub heave: super::heave::HeaveConfig,
 }
 
 impl Default for EstimatorConfig {
@@ -92,6 +94,7 @@ impl Default for EstimatorConfig {
             learn_deviation: true,
             deviation: super::deviation::DeviationConfig::default(),
             deviation_seed: None,
+            heave: super::heave::HeaveConfig::default(),
         }
     }
 }
@@ -239,6 +242,11 @@ impl EstimatorConfig {
         }
         self.deviation.validate().map_err(|e| ConfigError {
             key: format!("deviation.{}", e.key),
+            value: e.value,
+            rule: e.rule,
+        })?;
+        self.heave.validate().map_err(|e| ConfigError {
+            key: format!("heave.{}", e.key),
             value: e.value,
             rule: e.rule,
         })?;

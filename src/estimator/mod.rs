@@ -14,6 +14,7 @@ pub mod compensation;
 pub mod config;
 pub mod consistency;
 pub mod deviation;
+pub mod heave;
 pub mod plausibility;
 pub mod probation;
 
@@ -55,6 +56,8 @@ const OUTAGE_RATE_RPS: f64 = 1.05;
 /// `degraded` until the accelerometer and compass bring σ back. Shorter gaps are integrated
 /// with the sample after them, s.
 const LONG_GAP_S: f64 = 0.1;
+/// Low-pass time constant of the angular acceleration in the heave's lever-arm term, s.
+const HEAVE_ALPHA_TAU_S: f64 = 0.02;
 /// Largest σ a long gap adds to roll and pitch: the hull stays within its wave motion, and
 /// the accelerometer brings the tilt back from anywhere in it, rad (30°).
 const GAP_TILT_STD_MAX_RAD: f64 = 0.52;
@@ -203,6 +206,10 @@ pub struct Estimator {
     /// The compass's deviation curve and lag, learnt while the filter is converged
     /// (`learn_deviation`).
     deviation: Option<DeviationLearner>,
+    /// Heave, periods and amplitudes (`heave.enabled`).
+    heave: Option<heave::HeaveTracker>,
+    /// The angular acceleration low-passed for the heave's lever-arm term, rad/s².
+    heave_alpha: Vector3<f64>,
     /// Whether the learner was fed at the last frame (it starts a new reference when feeding
     /// resumes).
     deviation_fed: bool,
@@ -270,6 +277,11 @@ impl Estimator {
             course_rate: LowPass::default(),
             gnss: GnssAiding::default(),
             aiding: Aiding::None,
+            heave_alpha: Vector3::zeros(),
+            heave: cfg
+                .heave
+                .enabled
+                .then(|| heave::HeaveTracker::new(cfg.heave.clone())),
             deviation: cfg
                 .learn_deviation
                 .then(|| deviation_learner(&cfg, cfg.deviation_seed)),
@@ -554,9 +566,16 @@ impl Estimator {
 
         let rate = ekf.corrected_rate(&gyro);
         let mut known = Vector3::zeros();
+        // The heave's lever-arm term takes the angular acceleration low-passed: differenced
+        // at the frame rate it carries the gyro's noise times the rate, which the heave
+        // filter would integrate twice.
+        let mut heave_lever = Vector3::zeros();
         if let Some(r) = &self.lever_arm {
             let alpha = self.prev_rate.map_or(Vector3::zeros(), |p| (rate - p) / dt);
             known += lever_arm_accel(&rate, &alpha, r);
+            let k = (dt / HEAVE_ALPHA_TAU_S).min(1.0);
+            self.heave_alpha += (alpha - self.heave_alpha) * k;
+            heave_lever = (alpha - self.heave_alpha).cross(r);
         }
         self.prev_rate = Some(rate);
         let horizontal = self.gnss.horizontal(self.imu_time_s, self.cfg.speed_mps);
@@ -646,6 +665,23 @@ impl Estimator {
             let max_std = ekf.bias_std().amax().to_degrees();
             self.convergence.update(max_std);
             self.memory.offer(self.imu_time_s, || belief_of(ekf));
+            if self.heave.is_some() {
+                let trusted = matches!(
+                    self.status(),
+                    FilterStatus::Converging | FilterStatus::Converged
+                );
+                if let (Some(h), Some(ekf)) = (self.heave.as_mut(), self.ekf.as_ref()) {
+                    if long {
+                        h.restart();
+                    }
+                    if accel_ok {
+                        let att = ekf.attitude();
+                        let t = self.imu_time_s;
+                        let f = y + heave_lever;
+                        h.push(t, dt, &[f.x, f.y, f.z], [att.x, att.y], g, trusted);
+                    }
+                }
+            }
         }
         Some(self.imu_time_s)
     }
@@ -823,6 +859,12 @@ impl Estimator {
         })
     }
 
+    /// Heave, the sea's periods and amplitudes of the latest frame (None while heave is off,
+    /// the attitude initialising, or just after a restart).
+    pub fn motion(&self) -> Option<&heave::MotionEstimate> {
+        self.heave.as_ref()?.estimate()
+    }
+
     /// The published status.
     pub fn status(&self) -> FilterStatus {
         let t = self.imu_time_s;
@@ -961,6 +1003,9 @@ impl Estimator {
         }
         self.ekf = None;
         self.probation = None;
+        if let Some(h) = self.heave.as_mut() {
+            h.restart();
+        }
         self.init.reset();
         self.convergence.reset();
         self.earth_body = Vector3::zeros();

@@ -79,6 +79,18 @@ impl Spectrum {
         }
     }
 
+    /// For a spectrum of down acceleration (m/s²): the zero-mean displacement up (m) and
+    /// velocity up (m/s) whose second derivative it is.
+    pub fn displacement_up(&self, t: f64) -> (f64, f64) {
+        let (mut x, mut v) = (0.0, 0.0);
+        for c in self.0.iter().filter(|c| c.omega > 0.0) {
+            let (s, co) = (c.omega * t + c.phase).sin_cos();
+            x += c.amp / (c.omega * c.omega) * s;
+            v += c.amp / c.omega * co;
+        }
+        (x, v)
+    }
+
     /// Value, first and second derivative at `t`.
     pub fn eval(&self, t: f64) -> (f64, f64, f64) {
         let (mut x, mut v, mut a) = (0.0, 0.0, 0.0);
@@ -139,6 +151,10 @@ pub struct MotionState {
     pub course_rate_rps: f64,
     /// Vertical (down) acceleration of the roll centre, m/s².
     pub heave_accel_mps2: f64,
+    /// Heave of the roll centre (the reference point), m, **positive up**, and its rate, m/s:
+    /// the double integral of `heave_accel_mps2` with zero mean.
+    pub heave_m: f64,
+    pub heave_velocity_mps: f64,
 }
 
 /// The motion model: track plus waves.
@@ -158,6 +174,7 @@ impl Motion {
         let (yw, ywd, _) = self.yaw.eval(t);
         let (c, cd, _) = self.track.eval(t);
         let (h, _, _) = self.heave.eval(t);
+        let (heave_m, heave_velocity_mps) = self.heave.displacement_up(t);
         let att = Vector3::new(r, p, c + yw);
         let att_rate = Vector3::new(rd, pd, cd + ywd);
         MotionState {
@@ -167,6 +184,8 @@ impl Motion {
             course_rad: c,
             course_rate_rps: cd,
             heave_accel_mps2: h,
+            heave_m,
+            heave_velocity_mps,
         }
     }
 
@@ -221,6 +240,21 @@ mod tests {
             t += dt;
         }
         assert!((angle - PI).abs() < 1e-5);
+    }
+
+    #[test]
+    fn heave_up_is_the_double_integral_of_the_down_acceleration() {
+        let mut rng = Rng::new(5);
+        let s = Spectrum::random_value(&mut rng, 5, (4.0, 9.0), 0.3);
+        let (t, h) = (37.0, 1e-3);
+        let (x0, v0) = s.displacement_up(t);
+        let (xp, vp) = s.displacement_up(t + h);
+        let (xm, _) = s.displacement_up(t - h);
+        // Up is minus down: d²(up)/dt² = −(down acceleration).
+        let accel_down = s.eval(t).0;
+        assert!(((xp - 2.0 * x0 + xm) / (h * h) + accel_down).abs() < 1e-5);
+        assert!(((xp - xm) / (2.0 * h) - v0).abs() < 1e-7);
+        assert!((vp - v0) / h + accel_down < 1e-3);
     }
 
     #[test]

@@ -210,6 +210,8 @@ impl Simulator {
                 s.omega.z.to_degrees(),
             ],
             bias_dps: self.bias_at(t_s),
+            heave_m: s.heave_m,
+            heave_velocity_mps: s.heave_velocity_mps,
         }
     }
 

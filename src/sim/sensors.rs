@@ -156,6 +156,8 @@ mod tests {
             course_rad: 0.0,
             course_rate_rps: 0.0,
             heave_accel_mps2: 0.0,
+            heave_m: 0.0,
+            heave_velocity_mps: 0.0,
         };
         let f = specific_force(
             &m,
@@ -176,6 +178,8 @@ mod tests {
             course_rad: 0.3,
             course_rate_rps: 0.1,
             heave_accel_mps2: 0.0,
+            heave_m: 0.0,
+            heave_velocity_mps: 0.0,
         };
         let f = specific_force(&m, &Vector3::zeros(), &Vector3::zeros(), 2.0, 9.8);
         assert!((f.y - 0.2).abs() < 1e-12, "{f}");
@@ -205,6 +209,8 @@ mod tests {
                 course_rad: yaw,
                 course_rate_rps: 0.0,
                 heave_accel_mps2: 0.0,
+                heave_m: 0.0,
+                heave_velocity_mps: 0.0,
             };
             let f = specific_force(&m, &Vector3::zeros(), &Vector3::zeros(), 0.0, g)
                 + wave_following_force(&m, 1.0, g);

@@ -9,7 +9,7 @@
 //! | `imu.bin` | the IMU port's bytes, exactly as received |
 //! | `compass.nmea` | the compass port's bytes, exactly as received |
 //! | `timeline.csv` | `t_s,port,len`: a chunk of `len` bytes arrived on stream `port` at `t_s` |
-//! | `truth.csv` | simulations only: true attitude, rates and biases in IMU time |
+//! | `truth.csv` | simulations only: true attitude, rates, biases and heave (m, positive up) in IMU time |
 //! | `estimator.toml` | simulations only: the `[estimator]` settings that match the sim |
 //!
 //! Rows are appended byte stream first, timeline row second, so a capture cut short (power
@@ -31,8 +31,7 @@ pub const TIMELINE_FILE: &str = "timeline.csv";
 pub const TRUTH_FILE: &str = "truth.csv";
 pub const ESTIMATOR_FILE: &str = "estimator.toml";
 const TIMELINE_HEADER: &str = "t_s,port,len";
-const TRUTH_HEADER: &str =
-    "t_s,roll_deg,pitch_deg,yaw_deg,p_dps,q_dps,r_dps,bias_r_dps,bias_p_dps,bias_y_dps";
+const TRUTH_HEADER: &str = "t_s,roll_deg,pitch_deg,yaw_deg,p_dps,q_dps,r_dps,bias_r_dps,bias_p_dps,bias_y_dps,heave_m,heave_velocity_mps";
 
 /// Errors reading or writing a capture; each names the file.
 #[derive(Debug, thiserror::Error)]
@@ -336,8 +335,9 @@ fn parse_truth(text: &str) -> Result<Vec<TruthRow>, (usize, String)> {
             .map(|x| x.parse::<f64>())
             .collect::<Result<_, _>>()
             .map_err(|e| (i + 1, format!("bad number: {e}")))?;
-        if v.len() != 10 {
-            return Err((i + 1, format!("{} fields, want 10", v.len())));
+        // 10 fields before heave was recorded, 12 since.
+        if v.len() != 10 && v.len() != 12 {
+            return Err((i + 1, format!("{} fields, want 12 (or 10)", v.len())));
         }
         rows.push(TruthRow {
             t_s: v[0],
@@ -346,6 +346,8 @@ fn parse_truth(text: &str) -> Result<Vec<TruthRow>, (usize, String)> {
             yaw_deg: v[3],
             rate_dps: [v[4], v[5], v[6]],
             bias_dps: [v[7], v[8], v[9]],
+            heave_m: v.get(10).copied().unwrap_or(f64::NAN),
+            heave_velocity_mps: v.get(11).copied().unwrap_or(f64::NAN),
         });
     }
     Ok(rows)
@@ -422,7 +424,7 @@ impl CaptureWriter {
         };
         writeln!(
             w,
-            "{:.4},{:.6},{:.6},{:.6},{:.5},{:.5},{:.5},{},{},{}",
+            "{:.4},{:.6},{:.6},{:.6},{:.5},{:.5},{:.5},{},{},{},{:.5},{:.5}",
             r.t_s,
             r.roll_deg,
             r.pitch_deg,
@@ -432,7 +434,9 @@ impl CaptureWriter {
             r.rate_dps[2],
             r.bias_dps[0],
             r.bias_dps[1],
-            r.bias_dps[2]
+            r.bias_dps[2],
+            r.heave_m,
+            r.heave_velocity_mps
         )
         .map_err(io_err(&self.dir.join(TRUTH_FILE)))
     }

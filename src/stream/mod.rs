@@ -176,6 +176,10 @@ pub struct TruthRow {
     pub yaw_deg: f64,
     pub rate_dps: [f64; 3],
     pub bias_dps: [f64; 3],
+    /// Heave of the reference point (the roll/pitch centre), m, **positive up**, and its
+    /// velocity, m/s (NaN in a capture written before heave was recorded).
+    pub heave_m: f64,
+    pub heave_velocity_mps: f64,
 }
 
 /// A simulated trial, one event at a time: the chunks the streams carry and the truth.
