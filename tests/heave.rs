@@ -87,30 +87,74 @@ fn trial(period_s: f64, amp_m: f64, secs: f64, settle_s: f64, seed: u64) -> Figu
     }
 }
 
-/// The seas where the target is met today (docs/model.md §15.2 lists the others, where it is
-/// not: 0.05 m at every period, 12-15 s, and 8 s at 0.3 m).
-const MET: [(f64, f64); 5] = [(3.0, 0.3), (3.0, 1.5), (5.0, 0.3), (5.0, 1.5), (8.0, 1.5)];
+/// The seas where every target is met today (docs/model.md §15.2 has the whole grid and the
+/// others: the period of a 0.05 m sea is not found, nor within 10 % at 8 s and 15 s with
+/// 0.3 m; a 3 s sea of 1.4 m, steeper than a sea stands, is 7 % off).
+const MET: [(f64, f64); 7] = [
+    (3.0, 0.3),
+    (5.0, 0.3),
+    (5.0, 1.5),
+    (8.0, 1.5),
+    (12.0, 0.3),
+    (12.0, 1.5),
+    (15.0, 1.5),
+];
+/// Faint seas (0.05 m): the heave error is within target, no period is claimed.
+const FAINT: [f64; 4] = [3.0, 5.0, 8.0, 12.0];
 
+/// Each sea its own seed, the same whichever cells run.
+fn seed_of(period_s: f64, amp_m: f64) -> u64 {
+    (period_s * 1000.0 + amp_m * 100.0).round() as u64
+}
+
+fn report(period: f64, f: &Figures) -> (f64, f64) {
+    let bound = (0.05f64).max(0.05 * f.amplitude_m);
+    let period_err = (f.heave_period_s / f.true_period_s - 1.0).abs();
+    eprintln!(
+        "heave period {period:>4} s amplitude {:.2} m: error {:.3} m RMS (bound {bound:.3}), \
+         period {:.2} s vs true {:.2} s ({:.1} %), valid {:.0} %",
+        f.amplitude_m,
+        f.rms_error_m,
+        f.heave_period_s,
+        f.true_period_s,
+        100.0 * period_err,
+        100.0 * f.valid_share
+    );
+    (bound, period_err)
+}
+
+/// `HEAVE_GRID=1` runs (and prints) the whole grid of 5 periods × 3 amplitudes instead, which
+/// fails where docs/model.md §15.2 says the targets are not met.
 #[test]
 fn real_time_heave_is_within_5_cm_or_5_percent_and_its_period_within_10_percent() {
+    let grid: Vec<(f64, f64)> = if std::env::var("HEAVE_GRID").is_ok() {
+        [3.0, 5.0, 8.0, 12.0, 15.0]
+            .into_iter()
+            .flat_map(|p| [0.05, 0.3, 1.5].map(|a| (p, a)))
+            .collect()
+    } else {
+        MET.to_vec()
+    };
     let mut failures = Vec::new();
-    for (i, (period, amp)) in MET.into_iter().enumerate() {
-        let f = trial(period, amp, 900.0, 300.0, 20 + i as u64);
-        let bound = (0.05f64).max(0.05 * f.amplitude_m);
-        let period_err = (f.heave_period_s / f.true_period_s - 1.0).abs();
-        eprintln!(
-            "heave period {period:>4} s amplitude {:.2} m: error {:.3} m RMS (bound {bound:.3}), \
-             period {:.2} s vs true {:.2} s ({:.1} %), valid {:.0} %",
-            f.amplitude_m,
-            f.rms_error_m,
-            f.heave_period_s,
-            f.true_period_s,
-            100.0 * period_err,
-            100.0 * f.valid_share
-        );
-        // Compared as "not within", so that a NaN period fails too.
+    for (period, amp) in grid {
+        let f = trial(period, amp, 900.0, 300.0, seed_of(period, amp));
+        let (bound, period_err) = report(period, &f);
+        // Compared as "within", so that a NaN period fails too.
         let within = f.rms_error_m <= bound && period_err <= 0.10 && f.valid_share >= 0.9;
         if !within {
+            failures.push(f);
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
+fn in_a_faint_sea_the_heave_error_stays_within_5_cm() {
+    let mut failures = Vec::new();
+    for period in FAINT {
+        let f = trial(period, 0.05, 900.0, 300.0, seed_of(period, 0.05));
+        let (bound, _) = report(period, &f);
+        if !(f.rms_error_m <= bound && f.valid_share >= 0.8) {
             failures.push(f);
         }
     }

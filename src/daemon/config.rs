@@ -1285,6 +1285,7 @@ mod tests {
                         *s = match s.as_str() {
                             "rate" => "delta_angle",
                             "rad" => "deg",
+                            "wave_model" => "complementary",
                             other => panic!("no other value known for {other:?}"),
                         }
                         .into()

@@ -15,6 +15,8 @@ use std::collections::VecDeque;
 
 use serde::{Deserialize, Serialize};
 
+use super::wave_kf::WaveKf;
+
 /// At most this many output points.
 pub const MAX_POINTS: usize = 4;
 /// Fewest whole cycles for a period.
@@ -29,7 +31,12 @@ pub struct HeaveConfig {
     /// Compute heave and the periods at all. Off by default: not yet published, and not yet
     /// within its targets in every sea (docs/model.md §15).
     pub enabled: bool,
-    /// The filter's corner period, in heave periods: larger is truer to long waves, noisier.
+    /// The real-time filter: `wave_model` (a Kalman filter with a narrow-band sea,
+    /// `wave_kf.rs`) or `complementary` (a double integrator with a sixth-order high-pass).
+    pub filter: HeaveMethod,
+    /// The accelerometer's white noise, µg/√Hz (the wave model's measurement noise).
+    pub accel_noise_ug_rt_hz: f64,
+    /// The complementary filter's corner period, in heave periods: larger is truer to long waves, noisier.
     pub corner_factor: f64,
     /// Bounds of the corner period, s (with no period yet: `corner_max_s`; each start begins at
     /// `corner_min_s`, which forgets the start's unknown velocity soonest).
@@ -46,6 +53,8 @@ impl Default for HeaveConfig {
     fn default() -> Self {
         Self {
             enabled: false,
+            filter: HeaveMethod::WaveModel,
+            accel_noise_ug_rt_hz: 150.0,
             corner_factor: 4.5,
             corner_min_s: 10.0,
             corner_max_s: 100.0,
@@ -53,6 +62,15 @@ impl Default for HeaveConfig {
             points_m: Vec::new(),
         }
     }
+}
+
+/// Which real-time heave filter runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HeaveMethod {
+    #[default]
+    WaveModel,
+    Complementary,
 }
 
 /// Why a heave configuration cannot be used: the key and the rule.
@@ -95,6 +113,13 @@ impl HeaveConfig {
                 30.0,
                 7200.0,
                 "must be in [30, 7200] s",
+            ),
+            (
+                "accel_noise_ug_rt_hz",
+                self.accel_noise_ug_rt_hz,
+                0.1,
+                100_000.0,
+                "must be in [0.1, 100000] µg/√Hz",
             ),
         ];
         for (key, v, lo, hi, rule) in ranged {
@@ -269,6 +294,82 @@ impl Crossings {
     }
 }
 
+/// The band of heave periods the output is claimed for, s: outside it the status is not
+/// `valid` (docs/model.md §15.2).
+pub const PERIOD_BAND_S: (f64, f64) = (2.0, 25.0);
+/// The wave model starts at this frequency (an 8 s sea), rad/s.
+const INITIAL_W0: f64 = std::f64::consts::TAU / 8.0;
+/// Share of the way the model's frequency moves to the measured one each second.
+const SEA_TRACK_GAIN: f64 = 1.0 / 30.0;
+
+/// Time constant of the leaky integral that gives the sea's velocity, s.
+const VELOCITY_TAU_S: f64 = 30.0;
+/// Low-pass of that velocity before its crossings are counted (noise and roll residues), s.
+const VELOCITY_LP_TAU_S: f64 = 0.3;
+/// The band of the sea's variance, in model frequencies.
+const SEA_BAND: f64 = 3.0;
+
+/// The sea as the vertical acceleration shows it, at the wave filter's rate: the period of
+/// its vertical velocity (a leaky integral of the acceleration about its mean, which weights
+/// the sea by 1/ω: the roll's and pitch's residues, at their shorter periods, count for less
+/// than in the acceleration, and the noise integrated once for less than in the displacement),
+/// and the acceleration's variance below a few model frequencies, the noise taken out.
+#[derive(Clone, Debug, Default)]
+struct SeaWatch {
+    mean: f64,
+    velocity: f64,
+    velocity_mean: f64,
+    velocity_lp: f64,
+    crossings: Crossings,
+    band: [f64; 2],
+    var: f64,
+    steps: u32,
+}
+
+impl SeaWatch {
+    /// One step `since` s after the start; once a second, the sea's frequency (rad/s) and
+    /// acceleration variance ((m/s²)²) for a model at `w0` and an accelerometer of noise
+    /// density² `density2`, once the period is known.
+    fn step(
+        &mut self,
+        since: f64,
+        a: f64,
+        window_s: f64,
+        w0: f64,
+        density2: f64,
+    ) -> Option<(f64, f64)> {
+        let dt = 1.0 / super::wave_kf::RATE_HZ;
+        let k = (dt / window_s.min(since + dt)).min(1.0);
+        self.mean += k * (a - self.mean);
+        let d = a - self.mean;
+        self.velocity += (d - self.velocity / VELOCITY_TAU_S) * dt;
+        let kv = (dt / VELOCITY_TAU_S.min(since + dt)).min(1.0);
+        self.velocity_mean += kv * (self.velocity - self.velocity_mean);
+        let kl = (dt / VELOCITY_LP_TAU_S).min(1.0);
+        self.velocity_lp += kl * (self.velocity - self.velocity_mean - self.velocity_lp);
+        self.crossings.push(since, self.velocity_lp, dt, window_s);
+        let kb = (dt * SEA_BAND * w0).min(1.0);
+        self.band[0] += kb * (d - self.band[0]);
+        self.band[1] += kb * (self.band[0] - self.band[1]);
+        self.var += k * (self.band[1] * self.band[1] - self.var);
+        self.steps += 1;
+        if self.steps % super::wave_kf::RATE_HZ as u32 != 0 {
+            return None;
+        }
+        let p = self.crossings.period_s()?;
+        // Two first-order stages at ω_b pass white noise of density N as N² ω_b / 8, and the
+        // sea at ω₀ as 1/(1 + (ω₀/ω_b)²)².
+        let wb = SEA_BAND * w0;
+        let noise = density2 * wb / 8.0;
+        let pass = (1.0 + 1.0 / (SEA_BAND * SEA_BAND)).powi(2);
+        Some((std::f64::consts::TAU / p, (self.var - noise) * pass))
+    }
+
+    fn period_s(&self) -> Option<f64> {
+        self.crossings.period_s()
+    }
+}
+
 /// The motion output of one frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MotionEstimate {
@@ -289,8 +390,9 @@ pub struct MotionEstimate {
     /// IEC 61162-1 HRM carries them; positive numbers).
     pub roll_amplitude_port_deg: Option<f64>,
     pub roll_amplitude_starboard_deg: Option<f64>,
-    /// The corner period the filter runs at, s.
-    pub corner_period_s: f64,
+    /// The period the filter is tuned to, s: the complementary filter's corner, or the wave
+    /// model's resonance.
+    pub filter_period_s: f64,
     pub status: MotionStatus,
 }
 
@@ -299,6 +401,9 @@ pub struct MotionEstimate {
 pub struct HeaveTracker {
     cfg: HeaveConfig,
     filter: HeaveFilter,
+    /// The wave-model filter and what tunes it (`filter = "wave_model"`).
+    kf: WaveKf,
+    sea: SeaWatch,
     /// The corner now, rad/s.
     wc: f64,
     /// Time of the last (re)start, s.
@@ -319,7 +424,10 @@ impl HeaveTracker {
         // The start's unknown velocity is a ramp to the double integrator: the shortest corner
         // forgets it soonest, and the corner then moves out to the one the period asks for.
         let wc = std::f64::consts::TAU / cfg.corner_min_s;
+        let density = cfg.accel_noise_ug_rt_hz * 1e-6 * 9.80665;
         Self {
+            kf: WaveKf::new(INITIAL_W0, density),
+            sea: SeaWatch::default(),
             cfg,
             filter: HeaveFilter::default(),
             wc,
@@ -339,6 +447,9 @@ impl HeaveTracker {
     /// and the corner found so far are kept.
     pub fn restart(&mut self) {
         self.filter = HeaveFilter::default();
+        let density = self.cfg.accel_noise_ug_rt_hz * 1e-6 * 9.80665;
+        self.kf = WaveKf::new(self.kf.w0(), density);
+        self.sea = SeaWatch::default();
         self.wc = std::f64::consts::TAU / self.cfg.corner_min_s;
         self.started_s = None;
         self.settled_s = None;
@@ -367,25 +478,56 @@ impl HeaveTracker {
             return;
         }
         let started = *self.started_s.get_or_insert(t);
-        self.filter.step(a_up, dt, self.wc);
         let w = self.cfg.window_s;
-        let z = self.filter.z(self.wc);
+        let (z, v, filter_period_s, settled, period) = match self.cfg.filter {
+            HeaveMethod::Complementary => {
+                self.filter.step(a_up, dt, self.wc);
+                let z = self.filter.z(self.wc);
+                self.heave.push(t, z, dt, w);
+                let period = self.heave.period_s();
+                let target = period.map_or(self.cfg.corner_max_s, |p| {
+                    (self.cfg.corner_factor * p).clamp(self.cfg.corner_min_s, self.cfg.corner_max_s)
+                });
+                let target_wc = std::f64::consts::TAU / target;
+                self.wc += (target_wc - self.wc) * (dt / CORNER_TAU_S).min(1.0);
+                let corner_s = std::f64::consts::TAU / self.wc;
+                // A sixth-order Butterworth settles in about 1.5 corner periods.
+                let settled =
+                    t - started >= 1.5 * corner_s && (self.wc / target_wc - 1.0).abs() < 0.1;
+                (z, self.filter.v(self.wc), corner_s, settled, period)
+            }
+            HeaveMethod::WaveModel => {
+                if self.kf.push(a_up, dt) {
+                    let density2 = self.kf.noise_variance() * 2.0 / super::wave_kf::RATE_HZ;
+                    let sea = self.sea.step(t - started, a_up, w, self.kf.w0(), density2);
+                    if let Some((w0, var)) = sea {
+                        // The model stays in the band heave is claimed for.
+                        let tau = std::f64::consts::TAU;
+                        let w0 = w0.clamp(tau / PERIOD_BAND_S.1, tau / PERIOD_BAND_S.0);
+                        let w0 = self.kf.w0() + (w0 - self.kf.w0()) * SEA_TRACK_GAIN;
+                        self.kf.set_model(w0, var);
+                    }
+                }
+                let (z, v) = self.kf.heave();
+                let model_s = std::f64::consts::TAU / self.kf.w0();
+                // Settled once the sea's period is in the band and the model on it.
+                let in_band = |p: f64| (PERIOD_BAND_S.0..=PERIOD_BAND_S.1).contains(&p);
+                let settled = self
+                    .sea
+                    .period_s()
+                    .is_some_and(|p| in_band(p) && (p / model_s - 1.0).abs() < 0.1)
+                    && t - started >= (6.0 * model_s).max(60.0);
+                // The period published is the velocity's: the output's own crossings follow the
+                // model where the sea is faint.
+                (z, v, model_s, settled, self.sea.period_s())
+            }
+        };
         // A running mean until the window is full, then an exponential one.
         let k = (dt / w.min(t - started + dt)).min(1.0);
         self.heel_rad += k * (roll - self.heel_rad);
         self.pitch_mean_rad += k * (pitch - self.pitch_mean_rad);
-        self.heave.push(t, z, dt, w);
         self.roll.push(t, roll - self.heel_rad, dt, w);
         self.pitch.push(t, pitch - self.pitch_mean_rad, dt, w);
-        let period = self.heave.period_s();
-        let target = period.map_or(self.cfg.corner_max_s, |p| {
-            (self.cfg.corner_factor * p).clamp(self.cfg.corner_min_s, self.cfg.corner_max_s)
-        });
-        let target_wc = std::f64::consts::TAU / target;
-        self.wc += (target_wc - self.wc) * (dt / CORNER_TAU_S).min(1.0);
-        let corner_s = std::f64::consts::TAU / self.wc;
-        // A sixth-order Butterworth settles in about 1.5 corner periods.
-        let settled = t - started >= 1.5 * corner_s && (self.wc / target_wc - 1.0).abs() < 0.1;
         // The significant heave counts from the settling's end: the start's transient is not sea.
         if settled && self.settled_s.is_none() {
             self.settled_s = Some(t);
@@ -415,7 +557,7 @@ impl HeaveTracker {
         let heel = self.heel_rad;
         self.last = Some(MotionEstimate {
             heave_m: z,
-            heave_velocity_mps: self.filter.v(self.wc),
+            heave_velocity_mps: v,
             points_heave_m,
             heave_period_s: period,
             roll_period_s: self.roll.period_s(),
@@ -424,7 +566,7 @@ impl HeaveTracker {
             heel_deg: heel.to_degrees(),
             roll_amplitude_port_deg: roll_ext.map(|(_, min)| (-(min + heel)).to_degrees()),
             roll_amplitude_starboard_deg: roll_ext.map(|(max, _)| (max + heel).to_degrees()),
-            corner_period_s: corner_s,
+            filter_period_s,
             status,
         });
     }
@@ -466,6 +608,7 @@ mod tests {
     fn a_sinusoid_of_a_quarter_of_the_corner_is_followed_to_the_designed_gain() {
         // Corner fixed at 40 s, wave 10 s: gain error 7.46 (ω_c/ω)⁴ = 2.9 %.
         let cfg = HeaveConfig {
+            filter: HeaveMethod::Complementary,
             corner_min_s: 40.0,
             corner_max_s: 40.0,
             ..HeaveConfig::default()
@@ -481,6 +624,7 @@ mod tests {
     #[test]
     fn a_constant_accelerometer_bias_leaves_no_offset() {
         let cfg = HeaveConfig {
+            filter: HeaveMethod::Complementary,
             corner_min_s: 60.0,
             corner_max_s: 60.0,
             ..HeaveConfig::default()
@@ -491,7 +635,19 @@ mod tests {
 
     #[test]
     fn the_periods_and_amplitudes_are_those_of_the_motion() {
-        let mut h = HeaveTracker::new(HeaveConfig::default());
+        for (filter, tuned_to_s) in [
+            (HeaveMethod::WaveModel, 8.0),
+            (HeaveMethod::Complementary, 36.0),
+        ] {
+            periods_and_amplitudes(filter, tuned_to_s);
+        }
+    }
+
+    fn periods_and_amplitudes(filter: HeaveMethod, tuned_to_s: f64) {
+        let mut h = HeaveTracker::new(HeaveConfig {
+            filter,
+            ..HeaveConfig::default()
+        });
         let dt = 1e-3;
         let (wh, wr) = (TAU / 8.0, TAU / 5.0);
         for k in 0..600_000 {
@@ -529,7 +685,7 @@ mod tests {
             "{m:?}"
         );
         assert_eq!(m.status, MotionStatus::Valid);
-        assert!((m.corner_period_s - 36.0).abs() < 1.0, "{m:?}");
+        assert!((m.filter_period_s - tuned_to_s).abs() < 1.0, "{m:?}");
     }
 
     #[test]
@@ -561,5 +717,41 @@ mod tests {
             ..HeaveConfig::default()
         };
         assert_eq!(cfg.validate().unwrap_err().key, "points_m");
+    }
+}
+
+#[cfg(test)]
+mod wave_model_tests {
+    use super::*;
+    use std::f64::consts::TAU;
+
+    const G: f64 = 9.80665;
+
+    /// RMS error over the last 600 s of a level boat heaving as a pure sine of `period_s`
+    /// and amplitude `amp_m`, against the sine's RMS.
+    fn sine(period_s: f64, amp_m: f64) -> (f64, f64) {
+        let mut h = HeaveTracker::new(HeaveConfig::default());
+        let (dt, w) = (1e-3, TAU / period_s);
+        let (mut se, mut st, mut n) = (0.0, 0.0, 0);
+        for k in 0..900_000 {
+            let t = k as f64 * dt;
+            let x = amp_m * (w * t).sin();
+            h.push(t, dt, &[0.0, 0.0, w * w * x - G], [0.0, 0.0], G, true);
+            if t > 300.0 {
+                se += (h.estimate().unwrap().heave_m - x).powi(2);
+                st += x * x;
+                n += 1;
+            }
+        }
+        ((se / n as f64).sqrt(), (st / n as f64).sqrt())
+    }
+
+    #[test]
+    fn a_pure_sine_is_followed_within_a_tenth_of_its_rms() {
+        for period in [3.0, 8.0, 15.0] {
+            let (err, rms) = sine(period, 0.5);
+            eprintln!("sine {period} s: error {:.1} % RMS", 100.0 * err / rms);
+            assert!(err < 0.10 * rms, "{period} s: {err} of {rms}");
+        }
     }
 }

@@ -17,6 +17,7 @@ pub mod deviation;
 pub mod heave;
 pub mod plausibility;
 pub mod probation;
+pub mod wave_kf;
 
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
@@ -57,7 +58,7 @@ const OUTAGE_RATE_RPS: f64 = 1.05;
 /// with the sample after them, s.
 const LONG_GAP_S: f64 = 0.1;
 /// Low-pass time constant of the angular acceleration in the heave's lever-arm term, s.
-const HEAVE_ALPHA_TAU_S: f64 = 0.02;
+const HEAVE_ALPHA_TAU_S: f64 = 0.005;
 /// Largest σ a long gap adds to roll and pitch: the hull stays within its wave motion, and
 /// the accelerometer brings the tilt back from anywhere in it, rad (30°).
 const GAP_TILT_STD_MAX_RAD: f64 = 0.52;
@@ -566,16 +567,18 @@ impl Estimator {
 
         let rate = ekf.corrected_rate(&gyro);
         let mut known = Vector3::zeros();
-        // The heave's lever-arm term takes the angular acceleration low-passed: differenced
-        // at the frame rate it carries the gyro's noise times the rate, which the heave
-        // filter would integrate twice.
+        // The heave's lever-arm term takes the angular acceleration low-passed over 5 ms:
+        // differenced at the frame rate it carries the gyro's noise times the rate, which the
+        // heave filter would integrate twice.
         let mut heave_lever = Vector3::zeros();
         if let Some(r) = &self.lever_arm {
             let alpha = self.prev_rate.map_or(Vector3::zeros(), |p| (rate - p) / dt);
             known += lever_arm_accel(&rate, &alpha, r);
-            let k = (dt / HEAVE_ALPHA_TAU_S).min(1.0);
-            self.heave_alpha += (alpha - self.heave_alpha) * k;
-            heave_lever = (alpha - self.heave_alpha).cross(r);
+            if self.heave.is_some() {
+                let k = (dt / HEAVE_ALPHA_TAU_S).min(1.0);
+                self.heave_alpha += (alpha - self.heave_alpha) * k;
+                heave_lever = (alpha - self.heave_alpha).cross(r);
+            }
         }
         self.prev_rate = Some(rate);
         let horizontal = self.gnss.horizontal(self.imu_time_s, self.cfg.speed_mps);
