@@ -152,9 +152,4 @@ impl WaveKf {
     pub fn heave(&self) -> (f64, f64) {
         (self.s[0], -self.w0 * self.s[0] + self.s[1])
     }
-
-    /// The filter's σ of the heave, m.
-    pub fn heave_std(&self) -> f64 {
-        self.p[(0, 0)].max(0.0).sqrt()
-    }
 }
