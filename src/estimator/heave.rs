@@ -4,12 +4,14 @@
 //! heel and amplitudes to port and starboard; the significant heave.
 //!
 //! The vertical acceleration (the specific force at the reference point, turned to the level
-//! frame by the filter's roll and pitch, plus gravity) is integrated twice through a
-//! sixth-order complementary high-pass: displacement out = (D(s) − a₂s² − a₁s − a₀)/D(s) ×
-//! displacement in, with D a Butterworth polynomial of corner ω_c. A constant accelerometer
-//! bias or tilt error then leaves no offset, and at a wave of ω ≫ ω_c the error is a gain of
-//! a₂ (ω_c/ω)⁴ (7.5 (ω_c/ω)⁴), not a phase lead. The corner follows the heave's own period (`corner_factor`
-//! periods), within [`corner_min_s`, `corner_max_s`]. Pure: no I/O, no clock.
+//! frame by the filter's roll and pitch, plus gravity) goes through one of two filters. The
+//! default is the wave model of `wave_kf.rs`, tuned once a second to the sea's period (of the
+//! vertical velocity) and strength. The other integrates twice through a sixth-order
+//! complementary high-pass: displacement out = (D(s) − a₂s² − a₁s − a₀)/D(s) × displacement in,
+//! with D a Butterworth polynomial of corner ω_c. A constant accelerometer bias then leaves no
+//! offset, and at a wave of ω ≫ ω_c the error is a gain of a₂ (ω_c/ω)⁴ (7.5 (ω_c/ω)⁴), not a
+//! phase lead; its corner follows the heave's own period (`corner_factor` periods, within
+//! [`corner_min_s`, `corner_max_s`]). Pure: no I/O, no clock.
 
 use std::collections::VecDeque;
 
@@ -83,6 +85,11 @@ pub struct HeaveConfigError {
 }
 
 impl HeaveConfig {
+    /// `accel_noise_ug_rt_hz` in (m/s²)/√Hz.
+    pub fn accel_noise_density(&self) -> f64 {
+        self.accel_noise_ug_rt_hz * 1e-6 * crate::filter::model::STANDARD_GRAVITY
+    }
+
     pub fn validate(&self) -> Result<(), HeaveConfigError> {
         let err = |key, value: String, rule| Err(HeaveConfigError { key, value, rule });
         let ranged = [
@@ -199,14 +206,15 @@ struct HeaveFilter {
 }
 
 impl HeaveFilter {
-    /// One step of the vertical acceleration `a_up` (m/s²) over `dt`, corner `wc` (rad/s).
+    /// a_k for corner ω_c: the ω_c = 1 coefficients times ω_c^(n−k).
+    fn coefficients(wc: f64) -> [f64; ORDER] {
+        std::array::from_fn(|k| BW[k] * wc.powi((ORDER - k) as i32))
+    }
+
+    /// One step of the vertical acceleration `a_up` (m/s²) over `dt`, with the corner's
+    /// `coefficients`.
     #[inline]
-    fn step(&mut self, a_up: f64, dt: f64, wc: f64) {
-        // a_k for corner ω_c: the ω_c = 1 coefficients times ω_c^(n−k).
-        let mut coef = [0.0; ORDER];
-        for (k, c) in coef.iter_mut().enumerate() {
-            *c = BW[k] * wc.powi((ORDER - k) as i32);
-        }
+    fn step(&mut self, a_up: f64, dt: f64, coef: &[f64; ORDER]) {
         let x = &mut self.x;
         let top = a_up - (0..ORDER).map(|k| coef[k] * x[k]).sum::<f64>();
         // Semi-implicit: the highest state first, each lower one from the updated next.
@@ -217,23 +225,23 @@ impl HeaveFilter {
     }
 
     /// N(s) = s^(n−2) + Σ_{k≥3} a_k ω_c^(n−k) s^(k−2): the displacement Σ N_k x_{k+1}.
-    fn output(&self, wc: f64, shift: usize) -> f64 {
+    fn output(&self, coef: &[f64; ORDER], shift: usize) -> f64 {
         let x = &self.x;
         let mut z = x[ORDER - 2 + shift];
         for k in 3..ORDER {
-            z += BW[k] * wc.powi((ORDER - k) as i32) * x[k - 2 + shift];
+            z += coef[k] * x[k - 2 + shift];
         }
         z
     }
 
     /// Displacement, m.
-    fn z(&self, wc: f64) -> f64 {
-        self.output(wc, 0)
+    fn z(&self, coef: &[f64; ORDER]) -> f64 {
+        self.output(coef, 0)
     }
 
     /// Its rate, m/s.
-    fn v(&self, wc: f64) -> f64 {
-        self.output(wc, 1)
+    fn v(&self, coef: &[f64; ORDER]) -> f64 {
+        self.output(coef, 1)
     }
 }
 
@@ -424,9 +432,8 @@ impl HeaveTracker {
         // The start's unknown velocity is a ramp to the double integrator: the shortest corner
         // forgets it soonest, and the corner then moves out to the one the period asks for.
         let wc = std::f64::consts::TAU / cfg.corner_min_s;
-        let density = cfg.accel_noise_ug_rt_hz * 1e-6 * 9.80665;
         Self {
-            kf: WaveKf::new(INITIAL_W0, density),
+            kf: WaveKf::new(INITIAL_W0, cfg.accel_noise_density()),
             sea: SeaWatch::default(),
             cfg,
             filter: HeaveFilter::default(),
@@ -447,8 +454,7 @@ impl HeaveTracker {
     /// and the corner found so far are kept.
     pub fn restart(&mut self) {
         self.filter = HeaveFilter::default();
-        let density = self.cfg.accel_noise_ug_rt_hz * 1e-6 * 9.80665;
-        self.kf = WaveKf::new(self.kf.w0(), density);
+        self.kf.restart();
         self.sea = SeaWatch::default();
         self.wc = std::f64::consts::TAU / self.cfg.corner_min_s;
         self.started_s = None;
@@ -481,8 +487,9 @@ impl HeaveTracker {
         let w = self.cfg.window_s;
         let (z, v, filter_period_s, settled, period) = match self.cfg.filter {
             HeaveMethod::Complementary => {
-                self.filter.step(a_up, dt, self.wc);
-                let z = self.filter.z(self.wc);
+                let coef = HeaveFilter::coefficients(self.wc);
+                self.filter.step(a_up, dt, &coef);
+                let z = self.filter.z(&coef);
                 self.heave.push(t, z, dt, w);
                 let period = self.heave.period_s();
                 let target = period.map_or(self.cfg.corner_max_s, |p| {
@@ -494,7 +501,7 @@ impl HeaveTracker {
                 // A sixth-order Butterworth settles in about 1.5 corner periods.
                 let settled =
                     t - started >= 1.5 * corner_s && (self.wc / target_wc - 1.0).abs() < 0.1;
-                (z, self.filter.v(self.wc), corner_s, settled, period)
+                (z, self.filter.v(&coef), corner_s, settled, period)
             }
             HeaveMethod::WaveModel => {
                 if self.kf.push(a_up, dt) {

@@ -1,4 +1,4 @@
-//! A Kalman filter of heave with a wave model (docs/model.md §15.1): heave is the output of a
+//! A Kalman filter of heave with a wave model (docs/model.md §15.2): heave is the output of a
 //! narrow-band shaping filter driven by white noise, a resonance at the sea's frequency ω₀ and a
 //! first-order roll-off, so that its second derivative, the vertical acceleration, is a linear
 //! function of the state; the accelerometer's bias is a random walk. The filter then lets the
@@ -16,9 +16,13 @@ pub const RATE_HZ: f64 = 50.0;
 /// Damping of the model's resonance: its bandwidth, about ±ζ ω₀.
 const ZETA: f64 = 0.1;
 /// The model's sea is taken this many times stronger than measured: the filter then follows
-/// the measured acceleration closer within the band (a pure 15 s sine: 13 % RMS error at 1,
-/// 7 % at 100, 5 % at 10⁴) for more of the noise near it.
+/// the measured acceleration closer within the band, for more of the noise near it
+/// (docs/model.md §15.2: 100 did better on the sweep than 10⁴).
 const TRUST: f64 = 100.0;
+/// The state's variances before any measurement.
+const INITIAL_STD2: Vector4<f64> = Vector4::new(1.0, 1.0, 1.0, 1e-4);
+/// The sea's acceleration variance assumed before the first is measured, (m/s²)².
+const INITIAL_ACCEL_VAR: f64 = 1e-3;
 /// Random walk of the accelerometer's vertical bias, (m/s²)²/s.
 const BIAS_RW: f64 = 1e-6;
 /// The model's acceleration variance per unit of noise intensity at ω₀ = 1 (∫|s²T|² dω/2π for
@@ -60,7 +64,7 @@ impl WaveKf {
     pub fn new(w0: f64, density: f64) -> Self {
         let mut k = Self {
             s: Vector4::zeros(),
-            p: Matrix4::from_diagonal(&Vector4::new(1.0, 1.0, 1.0, 1e-4)),
+            p: Matrix4::from_diagonal(&INITIAL_STD2),
             phi: Matrix4::identity(),
             qd: Matrix4::zeros(),
             h: RowVector4::zeros(),
@@ -72,8 +76,17 @@ impl WaveKf {
             n: 0,
             elapsed: 0.0,
         };
-        k.set_model(w0, 1e-3);
+        k.set_model(w0, INITIAL_ACCEL_VAR);
         k
+    }
+
+    /// Back to the state `new` starts from, at the model's present frequency (the noise
+    /// figures kept).
+    pub fn restart(&mut self) {
+        self.s = Vector4::zeros();
+        self.p = Matrix4::from_diagonal(&INITIAL_STD2);
+        (self.sum, self.n, self.elapsed) = (0.0, 0, 0.0);
+        self.set_model(self.w0, INITIAL_ACCEL_VAR);
     }
 
     /// Sets the model's frequency and the sea's acceleration variance (m/s²)²: the noise
