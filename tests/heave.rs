@@ -8,6 +8,7 @@ use attituded::estimator::heave::MotionStatus;
 use attituded::pipeline::{Event, Pipeline};
 use attituded::settings::ReplaySettings;
 use attituded::sim::SimConfig;
+use attituded::sim::stats::up_crossing_period_s;
 
 use crate::fixture::simulate;
 
@@ -22,14 +23,6 @@ struct Figures {
     heave_period_s: f64,
     /// The share of the frames after the first `settle_s` published as valid.
     valid_share: f64,
-}
-
-/// Mean zero up-crossing period of a series sampled every `dt`.
-fn crossing_period(x: &[f64], dt: f64) -> f64 {
-    let ups: Vec<usize> = (1..x.len())
-        .filter(|&i| x[i - 1] < 0.0 && x[i] >= 0.0)
-        .collect();
-    (ups[ups.len() - 1] - ups[0]) as f64 * dt / (ups.len() - 1) as f64
 }
 
 /// A trial of `secs` with heave of mean period `period_s` and significant amplitude `amp_m`
@@ -81,13 +74,13 @@ fn trial(period_s: f64, amp_m: f64, secs: f64, settle_s: f64, seed: u64) -> Figu
     Figures {
         amplitude_m: 2.0 * sd,
         rms_error_m: (se / valid.max(1) as f64).sqrt(),
-        true_period_s: crossing_period(tail, 0.01),
+        true_period_s: up_crossing_period_s(tail, 0.01),
         heave_period_s: last_period,
         valid_share: valid as f64 / n.max(1) as f64,
     }
 }
 
-/// The seas where every target is met today (docs/model.md §15.2 has the whole grid and the
+/// The seas where every target is met today (docs/model.md §15.3 has the whole grid and the
 /// others: the period of a 0.05 m sea is not found, nor within 10 % at 8 s and 15 s with
 /// 0.3 m; a 3 s sea of 1.4 m, steeper than a sea stands, is 7 % off).
 const MET: [(f64, f64); 7] = [
@@ -124,7 +117,7 @@ fn report(period: f64, f: &Figures) -> (f64, f64) {
 }
 
 /// `HEAVE_GRID=1` runs (and prints) the whole grid of 5 periods × 3 amplitudes instead, which
-/// fails where docs/model.md §15.2 says the targets are not met.
+/// fails where docs/model.md §15.3 says the targets are not met.
 #[test]
 fn real_time_heave_is_within_5_cm_or_5_percent_and_its_period_within_10_percent() {
     let grid: Vec<(f64, f64)> = if std::env::var("HEAVE_GRID").is_ok() {

@@ -254,7 +254,7 @@ mod tests {
         let accel_down = s.eval(t).0;
         assert!(((xp - 2.0 * x0 + xm) / (h * h) + accel_down).abs() < 1e-5);
         assert!(((xp - xm) / (2.0 * h) - v0).abs() < 1e-7);
-        assert!((vp - v0) / h + accel_down < 1e-3);
+        assert!(((vp - v0) / h + accel_down).abs() < 1e-3);
     }
 
     #[test]

@@ -68,6 +68,16 @@ impl Crossings {
     }
 }
 
+/// Mean zero up-crossing period of `x` sampled every `dt_s`, between its first and last
+/// crossing (NaN with fewer than two).
+pub fn up_crossing_period_s(x: &[f64], dt_s: f64) -> f64 {
+    let mut c = Crossings::default();
+    for (i, v) in x.iter().enumerate() {
+        c.push(i as f64 * dt_s, *v);
+    }
+    c.period_s()
+}
+
 /// Samples the motion at `rate_hz` over `duration_s`.
 pub fn motion_stats(motion: &Motion, duration_s: f64, rate_hz: f64) -> MotionStats {
     let n = (duration_s * rate_hz).max(1.0) as usize;
