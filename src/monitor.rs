@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 pub use crate::contract::Topic;
 use crate::contract::keys::Token;
 use crate::contract::messages::{
-    AttitudeMsg, GyroBiasMsg, PortState, SensorStatus, StatusMsg, TelemetryMsg,
+    AttitudeMsg, GyroBiasMsg, MotionMsg, PortState, SensorStatus, StatusMsg, TelemetryMsg,
 };
 use crate::contract::{Message, json};
 
@@ -30,7 +30,8 @@ const RATE_WINDOW: Duration = Duration::from_secs(2);
 /// How long without a message of `topic` before its values are marked stale.
 pub fn stale_after(topic: Topic) -> Duration {
     match topic {
-        Topic::Attitude => ATTITUDE_STALE_AFTER,
+        // Heave comes at the attitude rate.
+        Topic::Attitude | Topic::Motion => ATTITUDE_STALE_AFTER,
         _ => SLOW_STALE_AFTER,
     }
 }
@@ -142,8 +143,9 @@ pub struct MonitorState {
     pub gyro_bias: Option<Received<GyroBiasMsg>>,
     pub status: Option<Received<StatusMsg>>,
     pub telemetry: Option<Received<TelemetryMsg>>,
+    pub motion: Option<Received<MotionMsg>>,
     /// Indexed by `Topic as usize`.
-    pub stats: [KeyStats; 4],
+    pub stats: [KeyStats; 5],
     /// The liveliness token `{prefix}/alive`: None until known.
     pub alive: Option<bool>,
     /// The ids in the tokens `{prefix}/alive/<zid>` present now (the daemon declares one naming
@@ -188,6 +190,7 @@ impl MonitorState {
             gyro_bias: None,
             status: None,
             telemetry: None,
+            motion: None,
             stats: Default::default(),
             alive: None,
             token_ids: Vec::new(),
@@ -202,7 +205,7 @@ impl MonitorState {
         }
     }
 
-    /// Takes in one payload of `key`. Keys that are not the daemon's four are ignored
+    /// Takes in one payload of `key`. Keys that are not the daemon's five are ignored
     /// (Ok(None)); added fields are ignored. A payload that does not decode, or that names
     /// another publisher id than the daemon's liveliness token, is counted, remembered, not
     /// shown, and returned as the error.
@@ -258,6 +261,7 @@ impl MonitorState {
             Message::GyroBias(m) => self.gyro_bias = Some(Received::new(m, r)),
             Message::Status(m) => self.status = Some(Received::new(*m, r)),
             Message::Telemetry(m) => self.telemetry = Some(Received::new(m, r)),
+            Message::Motion(m) => self.motion = Some(Received::new(*m, r)),
         }
         self.stats[topic.index()].record(source, at, lag_s);
         Ok(Some(topic))
@@ -297,6 +301,7 @@ impl MonitorState {
             Topic::GyroBias => self.gyro_bias.as_ref().map(|r| r.msg.zid.as_deref()),
             Topic::Status => self.status.as_ref().map(|r| r.msg.zid.as_deref()),
             Topic::Telemetry => self.telemetry.as_ref().map(|r| r.msg.zid.as_deref()),
+            Topic::Motion => self.motion.as_ref().map(|r| r.msg.zid.as_deref()),
         }
     }
 
@@ -353,6 +358,7 @@ impl MonitorState {
                         Topic::GyroBias => self.gyro_bias = None,
                         Topic::Status => self.status = None,
                         Topic::Telemetry => self.telemetry = None,
+                        Topic::Motion => self.motion = None,
                     }
                     let st = &mut self.stats[t.index()];
                     st.last_at = None;
@@ -607,10 +613,105 @@ fn sensor_row(out: &mut String, name: &str, s: Option<&SensorStatus>, imu: bool,
     );
 }
 
+/// What the middle of the screen shows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum View {
+    /// Gyro bias and the attitude table (the start).
+    #[default]
+    Attitude,
+    /// Heave, periods and roll amplitudes (`{prefix}/motion`) in the place of the gyro bias
+    /// and the angle rows; the messages table lists motion in the place of gyro_bias.
+    Motion,
+}
+
+impl View {
+    /// The other view (the monitor's `m` key).
+    pub fn toggled(self) -> Self {
+        match self {
+            Self::Attitude => Self::Motion,
+            Self::Motion => Self::Attitude,
+        }
+    }
+}
+
+/// The attitude view of [`render_view`].
+pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
+    render_view(state, now, colour, View::Attitude)
+}
+
+/// The motion view's five lines alone (`monitor --once` prints them after the screen).
+pub fn motion_lines(state: &MonitorState, now: Instant, colour: bool) -> String {
+    let mut out = String::new();
+    motion_block(&mut out, state, now, colour);
+    out
+}
+
+/// Heave (positive up), its velocity and the sea's periods and amplitudes: five lines, as many
+/// as the gyro-bias line, the table's header and its three rows they replace.
+fn motion_block(out: &mut String, state: &MonitorState, now: Instant, colour: bool) {
+    let bold = |s: &str| paint(s, Paint::Bold, colour);
+    let m = state.motion.as_ref().map(|r| &r.msg);
+    let word = m
+        .map(|m| vouched_word(state, m.zid.as_deref(), m.status.as_str()))
+        .unwrap_or("-");
+    let paint_word = match word {
+        "valid" => Paint::Good,
+        "settling" => Paint::Warn,
+        "-" => Paint::Bold,
+        _ => Paint::Bad,
+    };
+    let _ = writeln!(
+        out,
+        "{} {} {}",
+        bold("MOTION   "),
+        cell(word, 13, Some(paint_word), colour),
+        age_cell(state, Topic::Motion, now, colour),
+    );
+    let _ = writeln!(
+        out,
+        "heave up {} m  velocity {} m/s  significant {} m  delayed {} m",
+        opt(m.map(|m| m.heave_m), |v| format!("{v:+.3}"), 7),
+        opt(m.map(|m| m.heave_velocity_mps), |v| format!("{v:+.3}"), 6),
+        opt(m.map(|m| m.significant_heave_m), |v| format!("{v:.2}"), 5),
+        opt(m.and_then(|m| m.delayed_heave_m), |v| format!("{v:+.3}"), 6),
+    );
+    let period = |v: Option<Option<f64>>| opt(v.flatten(), |v| format!("{v:.1}"), 5);
+    let _ = writeln!(
+        out,
+        "period s  heave {}   roll {}   pitch {}",
+        period(m.map(|m| m.heave_period_s)),
+        period(m.map(|m| m.roll_period_s)),
+        period(m.map(|m| m.pitch_period_s)),
+    );
+    let amp = |v: Option<Option<f64>>| opt(v.flatten(), |v| format!("{v:.2}"), 6);
+    let _ = writeln!(
+        out,
+        "roll deg  heel {}   amplitude port {}   starboard {}",
+        opt(m.map(|m| m.heel_deg), |v| format!("{v:+.2}"), 6),
+        amp(m.map(|m| m.roll_amplitude_port_deg)),
+        amp(m.map(|m| m.roll_amplitude_starboard_deg)),
+    );
+    let points = match m.map(|m| m.points_heave_m.as_slice()) {
+        Some(p) if !p.is_empty() => p
+            .iter()
+            .enumerate()
+            .map(|(i, h)| format!("#{} {h:+.3}", i + 1))
+            .collect::<Vec<_>>()
+            .join("   "),
+        _ => "-".into(),
+    };
+    let line = format!("points m  {points}");
+    let _ = writeln!(
+        out,
+        "{}",
+        line.chars().take(SCREEN_COLS).collect::<String>()
+    );
+}
+
 /// The screen: lines of at most `SCREEN_COLS` visible characters, 23 lines at most (a 24th
 /// is left for the caller's key help), each ending in '\n'. `colour` adds ANSI colours (and
 /// nothing else).
-pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
+pub fn render_view(state: &MonitorState, now: Instant, colour: bool, view: View) -> String {
     let mut out = String::new();
     let bold = |s: &str| paint(s, Paint::Bold, colour);
 
@@ -655,42 +756,46 @@ pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
         cell(att_status, 13, Some(status_paint(att_status)), colour),
         age_cell(state, Topic::Attitude, now, colour),
     );
-    let _ = writeln!(
-        out,
-        "{} {} {}",
-        bold("GYRO BIAS"),
-        bias_conv,
-        age_cell(state, Topic::GyroBias, now, colour),
-    );
-    let _ = writeln!(
-        out,
-        "{:9}{:>10}{:>8}{:>14}{:>18}{:>11}",
-        "", "angle deg", "σ deg", "rate deg/s", "bias deg/s", "σ deg/s"
-    );
-    let rows = [
-        ("roll", "p", "b_r"),
-        ("pitch", "q", "b_p"),
-        ("yaw", "r", "b_y"),
-    ];
-    for (i, (angle, rate, b)) in rows.into_iter().enumerate() {
-        let value = att.map(|a| [a.roll_deg, a.pitch_deg, a.yaw_deg][i]);
-        // Yaw is a heading in [0, 360) (docs/interface.md §2.1): no sign.
-        let angle_text = |v: f64| {
-            if i == 2 {
-                format!("{v:.3}")
-            } else {
-                format!("{v:+.3}")
-            }
-        };
+    if view == View::Motion {
+        motion_block(&mut out, state, now, colour);
+    } else {
         let _ = writeln!(
             out,
-            "{angle:<9}{}{}   {rate} {}       {b} {}{}",
-            opt(value, angle_text, 10),
-            opt(att.map(|a| a.std_deg[i]), |v| format!("{v:.3}"), 8),
-            opt(att.map(|a| a.rate_dps[i]), |v| format!("{v:+.3}"), 9),
-            opt(bias.map(|b| b.bias_dps[i]), |v| format!("{v:+.5}"), 10),
-            opt(bias.map(|b| b.std_dps[i]), |v| format!("{v:.5}"), 11),
+            "{} {} {}",
+            bold("GYRO BIAS"),
+            bias_conv,
+            age_cell(state, Topic::GyroBias, now, colour),
         );
+        let _ = writeln!(
+            out,
+            "{:9}{:>10}{:>8}{:>14}{:>18}{:>11}",
+            "", "angle deg", "σ deg", "rate deg/s", "bias deg/s", "σ deg/s"
+        );
+        let rows = [
+            ("roll", "p", "b_r"),
+            ("pitch", "q", "b_p"),
+            ("yaw", "r", "b_y"),
+        ];
+        for (i, (angle, rate, b)) in rows.into_iter().enumerate() {
+            let value = att.map(|a| [a.roll_deg, a.pitch_deg, a.yaw_deg][i]);
+            // Yaw is a heading in [0, 360) (docs/interface.md §2.1): no sign.
+            let angle_text = |v: f64| {
+                if i == 2 {
+                    format!("{v:.3}")
+                } else {
+                    format!("{v:+.3}")
+                }
+            };
+            let _ = writeln!(
+                out,
+                "{angle:<9}{}{}   {rate} {}       {b} {}{}",
+                opt(value, angle_text, 10),
+                opt(att.map(|a| a.std_deg[i]), |v| format!("{v:.3}"), 8),
+                opt(att.map(|a| a.rate_dps[i]), |v| format!("{v:+.3}"), 9),
+                opt(bias.map(|b| b.bias_dps[i]), |v| format!("{v:+.5}"), 10),
+                opt(bias.map(|b| b.std_dps[i]), |v| format!("{v:.5}"), 11),
+            );
+        }
     }
 
     // Status: health, filter counters, sensors, queue.
@@ -777,7 +882,12 @@ pub fn render(state: &MonitorState, now: Instant, colour: bool) -> String {
         "rate/s",
         "lag s"
     );
-    for t in Topic::ALL {
+    // Four rows: the view's own key (gyro_bias or motion) and the other three.
+    let hidden = match view {
+        View::Attitude => Topic::Motion,
+        View::Motion => Topic::GyroBias,
+    };
+    for t in Topic::ALL.into_iter().filter(|&t| t != hidden) {
         let st = &state.stats[t.index()];
         let _ = writeln!(
             out,
@@ -1004,16 +1114,121 @@ mod tests {
         );
     }
 
+    fn motion_msg() -> MotionMsg {
+        MotionMsg {
+            imu_time_s: 42.5,
+            time_unix_s: 1_700_000_000.0,
+            heave_m: -0.4321,
+            heave_velocity_mps: 0.2468,
+            heave_period_s: Some(8.04),
+            roll_period_s: Some(6.12),
+            pitch_period_s: None,
+            significant_heave_m: 1.234,
+            heel_deg: -2.345,
+            roll_amplitude_port_deg: Some(3.456),
+            roll_amplitude_starboard_deg: Some(7.891),
+            points_heave_m: vec![-0.5123, 0.0456],
+            delayed_heave_m: Some(-0.3456),
+            delay_s: 90.0,
+            status: crate::contract::messages::HeaveState::Valid,
+            zid: Some(DAEMON.into()),
+        }
+    }
+
+    fn with_motion(t0: Instant) -> MonitorState {
+        let mut s = full_state(t0);
+        let p = serde_json::to_vec(&motion_msg()).unwrap();
+        s.apply(
+            &keys().topic(Topic::Motion),
+            &p,
+            Source::Live,
+            t0,
+            1_700_000_000.01,
+        )
+        .unwrap();
+        s
+    }
+
     #[test]
     fn fits_in_79_by_23() {
         let t0 = Instant::now();
-        for s in [MonitorState::new(keys().prefix(), "x"), full_state(t0)] {
-            let screen = render(&s, t0 + Duration::from_secs(100), false);
-            assert!(screen.lines().count() <= 23, "{screen}");
-            for l in screen.lines() {
-                assert!(l.chars().count() <= SCREEN_COLS, "{} chars: {l}", l.len());
+        let states = [
+            MonitorState::new(keys().prefix(), "x"),
+            full_state(t0),
+            with_motion(t0),
+        ];
+        for s in states {
+            for view in [View::Attitude, View::Motion] {
+                let screen = render_view(&s, t0 + Duration::from_secs(100), false, view);
+                assert!(screen.lines().count() <= 23, "{screen}");
+                for l in screen.lines() {
+                    assert!(l.chars().count() <= SCREEN_COLS, "{} chars: {l}", l.len());
+                }
             }
         }
+    }
+
+    #[test]
+    fn the_motion_view_shows_heave_periods_and_amplitudes_in_the_place_of_the_bias() {
+        let t0 = Instant::now();
+        let s = with_motion(t0);
+        let now = t0 + Duration::from_millis(300);
+        let attitude = render(&s, now, false);
+        let motion = render_view(&s, now, false, View::Motion);
+        assert_eq!(attitude.lines().count(), motion.lines().count());
+        for needle in [
+            "MOTION    valid",
+            "heave up  -0.432 m",
+            "velocity +0.247 m/s",
+            "significant  1.23 m",
+            "delayed -0.346 m",
+            "heave   8.0",
+            "roll   6.1",
+            "pitch     -",
+            "heel  -2.35",
+            "port   3.46",
+            "starboard   7.89",
+            "#1 -0.512   #2 +0.046",
+            "motion",
+        ] {
+            assert!(motion.contains(needle), "{needle:?} not in\n{motion}");
+        }
+        // The attitude view has the bias, not heave; the motion view the other way round.
+        assert!(!attitude.contains("MOTION") && attitude.contains("GYRO BIAS"));
+        assert!(!motion.contains("GYRO BIAS") && !motion.contains("+0.01234"));
+        let rows = |screen: &str, key: &str| screen.lines().filter(|l| l.starts_with(key)).count();
+        assert_eq!(
+            (rows(&attitude, "motion "), rows(&attitude, "gyro_bias ")),
+            (0, 1)
+        );
+        assert_eq!(
+            (rows(&motion, "motion "), rows(&motion, "gyro_bias ")),
+            (1, 0)
+        );
+        assert_eq!(motion_lines(&s, now, false).lines().count(), 5);
+        // A motion message from another id than the daemon's token is not shown as valid.
+        let mut forged = full_state(t0);
+        let p = serde_json::to_vec(&MotionMsg {
+            zid: Some("f0f0f0f0".into()),
+            ..motion_msg()
+        })
+        .unwrap();
+        assert!(
+            forged
+                .apply(
+                    &keys().topic(Topic::Motion),
+                    &p,
+                    Source::Live,
+                    t0,
+                    1_700_000_000.01
+                )
+                .is_err()
+        );
+        let screen = render_view(&forged, now, false, View::Motion);
+        assert!(
+            screen.contains("MOTION    -") && screen.contains("none yet"),
+            "{screen}"
+        );
     }
 
     #[test]

@@ -77,6 +77,8 @@ fn five_times_real_time_trial_meets_the_contract_and_the_target() {
     let bias = sub.of(Topic::GyroBias);
     let status = sub.of(Topic::Status);
     let telem = sub.of(Topic::Telemetry);
+    // Heave is off unless configured: nothing on the motion key.
+    assert!(sub.of(Topic::Motion).is_empty());
     for (name, msgs, fields) in [
         (
             "attitude",
@@ -204,7 +206,9 @@ fn five_times_real_time_trial_meets_the_contract_and_the_target() {
     // A subscriber that comes late gets the latest values through the queryable.
     let got = sub.get(&keys().all());
     let got_keys: Vec<_> = got.iter().map(|(k, _, _)| k.as_str()).collect();
-    for t in Topic::ALL {
+    // Every key but motion, which carries heave (off here).
+    assert!(!got_keys.contains(&keys().topic(Topic::Motion).as_str()));
+    for t in Topic::ALL.into_iter().filter(|&t| t != Topic::Motion) {
         assert!(
             got_keys.contains(&keys().topic(t).as_str()),
             "{} missing from {got_keys:?}",

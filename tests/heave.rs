@@ -23,6 +23,10 @@ struct Figures {
     heave_period_s: f64,
     /// The share of the frames after the first `settle_s` published as valid.
     valid_share: f64,
+    /// The delayed heave's RMS error against the truth `delayed_s` earlier, and the share of
+    /// the frames after `settle_s` that had one.
+    delayed_rms_error_m: f64,
+    delayed_share: f64,
 }
 
 /// A trial of `secs` with heave of mean period `period_s` and significant amplitude `amp_m`
@@ -45,6 +49,8 @@ fn trial(period_s: f64, amp_m: f64, secs: f64, settle_s: f64, seed: u64) -> Figu
         .map(|r| ((r.t_s * 1000.0).round() as i64, r.heave_m))
         .collect();
     let (mut se, mut n, mut valid) = (0.0, 0usize, 0usize);
+    let (mut se_d, mut n_d) = (0.0, 0usize);
+    let delay_ms = (settings.estimator.heave.delayed_s * 1000.0).round() as i64;
     let (mut true_series, mut last_period) = (Vec::new(), f64::NAN);
     for c in chunks {
         pipeline.push(c.port, &c.bytes, c.t_s, |e| {
@@ -63,6 +69,10 @@ fn trial(period_s: f64, amp_m: f64, secs: f64, settle_s: f64, seed: u64) -> Figu
                 se += (m.heave_m - h).powi(2);
                 last_period = m.heave_period_s.unwrap_or(f64::NAN);
             }
+            if let (Some(d), Some(&h_then)) = (m.delayed_heave_m, truth.get(&(ms - delay_ms))) {
+                n_d += 1;
+                se_d += (d - h_then).powi(2);
+            }
         });
     }
     let mean = true_series.iter().sum::<f64>() / true_series.len() as f64;
@@ -77,6 +87,8 @@ fn trial(period_s: f64, amp_m: f64, secs: f64, settle_s: f64, seed: u64) -> Figu
         true_period_s: up_crossing_period_s(tail, 0.01),
         heave_period_s: last_period,
         valid_share: valid as f64 / n.max(1) as f64,
+        delayed_rms_error_m: (se_d / n_d.max(1) as f64).sqrt(),
+        delayed_share: n_d as f64 / n.max(1) as f64,
     }
 }
 
@@ -105,13 +117,17 @@ fn report(period: f64, f: &Figures) -> (f64, f64) {
     let period_err = (f.heave_period_s / f.true_period_s - 1.0).abs();
     eprintln!(
         "heave period {period:>4} s amplitude {:.2} m: error {:.3} m RMS (bound {bound:.3}), \
-         period {:.2} s vs true {:.2} s ({:.1} %), valid {:.0} %",
+         period {:.2} s vs true {:.2} s ({:.1} %), valid {:.0} %; delayed {:.3} m RMS \
+         (bound {:.3}, {:.0} %)",
         f.amplitude_m,
         f.rms_error_m,
         f.heave_period_s,
         f.true_period_s,
         100.0 * period_err,
-        100.0 * f.valid_share
+        100.0 * f.valid_share,
+        f.delayed_rms_error_m,
+        (0.02f64).max(0.02 * f.amplitude_m),
+        100.0 * f.delayed_share,
     );
     (bound, period_err)
 }
@@ -132,8 +148,13 @@ fn real_time_heave_is_within_5_cm_or_5_percent_and_its_period_within_10_percent(
     for (period, amp) in grid {
         let f = trial(period, amp, 900.0, 300.0, seed_of(period, amp));
         let (bound, period_err) = report(period, &f);
-        // Compared as "within", so that a NaN period fails too.
-        let within = f.rms_error_m <= bound && period_err <= 0.10 && f.valid_share >= 0.9;
+        // Compared as "within", so that a NaN period fails too. Delayed heave: 2 cm or 2 %.
+        let delayed_bound = (0.02f64).max(0.02 * f.amplitude_m);
+        let within = f.rms_error_m <= bound
+            && period_err <= 0.10
+            && f.valid_share >= 0.9
+            && f.delayed_rms_error_m <= delayed_bound
+            && f.delayed_share >= 0.8;
         if !within {
             failures.push(f);
         }
@@ -152,4 +173,280 @@ fn in_a_faint_sea_the_heave_error_stays_within_5_cm() {
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// The daemon on pty sensors in an 8 s sea of 1.5 m, heave on: `{prefix}/motion` at the
+/// attitude rate, each one on an attitude's IMU time, positive up (it follows the true heave,
+/// not its negative), valid once settled and within the target there, and its latest value
+/// answered by the queryable.
+#[test]
+fn the_daemon_publishes_heave_positive_up_on_the_motion_key() {
+    use crate::fixture::{
+        Daemon, Sensors, Subscriber, config_for, feed_in_background, free_port, keys,
+    };
+    use attituded::contract::Topic;
+    use std::time::Duration;
+
+    let (period, amp) = (8.0, 1.5);
+    let w = std::f64::consts::TAU / period;
+    let sim = SimConfig {
+        duration_s: 300.0,
+        seed: 31,
+        heave_period_s: (0.85 * period, 1.15 * period),
+        heave_accel_rms_mps2: amp / 2.0 * w * w,
+        ..SimConfig::default()
+    };
+    let (chunks, truth) = simulate(sim);
+    let truth: BTreeMap<i64, f64> = truth
+        .iter()
+        .map(|r| ((r.t_s * 1000.0).round() as i64, r.heave_m))
+        .collect();
+    let sensors = Sensors::new();
+    let port = free_port();
+    let mut cfg = config_for(&sensors, port);
+    cfg.estimator.heave.enabled = true;
+    let _daemon = Daemon::start(&cfg, sensors.dir.path());
+    let sub = Subscriber::new(port, &keys().all());
+    sub.wait_ports_open();
+    feed_in_background(
+        chunks,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        &sensors.gnss,
+        5.0,
+    )
+    .join()
+    .unwrap();
+    sub.wait_for_imu_time(Topic::Motion, 299.9, Duration::from_secs(10));
+
+    let motion = sub.of(Topic::Motion);
+    let attitude = sub.of(Topic::Attitude);
+    let stamp =
+        |m: &crate::fixture::Msg| (m.json["imu_time_s"].as_f64().unwrap() * 1000.0).round() as i64;
+    let attitude_ms: std::collections::BTreeSet<i64> = attitude.iter().map(stamp).collect();
+    // At the attitude rate (100 Hz) once heave runs, each at an attitude's frame.
+    assert!(motion.len() > 25_000, "{} motion messages", motion.len());
+    let unmatched = motion
+        .iter()
+        .filter(|m| !attitude_ms.contains(&stamp(m)))
+        .count();
+    assert!(
+        unmatched <= motion.len() / 50,
+        "{unmatched} motion messages on no attitude frame"
+    );
+    let (mut se, mut dot, mut n, mut valid) = (0.0, 0.0, 0usize, 0usize);
+    for m in &motion {
+        let ms = stamp(m);
+        let status = m.json["status"].as_str().unwrap();
+        assert!(
+            ["settling", "valid", "invalid"].contains(&status),
+            "{status}"
+        );
+        assert!(m.json["time_unix_s"].as_f64().unwrap() > 1.6e9);
+        // Valid about 165 s after the start in this sea (docs/model.md §15.2).
+        if ms < 180_000 {
+            continue;
+        }
+        let Some(&h) = truth.get(&ms) else { continue };
+        n += 1;
+        if status == "valid" {
+            valid += 1;
+            let z = m.json["heave_m"].as_f64().unwrap();
+            se += (z - h).powi(2);
+            dot += z * h;
+        }
+    }
+    // Delayed heave: the smoothed heave 90 s back, within 2 cm or 2 %, on every frame from
+    // 90 s after the heave became valid.
+    let delay_ms = (m_delay(&motion) * 1000.0).round() as i64;
+    let (mut se_d, mut n_d) = (0.0, 0usize);
+    for m in &motion {
+        let (Some(d), Some(&h)) = (
+            m.json["delayed_heave_m"].as_f64(),
+            truth.get(&(stamp(m) - delay_ms)),
+        ) else {
+            continue;
+        };
+        se_d += (d - h).powi(2);
+        n_d += 1;
+    }
+    let rms_d = (se_d / n_d.max(1) as f64).sqrt();
+    eprintln!("daemon delayed heave: {n_d} frames, error {rms_d:.3} m RMS");
+    assert!(n_d > 2_000, "{n_d} delayed heaves");
+    assert!(rms_d <= 0.02f64.max(0.02 * amp), "delayed {rms_d} m RMS");
+    let rms = (se / valid.max(1) as f64).sqrt();
+    eprintln!("daemon heave: {valid} of {n} valid after 180 s, error {rms:.3} m RMS");
+    assert!(
+        valid as f64 >= 0.9 * n as f64 && n > 5_000,
+        "{valid} of {n} valid"
+    );
+    // Positive up: the heave follows the truth (positive up), so their product is positive.
+    assert!(dot > 0.0, "heave against the truth: {dot}");
+    assert!(rms <= 0.05f64.max(0.05 * amp), "{rms} m RMS");
+    let last = &motion.last().unwrap().json;
+    let p = last["heave_period_s"].as_f64().unwrap();
+    assert!((p / period - 1.0).abs() < 0.2, "heave period {p}");
+    assert!(last["significant_heave_m"].as_f64().unwrap() > 0.5 * amp);
+    // A late joiner's get has the latest motion.
+    let got = sub.get(&keys().topic(Topic::Motion));
+    assert_eq!(got.len(), 1, "{got:?}");
+    assert!(got[0].1["heave_m"].is_f64() && got[0].1["imu_time_s"].as_f64().unwrap() > 299.0);
+}
+
+/// `valid` is claimed only where it holds, from the start: scored from t = 0, the frames
+/// published valid in the first 300 s are within the target too (the velocity's start
+/// transient once gave a period 40 % long that the filter settled on, 0.27-0.31 m off). A
+/// 15 s sea of 1.5 m is not among them: 6.7 cm off against 6.2 cm over its first valid
+/// minute (docs/model.md §15.3).
+#[test]
+fn heave_is_not_called_valid_before_it_is() {
+    let mut failures = Vec::new();
+    for (period, amp) in [(3.0, 0.3), (8.0, 1.5), (12.0, 0.3)] {
+        let f = trial(period, amp, 300.0, 0.0, seed_of(period, amp) + 7);
+        let (bound, _) = report(period, &f);
+        if f.rms_error_m.partial_cmp(&bound) == Some(std::cmp::Ordering::Greater)
+            || f.rms_error_m.is_nan()
+        {
+            failures.push(f);
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// The delay the messages state (all the same).
+fn m_delay(motion: &[crate::fixture::Msg]) -> f64 {
+    let d = motion[0].json["delay_s"].as_f64().unwrap();
+    assert!(motion.iter().all(|m| m.json["delay_s"].as_f64() == Some(d)));
+    d
+}
+
+/// One frame of a trial at 100 Hz: IMU time (ms), the published heave, the truth, and
+/// whether it was published valid.
+struct Frame {
+    ms: i64,
+    heave_m: f64,
+    truth_m: f64,
+    valid: bool,
+}
+
+/// The frames of a trial of `secs` in a heave sea of mean period `period_s` and significant
+/// amplitude `amp_m`, the simulation further set by `set`.
+fn frames(
+    period_s: f64,
+    amp_m: f64,
+    secs: f64,
+    seed: u64,
+    set: impl FnOnce(&mut SimConfig),
+) -> Vec<Frame> {
+    let w = std::f64::consts::TAU / period_s;
+    let mut sim = SimConfig {
+        duration_s: secs,
+        seed,
+        heave_period_s: (0.85 * period_s, 1.15 * period_s),
+        heave_accel_rms_mps2: amp_m / 2.0 * w * w,
+        ..SimConfig::default()
+    };
+    set(&mut sim);
+    let mut settings = ReplaySettings::for_simulation(&sim);
+    settings.estimator.heave.enabled = true;
+    let mut pipeline: Pipeline = settings.pipeline();
+    let (chunks, truth) = simulate(sim);
+    let truth: BTreeMap<i64, f64> = truth
+        .iter()
+        .map(|r| ((r.t_s * 1000.0).round() as i64, r.heave_m))
+        .collect();
+    let mut out = Vec::new();
+    for c in chunks {
+        pipeline.push(c.port, &c.bytes, c.t_s, |e| {
+            let Event::Frame(est) = e else { return };
+            let ms = (est.imu_time_s() * 1000.0).round() as i64;
+            if ms % 10 != 0 {
+                return;
+            }
+            if let (Some(m), Some(&h)) = (est.motion(), truth.get(&ms)) {
+                out.push(Frame {
+                    ms,
+                    heave_m: m.heave_m,
+                    truth_m: h,
+                    valid: m.status == MotionStatus::Valid,
+                });
+            }
+        });
+    }
+    out
+}
+
+/// RMS error of the valid frames, and the share valid, over IMU time [from_s, to_s).
+fn window(frames: &[Frame], from_s: f64, to_s: f64) -> (f64, f64) {
+    let inside: Vec<&Frame> = frames
+        .iter()
+        .filter(|f| (from_s * 1000.0..to_s * 1000.0).contains(&(f.ms as f64)))
+        .collect();
+    let valid: Vec<&&Frame> = inside.iter().filter(|f| f.valid).collect();
+    let se: f64 = valid.iter().map(|f| (f.heave_m - f.truth_m).powi(2)).sum();
+    (
+        (se / valid.len().max(1) as f64).sqrt(),
+        valid.len() as f64 / inside.len().max(1) as f64,
+    )
+}
+
+/// Sharp turns (180° in 15 s at 3 m/s, every 75 s) in an 8 s sea of 1.5 m and a 5 s sea of
+/// 0.3 m: in the minute after each turn, the heave stays valid and within target (it is never
+/// lost, so it has nothing to recover from).
+#[test]
+fn heave_holds_through_turns() {
+    for (period, amp) in [(8.0, 1.5), (5.0, 0.3)] {
+        let f = frames(period, amp, 900.0, seed_of(period, amp) + 11, |s| {
+            s.speed_mps = 3.0;
+            s.leg_s = 60.0;
+            s.turn_s = 15.0;
+        });
+        let sd = (f.iter().map(|f| f.truth_m * f.truth_m).sum::<f64>() / f.len() as f64).sqrt();
+        let bound = 0.05f64.max(0.05 * 2.0 * sd);
+        let mut worst: (f64, f64) = (0.0, 1.0);
+        // Turns end at 75 k s; from the fifth on, the heave has settled.
+        for k in 5..12 {
+            let end = 75.0 * k as f64;
+            let (rms, share) = window(&f, end, end + 60.0);
+            let (turn_rms, _) = window(&f, end - 15.0, end);
+            eprintln!(
+                "{period} s {amp} m: turn ending at {end} s: in it {turn_rms:.3} m, the minute after {rms:.3} m RMS, valid {:.0} % (bound {bound:.3})",
+                100.0 * share
+            );
+            worst = (worst.0.max(rms).max(turn_rms), worst.1.min(share));
+        }
+        assert!(
+            worst.0 <= bound && worst.1 >= 0.99,
+            "{period} s {amp} m: {worst:?}"
+        );
+    }
+}
+
+/// An hour in a 12 s sea of 0.3 m: no drift (the heave's mean over each 10 minutes within
+/// 1 cm of the truth's) and the error of the last 10 minutes as good as the first settled ones.
+#[test]
+fn heave_does_not_drift_over_an_hour() {
+    let f = frames(12.0, 0.3, 3600.0, 4242, |_| {});
+    let mut errors = Vec::new();
+    for k in 0..6 {
+        let (from, to) = (600.0 * k as f64, 600.0 * (k + 1) as f64);
+        let inside: Vec<&Frame> = f
+            .iter()
+            .filter(|f| f.valid && (from * 1000.0..to * 1000.0).contains(&(f.ms as f64)))
+            .collect();
+        let n = inside.len().max(1) as f64;
+        let offset = inside.iter().map(|f| f.heave_m - f.truth_m).sum::<f64>() / n;
+        let (rms, share) = window(&f, from, to);
+        eprintln!(
+            "{from:>4}-{to:>4} s: mean error {offset:+.4} m, RMS {rms:.3} m, valid {:.0} %",
+            100.0 * share
+        );
+        if k > 0 {
+            assert!(offset.abs() <= 0.01, "{from}-{to} s: mean error {offset}");
+            assert!(share >= 0.9, "{from}-{to} s: valid {share}");
+            errors.push(rms);
+        }
+    }
+    let (first, last) = (errors[0], errors[errors.len() - 1]);
+    assert!(last <= 0.05 && last <= 1.5 * first.max(0.01), "{errors:?}");
 }

@@ -234,7 +234,13 @@ fn the_keelson_sdk_decodes_every_subject_as_the_json_attitude_says() {
         "{unmatched} of {} Keelson ticks had no JSON attitude to compare with",
         groups.len()
     );
-    let ours: BTreeSet<String> = Subject::ALL.iter().map(|s| s.name().to_string()).collect();
+    // Heave is off here: the attitude's subjects, not the heave's (those are decoded with the
+    // same vendored .proto in the profile's unit tests, not yet through the SDK).
+    let ours: BTreeSet<String> = Subject::ALL
+        .iter()
+        .filter(|s| s.topic() == Topic::Attitude)
+        .map(|s| s.name().to_string())
+        .collect();
     assert_eq!(seen, ours, "subjects seen");
 
     // Trust: what each tick carried, by the status of its attitude.

@@ -186,7 +186,12 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         println!("daemon: NMEA 0183 (HDT, ROT, XDR) to udp {a}");
     }
     let prefix = cfg.key_prefix();
-    let names: Vec<&str> = Topic::ALL.into_iter().map(Topic::name).collect();
+    // The motion key carries heave, which is off unless configured.
+    let names: Vec<&str> = Topic::ALL
+        .into_iter()
+        .filter(|&t| t != Topic::Motion || cfg.estimator.heave.enabled)
+        .map(Topic::name)
+        .collect();
     println!(
         "daemon: zenoh peer listening on {endpoint}, keys {prefix}/{{{}}}",
         names.join(",")
@@ -237,7 +242,7 @@ struct Seen {
     /// Status messages by health while the simulator was feeding.
     health_while_fed: std::collections::BTreeMap<String, u64>,
     /// Indexed by `Topic::index`.
-    messages: [u64; 4],
+    messages: [u64; 5],
 }
 
 fn arr3(v: &Value) -> Option<[f64; 3]> {

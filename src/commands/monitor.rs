@@ -2,7 +2,8 @@
 //! gpsd's cgps. The I/O shell around `attituded::monitor`: the zenoh session (a `get` on the
 //! prefix for the daemon's latest values, a subscriber, the liveliness tokens), the terminal
 //! (raw mode and cursor restored by a `Drop` guard on every exit path), the keys (q, Q,
-//! Ctrl-C), SIGINT/SIGTERM, and a redraw at 5 Hz. `--once` prints one snapshot instead.
+//! Ctrl-C; m toggles the heave view), SIGINT/SIGTERM, and a redraw at 5 Hz. `--once` prints
+//! one snapshot instead.
 
 use std::io::{IsTerminal, Read, Write};
 use std::os::fd::AsFd;
@@ -17,7 +18,7 @@ use zenoh::sample::SampleKind;
 use attituded::contract::{Keys, keys};
 use attituded::daemon::config::{ZenohMode, ZenohSection};
 use attituded::daemon::publish::zenoh_config;
-use attituded::monitor::{MonitorState, Source, render};
+use attituded::monitor::{MonitorState, Source, View, motion_lines, render, render_view};
 
 use crate::cli::{MonitorArgs, SessionMode};
 
@@ -27,7 +28,7 @@ const REDRAW: Duration = Duration::from_millis(200);
 /// Off a terminal (stdout to a file or pipe), a screen a second is plenty.
 const PLAIN_EVERY: Duration = Duration::from_secs(1);
 /// The last line of the live screen.
-const KEY_HELP: &str = "q or Ctrl-C quits";
+const KEY_HELP: &str = "q or Ctrl-C quits, m shows heave and periods or attitude";
 
 /// What the zenoh callbacks, the key reader and the start-up query tell the main loop.
 enum Event {
@@ -255,8 +256,8 @@ async fn once(zc: zenoh::Config, mut state: MonitorState, timeout: Duration) -> 
     };
     let mut start = StartUp::default();
     loop {
-        let all_four = state.stats.iter().all(|s| s.last_at.is_some());
-        if state.complete() && start.tokens_done && (start.query_done || all_four) {
+        let all_keys = state.stats.iter().all(|s| s.last_at.is_some());
+        if state.complete() && start.tokens_done && (start.query_done || all_keys) {
             break;
         }
         tokio::select! {
@@ -270,7 +271,13 @@ async fn once(zc: zenoh::Config, mut state: MonitorState, timeout: Duration) -> 
         }
     }
     let mut out = std::io::stdout().lock();
-    out.write_all(render(&state, Instant::now(), colour_ok()).as_bytes())
+    let now = Instant::now();
+    let mut text = render(&state, now, colour_ok());
+    // With heave on, its lines follow the screen (no screen height to keep to here).
+    if state.motion.is_some() {
+        text.push_str(&motion_lines(&state, now, colour_ok()));
+    }
+    out.write_all(text.as_bytes())
         .and_then(|()| out.flush())
         .context("monitor: stdout")?;
     let _ = watch.session.close().await;
@@ -299,6 +306,7 @@ async fn live(zc: zenoh::Config, mut state: MonitorState) -> Result<()> {
     let mut tick = tokio::time::interval(REDRAW);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut start = StartUp::default();
+    let mut view = View::default();
     loop {
         tokio::select! {
             w = &mut opening, if watch.is_none() => watch = Some(w?),
@@ -309,14 +317,18 @@ async fn live(zc: zenoh::Config, mut state: MonitorState) -> Result<()> {
                     if matches!(k, b'q' | b'Q' | 0x03 | 0x04) {
                         break;
                     }
+                    if matches!(k, b'm' | b'M') {
+                        view = view.toggled();
+                        screen.draw(&render_view(&state, Instant::now(), screen.colour, view))?;
+                    }
                 }
             }
-            _ = tick.tick() => screen.draw(&render(&state, Instant::now(), screen.colour))?,
+            _ = tick.tick() => screen.draw(&render_view(&state, Instant::now(), screen.colour, view))?,
             _ = sigint.recv() => break,
             _ = sigterm.recv() => break,
         }
     }
-    screen.draw(&render(&state, Instant::now(), screen.colour))?;
+    screen.draw(&render_view(&state, Instant::now(), screen.colour, view))?;
     drop(screen);
     if let Some(w) = watch {
         let _ = tokio::time::timeout(Duration::from_millis(500), w.session.close()).await;

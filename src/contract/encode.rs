@@ -5,7 +5,7 @@
 //! schema) is a file implementing `Encoder` and an arm in [`by_name`].
 
 use super::keys::{Keys, Topic};
-use super::messages::{AttitudeMsg, GyroBiasMsg, StatusMsg, TelemetryMsg};
+use super::messages::{AttitudeMsg, GyroBiasMsg, MotionMsg, StatusMsg, TelemetryMsg};
 
 /// One output of the daemon: the estimate at one IMU frame, or the status.
 #[derive(Clone, Debug, PartialEq)]
@@ -15,6 +15,9 @@ pub enum Message {
     /// Boxed: a status is ten times the size of the others, which wait in the same queue.
     Status(Box<StatusMsg>),
     Telemetry(TelemetryMsg),
+    /// Heave and the sea's periods (only with heave on), just before the attitude of its frame.
+    /// Boxed, as a status is: twice the size of an attitude.
+    Motion(Box<MotionMsg>),
 }
 
 impl Message {
@@ -25,6 +28,7 @@ impl Message {
             Self::GyroBias(_) => Topic::GyroBias,
             Self::Status(_) => Topic::Status,
             Self::Telemetry(_) => Topic::Telemetry,
+            Self::Motion(_) => Topic::Motion,
         }
     }
 
@@ -35,6 +39,7 @@ impl Message {
             Self::GyroBias(m) => m.zid.as_deref(),
             Self::Status(m) => m.zid.as_deref(),
             Self::Telemetry(m) => m.zid.as_deref(),
+            Self::Motion(m) => m.zid.as_deref(),
         }
     }
 
@@ -45,6 +50,7 @@ impl Message {
             Self::GyroBias(m) => m.zid = zid,
             Self::Status(m) => m.zid = zid,
             Self::Telemetry(m) => m.zid = zid,
+            Self::Motion(m) => m.zid = zid,
         }
     }
 
@@ -55,6 +61,7 @@ impl Message {
             Self::GyroBias(m) => m.time_unix_s,
             Self::Status(m) => m.time_unix_s,
             Self::Telemetry(m) => m.utc,
+            Self::Motion(m) => m.time_unix_s,
         }
     }
 }

@@ -38,6 +38,7 @@ impl Encoder for Json {
             Message::GyroBias(m) => serde_json::to_vec(m),
             Message::Status(m) => serde_json::to_vec(m),
             Message::Telemetry(m) => serde_json::to_vec(m),
+            Message::Motion(m) => serde_json::to_vec(m),
         };
         let payload = bytes.map_err(|e| EncodeError {
             format: NAME,
@@ -60,5 +61,6 @@ pub fn decode(topic: Topic, payload: &[u8]) -> Result<Message, serde_json::Error
         Topic::GyroBias => Message::GyroBias(serde_json::from_slice(payload)?),
         Topic::Status => Message::Status(Box::new(serde_json::from_slice(payload)?)),
         Topic::Telemetry => Message::Telemetry(serde_json::from_slice(payload)?),
+        Topic::Motion => Message::Motion(Box::new(serde_json::from_slice(payload)?)),
     })
 }

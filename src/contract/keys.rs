@@ -1,5 +1,5 @@
 //! The keys the daemon publishes under: the default prefix and how a configured prefix is
-//! filled in and checked, the four message keys (`Topic`), the liveliness tokens and the
+//! filled in and checked, the five message keys (`Topic`), the liveliness tokens and the
 //! selectors a subscriber uses. Pure string work, no zenoh: the daemon additionally has zenoh
 //! parse every key before its session opens.
 
@@ -64,21 +64,24 @@ pub fn check_prefix(prefix: &str) -> Result<(), PrefixError> {
     Ok(())
 }
 
-/// The four message keys under the prefix, `{prefix}/<name>`.
+/// The five message keys under the prefix, `{prefix}/<name>`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Topic {
     Attitude,
     GyroBias,
     Status,
     Telemetry,
+    /// Heave and the sea's periods (only with `[estimator.heave] enabled`).
+    Motion,
 }
 
 impl Topic {
-    pub const ALL: [Topic; 4] = [
+    pub const ALL: [Topic; 5] = [
         Topic::Attitude,
         Topic::GyroBias,
         Topic::Status,
         Topic::Telemetry,
+        Topic::Motion,
     ];
 
     /// The last chunk of the key.
@@ -88,6 +91,7 @@ impl Topic {
             Topic::GyroBias => "gyro_bias",
             Topic::Status => "status",
             Topic::Telemetry => "telemetry",
+            Topic::Motion => "motion",
         }
     }
 
@@ -183,7 +187,8 @@ mod tests {
                 "umv/umv1/nav/attitude",
                 "umv/umv1/nav/gyro_bias",
                 "umv/umv1/nav/status",
-                "umv/umv1/nav/telemetry"
+                "umv/umv1/nav/telemetry",
+                "umv/umv1/nav/motion"
             ]
         );
         assert_eq!(k.alive(), "umv/umv1/nav/alive");

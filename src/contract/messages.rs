@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::estimator::Estimate;
+use crate::estimator::heave::{MotionEstimate, MotionStatus};
 use crate::filter::FilterStatus;
 
 /// The filter's status word: `status` of attitude and of the filter counters, `st` of
@@ -456,6 +457,104 @@ pub struct TelemetryMsg {
     pub zid: Option<String>,
 }
 
+/// How far the heave can be trusted: `status` of `{prefix}/motion`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HeaveState {
+    /// Just started or restarted, or the filter still tuning in: the heave may carry the
+    /// start's transient.
+    #[default]
+    Settling,
+    /// Settled, on an attitude the filter vouches for.
+    Valid,
+    /// The attitude it rests on is not trusted (re-initialising, degraded): not vouched for.
+    Invalid,
+    /// A word this build does not know (from a newer daemon): read, never sent.
+    #[serde(other)]
+    Unknown,
+}
+
+impl HeaveState {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Settling => "settling",
+            Self::Valid => "valid",
+            Self::Invalid => "invalid",
+            Self::Unknown => "unknown",
+        }
+    }
+}
+
+impl From<MotionStatus> for HeaveState {
+    fn from(s: MotionStatus) -> Self {
+        match s {
+            MotionStatus::Settling => Self::Settling,
+            MotionStatus::Valid => Self::Valid,
+            MotionStatus::Invalid => Self::Invalid,
+        }
+    }
+}
+
+/// `{prefix}/motion`: heave (**positive up**) at the reference point and the output points,
+/// and the sea's periods and amplitudes, at the attitude rate (docs/model.md §15).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MotionMsg {
+    pub imu_time_s: f64,
+    pub time_unix_s: f64,
+    /// Heave of the reference point (the roll/pitch centre), m, positive up.
+    pub heave_m: f64,
+    /// Its rate, m/s, positive up.
+    pub heave_velocity_mps: f64,
+    /// Mean zero up-crossing periods of heave, roll and pitch over the window, s (null: fewer
+    /// than three cycles in it).
+    pub heave_period_s: Option<f64>,
+    pub roll_period_s: Option<f64>,
+    pub pitch_period_s: Option<f64>,
+    /// 4 × the heave's standard deviation over the window, m.
+    pub significant_heave_m: f64,
+    /// Mean roll over the window, deg (starboard down positive).
+    pub heel_deg: f64,
+    /// Mean greatest roll of a cycle to port and to starboard, from upright, deg (positive;
+    /// IEC 61162-1 HRM's roll amplitudes; null: no cycle yet).
+    pub roll_amplitude_port_deg: Option<f64>,
+    pub roll_amplitude_starboard_deg: Option<f64>,
+    /// Heave of each configured output point (`estimator.heave.points_m`), m, positive up.
+    pub points_heave_m: Vec<f64>,
+    /// Delayed heave: the smoothed heave of the frame `delay_s` before this one
+    /// (`imu_time_s − delay_s`), m, positive up; null while not ready, when the real-time
+    /// heave was not valid then, or with delayed heave off (`delay_s` 0).
+    pub delayed_heave_m: Option<f64>,
+    pub delay_s: f64,
+    pub status: HeaveState,
+    /// The publishing session's zenoh id (the daemon's), as `attituded monitor` compares it with
+    /// the id in the liveliness token `{prefix}/alive/<zid>`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zid: Option<String>,
+}
+
+impl MotionMsg {
+    pub fn new(imu_time_s: f64, m: &MotionEstimate, delay_s: f64, time_unix_s: f64) -> Self {
+        Self {
+            imu_time_s,
+            time_unix_s,
+            heave_m: m.heave_m,
+            heave_velocity_mps: m.heave_velocity_mps,
+            heave_period_s: m.heave_period_s,
+            roll_period_s: m.roll_period_s,
+            pitch_period_s: m.pitch_period_s,
+            significant_heave_m: m.significant_heave_m,
+            heel_deg: m.heel_deg,
+            roll_amplitude_port_deg: m.roll_amplitude_port_deg,
+            roll_amplitude_starboard_deg: m.roll_amplitude_starboard_deg,
+            points_heave_m: m.points_heave_m.clone(),
+            delayed_heave_m: m.delayed_heave_m,
+            delay_s,
+            status: m.status.into(),
+            zid: None,
+        }
+    }
+}
+
 fn round(v: f64, step: f64) -> f64 {
     (v / step).round() * step
 }
@@ -556,6 +655,45 @@ mod tests {
         assert_eq!(
             json(&m),
             r#"{"t":123.46000000000001,"utc":1700000000.1200001,"rpy":[-1.23,2.35,359.99],"sd":[0.012,0.023,0.34600000000000003],"b":[0.0012000000000000001,-0.0023,0.0346],"st":"converging","imu":true,"cmp":false,"zid":"a1b2c3d4e5f60718"}"#
+        );
+    }
+
+    #[test]
+    fn motion_json_is_pinned() {
+        let m = MotionMsg {
+            imu_time_s: 123.456789,
+            time_unix_s: UTC,
+            heave_m: -0.25,
+            heave_velocity_mps: 0.125,
+            heave_period_s: Some(8.5),
+            roll_period_s: Some(6.25),
+            pitch_period_s: None,
+            significant_heave_m: 1.5,
+            heel_deg: -1.75,
+            roll_amplitude_port_deg: Some(3.5),
+            roll_amplitude_starboard_deg: None,
+            points_heave_m: vec![-0.375],
+            delayed_heave_m: Some(0.0625),
+            delay_s: 90.0,
+            status: HeaveState::Settling,
+            zid: Some(ZID.into()),
+        };
+        assert_eq!(
+            json(&m),
+            r#"{"imu_time_s":123.456789,"time_unix_s":1700000000.123456,"heave_m":-0.25,"heave_velocity_mps":0.125,"heave_period_s":8.5,"roll_period_s":6.25,"pitch_period_s":null,"significant_heave_m":1.5,"heel_deg":-1.75,"roll_amplitude_port_deg":3.5,"roll_amplitude_starboard_deg":null,"points_heave_m":[-0.375],"delayed_heave_m":0.0625,"delay_s":90.0,"status":"settling","zid":"a1b2c3d4e5f60718"}"#
+        );
+        for (s, w) in [
+            (MotionStatus::Settling, "settling"),
+            (MotionStatus::Valid, "valid"),
+            (MotionStatus::Invalid, "invalid"),
+        ] {
+            let h = HeaveState::from(s);
+            assert_eq!((json(&h), h.as_str()), (format!("\"{w}\""), w));
+            assert_eq!(serde_json::from_str::<HeaveState>(&json(&h)).unwrap(), h);
+        }
+        assert_eq!(
+            serde_json::from_str::<HeaveState>("\"drifting\"").unwrap(),
+            HeaveState::Unknown
         );
     }
 

@@ -1,5 +1,5 @@
 //! The wire contract, in one place: the keys the daemon publishes under (`keys`: the default
-//! prefix, the prefix rule, the four message keys and the liveliness tokens), the typed
+//! prefix, the prefix rule, the five message keys and the liveliness tokens), the typed
 //! messages and their enum words (`messages`), and the output seam (`encode`: the daemon's
 //! outputs as one `Message`, and `Encoder`, one output format; `json` is the native one).
 //! The publisher, `attituded monitor`, the demo, the benches and the tests take key names and

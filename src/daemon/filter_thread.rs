@@ -15,8 +15,8 @@ use super::ratelimit::RateLimit;
 use super::serial::{Input, unix_now_s};
 use crate::contract::Message;
 use crate::contract::messages::{
-    AttitudeMsg, FilterStatusMsg, GnssStatus, GyroBiasMsg, Health, QueueStatus, SensorStatus,
-    StatusMsg, TelemetryMsg,
+    AttitudeMsg, FilterStatusMsg, GnssStatus, GyroBiasMsg, Health, MotionMsg, QueueStatus,
+    SensorStatus, StatusMsg, TelemetryMsg,
 };
 use crate::estimator::Estimate;
 use crate::filter::FilterStatus;
@@ -142,6 +142,13 @@ impl FilterThread {
             Every::new(p.telemetry_rate_hz),
         );
         let status_period_s = 1.0 / p.status_rate_hz;
+        // The delayed heave's delay, s (0: off; it needs the wave model).
+        let h = &self.cfg.estimator.heave;
+        let delay_s = if h.filter == crate::estimator::heave::HeaveMethod::WaveModel {
+            h.delayed_s
+        } else {
+            0.0
+        };
         let compass_silence_s = self.cfg.compass.silence_timeout_s;
         let mut c = Counters {
             last_sample_mono: PerPort::default(),
@@ -187,6 +194,12 @@ impl FilterThread {
                         k.on_frame(est, &e, utc_s);
                     }
                     if att.due(t, slack) {
+                        // Heave first: a byte-stream output (TSS1) carries it with this frame's
+                        // attitude.
+                        if let Some(m) = est.motion() {
+                            let msg = MotionMsg::new(e.imu_time_s, m, delay_s, utc_s);
+                            pubs.push(Message::Motion(Box::new(msg)));
+                        }
                         pubs.push(Message::Attitude(AttitudeMsg::new(&e, utc_s)));
                     }
                     if bias.due(t, slack) {

@@ -187,6 +187,8 @@ fn qos(topic: Topic, delivery: Delivery) -> (Priority, bool) {
         Topic::GyroBias => (Priority::DataHigh, false),
         Topic::Status => (Priority::Data, false),
         Topic::Telemetry => (Priority::DataLow, false),
+        // Stamped with its IMU time, so a sonar aligns it; it never delays the attitude.
+        Topic::Motion => (Priority::DataHigh, false),
     }
 }
 

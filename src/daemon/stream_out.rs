@@ -106,12 +106,15 @@ impl StreamOutputs {
         }))
     }
 
-    /// Hands a message over when a byte-stream profile can use it (a status; an attitude
-    /// due at the fastest profile's rate); never waits (the oldest waiting one is dropped
+    /// Hands a message over when a byte-stream profile can use it (a status; an attitude, and
+    /// the motion of its frame, due at the fastest profile's rate); never waits (the oldest waiting one is dropped
     /// when full).
     pub fn feed(&mut self, msg: &Message) {
         let wanted = match msg {
             Message::Attitude(a) => self.gate.due(a.imu_time_s),
+            // A frame's motion comes just before its attitude: handed over when that attitude
+            // will be (the gate asked without moving it on).
+            Message::Motion(m) => self.gate.clone().due(m.imu_time_s),
             Message::Status(_) => true,
             _ => false,
         };

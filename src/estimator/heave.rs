@@ -18,6 +18,7 @@ use std::collections::VecDeque;
 use serde::{Deserialize, Serialize};
 
 use super::wave_kf::WaveKf;
+use super::wave_smoother::FixedLagSmoother;
 
 /// At most this many output points.
 pub const MAX_POINTS: usize = 4;
@@ -30,8 +31,8 @@ const CORNER_TAU_S: f64 = 60.0;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HeaveConfig {
-    /// Compute heave and the periods at all. Off by default: not yet published, and not yet
-    /// within its targets in every sea (docs/model.md §15).
+    /// Compute heave and the periods at all (and publish them on `{prefix}/motion`). Off by
+    /// default: not yet within its targets in every sea (docs/model.md §15.3).
     pub enabled: bool,
     /// The real-time filter: `wave_model` (a Kalman filter with a narrow-band sea,
     /// `wave_kf.rs`) or `complementary` (a double integrator with a sixth-order high-pass).
@@ -49,6 +50,9 @@ pub struct HeaveConfig {
     /// Output points (e.g. the transducer head) from the reference point, body axes
     /// (x forward, y starboard, z down), m; at most four.
     pub points_m: Vec<[f64; 3]>,
+    /// Delayed heave: the smoothed heave this long behind each frame, s (0: off; with the
+    /// wave model only).
+    pub delayed_s: f64,
 }
 
 impl Default for HeaveConfig {
@@ -62,6 +66,7 @@ impl Default for HeaveConfig {
             corner_max_s: 100.0,
             window_s: 300.0,
             points_m: Vec::new(),
+            delayed_s: 90.0,
         }
     }
 }
@@ -133,6 +138,14 @@ impl HeaveConfig {
             if !(lo..=hi).contains(&v) {
                 return err(key, v.to_string(), rule);
             }
+        }
+        let min_delay = super::wave_smoother::BATCH_S * 2.0;
+        if self.delayed_s != 0.0 && !(min_delay..=600.0).contains(&self.delayed_s) {
+            return err(
+                "delayed_s",
+                self.delayed_s.to_string(),
+                "must be 0 (off) or in [20, 600] s",
+            );
         }
         if self.corner_max_s < self.corner_min_s {
             return err(
@@ -314,6 +327,16 @@ const SEA_TRACK_GAIN: f64 = 1.0 / 30.0;
 const VELOCITY_TAU_S: f64 = 30.0;
 /// Low-pass of that velocity before its crossings are counted (noise and roll residues), s.
 const VELOCITY_LP_TAU_S: f64 = 0.3;
+/// The velocity's zero crossings are counted from this long after a (re)start: before, the
+/// leaky integral still carries the start's transient (the acceleration's mean not yet known),
+/// a slow swing that hides the waves' crossings and, counted, gave a period 40 % long that the
+/// filter then settled on, s (three time constants: 5 % of the transient left).
+const VELOCITY_WARMUP_S: f64 = 3.0 * VELOCITY_TAU_S;
+/// How long the model must have been on the sea's period before the heave is called valid,
+/// in model periods, and at least, s: the resonance (ζ = 0.1) decays by e in 1.6 periods, so
+/// five is three time constants.
+const AGREE_HOLD_PERIODS: f64 = 5.0;
+const AGREE_HOLD_MIN_S: f64 = 30.0;
 /// The band of the sea's variance, in model frequencies.
 const SEA_BAND: f64 = 3.0;
 
@@ -355,7 +378,9 @@ impl SeaWatch {
         self.velocity_mean += kv * (self.velocity - self.velocity_mean);
         let kl = (dt / VELOCITY_LP_TAU_S).min(1.0);
         self.velocity_lp += kl * (self.velocity - self.velocity_mean - self.velocity_lp);
-        self.crossings.push(since, self.velocity_lp, dt, window_s);
+        if since >= VELOCITY_WARMUP_S {
+            self.crossings.push(since, self.velocity_lp, dt, window_s);
+        }
         let kb = (dt * SEA_BAND * w0).min(1.0);
         self.band[0] += kb * (d - self.band[0]);
         self.band[1] += kb * (self.band[0] - self.band[1]);
@@ -386,6 +411,9 @@ pub struct MotionEstimate {
     pub heave_velocity_mps: f64,
     /// Heave of each configured output point, m, positive up.
     pub points_heave_m: Vec<f64>,
+    /// The smoothed heave `delayed_s` behind this frame, m, positive up (None: delayed heave
+    /// off, not yet ready, or the real-time heave was not valid then).
+    pub delayed_heave_m: Option<f64>,
     /// Mean zero up-crossing periods over the window, s (None: fewer than three cycles).
     pub heave_period_s: Option<f64>,
     pub roll_period_s: Option<f64>,
@@ -411,6 +439,8 @@ pub struct HeaveTracker {
     filter: HeaveFilter,
     /// The wave-model filter and what tunes it (`filter = "wave_model"`).
     kf: WaveKf,
+    /// Its delayed heave (`delayed_s` > 0).
+    smoother: Option<FixedLagSmoother>,
     sea: SeaWatch,
     /// The corner now, rad/s.
     wc: f64,
@@ -422,6 +452,8 @@ pub struct HeaveTracker {
     heave_ms: f64,
     /// When the filter first settled since the last (re)start, s.
     settled_s: Option<f64>,
+    /// Since when the wave model has been on the sea's period, s (None: it is not).
+    agree_since_s: Option<f64>,
     heel_rad: f64,
     pitch_mean_rad: f64,
     last: Option<MotionEstimate>,
@@ -434,6 +466,8 @@ impl HeaveTracker {
         let wc = std::f64::consts::TAU / cfg.corner_min_s;
         Self {
             kf: WaveKf::new(INITIAL_W0, cfg.accel_noise_density()),
+            smoother: (cfg.delayed_s > 0.0 && cfg.filter == HeaveMethod::WaveModel)
+                .then(|| FixedLagSmoother::new(cfg.delayed_s)),
             sea: SeaWatch::default(),
             cfg,
             filter: HeaveFilter::default(),
@@ -444,6 +478,7 @@ impl HeaveTracker {
             pitch: Crossings::default(),
             heave_ms: 0.0,
             settled_s: None,
+            agree_since_s: None,
             heel_rad: 0.0,
             pitch_mean_rad: 0.0,
             last: None,
@@ -455,10 +490,14 @@ impl HeaveTracker {
     pub fn restart(&mut self) {
         self.filter = HeaveFilter::default();
         self.kf.restart();
+        if let Some(sm) = self.smoother.as_mut() {
+            sm.clear();
+        }
         self.sea = SeaWatch::default();
         self.wc = std::f64::consts::TAU / self.cfg.corner_min_s;
         self.started_s = None;
         self.settled_s = None;
+        self.agree_since_s = None;
         self.heave_ms = 0.0;
         self.last = None;
     }
@@ -485,6 +524,8 @@ impl HeaveTracker {
         }
         let started = *self.started_s.get_or_insert(t);
         let w = self.cfg.window_s;
+        // Whether the wave model ran a step this frame.
+        let mut stepped = false;
         let (z, v, filter_period_s, settled, period) = match self.cfg.filter {
             HeaveMethod::Complementary => {
                 let coef = HeaveFilter::coefficients(self.wc);
@@ -504,7 +545,8 @@ impl HeaveTracker {
                 (z, self.filter.v(&coef), corner_s, settled, period)
             }
             HeaveMethod::WaveModel => {
-                if self.kf.push(a_up, dt) {
+                stepped = self.kf.push(a_up, dt);
+                if stepped {
                     let density2 = self.kf.noise_variance() * 2.0 / super::wave_kf::RATE_HZ;
                     let sea = self.sea.step(t - started, a_up, w, self.kf.w0(), density2);
                     if let Some((w0, var)) = sea {
@@ -519,11 +561,25 @@ impl HeaveTracker {
                 let model_s = std::f64::consts::TAU / self.kf.w0();
                 // Settled once the sea's period is in the band and the model on it.
                 let in_band = |p: f64| (PERIOD_BAND_S.0..=PERIOD_BAND_S.1).contains(&p);
-                let settled = self
+                let agrees = self
                     .sea
                     .period_s()
-                    .is_some_and(|p| in_band(p) && (p / model_s - 1.0).abs() < 0.1)
-                    && t - started >= (6.0 * model_s).max(60.0);
+                    .is_some_and(|p| in_band(p) && (p / model_s - 1.0).abs() < 0.1);
+                if !agrees {
+                    self.agree_since_s = None;
+                }
+                let since = *self.agree_since_s.get_or_insert(t);
+                // The first time since the start, held there while the model's own transient
+                // dies out: after the model reached the sea, the heave was still 0.1-0.2 m off
+                // for a minute. Later, the model moves only slowly, and a moment off the sea's
+                // period (which wobbles in a faint sea) does not start the hold again.
+                let hold = if self.settled_s.is_some() {
+                    0.0
+                } else {
+                    (AGREE_HOLD_PERIODS * model_s).max(AGREE_HOLD_MIN_S)
+                };
+                let settled =
+                    agrees && t - since >= hold && t - started >= (6.0 * model_s).max(60.0);
                 // The period published is the velocity's: the output's own crossings follow the
                 // model where the sea is faint.
                 (z, v, model_s, settled, self.sea.period_s())
@@ -550,6 +606,18 @@ impl HeaveTracker {
         } else {
             MotionStatus::Settling
         };
+        let delayed_heave_m = match self.smoother.as_mut() {
+            Some(sm) => {
+                if stepped {
+                    let (phi, x_prior, p_prior) = self.kf.prior();
+                    sm.predicted(phi, x_prior, p_prior);
+                    let (x, p) = self.kf.posterior();
+                    sm.updated(t, x, p, status == MotionStatus::Valid);
+                }
+                sm.at(t - sm.delay_s())
+            }
+            None => None,
+        };
         // A point p below the reference point: heave(p) = heave − ((R p)_down − p_down).
         let points_heave_m = self
             .cfg
@@ -566,6 +634,7 @@ impl HeaveTracker {
             heave_m: z,
             heave_velocity_mps: v,
             points_heave_m,
+            delayed_heave_m,
             heave_period_s: period,
             roll_period_s: self.roll.period_s(),
             pitch_period_s: self.pitch.period_s(),

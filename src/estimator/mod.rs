@@ -18,6 +18,7 @@ pub mod heave;
 pub mod plausibility;
 pub mod probation;
 pub mod wave_kf;
+pub mod wave_smoother;
 
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;

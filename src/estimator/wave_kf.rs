@@ -52,6 +52,11 @@ pub struct WaveKf {
     /// Measurement noise variance of one averaged acceleration, (m/s²)².
     r: f64,
     unit_var: f64,
+    /// The latest step's prediction and the transition it used (for the delayed heave's
+    /// smoother).
+    prior_s: Vector4<f64>,
+    prior_p: Matrix4<f64>,
+    prior_phi: Matrix4<f64>,
     /// The averaging of the frames' accelerations to `RATE_HZ`.
     sum: f64,
     n: u32,
@@ -72,6 +77,9 @@ impl WaveKf {
             // Averaged over 1/RATE_HZ: variance N² × RATE_HZ / 2.
             r: density * density * RATE_HZ / 2.0,
             unit_var: unit_accel_variance(),
+            prior_s: Vector4::zeros(),
+            prior_p: Matrix4::identity(),
+            prior_phi: Matrix4::identity(),
             sum: 0.0,
             n: 0,
             elapsed: 0.0,
@@ -151,6 +159,7 @@ impl WaveKf {
         self.elapsed -= 1.0 / RATE_HZ;
         self.s = self.phi * self.s;
         self.p = self.phi * self.p * self.phi.transpose() + self.qd;
+        (self.prior_s, self.prior_p, self.prior_phi) = (self.s, self.p, self.phi);
         let ph = self.p * self.h.transpose();
         let innovation_var = (self.h * ph)[0] + self.r;
         let k = ph / innovation_var;
@@ -159,6 +168,16 @@ impl WaveKf {
         self.p -= k * ph.transpose();
         self.p = (self.p + self.p.transpose()) * 0.5;
         true
+    }
+
+    /// The latest step's transition, predicted state and covariance.
+    pub fn prior(&self) -> (&Matrix4<f64>, &Vector4<f64>, &Matrix4<f64>) {
+        (&self.prior_phi, &self.prior_s, &self.prior_p)
+    }
+
+    /// The state (x, r₁, r₂, b) and its covariance after the latest step.
+    pub fn posterior(&self) -> (&Vector4<f64>, &Matrix4<f64>) {
+        (&self.s, &self.p)
     }
 
     /// Heave, m (positive up), and its velocity, m/s.

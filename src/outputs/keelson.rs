@@ -38,7 +38,7 @@
 use prost::Message as _;
 
 use crate::contract::encode::{Delivery, EncodeError, Encoder, Message, OutKey, Put};
-use crate::contract::messages::{AttitudeMsg, FilterState};
+use crate::contract::messages::{AttitudeMsg, FilterState, HeaveState, MotionMsg};
 use crate::contract::{Keys, Topic};
 use crate::outputs::config::KeelsonConfig;
 use crate::outputs::rate::Every;
@@ -89,10 +89,14 @@ pub enum Subject {
     PitchAccuracyDeg,
     HeadingAccuracyDeg,
     ImuSystemStatus,
+    /// Heave, positive up (`{prefix}/motion`, only with heave on).
+    HeaveM,
+    HeaveVelocityMps,
+    HeavePeriodS,
 }
 
 impl Subject {
-    pub const ALL: [Subject; 11] = [
+    pub const ALL: [Subject; 14] = [
         Self::RollDeg,
         Self::PitchDeg,
         Self::YawDeg,
@@ -104,7 +108,12 @@ impl Subject {
         Self::PitchAccuracyDeg,
         Self::HeadingAccuracyDeg,
         Self::ImuSystemStatus,
+        Self::HeaveM,
+        Self::HeaveVelocityMps,
+        Self::HeavePeriodS,
     ];
+    /// The subjects `{prefix}/motion` fills.
+    pub const MOTION: [Subject; 3] = [Self::HeaveM, Self::HeaveVelocityMps, Self::HeavePeriodS];
 
     /// The subject as Keelson names it (the key chunk).
     pub fn name(self) -> &'static str {
@@ -120,6 +129,18 @@ impl Subject {
             Self::PitchAccuracyDeg => "pitch_accuracy_deg",
             Self::HeadingAccuracyDeg => "heading_accuracy_deg",
             Self::ImuSystemStatus => "imu_system_status",
+            Self::HeaveM => "heave_m",
+            Self::HeaveVelocityMps => "heave_velocity_mps",
+            Self::HeavePeriodS => "heave_period_s",
+        }
+    }
+
+    /// The message whose values the subject carries.
+    pub fn topic(self) -> Topic {
+        if Self::MOTION.contains(&self) {
+            Topic::Motion
+        } else {
+            Topic::Attitude
         }
     }
 
@@ -166,7 +187,9 @@ impl Subject {
             Self::RollAccuracyDeg => m.std_deg[0],
             Self::PitchAccuracyDeg => m.std_deg[1],
             Self::HeadingAccuracyDeg => m.std_deg[2],
-            Self::ImuSystemStatus => return None,
+            Self::ImuSystemStatus | Self::HeaveM | Self::HeaveVelocityMps | Self::HeavePeriodS => {
+                return None;
+            }
         };
         if !v.is_finite() {
             return None;
@@ -177,6 +200,23 @@ impl Subject {
             f = 0.0;
         }
         Some(Value::Float(f))
+    }
+}
+
+impl Subject {
+    /// A heave subject's value in `m`: only while the heave is `valid` (a `TimestampedFloat`
+    /// cannot say "settling"), and the period only once known.
+    fn motion_value(self, m: &MotionMsg) -> Option<Value> {
+        if m.status != HeaveState::Valid {
+            return None;
+        }
+        let v = match self {
+            Self::HeaveM => m.heave_m,
+            Self::HeaveVelocityMps => m.heave_velocity_mps,
+            Self::HeavePeriodS => m.heave_period_s?,
+            _ => return None,
+        };
+        v.is_finite().then_some(Value::Float(v as f32))
     }
 }
 
@@ -223,6 +263,8 @@ pub struct Keelson {
     base: String,
     source_id: String,
     rate: Every,
+    /// The heave subjects' own grid (a motion message precedes its frame's attitude).
+    motion_rate: Every,
 }
 
 impl Keelson {
@@ -234,6 +276,7 @@ impl Keelson {
             base: format!("{}/@v0/{entity_id}", cfg.base_path),
             source_id: cfg.source_id.clone(),
             rate: Every::new(cfg.rate_hz),
+            motion_rate: Every::new(cfg.rate_hz),
         }
     }
 
@@ -277,14 +320,14 @@ impl Encoder for Keelson {
         NAME
     }
 
-    /// One key per subject, slot = [`Subject::index`]; all carry attitude.
+    /// One key per subject, slot = [`Subject::index`].
     fn keys(&self, _keys: &Keys) -> Vec<OutKey> {
         Subject::ALL
             .into_iter()
             .map(|s| OutKey {
                 key: self.key(s),
                 media_type: MEDIA_TYPE,
-                topic: Topic::Attitude,
+                topic: s.topic(),
                 delivery: Delivery::Bulk,
             })
             .collect()
@@ -294,9 +337,29 @@ impl Encoder for Keelson {
         vec![self.liveliness_key()]
     }
 
-    /// Every subject due at this attitude's IMU time (`rate_hz`) whose status lets it out;
-    /// nothing for the other messages.
+    /// Every subject due at this attitude's (or motion's) IMU time (`rate_hz`) whose status
+    /// lets it out; nothing for the other messages.
     fn encode(&mut self, msg: &Message, out: &mut Vec<Put>) -> Result<(), EncodeError> {
+        if let Message::Motion(m) = msg {
+            if !self.motion_rate.due(m.imu_time_s) {
+                return Ok(());
+            }
+            let at = timestamp(m.time_unix_s).ok_or_else(|| EncodeError {
+                format: NAME,
+                topic: Topic::Motion.name(),
+                reason: format!("time_unix_s {} is no protobuf Timestamp", m.time_unix_s),
+            })?;
+            for s in Subject::MOTION {
+                if let Some(v) = s.motion_value(m) {
+                    out.push(Put {
+                        slot: s.index(),
+                        payload: envelope(v, at),
+                        attachment: None,
+                    });
+                }
+            }
+            return Ok(());
+        }
         let Message::Attitude(m) = msg else {
             return Ok(());
         };
@@ -386,8 +449,10 @@ mod tests {
                 format!("rise/@v0/umv1/pubsub/{}/attituded", s.name())
             );
             assert_eq!(ok.media_type, "zenoh/bytes");
-            assert_eq!(ok.topic, Topic::Attitude);
+            assert_eq!(ok.topic, s.topic());
         }
+        assert_eq!(keys[11].key, "rise/@v0/umv1/pubsub/heave_m/attituded");
+        assert_eq!(keys[11].topic, Topic::Motion);
         assert_eq!(keys[0].key, "rise/@v0/umv1/pubsub/roll_deg/attituded");
         assert_eq!(k.tokens("abc"), vec!["rise/@v0/umv1/pubsub/*/attituded"]);
         let named = Keelson::new(
@@ -420,12 +485,79 @@ mod tests {
             ("pitch_accuracy_deg", "keelson.TimestampedFloat"),
             ("heading_accuracy_deg", "keelson.TimestampedFloat"),
             ("imu_system_status", "keelson.TimestampedInt"),
+            ("heave_m", "keelson.TimestampedFloat"),
+            ("heave_velocity_mps", "keelson.TimestampedFloat"),
+            ("heave_period_s", "keelson.TimestampedFloat"),
         ];
         let ours: Vec<_> = Subject::ALL
             .iter()
             .map(|s| (s.name(), s.type_name()))
             .collect();
         assert_eq!(ours, listed);
+    }
+
+    fn motion(t: f64, status: HeaveState, period: Option<f64>) -> MotionMsg {
+        MotionMsg {
+            imu_time_s: t,
+            time_unix_s: 1_765_944_000.125 + t,
+            heave_m: -0.375,
+            heave_velocity_mps: 0.25,
+            heave_period_s: period,
+            roll_period_s: None,
+            pitch_period_s: None,
+            significant_heave_m: 1.0,
+            heel_deg: 0.0,
+            roll_amplitude_port_deg: None,
+            roll_amplitude_starboard_deg: None,
+            points_heave_m: Vec::new(),
+            delayed_heave_m: None,
+            delay_s: 0.0,
+            status,
+            zid: None,
+        }
+    }
+
+    #[test]
+    fn heave_goes_out_positive_up_only_while_valid_and_at_the_profiles_rate() {
+        let mut k = profile(10.0);
+        let put = |k: &mut Keelson, m: MotionMsg| {
+            let mut out = Vec::new();
+            k.encode(&Message::Motion(Box::new(m)), &mut out).unwrap();
+            out.iter()
+                .map(|p| {
+                    let env = Envelope::decode(p.payload.as_slice()).unwrap();
+                    let v = TimestampedFloat::decode(env.payload.as_slice()).unwrap();
+                    (Subject::ALL[p.slot], v.value)
+                })
+                .collect::<Vec<_>>()
+        };
+        let got = put(&mut k, motion(1.0, HeaveState::Valid, Some(8.5)));
+        assert_eq!(
+            got,
+            [
+                (Subject::HeaveM, -0.375),
+                (Subject::HeaveVelocityMps, 0.25),
+                (Subject::HeavePeriodS, 8.5)
+            ]
+        );
+        // 10 Hz: the next frame 10 ms on is not due, 100 ms on is; the period waits until known.
+        assert!(put(&mut k, motion(1.01, HeaveState::Valid, Some(8.5))).is_empty());
+        let got = put(&mut k, motion(1.1, HeaveState::Valid, None));
+        assert_eq!(got.len(), 2);
+        for status in [
+            HeaveState::Settling,
+            HeaveState::Invalid,
+            HeaveState::Unknown,
+        ] {
+            assert!(
+                put(&mut k, motion(5.0, status, Some(8.0))).is_empty(),
+                "{status:?}"
+            );
+        }
+        // The motion's grid is its own: the attitude at the same time is still due.
+        let mut k = profile(10.0);
+        put(&mut k, motion(2.0, HeaveState::Valid, Some(8.0)));
+        assert_eq!(decoded(&mut k, &att(2.0, FilterState::Converged)).len(), 11);
     }
 
     #[test]
@@ -481,7 +613,7 @@ mod tests {
             let m = att(10.0 + i as f64 * 0.01, FilterState::Converged);
             k.encode(&Message::Attitude(m), &mut out).unwrap();
             if !out.is_empty() {
-                assert_eq!(out.len(), Subject::ALL.len());
+                assert_eq!(out.len(), Subject::ALL.len() - Subject::MOTION.len());
                 ticks += 1;
             }
         }
@@ -510,9 +642,14 @@ mod tests {
     #[test]
     fn each_status_publishes_what_its_trust_allows() {
         use Subject::*;
-        let all = Subject::ALL.to_vec();
-        let no_heading: Vec<_> = Subject::ALL
+        // An attitude fills the attitude's subjects, not the heave's.
+        let all: Vec<_> = Subject::ALL
             .into_iter()
+            .filter(|s| s.topic() == Topic::Attitude)
+            .collect();
+        let no_heading: Vec<_> = all
+            .iter()
+            .copied()
             .filter(|s| !matches!(s, YawDeg | HeadingTrueNorthDeg))
             .collect();
         let cases = [

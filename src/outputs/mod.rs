@@ -12,6 +12,7 @@
 //! Signs, units and frames are each profile's own; each file says which it uses.
 
 pub mod config;
+pub mod heave_slot;
 pub mod keelson;
 pub mod nmea0183;
 pub mod rate;

@@ -8,16 +8,20 @@
 //! positive to starboard (the heading's rate, as `ROT`). Each delta is stamped with the
 //! estimate's host UTC time and labelled with the configured `$source`.
 //!
+//! With `[estimator.heave] enabled`, the delta also carries `environment.heave`, m, **positive
+//! up** (Signal K states no sign for it), while the heave is `valid`.
+//!
 //! Signal K has no validity field on a value: nothing is sent while the filter is
 //! initializing or degraded, so a server's values go stale (their timestamps say how old)
 //! instead of showing an estimate the filter cannot vouch for.
 
 use super::StreamEncoder;
 use super::config::SignalKConfig;
+use super::heave_slot::HeaveSlot;
 use super::nmea0183::heading_rate_dps;
 use super::rate::Every;
 use crate::contract::Message;
-use crate::contract::messages::{AttitudeMsg, FilterState};
+use crate::contract::messages::{AttitudeMsg, FilterState, HeaveState};
 
 /// The profile's configured name.
 pub const NAME: &str = "signalk";
@@ -37,10 +41,11 @@ pub fn iso8601(unix_s: f64) -> String {
     )
 }
 
-/// The delta of one estimate.
-pub fn delta(m: &AttitudeMsg, source: &str) -> serde_json::Value {
+/// The delta of one estimate, with `environment.heave` (m, positive up) when `heave_m` is
+/// given.
+pub fn delta(m: &AttitudeMsg, heave_m: Option<f64>, source: &str) -> serde_json::Value {
     let yaw = m.yaw_deg.rem_euclid(360.0).to_radians();
-    serde_json::json!({
+    let mut d = serde_json::json!({
         "context": "vessels.self",
         "updates": [{
             "$source": source,
@@ -58,13 +63,20 @@ pub fn delta(m: &AttitudeMsg, source: &str) -> serde_json::Value {
                 {"path": "navigation.rateOfTurn", "value": heading_rate_dps(m).to_radians()},
             ]
         }]
-    })
+    });
+    if let Some(h) = heave_m {
+        if let Some(values) = d["updates"][0]["values"].as_array_mut() {
+            values.push(serde_json::json!({"path": "environment.heave", "value": h}));
+        }
+    }
+    d
 }
 
 /// The Signal K profile.
 pub struct SignalK {
     source: String,
     rate: Every,
+    heave: HeaveSlot,
 }
 
 impl SignalK {
@@ -72,6 +84,7 @@ impl SignalK {
         Self {
             source: cfg.source.clone(),
             rate: Every::new(cfg.rate_hz),
+            heave: HeaveSlot::default(),
         }
     }
 }
@@ -87,6 +100,10 @@ impl StreamEncoder for SignalK {
 
     /// One delta per frame, ending in a newline (the server's TCP input reads lines).
     fn encode(&mut self, msg: &Message, out: &mut Vec<Vec<u8>>) {
+        if let Message::Motion(m) = msg {
+            self.heave.keep(m);
+            return;
+        }
         let Message::Attitude(m) = msg else { return };
         let due = self.rate.due(m.imu_time_s);
         let trusted = matches!(m.status, FilterState::Converging | FilterState::Converged);
@@ -95,7 +112,12 @@ impl StreamEncoder for SignalK {
             .chain(&m.rate_dps)
             .all(|v| v.is_finite());
         if due && trusted && finite {
-            let mut line = delta(m, &self.source).to_string().into_bytes();
+            // Heave only while valid: a Signal K value has no status to say otherwise.
+            let heave = self
+                .heave
+                .at(m.imu_time_s)
+                .and_then(|(h, s)| (s == HeaveState::Valid).then_some(h));
+            let mut line = delta(m, heave, &self.source).to_string().into_bytes();
             line.push(b'\n');
             out.push(line);
         }
@@ -126,7 +148,7 @@ mod tests {
             status: FilterState::Converged,
             zid: None,
         };
-        let d = delta(&m, "attituded");
+        let d = delta(&m, None, "attituded");
         let u = &d["updates"][0];
         assert_eq!(u["$source"], "attituded");
         assert_eq!(u["timestamp"], "1970-01-01T00:00:00.500Z");
@@ -175,5 +197,61 @@ mod tests {
         }
         assert_eq!(out.len(), 1);
         assert!(out[0].ends_with(b"}\n"));
+    }
+
+    #[test]
+    fn a_valid_heave_of_the_same_frame_goes_out_as_environment_heave() {
+        let mut e = SignalK::new(&SignalKConfig::default());
+        let att = |t: f64| AttitudeMsg {
+            imu_time_s: t,
+            time_unix_s: 0.0,
+            roll_deg: 0.0,
+            pitch_deg: 0.0,
+            yaw_deg: 0.0,
+            rate_dps: [0.0; 3],
+            std_deg: [0.1; 3],
+            status: FilterState::Converged,
+            zid: None,
+        };
+        let motion = |t: f64, status| crate::contract::messages::MotionMsg {
+            imu_time_s: t,
+            time_unix_s: 0.0,
+            heave_m: -0.75,
+            heave_velocity_mps: 0.0,
+            heave_period_s: None,
+            roll_period_s: None,
+            pitch_period_s: None,
+            significant_heave_m: 0.0,
+            heel_deg: 0.0,
+            roll_amplitude_port_deg: None,
+            roll_amplitude_starboard_deg: None,
+            points_heave_m: Vec::new(),
+            delayed_heave_m: None,
+            delay_s: 0.0,
+            status,
+            zid: None,
+        };
+        let heave = |line: &[u8]| {
+            let v: serde_json::Value = serde_json::from_slice(line).unwrap();
+            v["updates"][0]["values"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|p| p["path"] == "environment.heave")
+                .map(|p| p["value"].as_f64().unwrap())
+        };
+        let mut out = Vec::new();
+        for (t, status) in [
+            (1.0, HeaveState::Valid),
+            (2.0, HeaveState::Settling),
+            (3.0, HeaveState::Invalid),
+        ] {
+            e.encode(&Message::Motion(Box::new(motion(t, status))), &mut out);
+            e.encode(&Message::Attitude(att(t)), &mut out);
+        }
+        // No motion for this frame (heave off): no heave.
+        e.encode(&Message::Attitude(att(4.0)), &mut out);
+        let got: Vec<Option<f64>> = out.iter().map(|l| heave(l)).collect();
+        assert_eq!(got, [Some(-0.75), None, None, None]);
     }
 }

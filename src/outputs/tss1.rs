@@ -4,10 +4,11 @@
 //! - `XX`: horizontal acceleration, unsigned hex, 3.83 cm/s² per bit; `AAAA`: vertical
 //!   acceleration, 16-bit two's complement hex, 0.0625 cm/s² per bit. Both are sent as 0:
 //!   the daemon does not estimate them yet (docs/outputs.md).
-//! - `MHHHH`: heave, cm, positive up, sign a space or `-`. Always 0 until heave exists; the
-//!   status letter then says the heave is unaided.
-//! - `Q`: `U` unaided / `G` speed (GNSS) aided when the filter is converged; lower case
-//!   (settling) while it converges or is degraded.
+//! - `MHHHH`: heave, cm, **positive up**, sign a space or `-`: the frame's heave with
+//!   `[estimator.heave] enabled` (docs/model.md §15), 0 without (heave off).
+//! - `Q`: `U` unaided / `G` speed (GNSS) aided when the filter is converged (and, with heave
+//!   on, the heave valid); lower case (settling) while the filter converges or is degraded, or
+//!   the heave settles or is not vouched for.
 //! - `MRRRR`: roll in 0.01°, positive port side up (starboard down: our sign).
 //! - `MPPPP`: pitch in 0.01°, positive bow up (ours).
 //!
@@ -16,9 +17,10 @@
 
 use super::StreamEncoder;
 use super::config::Tss1Config;
+use super::heave_slot::HeaveSlot;
 use super::rate::Every;
 use crate::contract::Message;
-use crate::contract::messages::{AttitudeMsg, FilterState};
+use crate::contract::messages::{AttitudeMsg, FilterState, HeaveState};
 
 /// The profile's configured name.
 pub const NAME: &str = "tss1";
@@ -43,10 +45,19 @@ fn status_letter(status: FilterState, gnss_aided: bool) -> Option<char> {
     }
 }
 
-/// One TSS1 string, or None when it may not be sent (see the module doc).
-pub fn tss1(m: &AttitudeMsg, heave_m: f64, gnss_aided: bool) -> Option<Vec<u8>> {
-    let q = status_letter(m.status, gnss_aided)?;
-    let heave = signed_hundredths(heave_m)?;
+/// One TSS1 string, or None when it may not be sent (see the module doc). `heave` is the
+/// frame's heave (m, positive up) and its status; None with heave off (sent as 0).
+pub fn tss1(
+    m: &AttitudeMsg,
+    heave: Option<(f64, HeaveState)>,
+    gnss_aided: bool,
+) -> Option<Vec<u8>> {
+    let mut q = status_letter(m.status, gnss_aided)?;
+    if heave.is_some_and(|(_, s)| s != HeaveState::Valid) {
+        q = q.to_ascii_lowercase();
+    }
+    // Heave in cm: m × 100, the same four digits as hundredths of a degree.
+    let heave = signed_hundredths(heave.map_or(0.0, |(h, _)| h))?;
     let roll = signed_hundredths(m.roll_deg)?;
     let pitch = signed_hundredths(m.pitch_deg)?;
     let (horizontal, vertical) = (0u8, 0i16);
@@ -64,6 +75,7 @@ pub struct Tss1 {
     rate: Every,
     /// Whether the latest status said the filter used GNSS speed (`aiding.aiding`).
     gnss_aided: bool,
+    heave: HeaveSlot,
 }
 
 impl Tss1 {
@@ -71,6 +83,7 @@ impl Tss1 {
         Self {
             rate: Every::new(cfg.rate_hz),
             gnss_aided: false,
+            heave: HeaveSlot::default(),
         }
     }
 }
@@ -87,8 +100,9 @@ impl StreamEncoder for Tss1 {
     fn encode(&mut self, msg: &Message, out: &mut Vec<Vec<u8>>) {
         match msg {
             Message::Status(s) => self.gnss_aided = s.aiding.aiding == "gnss",
+            Message::Motion(m) => self.heave.keep(m),
             Message::Attitude(m) if self.rate.due(m.imu_time_s) => {
-                out.extend(tss1(m, 0.0, self.gnss_aided));
+                out.extend(tss1(m, self.heave.at(m.imu_time_s), self.gnss_aided));
             }
             _ => {}
         }
@@ -114,7 +128,7 @@ mod tests {
     }
 
     fn text(m: &AttitudeMsg, aided: bool) -> Option<String> {
-        tss1(m, 0.0, aided).map(|b| String::from_utf8(b).unwrap())
+        tss1(m, None, aided).map(|b| String::from_utf8(b).unwrap())
     }
 
     #[test]
@@ -144,6 +158,72 @@ mod tests {
             text(&attitude(f64::NAN, 1.0, FilterState::Converged), false),
             None
         );
+    }
+
+    #[test]
+    fn the_frames_heave_goes_out_in_cm_positive_up_and_settling_heave_lowers_the_letter() {
+        let m = attitude(1.0, -2.0, FilterState::Converged);
+        let s = |h| String::from_utf8(tss1(&m, h, false).unwrap()).unwrap();
+        assert_eq!(
+            s(Some((0.4567, HeaveState::Valid))),
+            ":000000  0046U 0100 -0200\r\n"
+        );
+        assert_eq!(
+            s(Some((-1.234, HeaveState::Valid))),
+            ":000000 -0123U 0100 -0200\r\n"
+        );
+        assert_eq!(
+            s(Some((-1.234, HeaveState::Settling))),
+            ":000000 -0123u 0100 -0200\r\n"
+        );
+        assert_eq!(
+            s(Some((0.0, HeaveState::Invalid))),
+            ":000000  0000u 0100 -0200\r\n"
+        );
+        // Through the encoder: the motion message of the attitude's own frame only.
+        let mut e = Tss1::new(&Tss1Config::default());
+        let motion = |t: f64| crate::contract::messages::MotionMsg {
+            imu_time_s: t,
+            time_unix_s: 0.0,
+            heave_m: 0.25,
+            heave_velocity_mps: 0.0,
+            heave_period_s: Some(8.0),
+            roll_period_s: None,
+            pitch_period_s: None,
+            significant_heave_m: 1.0,
+            heel_deg: 0.0,
+            roll_amplitude_port_deg: None,
+            roll_amplitude_starboard_deg: None,
+            points_heave_m: Vec::new(),
+            delayed_heave_m: None,
+            delay_s: 0.0,
+            status: HeaveState::Valid,
+            zid: None,
+        };
+        let mut out = Vec::new();
+        e.encode(&Message::Motion(Box::new(motion(5.0))), &mut out);
+        e.encode(
+            &Message::Attitude(AttitudeMsg {
+                imu_time_s: 5.0,
+                ..m.clone()
+            }),
+            &mut out,
+        );
+        e.encode(&Message::Motion(Box::new(motion(5.5))), &mut out);
+        e.encode(
+            &Message::Attitude(AttitudeMsg {
+                imu_time_s: 6.0,
+                ..m.clone()
+            }),
+            &mut out,
+        );
+        let text: Vec<String> = out
+            .into_iter()
+            .map(|b| String::from_utf8(b).unwrap())
+            .collect();
+        assert_eq!(text.len(), 2);
+        assert_eq!(&text[0][7..13], "  0025");
+        assert_eq!(&text[1][7..13], "  0000");
     }
 
     #[test]
