@@ -500,6 +500,14 @@ pub struct ReportArgs {
     /// Figure title (default: names LOG).
     #[arg(long)]
     pub title: Option<String>,
+    /// Draw a minute of heave instead (truth, real-time and delayed heave): LOG is a capture,
+    /// replayed with `[estimator.heave]` on.
+    #[arg(long)]
+    pub heave: bool,
+    /// With --heave: the minute's start, IMU time s (default: the last minute that has
+    /// delayed heave).
+    #[arg(long, requires = "heave")]
+    pub heave_from: Option<f64>,
 }
 
 /// The IMU formats, listed with `--help` and in the error for another value.

@@ -36,6 +36,7 @@ pub mod outputs;
 
 // Tools behind subcommands.
 pub mod report;
+pub mod report_heave;
 pub mod sim;
 pub mod sweep;
 

@@ -52,7 +52,7 @@ pub const DASH_GAP_PX: u32 = 5;
 /// Length of a line's legend entry, px.
 const LEGEND_LINE_PX: i32 = 20;
 /// The font family every text element uses (registered from the embedded DejaVu Sans).
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 
 const ESTIMATE_COLOR: RGBColor = RGBColor(0x1f, 0x77, 0xb4);
 const ATTITUDE_COLOR: RGBColor = RGBColor(0xd6, 0x27, 0x28);
@@ -74,7 +74,7 @@ pub enum ReportError {
     Png(String),
 }
 
-fn draw_err<E: std::fmt::Display>(e: E) -> ReportError {
+pub(crate) fn draw_err<E: std::fmt::Display>(e: E) -> ReportError {
     ReportError::Draw(e.to_string())
 }
 
@@ -619,7 +619,7 @@ fn finite_extent(values: impl Iterator<Item = f64>) -> (f64, f64) {
 
 /// Registers the embedded DejaVu Sans as `FONT` (idempotent; text layout needs it for SVG
 /// too, because plotters measures labels with the same font code).
-fn register_font() -> Result<(), ReportError> {
+pub(crate) fn register_font() -> Result<(), ReportError> {
     plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
         .map_err(|_| ReportError::Draw("embedded DejaVu Sans is not a valid font".into()))
 }
@@ -804,6 +804,11 @@ pub fn render_png(fig: &Figure, title: &str, size: (u32, u32)) -> Result<Vec<u8>
         let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
         draw(&root, fig, title)?;
     }
+    png_bytes(&rgb, size)
+}
+
+/// 8-bit RGB pixels of `size` as PNG bytes.
+pub(crate) fn png_bytes(rgb: &[u8], size: (u32, u32)) -> Result<Vec<u8>, ReportError> {
     let mut out = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut out, size.0, size.1);
@@ -815,7 +820,7 @@ pub fn render_png(fig: &Figure, title: &str, size: (u32, u32)) -> Result<Vec<u8>
             .write_header()
             .map_err(|e| ReportError::Png(e.to_string()))?;
         writer
-            .write_image_data(&rgb)
+            .write_image_data(rgb)
             .map_err(|e| ReportError::Png(e.to_string()))?;
     }
     Ok(out)

@@ -450,3 +450,39 @@ fn heave_does_not_drift_over_an_hour() {
     let (first, last) = (errors[0], errors[errors.len() - 1]);
     assert!(last <= 0.05 && last <= 1.5 * first.max(0.01), "{errors:?}");
 }
+
+/// Heave only reads the filter: the attitude and bias of every frame are the same, bit for
+/// bit, with it on and off.
+#[test]
+fn heave_leaves_the_attitude_and_the_bias_as_they_were() {
+    let w = std::f64::consts::TAU / 8.0;
+    let sim = SimConfig {
+        duration_s: 200.0,
+        seed: 77,
+        heave_period_s: (6.8, 9.2),
+        heave_accel_rms_mps2: 0.75 * w * w,
+        ..SimConfig::default()
+    };
+    let (chunks, _) = simulate(sim.clone());
+    let run = |heave: bool| {
+        let mut settings = ReplaySettings::for_simulation(&sim);
+        settings.estimator.heave.enabled = heave;
+        let mut pipeline: Pipeline = settings.pipeline();
+        let mut out = Vec::new();
+        for c in &chunks {
+            pipeline.push(c.port, &c.bytes, c.t_s, |e| {
+                let Event::Frame(est) = e else { return };
+                if let Some(e) = est.estimate() {
+                    out.push((e.roll_deg, e.pitch_deg, e.yaw_deg, e.bias_dps, e.std_deg));
+                }
+                if !heave {
+                    assert!(est.motion().is_none());
+                }
+            });
+        }
+        out
+    };
+    let (on, off) = (run(true), run(false));
+    assert!(on.len() > 190_000, "{} estimates", on.len());
+    assert!(on == off, "heave changed the estimates");
+}

@@ -299,3 +299,63 @@ fn report_reads_an_estimates_csv_and_rejects_unknown_formats() {
     );
     assert!(!bad.exists());
 }
+
+/// `report --heave` on a simulated 8 s sea of 1.5 m: a minute of truth, real-time and
+/// delayed heave, their errors against the truth printed and in the legend, within the
+/// targets (5 %, 2 %); and a clear refusal of an estimates CSV, which has no bytes to replay.
+#[test]
+fn report_heave_draws_a_minute_of_truth_real_time_and_delayed_heave() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = dir.path().join("cap");
+    ok(bin()
+        .args(["simulate", "--duration", "400", "--seed", "8"])
+        .args([
+            "--heave-rms-mps2",
+            "0.462",
+            "--heave-period-s",
+            "6.8,9.2",
+            "--out",
+        ])
+        .arg(&cap)
+        .output()
+        .unwrap());
+    let svg = dir.path().join("heave.svg");
+    let stdout = ok(bin()
+        .arg("report")
+        .arg(&cap)
+        .args(["--heave", "--out"])
+        .arg(&svg)
+        .output()
+        .unwrap());
+    let cm = |what: &str| -> f64 {
+        let rest = stdout
+            .split(what)
+            .nth(1)
+            .unwrap_or_else(|| panic!("{stdout}"));
+        rest.trim_start()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let (rt, delayed) = (cm("real time"), cm("delayed"));
+    assert!(rt <= 7.5 && delayed <= 3.0 && delayed < rt, "{stdout}");
+    let text = std::fs::read_to_string(&svg).unwrap();
+    for needle in ["truth", "real-time heave:", "delayed heave:", "positive up"] {
+        assert!(text.contains(needle), "{needle}");
+    }
+    assert!(polylines(&text).len() >= 3, "three series");
+    let csv = dir.path().join("est.csv");
+    std::fs::write(&csv, "t_s\n").unwrap();
+    let out = bin()
+        .arg("report")
+        .arg(&csv)
+        .args(["--heave", "--out"])
+        .arg(dir.path().join("x.svg"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("is not a capture directory"), "{err}");
+}
