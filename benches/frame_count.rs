@@ -16,6 +16,9 @@
 //! Each message handed over is followed by a sleep of `COUNT_PACE_US` (1000 µs), the time the
 //! publishing thread has to put it: a run whose outbox dropped a message is refused by the script.
 //!
+//! `COUNT_HEAVE=1` turns `[estimator.heave]` on (the wave model and its 90 s delayed heave),
+//! for its cost per frame: `COUNT_HEAVE=1 COUNT_STAGE=read`, minus the same without.
+//!
 //! `frame_count subscribe PORT N` is the subscriber: it listens on 127.0.0.1:PORT and prints
 //! how many attitude samples it got once N came or 60 s of silence passed.
 
@@ -111,7 +114,7 @@ fn main() -> Result<()> {
 
     // The same capture in every run, long enough for the largest count.
     let sim = SimConfig {
-        duration_s: 60.0,
+        duration_s: (60.0f64).max((WARM_FRAMES + frames) as f64 / 1000.0 + 5.0),
         seed: 1,
         ..SimConfig::default()
     };
@@ -120,6 +123,8 @@ fn main() -> Result<()> {
     cfg.estimator.latitude_deg = sim.latitude_deg;
     cfg.estimator.lever_arm_m = sim.lever_arm_m;
     cfg.estimator.speed_mps = Some(sim.speed_mps);
+    // COUNT_HEAVE=1: with `[estimator.heave]` on (its cost per frame).
+    cfg.estimator.heave.enabled = env_usize("COUNT_HEAVE", 0)? != 0;
     cfg.zenoh.listen = Vec::new();
     if sub_port != 0 {
         cfg.zenoh.connect = vec![format!("tcp/127.0.0.1:{sub_port}")];

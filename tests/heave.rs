@@ -486,3 +486,73 @@ fn heave_leaves_the_attitude_and_the_bias_as_they_were() {
     assert!(on.len() > 190_000, "{} estimates", on.len());
     assert!(on == off, "heave changed the estimates");
 }
+
+/// Heave at two output points (a transducer 3 m to starboard and 1.5 m down, one 4 m
+/// forward) against the simulator's truth at those points, in an 8 s sea of 1.5 m: within the
+/// target, and about as good as at the reference point (roll and pitch move the points
+/// 5-20 cm apart from it, so a wrong sign would show).
+#[test]
+fn output_points_heave_as_the_truth_there() {
+    let points = [[0.0, 3.0, 1.5], [4.0, 0.0, 0.2]];
+    let (period, amp) = (8.0, 1.5);
+    let w = std::f64::consts::TAU / period;
+    let sim = SimConfig {
+        duration_s: 600.0,
+        seed: 91,
+        heave_period_s: (0.85 * period, 1.15 * period),
+        heave_accel_rms_mps2: amp / 2.0 * w * w,
+        ..SimConfig::default()
+    };
+    let mut settings = ReplaySettings::for_simulation(&sim);
+    settings.estimator.heave.enabled = true;
+    settings.estimator.heave.points_m = points.to_vec();
+    let mut pipeline: Pipeline = settings.pipeline();
+    let (chunks, truth) = simulate(sim);
+    let truth: BTreeMap<i64, attituded::sim::TruthRow> = truth
+        .into_iter()
+        .map(|r| ((r.t_s * 1000.0).round() as i64, r))
+        .collect();
+    // Squared errors: reference point, each output point; and how far the points moved from
+    // the reference point (their true relative heave).
+    let (mut se, mut apart, mut n) = ([0.0; 3], [0.0; 2], 0usize);
+    for c in chunks {
+        pipeline.push(c.port, &c.bytes, c.t_s, |e| {
+            let Event::Frame(est) = e else { return };
+            let ms = (est.imu_time_s() * 1000.0).round() as i64;
+            if ms % 10 != 0 || ms < 300_000 {
+                return;
+            }
+            let (Some(m), Some(r)) = (est.motion(), truth.get(&ms)) else {
+                return;
+            };
+            if m.status != MotionStatus::Valid {
+                return;
+            }
+            n += 1;
+            se[0] += (m.heave_m - r.heave_m).powi(2);
+            for (i, p) in points.iter().enumerate() {
+                let t = r.heave_at_m(*p);
+                se[i + 1] += (m.points_heave_m[i] - t).powi(2);
+                apart[i] += (t - r.heave_m).powi(2);
+            }
+        });
+    }
+    let rms = se.map(|s| (s / n.max(1) as f64).sqrt());
+    let apart = apart.map(|s| (s / n.max(1) as f64).sqrt());
+    eprintln!(
+        "output points: error {rms:?} m RMS; true offset from the reference point {apart:?} m RMS, {n} frames"
+    );
+    assert!(n > 25_000, "{n} valid frames");
+    let bound = 0.05f64.max(0.05 * amp);
+    for i in 0..2 {
+        assert!(
+            apart[i] > 0.05,
+            "point {i} moves {} m from the reference point",
+            apart[i]
+        );
+        assert!(
+            rms[i + 1] <= bound && rms[i + 1] <= rms[0] + 0.01,
+            "point {i}: {rms:?}"
+        );
+    }
+}

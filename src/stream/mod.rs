@@ -182,6 +182,22 @@ pub struct TruthRow {
     pub heave_velocity_mps: f64,
 }
 
+impl TruthRow {
+    /// The true heave of a point `p_m` fixed in the boat (body axes from the reference point:
+    /// x forward, y starboard, z down, m), m, positive up: the reference point's heave less how
+    /// far the true attitude lowers the point from where it sits when the boat is level.
+    pub fn heave_at_m(&self, p_m: [f64; 3]) -> f64 {
+        let r = nalgebra::Rotation3::from_euler_angles(
+            self.roll_deg.to_radians(),
+            self.pitch_deg.to_radians(),
+            self.yaw_deg.to_radians(),
+        );
+        let p = nalgebra::Vector3::from(p_m);
+        let lowered = (r * p)[2] - p[2];
+        self.heave_m - lowered
+    }
+}
+
 /// A simulated trial, one event at a time: the chunks the streams carry and the truth.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SimEvent {
@@ -192,6 +208,40 @@ pub enum SimEvent {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_point_to_starboard_heaves_down_as_the_boat_rolls_to_starboard() {
+        let row = |roll_deg: f64, pitch_deg: f64| TruthRow {
+            t_s: 0.0,
+            roll_deg,
+            pitch_deg,
+            yaw_deg: 123.0,
+            rate_dps: [0.0; 3],
+            bias_dps: [0.0; 3],
+            heave_m: 0.25,
+            heave_velocity_mps: 0.0,
+        };
+        // Level: every point heaves with the reference point, whatever the heading.
+        assert!((row(0.0, 0.0).heave_at_m([3.0, -2.0, 1.0]) - 0.25).abs() < 1e-12);
+        // Roll 10° starboard down: 2 m to starboard goes down 2 sin 10°; 1 m below comes up
+        // toward starboard side only by 1 - cos 10°.
+        let h = row(10.0, 0.0).heave_at_m([0.0, 2.0, 0.0]);
+        assert!(
+            (h - (0.25 - 2.0 * 10f64.to_radians().sin())).abs() < 1e-12,
+            "{h}"
+        );
+        let h = row(10.0, 0.0).heave_at_m([0.0, 0.0, 1.0]);
+        assert!(
+            (h - (0.25 + (1.0 - 10f64.to_radians().cos()))).abs() < 1e-12,
+            "{h}"
+        );
+        // Pitch 5° bow up: 10 m forward goes up 10 sin 5°.
+        let h = row(0.0, 5.0).heave_at_m([10.0, 0.0, 0.0]);
+        assert!(
+            (h - (0.25 + 10.0 * 5f64.to_radians().sin())).abs() < 1e-12,
+            "{h}"
+        );
+    }
 
     #[test]
     fn every_stream_has_its_index_a_unique_name_and_a_unique_capture_file() {
