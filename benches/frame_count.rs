@@ -17,7 +17,9 @@
 //! publishing thread has to put it: a run whose outbox dropped a message is refused by the script.
 //!
 //! `COUNT_HEAVE=1` turns `[estimator.heave]` on (the wave model and its 90 s delayed heave),
-//! for its cost per frame: `COUNT_HEAVE=1 COUNT_STAGE=read`, minus the same without.
+//! for its cost per frame: `COUNT_HEAVE=1 COUNT_STAGE=read`, minus the same without, over
+//! `COUNT_FRAMES=110000` (past the delayed heave's 100 s of held steps) in a `COUNT_SIM_S=120`
+//! simulation for both the run and its baseline (`scripts/count-heave.sh`).
 //!
 //! `frame_count subscribe PORT N` is the subscriber: it listens on 127.0.0.1:PORT and prints
 //! how many attitude samples it got once N came or 60 s of silence passed.
@@ -114,7 +116,9 @@ fn main() -> Result<()> {
 
     // The same capture in every run, long enough for the largest count.
     let sim = SimConfig {
-        duration_s: (60.0f64).max((WARM_FRAMES + frames) as f64 / 1000.0 + 5.0),
+        // COUNT_SIM_S: the same in the N-frame run and its 0-frame baseline (the simulation is
+        // counted too).
+        duration_s: env_usize("COUNT_SIM_S", 60)? as f64,
         seed: 1,
         ..SimConfig::default()
     };

@@ -337,6 +337,9 @@ const VELOCITY_WARMUP_S: f64 = 3.0 * VELOCITY_TAU_S;
 /// five is three time constants.
 const AGREE_HOLD_PERIODS: f64 = 5.0;
 const AGREE_HOLD_MIN_S: f64 = 30.0;
+/// The sea's vertical acceleration variance must be this many times what the tilt's σ leaves
+/// in the vertical before its period is claimed.
+const PERIOD_CLEARANCE: f64 = 4.0;
 /// The band of the sea's variance, in model frequencies.
 const SEA_BAND: f64 = 3.0;
 
@@ -454,6 +457,10 @@ pub struct HeaveTracker {
     settled_s: Option<f64>,
     /// Since when the wave model has been on the sea's period, s (None: it is not).
     agree_since_s: Option<f64>,
+    /// The sea's vertical acceleration variance in its band, as last measured, (m/s²)² (NaN
+    /// before), and the σ of the tilt under it, rad: what the period is judged by.
+    sea_var: f64,
+    tilt_std_rad: f64,
     heel_rad: f64,
     pitch_mean_rad: f64,
     last: Option<MotionEstimate>,
@@ -479,6 +486,8 @@ impl HeaveTracker {
             heave_ms: 0.0,
             settled_s: None,
             agree_since_s: None,
+            sea_var: f64::NAN,
+            tilt_std_rad: 0.0,
             heel_rad: 0.0,
             pitch_mean_rad: 0.0,
             last: None,
@@ -498,6 +507,7 @@ impl HeaveTracker {
         self.started_s = None;
         self.settled_s = None;
         self.agree_since_s = None;
+        self.sea_var = f64::NAN;
         self.heave_ms = 0.0;
         self.last = None;
     }
@@ -505,6 +515,17 @@ impl HeaveTracker {
     /// One frame at IMU time `t` (s) over `dt`: the specific force at the reference point in
     /// body axes `f` (m/s²), the filter's roll and pitch (rad), gravity `g`, and whether the
     /// attitude is trusted.
+    /// The σ of the filter's roll and pitch (root sum square), rad, for the frames that follow:
+    /// g × this is the vertical acceleration a tilt error leaves, at the roll's and pitch's
+    /// periods, which a sea must stand well clear of for its period to be claimed.
+    pub fn set_tilt_std(&mut self, rad: f64) {
+        self.tilt_std_rad = if rad.is_finite() {
+            rad.max(0.0)
+        } else {
+            f64::INFINITY
+        };
+    }
+
     pub fn push(
         &mut self,
         t: f64,
@@ -550,6 +571,7 @@ impl HeaveTracker {
                     let density2 = self.kf.noise_variance() * 2.0 / super::wave_kf::RATE_HZ;
                     let sea = self.sea.step(t - started, a_up, w, self.kf.w0(), density2);
                     if let Some((w0, var)) = sea {
+                        self.sea_var = var;
                         // The model stays in the band heave is claimed for.
                         let tau = std::f64::consts::TAU;
                         let w0 = w0.clamp(tau / PERIOD_BAND_S.1, tau / PERIOD_BAND_S.0);
@@ -581,8 +603,18 @@ impl HeaveTracker {
                 let settled =
                     agrees && t - since >= hold && t - started >= (6.0 * model_s).max(60.0);
                 // The period published is the velocity's: the output's own crossings follow the
-                // model where the sea is faint.
-                (z, v, model_s, settled, self.sea.period_s())
+                // model where the sea is faint. It is claimed only for a sea well clear of what
+                // a tilt error leaves in the vertical (g σ_tilt, at the roll's periods), which
+                // otherwise moved it 12-43 % (docs/model.md §15.2).
+                let residue = (g * self.tilt_std_rad).powi(2);
+                let claimable = self.sea_var >= PERIOD_CLEARANCE * residue;
+                (
+                    z,
+                    v,
+                    model_s,
+                    settled,
+                    self.sea.period_s().filter(|_| claimable),
+                )
             }
         };
         // A running mean until the window is full, then an exponential one.
@@ -659,6 +691,36 @@ mod tests {
     use std::f64::consts::TAU;
 
     const G: f64 = 9.80665;
+
+    /// A faint 8 s sea (0.05 m): its period is claimed when the tilt is known well, not
+    /// when the filter's roll and pitch σ (0.07° together) leave as much in the vertical as
+    /// the sea itself.
+    #[test]
+    fn a_sea_that_stands_no_clear_of_the_tilts_residue_has_no_period() {
+        let w = TAU / 8.0;
+        let period = |tilt_std_rad: f64| {
+            let mut h = HeaveTracker::new(HeaveConfig {
+                enabled: true,
+                ..HeaveConfig::default()
+            });
+            h.set_tilt_std(tilt_std_rad);
+            let dt = 1e-3;
+            for i in 0..400_000 {
+                let t = i as f64 * dt;
+                let a_up = -0.025 * w * w * (w * t).sin();
+                h.push(t, dt, &[0.0, 0.0, -a_up - G], [0.0, 0.0], G, true);
+            }
+            h.estimate().and_then(|m| m.heave_period_s)
+        };
+        let clear = period(0.0);
+        assert!(
+            clear.is_some_and(|p| (p / 8.0 - 1.0).abs() < 0.05),
+            "{clear:?}"
+        );
+        assert_eq!(period(0.07f64.to_radians()), None);
+        // A tilt σ that is not a number claims nothing.
+        assert_eq!(period(f64::NAN), None);
+    }
 
     /// Feeds a level boat heaving as `heave(t)` (m up) for `secs` at 1 kHz; returns the RMS
     /// error over the last `tail` seconds.

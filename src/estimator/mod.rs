@@ -679,6 +679,10 @@ impl Estimator {
                         h.restart();
                     }
                     if accel_ok {
+                        let sd = ekf.attitude_std();
+                        let (roll_sd, pitch_sd) =
+                            (sd.x.hypot(self.doubt[0]), sd.y.hypot(self.doubt[1]));
+                        h.set_tilt_std(roll_sd.hypot(pitch_sd));
                         let att = ekf.attitude();
                         let t = self.imu_time_s;
                         let f = y + heave_lever;
