@@ -12,6 +12,19 @@ use attituded::sim::stats::up_crossing_period_s;
 
 use crate::fixture::simulate;
 
+/// A trial of `secs` on the default roll and pitch with heave of mean period `period_s`
+/// (spread ±15 %) and significant amplitude `amp_m` (2 σ).
+fn heave_sea(period_s: f64, amp_m: f64, secs: f64, seed: u64) -> SimConfig {
+    let w = std::f64::consts::TAU / period_s;
+    SimConfig {
+        duration_s: secs,
+        seed,
+        heave_period_s: (0.85 * period_s, 1.15 * period_s),
+        heave_accel_rms_mps2: amp_m / 2.0 * w * w,
+        ..SimConfig::default()
+    }
+}
+
 /// What one trial gave over its settled part.
 #[derive(Debug)]
 struct Figures {
@@ -32,14 +45,7 @@ struct Figures {
 /// A trial of `secs` with heave of mean period `period_s` and significant amplitude `amp_m`
 /// (2 σ); the figures over the time after `settle_s`.
 fn trial(period_s: f64, amp_m: f64, secs: f64, settle_s: f64, seed: u64) -> Figures {
-    let w = std::f64::consts::TAU / period_s;
-    let sim = SimConfig {
-        duration_s: secs,
-        seed,
-        heave_period_s: (0.85 * period_s, 1.15 * period_s),
-        heave_accel_rms_mps2: amp_m / 2.0 * w * w,
-        ..SimConfig::default()
-    };
+    let sim = heave_sea(period_s, amp_m, secs, seed);
     let mut settings = ReplaySettings::for_simulation(&sim);
     settings.estimator.heave.enabled = true;
     let mut pipeline: Pipeline = settings.pipeline();
@@ -188,14 +194,7 @@ fn the_daemon_publishes_heave_positive_up_on_the_motion_key() {
     use std::time::Duration;
 
     let (period, amp) = (8.0, 1.5);
-    let w = std::f64::consts::TAU / period;
-    let sim = SimConfig {
-        duration_s: 300.0,
-        seed: 31,
-        heave_period_s: (0.85 * period, 1.15 * period),
-        heave_accel_rms_mps2: amp / 2.0 * w * w,
-        ..SimConfig::default()
-    };
+    let sim = heave_sea(period, amp, 300.0, 31);
     let (chunks, truth) = simulate(sim);
     let truth: BTreeMap<i64, f64> = truth
         .iter()
@@ -338,14 +337,7 @@ fn frames(
     seed: u64,
     set: impl FnOnce(&mut SimConfig),
 ) -> Vec<Frame> {
-    let w = std::f64::consts::TAU / period_s;
-    let mut sim = SimConfig {
-        duration_s: secs,
-        seed,
-        heave_period_s: (0.85 * period_s, 1.15 * period_s),
-        heave_accel_rms_mps2: amp_m / 2.0 * w * w,
-        ..SimConfig::default()
-    };
+    let mut sim = heave_sea(period_s, amp_m, secs, seed);
     set(&mut sim);
     let mut settings = ReplaySettings::for_simulation(&sim);
     settings.estimator.heave.enabled = true;
@@ -495,14 +487,7 @@ fn heave_leaves_the_attitude_and_the_bias_as_they_were() {
 fn output_points_heave_as_the_truth_there() {
     let points = [[0.0, 3.0, 1.5], [4.0, 0.0, 0.2]];
     let (period, amp) = (8.0, 1.5);
-    let w = std::f64::consts::TAU / period;
-    let sim = SimConfig {
-        duration_s: 600.0,
-        seed: 91,
-        heave_period_s: (0.85 * period, 1.15 * period),
-        heave_accel_rms_mps2: amp / 2.0 * w * w,
-        ..SimConfig::default()
-    };
+    let sim = heave_sea(period, amp, 600.0, 91);
     let mut settings = ReplaySettings::for_simulation(&sim);
     settings.estimator.heave.enabled = true;
     settings.estimator.heave.points_m = points.to_vec();

@@ -555,6 +555,32 @@ impl MotionMsg {
     }
 }
 
+#[cfg(test)]
+impl MotionMsg {
+    /// A motion message for the output profiles' tests: heave `heave_m` at `imu_time_s` with
+    /// `status`, every other field empty or zero.
+    pub(crate) fn at(imu_time_s: f64, heave_m: f64, status: HeaveState) -> Self {
+        Self {
+            imu_time_s,
+            time_unix_s: 0.0,
+            heave_m,
+            heave_velocity_mps: 0.0,
+            heave_period_s: None,
+            roll_period_s: None,
+            pitch_period_s: None,
+            significant_heave_m: 0.0,
+            heel_deg: 0.0,
+            roll_amplitude_port_deg: None,
+            roll_amplitude_starboard_deg: None,
+            points_heave_m: Vec::new(),
+            delayed_heave_m: None,
+            delay_s: 0.0,
+            status,
+            zid: None,
+        }
+    }
+}
+
 fn round(v: f64, step: f64) -> f64 {
     (v / step).round() * step
 }

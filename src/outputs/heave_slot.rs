@@ -32,24 +32,7 @@ mod tests {
     fn only_the_same_frames_heave_is_given() {
         let mut slot = HeaveSlot::default();
         assert_eq!(slot.at(1.0), None);
-        let m = MotionMsg {
-            imu_time_s: 1.0,
-            time_unix_s: 0.0,
-            heave_m: 0.5,
-            heave_velocity_mps: 0.0,
-            heave_period_s: None,
-            roll_period_s: None,
-            pitch_period_s: None,
-            significant_heave_m: 0.0,
-            heel_deg: 0.0,
-            roll_amplitude_port_deg: None,
-            roll_amplitude_starboard_deg: None,
-            points_heave_m: Vec::new(),
-            delayed_heave_m: None,
-            delay_s: 0.0,
-            status: HeaveState::Valid,
-            zid: None,
-        };
+        let m = MotionMsg::at(1.0, 0.5, HeaveState::Valid);
         slot.keep(&m);
         assert_eq!(slot.at(1.0), Some((0.5, HeaveState::Valid)));
         assert_eq!(slot.at(1.001), None);

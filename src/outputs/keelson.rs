@@ -340,46 +340,35 @@ impl Encoder for Keelson {
     /// Every subject due at this attitude's (or motion's) IMU time (`rate_hz`) whose status
     /// lets it out; nothing for the other messages.
     fn encode(&mut self, msg: &Message, out: &mut Vec<Put>) -> Result<(), EncodeError> {
-        if let Message::Motion(m) = msg {
-            if !self.motion_rate.due(m.imu_time_s) {
-                return Ok(());
-            }
-            let at = timestamp(m.time_unix_s).ok_or_else(|| EncodeError {
-                format: NAME,
-                topic: Topic::Motion.name(),
-                reason: format!("time_unix_s {} is no protobuf Timestamp", m.time_unix_s),
-            })?;
-            for s in Subject::MOTION {
-                if let Some(v) = s.motion_value(m) {
-                    out.push(Put {
-                        slot: s.index(),
-                        payload: envelope(v, at),
-                        attachment: None,
-                    });
-                }
-            }
-            return Ok(());
-        }
-        let Message::Attitude(m) = msg else {
-            return Ok(());
+        let (topic, time_unix_s, values): (_, _, Vec<(Subject, Value)>) = match msg {
+            Message::Motion(m) if self.motion_rate.due(m.imu_time_s) => (
+                Topic::Motion,
+                m.time_unix_s,
+                Subject::MOTION
+                    .into_iter()
+                    .filter_map(|s| Some((s, s.motion_value(m)?)))
+                    .collect(),
+            ),
+            Message::Attitude(m) if self.rate.due(m.imu_time_s) => (
+                Topic::Attitude,
+                m.time_unix_s,
+                Subject::ALL
+                    .into_iter()
+                    .filter_map(|s| Some((s, s.value(m)?)))
+                    .collect(),
+            ),
+            _ => return Ok(()),
         };
-        if !self.rate.due(m.imu_time_s) {
-            return Ok(());
-        }
-        let at = timestamp(m.time_unix_s).ok_or_else(|| EncodeError {
+        let at = timestamp(time_unix_s).ok_or_else(|| EncodeError {
             format: NAME,
-            topic: Topic::Attitude.name(),
-            reason: format!("time_unix_s {} is no protobuf Timestamp", m.time_unix_s),
+            topic: topic.name(),
+            reason: format!("time_unix_s {time_unix_s} is no protobuf Timestamp"),
         })?;
-        for s in Subject::ALL {
-            if let Some(v) = s.value(m) {
-                out.push(Put {
-                    slot: s.index(),
-                    payload: envelope(v, at),
-                    attachment: None,
-                });
-            }
-        }
+        out.extend(values.into_iter().map(|(s, v)| Put {
+            slot: s.index(),
+            payload: envelope(v, at),
+            attachment: None,
+        }));
         Ok(())
     }
 }
@@ -498,22 +487,10 @@ mod tests {
 
     fn motion(t: f64, status: HeaveState, period: Option<f64>) -> MotionMsg {
         MotionMsg {
-            imu_time_s: t,
             time_unix_s: 1_765_944_000.125 + t,
-            heave_m: -0.375,
             heave_velocity_mps: 0.25,
             heave_period_s: period,
-            roll_period_s: None,
-            pitch_period_s: None,
-            significant_heave_m: 1.0,
-            heel_deg: 0.0,
-            roll_amplitude_port_deg: None,
-            roll_amplitude_starboard_deg: None,
-            points_heave_m: Vec::new(),
-            delayed_heave_m: None,
-            delay_s: 0.0,
-            status,
-            zid: None,
+            ..MotionMsg::at(t, -0.375, status)
         }
     }
 

@@ -168,20 +168,25 @@ mod tests {
         );
     }
 
-    #[test]
-    fn nothing_is_sent_while_initializing_or_degraded() {
-        let mut e = SignalK::new(&SignalKConfig::default());
-        let mut m = AttitudeMsg {
-            imu_time_s: 0.0,
+    /// A level attitude due north at IMU time `t` with `status`.
+    fn level(t: f64, status: FilterState) -> AttitudeMsg {
+        AttitudeMsg {
+            imu_time_s: t,
             time_unix_s: 0.0,
             roll_deg: 0.0,
             pitch_deg: 0.0,
             yaw_deg: 0.0,
             rate_dps: [0.0; 3],
             std_deg: [0.1; 3],
-            status: FilterState::Initializing,
+            status,
             zid: None,
-        };
+        }
+    }
+
+    #[test]
+    fn nothing_is_sent_while_initializing_or_degraded() {
+        let mut e = SignalK::new(&SignalKConfig::default());
+        let mut m = level(0.0, FilterState::Initializing);
         let mut out = Vec::new();
         for (i, s) in [
             FilterState::Initializing,
@@ -202,35 +207,8 @@ mod tests {
     #[test]
     fn a_valid_heave_of_the_same_frame_goes_out_as_environment_heave() {
         let mut e = SignalK::new(&SignalKConfig::default());
-        let att = |t: f64| AttitudeMsg {
-            imu_time_s: t,
-            time_unix_s: 0.0,
-            roll_deg: 0.0,
-            pitch_deg: 0.0,
-            yaw_deg: 0.0,
-            rate_dps: [0.0; 3],
-            std_deg: [0.1; 3],
-            status: FilterState::Converged,
-            zid: None,
-        };
-        let motion = |t: f64, status| crate::contract::messages::MotionMsg {
-            imu_time_s: t,
-            time_unix_s: 0.0,
-            heave_m: -0.75,
-            heave_velocity_mps: 0.0,
-            heave_period_s: None,
-            roll_period_s: None,
-            pitch_period_s: None,
-            significant_heave_m: 0.0,
-            heel_deg: 0.0,
-            roll_amplitude_port_deg: None,
-            roll_amplitude_starboard_deg: None,
-            points_heave_m: Vec::new(),
-            delayed_heave_m: None,
-            delay_s: 0.0,
-            status,
-            zid: None,
-        };
+        let att = |t: f64| level(t, FilterState::Converged);
+        let motion = |t: f64, status| crate::contract::messages::MotionMsg::at(t, -0.75, status);
         let heave = |line: &[u8]| {
             let v: serde_json::Value = serde_json::from_slice(line).unwrap();
             v["updates"][0]["values"]

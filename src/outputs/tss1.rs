@@ -183,22 +183,8 @@ mod tests {
         // Through the encoder: the motion message of the attitude's own frame only.
         let mut e = Tss1::new(&Tss1Config::default());
         let motion = |t: f64| crate::contract::messages::MotionMsg {
-            imu_time_s: t,
-            time_unix_s: 0.0,
-            heave_m: 0.25,
-            heave_velocity_mps: 0.0,
             heave_period_s: Some(8.0),
-            roll_period_s: None,
-            pitch_period_s: None,
-            significant_heave_m: 1.0,
-            heel_deg: 0.0,
-            roll_amplitude_port_deg: None,
-            roll_amplitude_starboard_deg: None,
-            points_heave_m: Vec::new(),
-            delayed_heave_m: None,
-            delay_s: 0.0,
-            status: HeaveState::Valid,
-            zid: None,
+            ..crate::contract::messages::MotionMsg::at(t, 0.25, HeaveState::Valid)
         };
         let mut out = Vec::new();
         e.encode(&Message::Motion(Box::new(motion(5.0))), &mut out);
