@@ -325,6 +325,8 @@ const SEA_TRACK_GAIN: f64 = 1.0 / 30.0;
 
 /// Time constant of the leaky integral that gives the sea's velocity, s.
 const VELOCITY_TAU_S: f64 = 30.0;
+/// The velocity is taken about its mean over this many model periods, s.
+const VELOCITY_HP_PERIODS: f64 = 1.5;
 /// Low-pass of that velocity before its crossings are counted (noise and roll residues), s.
 const VELOCITY_LP_TAU_S: f64 = 0.3;
 /// The velocity's zero crossings are counted from this long after a (re)start: before, the
@@ -377,7 +379,11 @@ impl SeaWatch {
         self.mean += k * (a - self.mean);
         let d = a - self.mean;
         self.velocity += (d - self.velocity / VELOCITY_TAU_S) * dt;
-        let kv = (dt / VELOCITY_TAU_S.min(since + dt)).min(1.0);
+        // About its recent mean, over a couple of model periods (at most the integral's own
+        // time constant): what wanders slower than the sea (a residue of the accelerometer's
+        // bias, integrated) shifts the velocity off zero and hides crossings of a moderate sea.
+        let hp_tau = (VELOCITY_HP_PERIODS * std::f64::consts::TAU / w0).min(VELOCITY_TAU_S);
+        let kv = (dt / hp_tau.min(since + dt)).min(1.0);
         self.velocity_mean += kv * (self.velocity - self.velocity_mean);
         let kl = (dt / VELOCITY_LP_TAU_S).min(1.0);
         self.velocity_lp += kl * (self.velocity - self.velocity_mean - self.velocity_lp);
