@@ -93,9 +93,10 @@ fn heave(args: &ReportArgs, format: Format) -> Result<()> {
     let capture = Capture::load(dir)?;
     let mut settings = super::replay::capture_settings(args.config.as_deref(), &capture, dir)?;
     settings.estimator.heave.enabled = true;
-    let delay_s = settings.estimator.heave.delayed_s;
+    let mut delay_s = settings.estimator.heave.delayed_s;
     let mut pipeline = settings.pipeline();
-    // Every 10 ms of IMU time: the real-time heave, and the delayed heave of `delay_s` before.
+    // Every 10 ms of IMU time: the real-time heave, and the delayed heave of `delay_s` before
+    // (as the estimate states it).
     let (mut real_time, mut delayed) = (Vec::new(), std::collections::BTreeMap::new());
     for (row, bytes) in capture.chunks() {
         pipeline.push(row.port, bytes, row.t_s, |e| {
@@ -106,8 +107,9 @@ fn heave(args: &ReportArgs, format: Format) -> Result<()> {
             };
             let valid = m.status == MotionStatus::Valid;
             real_time.push((ms, valid.then_some(m.heave_m)));
+            delay_s = m.delay_s;
             if let Some(d) = m.delayed_heave_m {
-                delayed.insert(ms - (delay_s * 1000.0).round() as i64, d);
+                delayed.insert(ms - (m.delay_s * 1000.0).round() as i64, d);
             }
         });
     }

@@ -533,7 +533,7 @@ pub struct MotionMsg {
 }
 
 impl MotionMsg {
-    pub fn new(imu_time_s: f64, m: &MotionEstimate, delay_s: f64, time_unix_s: f64) -> Self {
+    pub fn new(imu_time_s: f64, m: &MotionEstimate, time_unix_s: f64) -> Self {
         Self {
             imu_time_s,
             time_unix_s,
@@ -548,7 +548,7 @@ impl MotionMsg {
             roll_amplitude_starboard_deg: m.roll_amplitude_starboard_deg,
             points_heave_m: m.points_heave_m.clone(),
             delayed_heave_m: m.delayed_heave_m,
-            delay_s,
+            delay_s: m.delay_s,
             status: m.status.into(),
             zid: None,
         }

@@ -142,13 +142,6 @@ impl FilterThread {
             Every::new(p.telemetry_rate_hz),
         );
         let status_period_s = 1.0 / p.status_rate_hz;
-        // The delayed heave's delay, s (0: off; it needs the wave model).
-        let h = &self.cfg.estimator.heave;
-        let delay_s = if h.filter == crate::estimator::heave::HeaveMethod::WaveModel {
-            h.delayed_s
-        } else {
-            0.0
-        };
         let compass_silence_s = self.cfg.compass.silence_timeout_s;
         let mut c = Counters {
             last_sample_mono: PerPort::default(),
@@ -197,7 +190,7 @@ impl FilterThread {
                         // Heave first: a byte-stream output (TSS1) carries it with this frame's
                         // attitude.
                         if let Some(m) = est.motion() {
-                            let msg = MotionMsg::new(e.imu_time_s, m, delay_s, utc_s);
+                            let msg = MotionMsg::new(e.imu_time_s, m, utc_s);
                             pubs.push(Message::Motion(Box::new(msg)));
                         }
                         pubs.push(Message::Attitude(AttitudeMsg::new(&e, utc_s)));

@@ -107,8 +107,8 @@ impl StreamOutputs {
     }
 
     /// Hands a message over when a byte-stream profile can use it (a status; an attitude, and
-    /// the motion of its frame, due at the fastest profile's rate); never waits (the oldest waiting one is dropped
-    /// when full).
+    /// the motion of its frame, due at the fastest profile's rate); never waits (the oldest
+    /// waiting one is dropped when full).
     pub fn feed(&mut self, msg: &Message) {
         let wanted = match msg {
             Message::Attitude(a) => self.gate.due(a.imu_time_s),

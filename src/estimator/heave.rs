@@ -423,6 +423,8 @@ pub struct MotionEstimate {
     /// The smoothed heave `delayed_s` behind this frame, m, positive up (None: delayed heave
     /// off, not yet ready, or the real-time heave was not valid then).
     pub delayed_heave_m: Option<f64>,
+    /// How far behind it is, s (0: delayed heave off, or not with this filter).
+    pub delay_s: f64,
     /// Mean zero up-crossing periods over the window, s (None: fewer than three cycles).
     pub heave_period_s: Option<f64>,
     pub roll_period_s: Option<f64>,
@@ -518,9 +520,6 @@ impl HeaveTracker {
         self.last = None;
     }
 
-    /// One frame at IMU time `t` (s) over `dt`: the specific force at the reference point in
-    /// body axes `f` (m/s²), the filter's roll and pitch (rad), gravity `g`, and whether the
-    /// attitude is trusted.
     /// The σ of the filter's roll and pitch (root sum square), rad, for the frames that follow:
     /// g × this is the vertical acceleration a tilt error leaves, at the roll's and pitch's
     /// periods, which a sea must stand well clear of for its period to be claimed.
@@ -532,6 +531,9 @@ impl HeaveTracker {
         };
     }
 
+    /// One frame at IMU time `t` (s) over `dt`: the specific force at the reference point in
+    /// body axes `f` (m/s²), the filter's roll and pitch (rad), gravity `g`, and whether the
+    /// attitude is trusted.
     pub fn push(
         &mut self,
         t: f64,
@@ -673,6 +675,10 @@ impl HeaveTracker {
             heave_velocity_mps: v,
             points_heave_m,
             delayed_heave_m,
+            delay_s: self
+                .smoother
+                .as_ref()
+                .map_or(0.0, FixedLagSmoother::delay_s),
             heave_period_s: period,
             roll_period_s: self.roll.period_s(),
             pitch_period_s: self.pitch.period_s(),

@@ -89,6 +89,13 @@ const SUSPECT_S: f64 = 1.0;
 /// one-second means of the compass and the accelerometer (`consistency`), which need their
 /// whole window after the fault, and a compass line more, to speak.
 const GYRO_SUSPECT_S: f64 = 2.0 * consistency::MEAN_TAU_S;
+/// The attitude σ the estimate states, rad: the filter's, widened by the doubt a
+/// contradiction left (root sum square).
+fn published_std_rad(ekf: &Ekf, doubt: &[f64; 3]) -> Vector3<f64> {
+    let p = ekf.attitude_std();
+    Vector3::from_fn(|i, _| p[i].hypot(doubt[i]))
+}
+
 /// Time constant of the fading of a contradiction's doubt, s.
 const DOUBT_TAU_S: f64 = 10.0;
 
@@ -679,10 +686,8 @@ impl Estimator {
                         h.restart();
                     }
                     if accel_ok {
-                        let sd = ekf.attitude_std();
-                        let (roll_sd, pitch_sd) =
-                            (sd.x.hypot(self.doubt[0]), sd.y.hypot(self.doubt[1]));
-                        h.set_tilt_std(roll_sd.hypot(pitch_sd));
+                        let sd = published_std_rad(ekf, &self.doubt);
+                        h.set_tilt_std(sd.x.hypot(sd.y));
                         let att = ekf.attitude();
                         let t = self.imu_time_s;
                         let f = y + heave_lever;
@@ -849,8 +854,7 @@ impl Estimator {
         let ekf = self.ekf.as_ref()?;
         let att = ekf.attitude().map(f64::to_degrees);
         let rate = ekf.corrected_rate(&self.gyro).map(f64::to_degrees);
-        let p = ekf.attitude_std();
-        let std = Vector3::from_fn(|i, _| p[i].hypot(self.doubt[i])).map(f64::to_degrees);
+        let std = published_std_rad(ekf, &self.doubt).map(f64::to_degrees);
         let bias = ekf.bias().map(f64::to_degrees);
         let bias_std = ekf.bias_std().map(f64::to_degrees);
         Some(Estimate {
