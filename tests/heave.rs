@@ -98,28 +98,32 @@ fn trial(period_s: f64, amp_m: f64, secs: f64, settle_s: f64, seed: u64) -> Figu
     }
 }
 
-/// The seas where every target is met today (docs/model.md §15.3 has the whole grid and the
-/// others: the period of a 0.05 m sea is withheld or off at 5-15 s, and not within 10 % at
-/// 8 s and 15 s with 0.3 m).
-const MET: [(f64, f64); 8] = [
+/// The seas of 0.3 m and 1.5 m at each period: every target is met in each at `HEAVE_SEED=0`
+/// (docs/model.md §15.3 has two other draws, where two of these miss).
+const MET: [(f64, f64); 10] = [
     (3.0, 0.3),
     (3.0, 1.5),
     (5.0, 0.3),
     (5.0, 1.5),
+    (8.0, 0.3),
     (8.0, 1.5),
     (12.0, 0.3),
     (12.0, 1.5),
+    (15.0, 0.3),
     (15.0, 1.5),
 ];
-/// Of those, the sea whose delayed heave is just over its 2 % (2.967 cm against 2.963 cm):
-/// every other target is asserted there (docs/model.md §15.3).
-const DELAYED_NOT_MET: [(f64, f64); 1] = [(12.0, 1.5)];
-/// Faint seas (0.05 m): the heave error is within target, no period is claimed.
-const FAINT: [f64; 4] = [3.0, 5.0, 8.0, 12.0];
+/// Faint seas (0.05 m): the heave error is within target, valid >= 80 % of the scored time (a
+/// period is claimed at 3 and 5 s only, and is not asserted here).
+const FAINT: [f64; 5] = [3.0, 5.0, 8.0, 12.0, 15.0];
 
-/// Each sea its own seed, the same whichever cells run.
+/// Each sea its own seed, the same whichever cells run; `HEAVE_SEED=N` moves every sea to
+/// another draw of its spectrum (the figures of docs/model.md §15.3 are at 0).
 fn seed_of(period_s: f64, amp_m: f64) -> u64 {
-    (period_s * 1000.0 + amp_m * 100.0).round() as u64
+    let offset: u64 = std::env::var("HEAVE_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    (period_s * 1000.0 + amp_m * 100.0).round() as u64 + 100_000 * offset
 }
 
 fn report(period: f64, f: &Figures) -> (f64, f64) {
@@ -160,12 +164,10 @@ fn real_time_heave_is_within_5_cm_or_5_percent_and_its_period_within_10_percent(
         let (bound, period_err) = report(period, &f);
         // Compared as "within", so that a NaN period fails too. Delayed heave: 2 cm or 2 %.
         let delayed_bound = (0.02f64).max(0.02 * f.amplitude_m);
-        let delayed_met =
-            DELAYED_NOT_MET.contains(&(period, amp)) || f.delayed_rms_error_m <= delayed_bound;
         let within = f.rms_error_m <= bound
             && period_err <= 0.10
             && f.valid_share >= 0.9
-            && delayed_met
+            && f.delayed_rms_error_m <= delayed_bound
             && f.delayed_share >= 0.8;
         if !within {
             failures.push(f);

@@ -505,8 +505,9 @@ pub struct MotionMsg {
     pub heave_m: f64,
     /// Its rate, m/s, positive up.
     pub heave_velocity_mps: f64,
-    /// Mean zero up-crossing periods of heave, roll and pitch over the window, s (null: fewer
-    /// than three cycles in it).
+    /// Zero up-crossing periods over the window, s (null: fewer than three cycles in it): of the
+    /// sea's vertical velocity (the median; null too for a sea too faint to claim one), and of
+    /// roll and pitch (the mean).
     pub heave_period_s: Option<f64>,
     pub roll_period_s: Option<f64>,
     pub pitch_period_s: Option<f64>,

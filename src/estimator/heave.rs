@@ -258,7 +258,8 @@ impl HeaveFilter {
     }
 }
 
-/// Zero up-crossings with hysteresis: the mean period over a window, and each cycle's extremes.
+/// Zero up-crossings with hysteresis: the mean and median period over a window, and each
+/// cycle's extremes.
 #[derive(Clone, Debug, Default)]
 struct Crossings {
     /// Mean square of the signal (an exponential window), for the hysteresis.
@@ -304,6 +305,20 @@ impl Crossings {
         Some(c.iter().map(|c| c.1).sum::<f64>() / c.len() as f64)
     }
 
+    /// Median zero up-crossing period, s: a cycle lost under the hysteresis (two counted as
+    /// one) moves it less than the mean.
+    fn median_period_s(&self) -> Option<f64> {
+        let c = self.whole()?;
+        let mut p: Vec<f64> = c.iter().map(|c| c.1).collect();
+        p.sort_by(f64::total_cmp);
+        let n = p.len();
+        Some(if n % 2 == 1 {
+            p[n / 2]
+        } else {
+            0.5 * (p[n / 2 - 1] + p[n / 2])
+        })
+    }
+
     /// Mean of each cycle's maximum and of each cycle's minimum.
     fn extremes(&self) -> Option<(f64, f64)> {
         let c = self.whole()?;
@@ -345,8 +360,8 @@ const PERIOD_CLEARANCE: f64 = 4.0;
 /// The band of the sea's variance, in model frequencies.
 const SEA_BAND: f64 = 3.0;
 
-/// The sea as the vertical acceleration shows it, at the wave filter's rate: the period of
-/// its vertical velocity (a leaky integral of the acceleration about its mean, which weights
+/// The sea as the vertical acceleration shows it, at the wave filter's rate: the median period
+/// of its vertical velocity (a leaky integral of the acceleration about its mean, which weights
 /// the sea by 1/ω: the roll's and pitch's residues, at their shorter periods, count for less
 /// than in the acceleration, and the noise integrated once for less than in the displacement),
 /// and the acceleration's variance below a few model frequencies, the noise taken out.
@@ -398,7 +413,7 @@ impl SeaWatch {
         if self.steps % super::wave_kf::RATE_HZ as u32 != 0 {
             return None;
         }
-        let p = self.crossings.period_s()?;
+        let p = self.crossings.median_period_s()?;
         // Two first-order stages at ω_b pass white noise of density N as N² ω_b / 8, and the
         // sea at ω₀ as 1/(1 + (ω₀/ω_b)²)².
         let wb = SEA_BAND * w0;
@@ -408,7 +423,7 @@ impl SeaWatch {
     }
 
     fn period_s(&self) -> Option<f64> {
-        self.crossings.period_s()
+        self.crossings.median_period_s()
     }
 }
 
@@ -425,7 +440,9 @@ pub struct MotionEstimate {
     pub delayed_heave_m: Option<f64>,
     /// How far behind it is, s (0: delayed heave off, or not with this filter).
     pub delay_s: f64,
-    /// Mean zero up-crossing periods over the window, s (None: fewer than three cycles).
+    /// Zero up-crossing periods over the window, s (None: fewer than three cycles). The heave
+    /// period is the median one of the sea's vertical velocity (None too for a sea too faint to
+    /// claim one); the roll and pitch periods are the mean ones of those angles.
     pub heave_period_s: Option<f64>,
     pub roll_period_s: Option<f64>,
     pub pitch_period_s: Option<f64>,
@@ -703,6 +720,25 @@ mod tests {
     use std::f64::consts::TAU;
 
     const G: f64 = 9.80665;
+
+    /// A 10 s oscillation whose every fourth cycle is too small to clear the hysteresis (one
+    /// lost crossing: a cycle of 20 s in the place of two): the mean period is long by a
+    /// third, the median one is the oscillation's.
+    #[test]
+    fn a_lost_crossing_moves_the_median_period_not_at_all() {
+        let mut c = Crossings::default();
+        let dt = 0.02;
+        for i in 0..(400.0 / dt) as usize {
+            let t = i as f64 * dt;
+            let cycle = (t / 10.0) as usize;
+            let amp = if cycle % 4 == 3 { 0.05 } else { 1.0 };
+            c.push(t, amp * (TAU * t / 10.0).sin(), dt, 300.0);
+        }
+        let mean = c.period_s().unwrap();
+        let median = c.median_period_s().unwrap();
+        assert!((median - 10.0).abs() < 0.05, "median {median}");
+        assert!(mean > 12.0, "mean {mean}: no crossing was lost");
+    }
 
     /// A faint 8 s sea (0.05 m): its period is claimed when the tilt is known well, not
     /// when the filter's roll and pitch σ (0.07° together) leave as much in the vertical as
