@@ -79,9 +79,17 @@ pub struct KeyStats {
     pub last_at: Option<Instant>,
     pub last_source: Option<Source>,
     pub last_lag_s: Option<f64>,
+    /// The usual time between live messages, s (None before two): what a key sent less often
+    /// than on the boat (status once every 5 s over the shore link) is judged stale by.
+    pub interval_s: Option<f64>,
+    last_live_at: Option<Instant>,
     window_start: Option<Instant>,
     window_count: u64,
 }
+
+/// A key is stale once its last message is this many usual intervals old (and at least its
+/// `stale_after`).
+const STALE_INTERVALS: f64 = 2.5;
 
 impl KeyStats {
     fn record(&mut self, source: Source, at: Instant, lag_s: Option<f64>) {
@@ -92,6 +100,15 @@ impl KeyStats {
             return;
         }
         self.count += 1;
+        // A running mean of the intervals, each taken within 1/4-4 × the mean so far: an
+        // outage's gap (or a burst's) moves it a step, not all the way.
+        if let Some(prev) = self.last_live_at.replace(at) {
+            let dt = at.saturating_duration_since(prev).as_secs_f64();
+            self.interval_s = Some(match self.interval_s {
+                None => dt,
+                Some(i) => i + 0.2 * (dt.clamp(i / 4.0, 4.0 * i) - i),
+            });
+        }
         // The message that opens a window only marks its start.
         let Some(start) = self.window_start else {
             self.window_start = Some(at);
@@ -248,12 +265,19 @@ impl MonitorState {
                 return Err(e);
             }
         }
-        // A reply to the start-up query from the publisher already shown is older than what
-        // came from it live.
-        if source == Source::Query && self.shown_zid(topic) == Some(zid.as_deref()) {
+        // A reply from the publisher already shown replaces what is shown only if it is newer
+        // by its own stamp: a reply to the start-up query is older than what came live since,
+        // but after the link was down, the query made when the daemon's token returns brings
+        // values newer than the last that came before the outage.
+        let stamp = msg.time_unix_s();
+        let newer = |shown_stamp: f64| stamp > shown_stamp;
+        if source == Source::Query
+            && self
+                .shown(topic)
+                .is_some_and(|(z, shown_stamp)| z == zid.as_deref() && !newer(shown_stamp))
+        {
             return Ok(Some(topic));
         }
-        let stamp = msg.time_unix_s();
         let lag_s = (stamp.is_finite() && stamp > 0.0).then_some(now_unix_s - stamp);
         let r = (at, lag_s, source);
         match msg {
@@ -296,12 +320,32 @@ impl MonitorState {
 
     /// The id of the message shown for `topic`: None when none is shown.
     fn shown_zid(&self, topic: Topic) -> Option<Option<&str>> {
+        self.shown(topic).map(|(zid, _)| zid)
+    }
+
+    /// The id and host time stamp of the message shown for `topic`.
+    fn shown(&self, topic: Topic) -> Option<(Option<&str>, f64)> {
         match topic {
-            Topic::Attitude => self.attitude.as_ref().map(|r| r.msg.zid.as_deref()),
-            Topic::GyroBias => self.gyro_bias.as_ref().map(|r| r.msg.zid.as_deref()),
-            Topic::Status => self.status.as_ref().map(|r| r.msg.zid.as_deref()),
-            Topic::Telemetry => self.telemetry.as_ref().map(|r| r.msg.zid.as_deref()),
-            Topic::Motion => self.motion.as_ref().map(|r| r.msg.zid.as_deref()),
+            Topic::Attitude => self
+                .attitude
+                .as_ref()
+                .map(|r| (r.msg.zid.as_deref(), r.msg.time_unix_s)),
+            Topic::GyroBias => self
+                .gyro_bias
+                .as_ref()
+                .map(|r| (r.msg.zid.as_deref(), r.msg.time_unix_s)),
+            Topic::Status => self
+                .status
+                .as_ref()
+                .map(|r| (r.msg.zid.as_deref(), r.msg.time_unix_s)),
+            Topic::Telemetry => self
+                .telemetry
+                .as_ref()
+                .map(|r| (r.msg.zid.as_deref(), r.msg.utc)),
+            Topic::Motion => self
+                .motion
+                .as_ref()
+                .map(|r| (r.msg.zid.as_deref(), r.msg.time_unix_s)),
         }
     }
 
@@ -409,10 +453,17 @@ impl MonitorState {
         self.stats.iter().any(|s| s.last_at.is_some())
     }
 
-    /// Whether the last message of `topic` is older than it should be (or never came).
+    /// Whether the last message of `topic` is older than it should be (or never came): older
+    /// than `stale_after(topic)`, or than 2.5 of its usual intervals if it comes less often.
     pub fn stale(&self, topic: Topic, now: Instant) -> bool {
-        match self.stats[topic.index()].last_at {
-            Some(at) => now.saturating_duration_since(at) > stale_after(topic),
+        let st = &self.stats[topic.index()];
+        let limit = st.interval_s.map_or(stale_after(topic), |i| {
+            stale_after(topic).max(Duration::from_secs_f64(
+                (STALE_INTERVALS * i).clamp(0.0, 3600.0),
+            ))
+        });
+        match st.last_at {
+            Some(at) => now.saturating_duration_since(at) > limit,
             None => true,
         }
     }
@@ -1262,6 +1313,52 @@ mod tests {
         assert!(s.stale(Topic::Attitude, t1) && !s.stale(Topic::Status, t1));
     }
 
+    /// Status once every 5 s (over the shore link) is not stale 6 s after the last; it is
+    /// after 13 s (2.5 intervals), and attitude at 10 Hz still after its 1 s. One gap of 60 s
+    /// (an outage) moves the usual interval a step, not to 60 s.
+    #[test]
+    fn a_key_sent_less_often_is_judged_stale_by_its_own_interval() {
+        let t0 = Instant::now();
+        let mut s = MonitorState::new(keys().prefix(), "x");
+        let status = serde_json::to_vec(&status()).unwrap();
+        let att = serde_json::to_vec(&attitude()).unwrap();
+        let at = |secs: f64| t0 + Duration::from_secs_f64(secs);
+        for i in 0..6 {
+            s.apply(
+                &keys().topic(Topic::Status),
+                &status,
+                Source::Live,
+                at(5.0 * i as f64),
+                0.0,
+            )
+            .unwrap();
+        }
+        for i in 0..260 {
+            s.apply(
+                &keys().topic(Topic::Attitude),
+                &att,
+                Source::Live,
+                at(0.1 * i as f64),
+                0.0,
+            )
+            .unwrap();
+        }
+        assert!(!s.stale(Topic::Status, at(31.0)));
+        assert!(s.stale(Topic::Status, at(38.5)));
+        assert!(!s.stale(Topic::Attitude, at(26.5)));
+        assert!(s.stale(Topic::Attitude, at(27.1)));
+        s.apply(
+            &keys().topic(Topic::Status),
+            &status,
+            Source::Live,
+            at(85.0),
+            0.0,
+        )
+        .unwrap();
+        let i = s.stats[Topic::Status.index()].interval_s.unwrap();
+        assert!((5.0..=8.0).contains(&i), "interval after the gap {i} s");
+    }
+
     #[test]
     fn an_empty_state_renders_placeholders() {
         let s = MonitorState::new(keys().prefix(), "tcp/10.0.0.2:7447 (client)");
@@ -1287,12 +1384,26 @@ mod tests {
         // A queried value is shown but not counted as a live message.
         assert_eq!(s.stats[0].count, 0);
         assert!(render(&s, t0, false).contains("(get)"));
-        // A queried value never replaces one already received.
+        // A queried value never replaces one already received that is as new or newer...
         let mut old = attitude();
         old.roll_deg = -99.0;
         let p_old = serde_json::to_vec(&old).unwrap();
         s.apply(&key, &p_old, Source::Query, t0, 0.0).unwrap();
         assert_eq!(s.attitude.as_ref().unwrap().msg.roll_deg, 12.345);
+        // ...but a newer one does (the query made when the daemon's token returns after an
+        // outage of the link).
+        let mut newer = attitude();
+        newer.roll_deg = 1.5;
+        newer.time_unix_s += 30.0;
+        s.apply(
+            &key,
+            &serde_json::to_vec(&newer).unwrap(),
+            Source::Query,
+            t0,
+            0.0,
+        )
+        .unwrap();
+        assert_eq!(s.attitude.as_ref().unwrap().msg.roll_deg, 1.5);
         // Other keys are ignored; a broken payload is an error, counted.
         assert_eq!(
             s.apply("umv/umv1/navx/attitude", b"{}", Source::Live, t0, 0.0),
@@ -1317,11 +1428,7 @@ mod tests {
             "{e}"
         );
         assert_eq!(s.bad_payloads, 1);
-        assert!(
-            s.attitude
-                .as_ref()
-                .is_some_and(|a| a.msg.roll_deg == 12.345)
-        );
+        assert!(s.attitude.as_ref().is_some_and(|a| a.msg.roll_deg == 1.5));
     }
 
     #[test]

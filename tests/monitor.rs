@@ -141,7 +141,7 @@ fn screen_is_live(s: &str) -> Result<(), String> {
 }
 
 /// Kills the child if a test fails half-way.
-struct Reap(Option<Child>);
+pub(crate) struct Reap(pub(crate) Option<Child>);
 
 impl Drop for Reap {
     fn drop(&mut self) {
@@ -152,53 +152,96 @@ impl Drop for Reap {
     }
 }
 
+/// The live monitor on a pseudo-terminal made a terminal as a shell would have it, its screen
+/// collected as it draws.
+pub(crate) struct LiveMonitor {
+    pub(crate) pty: Pty,
+    pub(crate) slave: File,
+    /// The terminal's modes before the monitor ran.
+    pub(crate) cooked: termios::Termios,
+    pub(crate) screen: Arc<Mutex<Vec<u8>>>,
+    pub(crate) child: Reap,
+}
+
+impl LiveMonitor {
+    pub(crate) fn start(mut cmd: Command) -> Self {
+        let pty = Pty::open().unwrap();
+        let slave: File = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(pty.path())
+            .unwrap();
+        // Pty::open leaves the slave raw; make it a terminal as a shell would have it.
+        let mut cooked = termios::tcgetattr(slave.as_fd()).unwrap();
+        cooked.local_flags |=
+            LocalFlags::ICANON | LocalFlags::ECHO | LocalFlags::ISIG | LocalFlags::IEXTEN;
+        cooked.output_flags |= OutputFlags::OPOST | OutputFlags::ONLCR;
+        cooked.input_flags |= InputFlags::ICRNL;
+        termios::tcsetattr(slave.as_fd(), SetArg::TCSANOW, &cooked).unwrap();
+
+        let screen: Arc<Mutex<Vec<u8>>> = Arc::default();
+        let mut master = pty.master().try_clone().unwrap();
+        let sink = screen.clone();
+        std::thread::spawn(move || {
+            let mut buf = [0u8; 8192];
+            while let Ok(n) = master.read(&mut buf) {
+                if n == 0 {
+                    break;
+                }
+                sink.lock().unwrap().extend_from_slice(&buf[..n]);
+            }
+        });
+        let child = cmd
+            .stdin(Stdio::from(slave.try_clone().unwrap()))
+            .stdout(Stdio::from(slave.try_clone().unwrap()))
+            .stderr(Stdio::from(slave.try_clone().unwrap()))
+            .spawn()
+            .unwrap();
+        Self {
+            pty,
+            slave,
+            cooked,
+            screen,
+            child: Reap(Some(child)),
+        }
+    }
+
+    /// The last screen drawn, as text.
+    pub(crate) fn frame(&self) -> String {
+        last_frame(&self.screen.lock().unwrap())
+    }
+
+    /// Waits until `check` passes on the last screen; the last verdict and that screen.
+    pub(crate) fn wait_for(
+        &self,
+        timeout: Duration,
+        check: impl Fn(&str) -> Result<(), String>,
+    ) -> (Result<(), String>, String) {
+        let t0 = Instant::now();
+        let mut verdict = Err("no screen yet".to_string());
+        while t0.elapsed() < timeout {
+            verdict = check(&self.frame());
+            if verdict.is_ok() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        (verdict, self.frame())
+    }
+}
+
 #[test]
 fn live_screen_on_a_terminal_quits_on_q_and_restores_the_terminal() {
     let (_sensors, _daemon, port, _feeder) = rig(20.0, 4.0);
-    let pty = Pty::open().unwrap();
-    let slave: File = OpenOptions::new()
-        .read(true)
-        .write(true)
-        .open(pty.path())
-        .unwrap();
-    // Pty::open leaves the slave raw; make it a terminal as a shell would have it.
-    let mut cooked = termios::tcgetattr(slave.as_fd()).unwrap();
-    cooked.local_flags |=
-        LocalFlags::ICANON | LocalFlags::ECHO | LocalFlags::ISIG | LocalFlags::IEXTEN;
-    cooked.output_flags |= OutputFlags::OPOST | OutputFlags::ONLCR;
-    cooked.input_flags |= InputFlags::ICRNL;
-    termios::tcsetattr(slave.as_fd(), SetArg::TCSANOW, &cooked).unwrap();
-
-    let screen: Arc<Mutex<Vec<u8>>> = Arc::default();
-    let mut master = pty.master().try_clone().unwrap();
-    let sink = screen.clone();
-    std::thread::spawn(move || {
-        let mut buf = [0u8; 8192];
-        while let Ok(n) = master.read(&mut buf) {
-            if n == 0 {
-                break;
-            }
-            sink.lock().unwrap().extend_from_slice(&buf[..n]);
-        }
-    });
-    let child = monitor(port)
-        .stdin(Stdio::from(slave.try_clone().unwrap()))
-        .stdout(Stdio::from(slave.try_clone().unwrap()))
-        .stderr(Stdio::from(slave.try_clone().unwrap()))
-        .spawn()
-        .unwrap();
-    let mut child = Reap(Some(child));
-
-    let t0 = Instant::now();
-    let mut verdict = Err("no screen yet".to_string());
-    while t0.elapsed() < Duration::from_secs(15) {
-        verdict = screen_is_live(&last_frame(&screen.lock().unwrap()));
-        if verdict.is_ok() {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    let frame = last_frame(&screen.lock().unwrap());
+    let m = LiveMonitor::start(monitor(port));
+    let (verdict, frame) = m.wait_for(Duration::from_secs(15), screen_is_live);
+    let LiveMonitor {
+        pty,
+        slave,
+        cooked,
+        screen,
+        mut child,
+    } = m;
     if let Err(e) = verdict {
         panic!("{e}; last screen:\n{frame}");
     }

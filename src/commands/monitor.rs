@@ -145,18 +145,59 @@ async fn open(zc: zenoh::Config, prefix: &str, tx: mpsc::UnboundedSender<Event>)
         .await
         .map_err(zerr("subscribe"))?;
     let alive_tx = tx.clone();
+    // The daemon's own token `{prefix}/alive`, gone (false) or back (true), for the re-query.
+    let (token_tx, mut token_rx) = mpsc::unbounded_channel::<bool>();
+    let daemon_token = keys.alive();
     let alive = session
         .liveliness()
         .declare_subscriber(alive_key.clone())
         .history(true)
         .callback(move |s: zenoh::sample::Sample| {
-            let _ = alive_tx.send(Event::Token {
-                key: s.key_expr().as_str().to_string(),
-                present: s.kind() == SampleKind::Put,
-            });
+            let key = s.key_expr().as_str().to_string();
+            let present = s.kind() == SampleKind::Put;
+            if key == daemon_token {
+                let _ = token_tx.send(present);
+            }
+            let _ = alive_tx.send(Event::Token { key, present });
         })
         .await
         .map_err(zerr("liveliness subscriber"))?;
+    // When the daemon's token returns after it went (the link was down, or the daemon
+    // restarted), its queryable is asked again: the latest values come at once instead of
+    // with each key's next sample (status once every 5 s over the link).
+    let requery_session = session.clone();
+    let requery_tx = tx.clone();
+    let requery_all = all.clone();
+    tokio::spawn(async move {
+        let mut gone = false;
+        while let Some(present) = token_rx.recv().await {
+            if !present {
+                gone = true;
+                continue;
+            }
+            if !std::mem::take(&mut gone) {
+                continue;
+            }
+            let Ok(replies) = requery_session
+                .get(requery_all.clone())
+                .consolidation(zenoh::query::ConsolidationMode::None)
+                .await
+            else {
+                continue;
+            };
+            while let Ok(reply) = replies.recv_async().await {
+                if let Ok(s) = reply.result() {
+                    let _ = requery_tx.send(Event::Sample {
+                        key: s.key_expr().as_str().to_string(),
+                        payload: s.payload().to_bytes().into_owned(),
+                        source: Source::Query,
+                        at: Instant::now(),
+                        unix_s: unix_now_s(),
+                    });
+                }
+            }
+        }
+    });
     // The daemon's queryable answers with its latest values: the screen fills at once.
     // Every reply, not one per key: which publisher gave each is for the state to judge.
     let replies = session
