@@ -18,6 +18,7 @@
 //!   full tmpfs that resumes when space returns;
 //! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe;
 //! - `link`: the TLS telemetry link (config/zenoh): ACL, credentials, downsampling;
+//! - `link_emulator`: a relay that makes loopback a slow, laggy, dropping link, and its own tests;
 //! - `ownership`: the boat router whose ACL lets only the daemon publish on its prefix, an
 //!   outsider's forgeries refused (and let through without the ACL), the monitor flagging them;
 //! - `ros2`: sensor_msgs/msg/Imu as rmw_zenoh carries it, read by eclipse-zenoh and rosbags;
@@ -44,6 +45,7 @@ mod heave;
 mod keelson;
 mod layers;
 mod link;
+mod link_emulator;
 mod monitor;
 mod notify;
 mod outputs;
