@@ -27,27 +27,29 @@ const VEHICLE_FILE: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/config/zenoh/vehicle-link.json5"
 );
-/// The attitude limit of both committed files.
+/// The attitude limit of the committed vehicle file (what crosses the link), and the router's
+/// ceiling (what leaves it, whatever a vehicle sends).
 const LIMIT_HZ: f64 = 2.0;
+const ROUTER_CEILING_HZ: f64 = 4.0;
 
-struct Certs {
-    ca: PathBuf,
-    server: Id,
-    umv1: Id,
-    shore: Id,
+pub(crate) struct Certs {
+    pub(crate) ca: PathBuf,
+    pub(crate) server: Id,
+    pub(crate) umv1: Id,
+    pub(crate) shore: Id,
     /// CN "shore" but signed by another CA.
     rogue: Id,
 }
 
 /// A certificate and its private key.
-struct Id {
-    cert: PathBuf,
-    key: PathBuf,
+pub(crate) struct Id {
+    pub(crate) cert: PathBuf,
+    pub(crate) key: PathBuf,
 }
 
 /// The link's CA, the router's certificate for 127.0.0.1 and the clients' certificates (what
 /// make-certs.sh makes with openssl), and a stranger's certificate from another CA.
-fn make_certs(dir: &Path) -> Certs {
+pub(crate) fn make_certs(dir: &Path) -> Certs {
     use rcgen::{
         BasicConstraints, Certificate, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa,
         KeyPair, KeyUsagePurpose,
@@ -98,13 +100,13 @@ fn make_certs(dir: &Path) -> Certs {
     c
 }
 
-fn set(c: &mut zenoh::Config, key: &str, v: serde_json::Value) {
+pub(crate) fn set(c: &mut zenoh::Config, key: &str, v: serde_json::Value) {
     c.insert_json5(key, &v.to_string())
         .unwrap_or_else(|e| panic!("{key} = {v}: {e}"));
 }
 
 /// The committed router file with only the listening port and the file paths replaced.
-fn router_config(certs: &Certs, port: u16) -> zenoh::Config {
+pub(crate) fn router_config(certs: &Certs, port: u16) -> zenoh::Config {
     let mut c = zenoh::Config::from_file(ROUTER_FILE).unwrap();
     let endpoint = format!("tls/127.0.0.1:{port}");
     set(&mut c, "listen/endpoints", serde_json::json!([endpoint]));
@@ -129,7 +131,7 @@ fn router_config(certs: &Certs, port: u16) -> zenoh::Config {
 
 /// A client of the router over TLS: `ca` None trusts only the system roots, `id` None presents
 /// no client certificate.
-fn client_config(ca: Option<&Path>, port: u16, id: Option<&Id>) -> zenoh::Config {
+pub(crate) fn client_config(ca: Option<&Path>, port: u16, id: Option<&Id>) -> zenoh::Config {
     let mut c = zenoh::Config::default();
     set(&mut c, "mode", serde_json::json!("client"));
     set(
@@ -173,7 +175,7 @@ fn client_config(ca: Option<&Path>, port: u16, id: Option<&Id>) -> zenoh::Config
 }
 
 /// The committed vehicle file with its paths replaced, written into `dir`.
-fn vehicle_file(dir: &Path, certs: &Certs) -> PathBuf {
+pub(crate) fn vehicle_file(dir: &Path, certs: &Certs) -> PathBuf {
     let mut text = std::fs::read_to_string(VEHICLE_FILE).unwrap();
     for (placeholder, path) in [
         ("/etc/attituded/zenoh/ca.pem", &certs.ca),
@@ -291,7 +293,8 @@ fn tls_link_refuses_strangers_and_shore_writes_and_downsamples_attitude() {
     );
     std::thread::sleep(Duration::from_millis(1500));
     assert!(
-        at_shore.of(Topic::Status).len() >= 5,
+        // Status crosses the link once every 5 s (the vehicle file's rule).
+        at_shore.of(Topic::Status).len() >= 2,
         "status at the shore: {}",
         at_shore.of(Topic::Status).len()
     );
@@ -424,7 +427,7 @@ fn tls_link_refuses_strangers_and_shore_writes_and_downsamples_attitude() {
     }
 
     // The router's own rule, whatever a vehicle sends: a vehicle session without downsampling
-    // puts 100 attitude samples at 50 Hz; the shore gets about 2 Hz of them.
+    // puts 100 attitude samples at 50 Hz; the shore gets about 4 Hz of them.
     let t0 = Instant::now();
     for i in 0..100 {
         writer
@@ -450,7 +453,7 @@ fn tls_link_refuses_strangers_and_shore_writes_and_downsamples_attitude() {
     eprintln!("link: burst of 100 in {burst_s:.1} s: router got {b_router}, shore got {b_shore}");
     assert!(b_router >= 95, "router got {b_router} of 100");
     assert!(
-        b_shore as f64 <= LIMIT_HZ * burst_s + 2.0 && b_shore >= 2,
+        b_shore as f64 <= ROUTER_CEILING_HZ * burst_s + 2.0 && b_shore >= 2,
         "shore got {b_shore} of the burst in {burst_s:.1} s"
     );
 
