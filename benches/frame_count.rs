@@ -143,7 +143,9 @@ fn main() -> Result<()> {
     std::thread::sleep(Duration::from_secs(2));
     let publisher = {
         let (o, l) = (out.clone(), side.latest.clone());
-        std::thread::spawn(move || outbox::run_publisher(o, side.publishers, l, None))
+        std::thread::spawn(move || {
+            outbox::run_publisher(o, side.publishers, l, None, Default::default())
+        })
     };
     drop(questions);
 

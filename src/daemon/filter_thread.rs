@@ -16,7 +16,7 @@ use super::serial::{Input, unix_now_s};
 use crate::contract::Message;
 use crate::contract::messages::{
     AttitudeMsg, FilterStatusMsg, GnssStatus, GyroBiasMsg, Health, MotionMsg, QueueStatus,
-    SensorStatus, StatusMsg, TelemetryMsg,
+    SensorStatus, StatusMsg, TelemetryMsg, ZenohStatus,
 };
 use crate::estimator::Estimate;
 use crate::filter::FilterStatus;
@@ -434,13 +434,15 @@ impl FilterThread {
                 wakeups: self.queue.takes(),
             },
             publish: self.outbox.status(),
+            // The publishing thread fills in the zenoh connections, the outputs, and names
+            // the session.
+            zenoh: ZenohStatus::default(),
             state: state.unwrap_or_default(),
             record: self
                 .recorder
                 .as_ref()
                 .map(|r| r.status())
                 .unwrap_or_default(),
-            // The publishing thread fills in the outputs and names the session.
             outputs: Vec::new(),
             zid: None,
         };

@@ -18,7 +18,8 @@
 //!   thread);
 //! - `notify`: systemd's READY=1 / WATCHDOG=1 / STOPPING=1;
 //! - `health`, `ratelimit`, `realtime`: port state, log rate limits, SCHED_FIFO and pinning;
-//! - `input_watch`: IMU bytes that never decode, and an IMU rate far from the configured one.
+//! - `input_watch`: IMU bytes that never decode, and an IMU rate far from the configured one;
+//! - `zenoh_links`: the session's routers and peers, looked at once a second, for `status`.
 
 pub mod config;
 pub mod filter_thread;
@@ -37,6 +38,7 @@ pub mod serial;
 pub mod sinks;
 pub mod state_file;
 pub mod stream_out;
+pub mod zenoh_links;
 
 use std::any::Any;
 use std::future::Future;
@@ -207,11 +209,12 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
         thread: "outputs",
         source,
     })?;
+    let links = Arc::new(zenoh_links::LinkWatch::default());
     let publisher = {
-        let (o, l) = (outbox.clone(), z.latest.clone());
+        let (o, l, w) = (outbox.clone(), z.latest.clone(), links.clone());
         spawn(
             "publish",
-            Box::new(move || outbox::run_publisher(o, publishers, l, streams)),
+            Box::new(move || outbox::run_publisher(o, publishers, l, streams, w)),
         )?
     };
     let answers = {
@@ -239,6 +242,11 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
         // The wrapper only awaits: it never panics, and says which port's task ended.
         tasks.spawn(async move { (port, task.await) });
     }
+    let link_watch = tokio::spawn(zenoh_links::watch(
+        z.session.clone(),
+        links,
+        stop_rx.clone(),
+    ));
     drop(stop_rx);
     let readiness = tokio::spawn(announce_ready(notifier.try_clone(), health.clone()));
     // A serial task ends only when told to: one that ends first has panicked.
@@ -256,6 +264,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
     }
     tracing::info!("stopping");
     readiness.abort();
+    link_watch.abort();
     if let Err(e) = notifier.notify("STOPPING=1") {
         tracing::warn!("sd_notify STOPPING=1: {e}");
     }

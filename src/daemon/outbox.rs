@@ -26,6 +26,7 @@ use super::publish::Publishers;
 use super::queue::DropOldestQueue;
 use super::ratelimit::RateLimit;
 use super::stream_out::StreamOutputs;
+use super::zenoh_links::LinkWatch;
 use crate::contract::Message;
 use crate::contract::messages::PublishStatus;
 
@@ -144,17 +145,22 @@ impl Outbox {
 }
 
 /// The publishing thread's loop: puts until `Outgoing::Stop`, handing the byte-stream
-/// outputs (if any) their copy of each message first and their counters to each status.
+/// outputs (if any) their copy of each message first and their counters to each status, with
+/// the session's connections as `links` last saw them.
 pub fn run_publisher(
     outbox: Outbox,
     mut publishers: Publishers,
     latest: Arc<Mutex<Latest>>,
     mut streams: Option<StreamOutputs>,
+    links: Arc<LinkWatch>,
 ) {
     let mut warnings = RateLimit::default();
     loop {
         match outbox.queue.pop_timeout(POLL) {
             Some(Outgoing::Put(mut msg)) => {
+                if let Message::Status(st) = &mut msg {
+                    st.zenoh = links.status();
+                }
                 if let Some(s) = &mut streams {
                     if let Message::Status(st) = &mut msg {
                         st.outputs = s.status();
