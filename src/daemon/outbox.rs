@@ -75,13 +75,18 @@ impl Latest {
     }
 
     /// The keys, payloads and encodings matching `selector` (payloads are reference-counted,
-    /// so this is a copy of a few pointers).
+    /// so this is a copy of a few pointers), the smallest payloads first: on a slow link (the
+    /// shore's query when the vehicle comes back) one bulky value (status, about 2.4 kB) does
+    /// not hold the small ones back.
     pub fn matching(&self, selector: &KeyExpr<'_>) -> Vec<(KeyExpr<'static>, ZBytes, Encoding)> {
-        self.values
+        let mut m: Vec<_> = self
+            .values
             .iter()
             .filter(|(k, _, _)| selector.intersects(k))
             .cloned()
-            .collect()
+            .collect();
+        m.sort_by_key(|(_, payload, _)| payload.len());
+        m
     }
 }
 
@@ -234,6 +239,13 @@ mod tests {
             l.matching(&KeyExpr::try_from("umv/h2/**").unwrap())
                 .is_empty()
         );
+        // The smallest first.
+        l.set(&s, ZBytes::from(b"22".to_vec()), &json);
+        let all = l.matching(&KeyExpr::try_from(keys.all()).unwrap());
+        assert_eq!((&all[0].0, &all[1].0), (&a, &s));
+        l.set(&a, ZBytes::from(b"333".to_vec()), &json);
+        let all = l.matching(&KeyExpr::try_from(keys.all()).unwrap());
+        assert_eq!((&all[0].0, &all[1].0), (&s, &a));
     }
 
     #[test]

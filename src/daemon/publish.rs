@@ -176,8 +176,10 @@ fn first_line(s: &str) -> &str {
 }
 
 /// Where zenoh puts each key: the daemon's own attitude first and without batching (the
-/// latency-critical output), status and telemetry behind it; other stacks' keys at zenoh's
-/// default priority, batched. Every publisher drops rather than blocks.
+/// latency-critical output), telemetry and status behind it; other stacks' keys at zenoh's
+/// default priority, batched. Every publisher drops rather than blocks. Status (about 2.4 kB)
+/// is last: on a slow shore link the compact telemetry (about 200 bytes, the summary meant for
+/// it) goes out before it, not 0.6 s behind it at 32 kbit/s.
 fn qos(topic: Topic, delivery: Delivery) -> (Priority, bool) {
     if delivery == Delivery::Bulk {
         return (Priority::Data, false);
@@ -185,8 +187,8 @@ fn qos(topic: Topic, delivery: Delivery) -> (Priority, bool) {
     match topic {
         Topic::Attitude => (Priority::InteractiveHigh, true),
         Topic::GyroBias => (Priority::DataHigh, false),
-        Topic::Status => (Priority::Data, false),
-        Topic::Telemetry => (Priority::DataLow, false),
+        Topic::Status => (Priority::DataLow, false),
+        Topic::Telemetry => (Priority::Data, false),
         // Stamped with its IMU time, so a sonar aligns it; it never delays the attitude.
         Topic::Motion => (Priority::DataHigh, false),
     }
@@ -401,6 +403,14 @@ pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_compact_telemetry_goes_before_the_bulky_status() {
+        let rank = |t| qos(t, Delivery::Topic).0 as u8;
+        assert!(rank(Topic::Attitude) < rank(Topic::GyroBias));
+        assert!(rank(Topic::GyroBias) < rank(Topic::Telemetry));
+        assert!(rank(Topic::Telemetry) < rank(Topic::Status));
+    }
 
     #[test]
     fn only_the_daemons_own_attitude_skips_batching() {
