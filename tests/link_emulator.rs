@@ -362,6 +362,15 @@ mod tests {
         let rate = data.len() as f64 * 8.0 / took;
         eprintln!("link emulator: 16 kB back in {took:.2} s ({rate:.0} bit/s)");
         assert!((4.0..6.5).contains(&took), "took {took:.2} s");
+        // Each direction counts a chunk once its write returned: the echo of the last chunk
+        // can reach us before the thread that wrote it upstream has counted it (a loaded
+        // machine preempts it), so the counts are awaited, not read at once.
+        let t_count = Instant::now();
+        while (link.bytes(Dir::Up), link.bytes(Dir::Down)) != (16_002, 16_002)
+            && t_count.elapsed() < Duration::from_secs(5)
+        {
+            std::thread::sleep(POLL);
+        }
         assert_eq!(link.bytes(Dir::Up), 16_002);
         assert_eq!(link.bytes(Dir::Down), 16_002);
     }

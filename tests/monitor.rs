@@ -66,7 +66,7 @@ fn monitor(port: u16) -> Command {
 }
 
 /// The text of the last screen drawn (after the last cursor-home), escapes and CRs removed.
-fn last_frame(bytes: &[u8]) -> String {
+pub(crate) fn last_frame(bytes: &[u8]) -> String {
     let text = String::from_utf8_lossy(bytes);
     let frame = text.rsplit("\x1b[H").next().unwrap_or("");
     strip_escapes(frame).replace('\r', "")

@@ -18,6 +18,8 @@
 //!   full tmpfs that resumes when space returns;
 //! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe;
 //! - `link`: the TLS telemetry link (config/zenoh): ACL, credentials, downsampling;
+//! - `bad_link`: the TLS link through that emulator at 32 kbit/s, cut and back: what the shore
+//!   sees, how soon, and that the boat does not notice;
 //! - `link_emulator`: a relay that makes loopback a slow, laggy, dropping link, and its own tests;
 //! - `ownership`: the boat router whose ACL lets only the daemon publish on its prefix, an
 //!   outsider's forgeries refused (and let through without the ACL), the monitor flagging them;
@@ -35,6 +37,7 @@
 //! - `references`: nothing refers outside the repository; every `docs/….md` named exists.
 
 mod accuracy;
+mod bad_link;
 mod cli;
 mod common;
 mod daemon;
