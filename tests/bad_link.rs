@@ -23,7 +23,7 @@ use zenoh::sample::SampleKind;
 use crate::fixture::{
     Daemon, Sensors, Subscriber, config_for, feed_in_background, free_port, keys, simulate,
 };
-use crate::link::{Certs, client_config, make_certs, router_config, vehicle_file};
+use crate::link::{Certs, client_config, make_certs, router_config, vehicle_file, with_paths};
 use crate::link_emulator::{Dir, LinkEmulator, Profile};
 use crate::monitor::{LiveMonitor, last_frame};
 
@@ -34,20 +34,16 @@ const SHORE_CLIENT_FILE: &str = concat!(
 
 /// The committed shore-client file with its paths replaced, written into `dir`.
 fn shore_client_file(dir: &Path, certs: &Certs) -> PathBuf {
-    let mut text = std::fs::read_to_string(SHORE_CLIENT_FILE).unwrap();
-    for (placeholder, path) in [
-        ("/etc/attituded/shore/ca.pem", &certs.ca),
-        ("/etc/attituded/shore/shore.pem", &certs.shore.cert),
-        ("/etc/attituded/shore/shore.key", &certs.shore.key),
-    ] {
-        let quoted = format!("\"{placeholder}\"");
-        assert_eq!(text.matches(&quoted).count(), 1, "{placeholder}");
-        text = text.replace(&quoted, &serde_json::json!(path).to_string());
-    }
-    let path = dir.join("shore-client.json5");
-    std::fs::write(&path, text).unwrap();
-    zenoh::Config::from_file(&path).unwrap();
-    path
+    with_paths(
+        SHORE_CLIENT_FILE,
+        &[
+            ("/etc/attituded/shore/ca.pem", &certs.ca),
+            ("/etc/attituded/shore/shore.pem", &certs.shore.cert),
+            ("/etc/attituded/shore/shore.key", &certs.shore.key),
+        ],
+        dir,
+        "shore-client.json5",
+    )
 }
 
 /// What the shore monitor's screen said at one moment (host UTC, s).
@@ -742,7 +738,7 @@ fn long_128_kbit_s_one_minute_down() {
 }
 
 #[test]
-#[ignore = "about 2 min: 24 kbit/s (the defaults take 14) with a 10 s outage"]
+#[ignore = "about 2 min: 24 kbit/s (the defaults take 12) with a 10 s outage"]
 fn long_24_kbit_s_ten_seconds_down() {
     let plan = Plan {
         profile: Profile::cellular(24.0),

@@ -174,22 +174,33 @@ pub(crate) fn client_config(ca: Option<&Path>, port: u16, id: Option<&Id>) -> ze
     c
 }
 
-/// The committed vehicle file with its paths replaced, written into `dir`.
-pub(crate) fn vehicle_file(dir: &Path, certs: &Certs) -> PathBuf {
-    let mut text = std::fs::read_to_string(VEHICLE_FILE).unwrap();
-    for (placeholder, path) in [
-        ("/etc/attituded/zenoh/ca.pem", &certs.ca),
-        ("/etc/attituded/zenoh/umv1.pem", &certs.umv1.cert),
-        ("/etc/attituded/zenoh/umv1.key", &certs.umv1.key),
-    ] {
+/// The committed zenoh file `file` with each placeholder path (once in it, quoted) replaced,
+/// written as `dir/name` and checked to load.
+pub(crate) fn with_paths(file: &str, paths: &[(&str, &Path)], dir: &Path, name: &str) -> PathBuf {
+    let mut text = std::fs::read_to_string(file).unwrap();
+    for (placeholder, path) in paths {
         let quoted = format!("\"{placeholder}\"");
         assert_eq!(text.matches(&quoted).count(), 1, "{placeholder}");
         text = text.replace(&quoted, &serde_json::json!(path).to_string());
     }
-    let path = dir.join("vehicle-link.json5");
+    let path = dir.join(name);
     std::fs::write(&path, text).unwrap();
     zenoh::Config::from_file(&path).unwrap();
     path
+}
+
+/// The committed vehicle file with its paths replaced, written into `dir`.
+pub(crate) fn vehicle_file(dir: &Path, certs: &Certs) -> PathBuf {
+    with_paths(
+        VEHICLE_FILE,
+        &[
+            ("/etc/attituded/zenoh/ca.pem", &certs.ca),
+            ("/etc/attituded/zenoh/umv1.pem", &certs.umv1.cert),
+            ("/etc/attituded/zenoh/umv1.key", &certs.umv1.key),
+        ],
+        dir,
+        "vehicle-link.json5",
+    )
 }
 
 /// Attitude samples that arrived in [from, to), per second of wall time.

@@ -123,6 +123,36 @@ struct Watch {
     _alive: zenoh::pubsub::Subscriber<()>,
 }
 
+/// Asks the daemon's queryable for the latest value of every key under `all`: every reply,
+/// not one per key (which publisher gave each is for the state to judge).
+async fn ask(
+    session: &zenoh::Session,
+    all: &str,
+) -> zenoh::Result<zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>> {
+    session
+        .get(all)
+        .consolidation(zenoh::query::ConsolidationMode::None)
+        .await
+}
+
+/// Hands each reply to the screen's loop as a queried sample, until the query ends.
+async fn forward_replies(
+    replies: zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>,
+    tx: &mpsc::UnboundedSender<Event>,
+) {
+    while let Ok(reply) = replies.recv_async().await {
+        if let Ok(s) = reply.result() {
+            let _ = tx.send(Event::Sample {
+                key: s.key_expr().as_str().to_string(),
+                payload: s.payload().to_bytes().into_owned(),
+                source: Source::Query,
+                at: Instant::now(),
+                unix_s: unix_now_s(),
+            });
+        }
+    }
+}
+
 async fn open(zc: zenoh::Config, prefix: &str, tx: mpsc::UnboundedSender<Event>) -> Result<Watch> {
     let zerr = |step: &'static str| move |e: zenoh::Error| anyhow!("monitor: zenoh: {step}: {e}");
     let session = zenoh::open(zc).await.map_err(zerr("open session"))?;
@@ -178,46 +208,16 @@ async fn open(zc: zenoh::Config, prefix: &str, tx: mpsc::UnboundedSender<Event>)
             if !std::mem::take(&mut gone) {
                 continue;
             }
-            let Ok(replies) = requery_session
-                .get(requery_all.clone())
-                .consolidation(zenoh::query::ConsolidationMode::None)
-                .await
-            else {
-                continue;
-            };
-            while let Ok(reply) = replies.recv_async().await {
-                if let Ok(s) = reply.result() {
-                    let _ = requery_tx.send(Event::Sample {
-                        key: s.key_expr().as_str().to_string(),
-                        payload: s.payload().to_bytes().into_owned(),
-                        source: Source::Query,
-                        at: Instant::now(),
-                        unix_s: unix_now_s(),
-                    });
-                }
+            if let Ok(replies) = ask(&requery_session, &requery_all).await {
+                forward_replies(replies, &requery_tx).await;
             }
         }
     });
     // The daemon's queryable answers with its latest values: the screen fills at once.
-    // Every reply, not one per key: which publisher gave each is for the state to judge.
-    let replies = session
-        .get(all)
-        .consolidation(zenoh::query::ConsolidationMode::None)
-        .await
-        .map_err(zerr("get"))?;
+    let replies = ask(&session, &all).await.map_err(zerr("get"))?;
     let query_tx = tx.clone();
     tokio::spawn(async move {
-        while let Ok(reply) = replies.recv_async().await {
-            if let Ok(s) = reply.result() {
-                let _ = query_tx.send(Event::Sample {
-                    key: s.key_expr().as_str().to_string(),
-                    payload: s.payload().to_bytes().into_owned(),
-                    source: Source::Query,
-                    at: Instant::now(),
-                    unix_s: unix_now_s(),
-                });
-            }
-        }
+        forward_replies(replies, &query_tx).await;
         let _ = query_tx.send(Event::QueryDone);
     });
     let tokens = session
