@@ -98,6 +98,19 @@ struct Arrival {
 }
 
 impl Arrival {
+    /// `s` as it arrives now, its payload read as JSON (Null if it is not).
+    fn of(s: &zenoh::sample::Sample, queried: bool) -> Self {
+        let unix_s = unix_now();
+        let text = String::from_utf8_lossy(&s.payload().to_bytes()).into_owned();
+        Self {
+            key: s.key_expr().as_str().to_string(),
+            json: serde_json::from_str(&text).unwrap_or(serde_json::Value::Null),
+            unix_s,
+            bytes: s.payload().len(),
+            queried,
+        }
+    }
+
     fn is(&self, topic: Topic) -> bool {
         self.key == keys().topic(topic)
     }
@@ -238,17 +251,8 @@ fn run(plan: &Plan) -> Figures {
     let _sub = shore
         .declare_subscriber(keys().all())
         .callback(move |s: zenoh::sample::Sample| {
-            let unix_s = unix_now();
-            let bytes = s.payload().len();
-            let text = String::from_utf8_lossy(&s.payload().to_bytes()).into_owned();
-            let json = serde_json::from_str(&text).unwrap_or(serde_json::Value::Null);
-            sink.lock().unwrap().push(Arrival {
-                key: s.key_expr().as_str().to_string(),
-                json,
-                unix_s,
-                bytes,
-                queried: false,
-            });
+            let a = Arrival::of(&s, false);
+            sink.lock().unwrap().push(a);
         })
         .wait()
         .unwrap();
@@ -275,15 +279,10 @@ fn run(plan: &Plan) -> Figures {
                     return;
                 };
                 while let Ok(reply) = replies.recv() {
-                    let Ok(s) = reply.result() else { continue };
-                    let text = String::from_utf8_lossy(&s.payload().to_bytes()).into_owned();
-                    sink.lock().unwrap().push(Arrival {
-                        key: s.key_expr().as_str().to_string(),
-                        json: serde_json::from_str(&text).unwrap_or(serde_json::Value::Null),
-                        unix_s: unix_now(),
-                        bytes: s.payload().len(),
-                        queried: true,
-                    });
+                    if let Ok(s) = reply.result() {
+                        let a = Arrival::of(s, true);
+                        sink.lock().unwrap().push(a);
+                    }
                 }
             });
         })

@@ -242,11 +242,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
         // The wrapper only awaits: it never panics, and says which port's task ended.
         tasks.spawn(async move { (port, task.await) });
     }
-    let link_watch = tokio::spawn(zenoh_links::watch(
-        z.session.clone(),
-        links,
-        stop_rx.clone(),
-    ));
+    let link_watch = tokio::spawn(zenoh_links::watch(z.session.clone(), links));
     drop(stop_rx);
     let readiness = tokio::spawn(announce_ready(notifier.try_clone(), health.clone()));
     // A serial task ends only when told to: one that ends first has panicked.

@@ -165,11 +165,11 @@ pub fn run_publisher(
             Some(Outgoing::Put(mut msg)) => {
                 if let Message::Status(st) = &mut msg {
                     st.zenoh = links.status();
-                }
-                if let Some(s) = &mut streams {
-                    if let Message::Status(st) = &mut msg {
+                    if let Some(s) = &streams {
                         st.outputs = s.status();
                     }
+                }
+                if let Some(s) = &mut streams {
                     s.feed(&msg);
                 }
                 if let Err(e) = publishers.put(msg, &latest) {

@@ -11,7 +11,6 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
-use tokio::sync::watch;
 use zenoh::Session;
 
 use crate::contract::messages::ZenohStatus;
@@ -66,21 +65,13 @@ impl LinkWatch {
     }
 }
 
-/// Looks at `session`'s connections every [`LOOK_EVERY`] until `stop` says so (or its sender
-/// is gone), logging when the routers come and go.
-pub async fn watch(session: Session, links: Arc<LinkWatch>, mut stop: watch::Receiver<bool>) {
+/// Looks at `session`'s connections every [`LOOK_EVERY`], logging when the routers come and
+/// go, until the task is aborted (at the daemon's stop).
+pub async fn watch(session: Session, links: Arc<LinkWatch>) {
     let mut tick = tokio::time::interval(LOOK_EVERY);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
-        tokio::select! {
-            _ = tick.tick() => {}
-            changed = stop.changed() => {
-                if changed.is_err() || *stop.borrow() {
-                    return;
-                }
-                continue;
-            }
-        }
+        tick.tick().await;
         let info = session.info();
         let routers: Vec<String> = info.routers_zid().await.map(|z| z.to_string()).collect();
         let peers = info.peers_zid().await.count() as u64;
