@@ -240,6 +240,8 @@ fn stop(mut c: Child) {
 }
 
 #[test]
+#[ignore = "needs gpsd and gpsfake (Debian: apt-get install gpsd gpsd-clients); .ci/run installs \
+            them and runs it: cargo test --release --test tests gpsfake -- --ignored"]
 fn a_real_gpsd_fed_by_gpsfake_aids_the_daemon_and_may_die_and_return() {
     let sim = with_receiver(SimConfig {
         seed: 21,

@@ -305,7 +305,7 @@ fn a_five_second_stall_in_a_turn_keeps_imu_time_and_an_honest_attitude() {
 /// The matrix of the offline test below through the built daemon and ptys (real time: some
 /// 6 minutes): `cargo test --release --test tests stall::daemon_matrix -- --ignored`.
 #[test]
-#[ignore]
+#[ignore = "about 6 min in real time: the offline matrix through the daemon and ptys"]
 fn daemon_matrix_of_stalls() {
     let mut cases = Vec::new();
     for rate in [100.0, 1000.0] {
