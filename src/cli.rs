@@ -348,6 +348,10 @@ pub struct SweepArgs {
     /// (`estimator.learn_deviation = false`).
     #[arg(long)]
     pub no_learn_deviation: bool,
+    /// The filter every trial runs: report (the source report's EKF) or ins (the inertial
+    /// navigator).
+    #[arg(long, default_value = "report", value_parser = parse_filter)]
+    pub filter: attituded::estimator::FilterKind,
 }
 
 #[derive(Debug, Args)]
@@ -559,6 +563,15 @@ fn parse_triple(s: &str) -> Result<[f64; 3], String> {
         *o = p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}"))?;
     }
     Ok(out)
+}
+
+/// `report` or `ins`.
+fn parse_filter(s: &str) -> Result<attituded::estimator::FilterKind, String> {
+    match s {
+        "report" => Ok(attituded::estimator::FilterKind::Report),
+        "ins" => Ok(attituded::estimator::FilterKind::Ins),
+        other => Err(format!("{other:?}: expected report or ins")),
+    }
 }
 
 #[cfg(test)]

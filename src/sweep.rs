@@ -6,7 +6,7 @@
 
 use serde::Serialize;
 
-use crate::estimator::EstimatorConfig;
+use crate::estimator::{EstimatorConfig, FilterKind};
 use crate::filter::NoiseParams;
 use crate::pipeline::Pipeline;
 use crate::replay::{self, Accuracy, TARGET_DPS};
@@ -83,6 +83,8 @@ pub struct Trial {
     pub boat: BoatChanges,
     /// Whether the estimator learns the compass deviation (`learn_deviation`).
     pub learn_deviation: bool,
+    /// The filter behind the estimate (`[estimator] filter`).
+    pub filter: FilterKind,
 }
 
 /// Changes to the simulated boat that every trial of a grid shares (`attituded sweep
@@ -140,6 +142,7 @@ impl Trial {
             s.estimator.speed_mps = None;
         }
         s.estimator.learn_deviation = self.learn_deviation;
+        s.estimator.filter = self.filter;
         s
     }
 }
@@ -178,6 +181,7 @@ pub fn grid_of(
                         duration_s,
                         boat: BoatChanges::default(),
                         learn_deviation: EstimatorConfig::default().learn_deviation,
+                        filter: FilterKind::default(),
                     });
                 }
             }

@@ -34,6 +34,7 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     for t in &mut trials {
         t.boat = boat;
         t.learn_deviation &= !a.no_learn_deviation;
+        t.filter = a.filter;
     }
     if let Some(t) = trials.first() {
         t.sim_config()

@@ -1286,6 +1286,7 @@ mod tests {
                             "rate" => "delta_angle",
                             "rad" => "deg",
                             "wave_model" => "complementary",
+                            "report" => "ins",
                             other => panic!("no other value known for {other:?}"),
                         }
                         .into()

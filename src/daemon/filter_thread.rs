@@ -312,7 +312,7 @@ impl FilterThread {
         let elapsed = (now - c.status_mono).max(period_s * 0.5);
         let imu_silent_s = c.last_sample_mono[Port::Imu].map_or(f64::INFINITY, |t| now - t);
         let mut st = est.status_with_imu_silence(imu_silent_s);
-        if self.health[Port::Imu].state() != PortState::Open && est.ekf().is_some() {
+        if self.health[Port::Imu].state() != PortState::Open && est.running() {
             st = FilterStatus::Degraded;
         }
         let mut health = Health::from(st);

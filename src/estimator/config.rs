@@ -69,6 +69,11 @@ pub struct EstimatorConfig {
     pub deviation_seed: Option<super::deviation::DeviationCurve>,
     /// Heave and the sea's periods (`[estimator.heave]`, docs/model.md §15).
     pub heave: super::heave::HeaveConfig,
+    /// The filter behind the estimate: `report` (the source report's EKF, the default) or
+    /// `ins` (the error-state inertial navigator, docs/model.md §16).
+    pub filter: super::ins_config::FilterKind,
+    /// The navigator's settings (`[estimator.ins]`).
+    pub ins: super::ins_config::InsConfig,
 }
 
 impl Default for EstimatorConfig {
@@ -95,6 +100,8 @@ impl Default for EstimatorConfig {
             deviation: super::deviation::DeviationConfig::default(),
             deviation_seed: None,
             heave: super::heave::HeaveConfig::default(),
+            filter: super::ins_config::FilterKind::Report,
+            ins: super::ins_config::InsConfig::default(),
         }
     }
 }
@@ -243,6 +250,11 @@ impl EstimatorConfig {
         self.deviation.validate().map_err(|e| ConfigError {
             key: format!("deviation.{}", e.key),
             value: e.value,
+            rule: e.rule,
+        })?;
+        self.ins.validate().map_err(|e| ConfigError {
+            key: format!("ins.{}", e.key),
+            value: e.value.to_string(),
             rule: e.rule,
         })?;
         self.heave.validate().map_err(|e| ConfigError {

@@ -15,6 +15,9 @@ pub mod config;
 pub mod consistency;
 pub mod deviation;
 pub mod heave;
+pub mod ins_config;
+mod ins_path;
+pub mod navigator;
 pub mod plausibility;
 pub mod probation;
 pub mod wave_kf;
@@ -39,6 +42,8 @@ use compensation::{LowPass, lever_arm_accel, turn_accel};
 pub use config::EstimatorConfig;
 use consistency::{InnovationMean, contradicted};
 use deviation::DeviationLearner;
+pub use ins_config::FilterKind;
+use navigator::Navigator;
 use plausibility::{GyroGuard, GyroVerdict, accel_plausible};
 use probation::{Probation, Verdict};
 
@@ -261,6 +266,8 @@ pub struct Estimator {
     /// The cold shadow that checks a warm or carried bias (see `probation`).
     probation: Option<Probation>,
     last_reinit: Option<ReinitRecord>,
+    /// The inertial navigator, in place of `ekf` (`filter = "ins"`).
+    nav: Option<Navigator>,
 }
 
 impl Estimator {
@@ -291,8 +298,8 @@ impl Estimator {
                 .heave
                 .enabled
                 .then(|| heave::HeaveTracker::new(cfg.heave.clone())),
-            deviation: cfg
-                .learn_deviation
+            // The navigator learns the deviation as states of its own.
+            deviation: (cfg.learn_deviation && cfg.filter == FilterKind::Report)
                 .then(|| deviation_learner(&cfg, cfg.deviation_seed)),
             deviation_fed: false,
             deviation_offered: false,
@@ -321,6 +328,7 @@ impl Estimator {
             warm: None,
             probation: None,
             last_reinit: None,
+            nav: (cfg.filter == FilterKind::Ins).then(|| Navigator::new(&cfg)),
             cfg,
         }
     }
@@ -376,9 +384,24 @@ impl Estimator {
         self.last_reinit.as_ref()
     }
 
-    /// The filter, once started.
+    /// The report's filter, once started (None with `filter = "ins"`).
     pub fn ekf(&self) -> Option<&Ekf> {
         self.ekf.as_ref()
+    }
+
+    /// Whether a filter (either kind) has started and runs.
+    pub fn running(&self) -> bool {
+        self.ekf.is_some() || self.nav.as_ref().is_some_and(|n| n.ins().is_some())
+    }
+
+    /// The filter behind the estimate.
+    pub fn filter_kind(&self) -> FilterKind {
+        self.cfg.filter
+    }
+
+    /// The navigator's measurement counters (None with the report's filter).
+    pub fn navigator_stats(&self) -> Option<navigator::NavigatorStats> {
+        self.nav.as_ref().map(Navigator::stats)
     }
 
     /// Feeds one decoded IMU sample that arrived at host time `arrival_s` (monotonic).
@@ -490,6 +513,11 @@ impl Estimator {
         }
         let gyro = gyro - self.earth_body;
         self.gyro = gyro;
+        if self.nav.is_some() {
+            // The navigator turns its frame with the Earth itself: `earth_body` stays zero.
+            self.ins_frame(&gyro, &accel, accel_ok, held, dt, step.unresolved);
+            return Some(self.imu_time_s);
+        }
 
         let Some(ekf) = self.ekf.as_mut() else {
             self.start_up(&gyro, accel_ok.then_some(&accel), dt);
@@ -704,12 +732,16 @@ impl Estimator {
         if !true_heading_deg.is_finite() {
             return;
         }
-        if self.unsettled && self.ekf.is_some() {
+        if self.unsettled && self.running() {
             // Which IMU frame it belongs to is not known until IMU time is settled.
             self.stats.compass_untimed += 1;
             return;
         }
         let raw = true_heading_deg.to_radians();
+        if self.nav.is_some() {
+            self.ins_heading(raw);
+            return;
+        }
         // The learnt deviation and lag (none until identified, docs/model.md §14): the
         // correction is the curve at the heading of the reading's instant.
         let mut newly_offered = None;
@@ -804,6 +836,10 @@ impl Estimator {
     /// speed over ground aids the turn term (see `aiding`).
     pub fn on_gnss(&mut self, report: &crate::protocol::gnss::GnssReport) {
         self.gnss.on_report(report, self.imu_time_s);
+        if let Some(nav) = self.nav.as_mut() {
+            nav.gnss(report, self.imu_time_s);
+            return;
+        }
         // A course over ground (from a valid fix: the reader gives none otherwise) tells the
         // deviation learner the curve's constant A.
         if let (Some(d), Some(track), Some(speed)) =
@@ -851,6 +887,9 @@ impl Estimator {
 
     /// The estimate at the latest frame (None while initializing).
     pub fn estimate(&self) -> Option<Estimate> {
+        if let Some(nav) = &self.nav {
+            return self.ins_estimate(nav);
+        }
         let ekf = self.ekf.as_ref()?;
         let att = ekf.attitude().map(f64::to_degrees);
         let rate = ekf.corrected_rate(&self.gyro).map(f64::to_degrees);
@@ -880,7 +919,7 @@ impl Estimator {
     /// The published status.
     pub fn status(&self) -> FilterStatus {
         let t = self.imu_time_s;
-        let degraded = self.ekf.is_some()
+        let degraded = self.running()
             && (t - self.last_compass_applied_s > self.cfg.compass_timeout_s
                 || t - self.last_accel_applied_s > self.cfg.accel_timeout_s
                 || t - self.last_gyro_invalid_s < GYRO_SUSPECT_S
@@ -889,13 +928,13 @@ impl Estimator {
                 || self.compass_reject_run >= 2
                 || self.unsettled
                 || self.recovery.is_some());
-        status::status(self.ekf.is_some(), self.convergence.converged(), degraded)
+        status::status(self.running(), self.convergence.converged(), degraded)
     }
 
     /// Forces a degraded sensor state to be visible when the IMU itself stops: the caller
     /// tells how long (host time) it has been silent. Returns the status to publish.
     pub fn status_with_imu_silence(&self, imu_silent_s: f64) -> FilterStatus {
-        if self.ekf.is_some() && imu_silent_s > 1.0 {
+        if self.running() && imu_silent_s > 1.0 {
             FilterStatus::Degraded
         } else {
             self.status()

@@ -1,4 +1,6 @@
-//! The source report's 6-state extended Kalman filter (docs/source-report.md §3.2, docs/model.md): roll, pitch, yaw and three gyro biases.
+//! The filters: the source report's 6-state extended Kalman filter (docs/source-report.md §3.2,
+//! docs/model.md: roll, pitch, yaw and three gyro biases), and the error-state inertial
+//! navigator (`ins`, docs/model.md §16).
 //!
 //! Pure math: the filter owns no clock, channel or file. `predict` takes the gyro sample and
 //! the step length, `update_accel` / `update_heading` take a measurement and its noise. The
@@ -10,10 +12,12 @@
 //! - `params`: noise parameters in physical units.
 //! - `status`: initializing / converging / converged / degraded, from the covariance.
 //! - `earth`: the Earth's rotation rate in body axes.
+//! - `ins`: the error-state inertial navigator and its measurement models.
 
 pub mod earth;
 pub mod ekf;
 pub mod init;
+pub mod ins;
 pub mod model;
 pub mod params;
 pub mod status;

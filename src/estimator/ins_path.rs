@@ -1,0 +1,176 @@
+//! The estimator's frame and heading steps with the inertial navigator (`filter = "ins"`):
+//! the same gap, held-sample, compass and status policy as the report's filter gets
+//! (`super`), applied to the navigator (`navigator`).
+
+use nalgebra::Vector3;
+
+use super::compensation::lever_arm_accel;
+use super::navigator::Navigator;
+use super::{
+    COMPASS_CONTRADICTION_RUN, COMPASS_FORCE_AFTER, Estimate, Estimator, GAP_TILT_STD_MAX_RAD,
+    INIT_HEADING_MAX_AGE_S, LONG_GAP_S, OUTAGE_RATE_RPS, OUTAGE_S,
+};
+use crate::filter::FilterStatus;
+use crate::filter::ins::Outcome;
+
+impl Estimator {
+    /// One IMU sample through the navigator: start-up, gaps and held samples, strapdown and
+    /// the sea's pseudo-measurements, convergence and heave.
+    pub(super) fn ins_frame(
+        &mut self,
+        gyro: &Vector3<f64>,
+        accel: &Vector3<f64>,
+        accel_ok: bool,
+        held: bool,
+        dt: f64,
+        unresolved: bool,
+    ) {
+        let t = self.imu_time_s;
+        let period = 1.0 / self.cfg.imu_rate_hz;
+        let g = self.cfg.gravity_mps2;
+        let Some(nav) = self.nav.as_mut() else {
+            return;
+        };
+        if nav.ins().is_none() {
+            let latency = self.cfg.compass_latency_s;
+            let heading = self
+                .last_heading
+                .filter(|(_, ht)| t - ht <= INIT_HEADING_MAX_AGE_S)
+                .map(|(h, ht)| h + gyro.z * (t - ht + latency));
+            if nav.start_up(gyro, accel_ok.then_some(accel), dt, heading) {
+                self.convergence.reset();
+                self.last_compass_applied_s = t;
+                self.last_accel_applied_s = t;
+                self.prev_rate = None;
+            }
+            return;
+        }
+        // A long gap: the motion inside it is unknown; the sample after it is integrated
+        // over its own period.
+        let gap = dt - period;
+        let long = gap > LONG_GAP_S || unresolved;
+        let dt = if long {
+            let var = (OUTAGE_RATE_RPS * gap.max(0.0))
+                .min(GAP_TILT_STD_MAX_RAD)
+                .powi(2);
+            nav.unknown_motion(var, true);
+            self.stats.long_gaps += u64::from(gap > LONG_GAP_S);
+            self.prev_rate = None;
+            period
+        } else {
+            dt
+        };
+        let unknown = u8::from(held) + u8::from(dt > OUTAGE_S);
+        if unknown > 0 {
+            let var = f64::from(unknown) * (OUTAGE_RATE_RPS * dt).powi(2);
+            nav.unknown_motion(var, dt > OUTAGE_S);
+            self.prev_rate = None;
+        }
+        // Without a whole accelerometer sample the hull is taken as unaccelerated.
+        let f = match (accel_ok, nav.ins()) {
+            (true, _) | (false, None) => *accel,
+            (false, Some(ins)) => ins.state().q.inverse() * Vector3::new(0.0, 0.0, -g),
+        };
+        if nav.step(gyro, &f, dt, t) == Some(true) {
+            self.last_accel_applied_s = t;
+        }
+        if !nav.ins().is_some_and(|i| i.is_healthy()) {
+            self.stats.numerical_reinitializations += 1;
+            self.stats.reinitializations += 1;
+            nav.restart();
+            self.convergence.reset();
+            return;
+        }
+        let Some(est) = nav.estimate() else {
+            return;
+        };
+        self.convergence.update(est.bias_std.amax().to_degrees());
+        let rate = est.rate;
+        let mut lever = Vector3::zeros();
+        if let (Some(r), Some(prev)) = (&self.lever_arm, self.prev_rate) {
+            lever = lever_arm_accel(&rate, &((rate - prev) / dt), r);
+        }
+        self.prev_rate = Some(rate);
+        if self.heave.is_some() {
+            let trusted = matches!(
+                self.status(),
+                FilterStatus::Converging | FilterStatus::Converged
+            );
+            if let Some(h) = self.heave.as_mut() {
+                if long {
+                    h.restart();
+                }
+                if accel_ok {
+                    let sd = est.attitude_std;
+                    h.set_tilt_std(sd.x.hypot(sd.y));
+                    let y = f - lever;
+                    let att = est.attitude;
+                    h.push(t, dt, &[y.x, y.y, y.z], [att.x, att.y], g, trusted);
+                }
+            }
+        }
+    }
+
+    /// One true heading (rad) through the navigator, with the report filter's policy: a run
+    /// of rejections widens the yaw σ to the disagreement, and a longer one forces it in.
+    pub(super) fn ins_heading(&mut self, heading_rad: f64) {
+        let t = self.imu_time_s;
+        self.last_heading = Some((heading_rad, t));
+        let n = self.cfg.noise;
+        let Some(nav) = self.nav.as_mut() else {
+            return;
+        };
+        let Some(before) = nav.estimate().map(|e| e.attitude_std.z) else {
+            return;
+        };
+        if self.compass_reject_run + 1 >= COMPASS_CONTRADICTION_RUN {
+            if let Some(v) = nav.heading_innovation(heading_rad) {
+                if v.abs() > 3.0 * before {
+                    nav.inflate_yaw(v * v);
+                    self.stats.compass_contradictions += 1;
+                    self.last_contradiction_s = t;
+                }
+            }
+        }
+        let force = self.compass_reject_run >= COMPASS_FORCE_AFTER;
+        let gate = if force {
+            f64::INFINITY
+        } else {
+            n.compass_gate_chi2
+        };
+        match nav.heading(heading_rad, n.compass_variance(), gate) {
+            Some(Outcome::Applied { .. }) => {
+                self.stats.compass_updates += 1;
+                if force {
+                    self.stats.compass_forced += 1;
+                }
+                self.compass_reject_run = 0;
+                self.last_compass_applied_s = t;
+            }
+            Some(Outcome::Rejected { .. }) => {
+                self.stats.compass_rejected += 1;
+                self.compass_reject_run += 1;
+            }
+            None => {}
+        }
+    }
+
+    /// The estimate from the navigator (None before it starts).
+    pub(super) fn ins_estimate(&self, nav: &Navigator) -> Option<Estimate> {
+        let e = nav.estimate()?;
+        let deg = |v: Vector3<f64>| -> [f64; 3] { v.map(f64::to_degrees).into() };
+        let att = deg(e.attitude);
+        Some(Estimate {
+            imu_time_s: self.imu_time_s,
+            roll_deg: att[0],
+            pitch_deg: att[1],
+            yaw_deg: crate::filter::model::wrap_360_deg(att[2]),
+            rate_dps: deg(e.rate),
+            std_deg: deg(e.attitude_std),
+            bias_dps: deg(e.bias),
+            bias_std_dps: deg(e.bias_std),
+            status: self.status(),
+            converged: self.convergence.converged(),
+        })
+    }
+}

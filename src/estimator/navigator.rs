@@ -1,0 +1,346 @@
+//! The estimator's inertial-navigator path (`[estimator] filter = "ins"`, docs/model.md §16):
+//! start-up, the sea's pseudo-measurements and their learnt noise, the compass and the GNSS
+//! velocity, around the pure navigator (`crate::filter::ins`).
+//!
+//! The estimator keeps what both filters share: IMU time, units and mounting, plausibility,
+//! the status policy and heave. This part owns only what the navigator adds.
+
+use nalgebra::Vector3;
+
+use super::EstimatorConfig;
+use super::ins_config::InsConfig;
+use crate::filter::earth::earth_rate_level;
+use crate::filter::init::TiltInitializer;
+use crate::filter::ins::measure::{heading, sea, velocity, yaw_and_row};
+use crate::filter::ins::state::{I_BG, I_THETA, Nominal, quaternion_of};
+use crate::filter::ins::strapdown::ImuStep;
+use crate::filter::ins::{Ins, InsNoise, Outcome};
+use crate::filter::model::{Trig, euler_rate_matrix};
+use crate::protocol::gnss::{FixMode, GnssReport};
+
+/// Two velocity reports closer than this in IMU time are one epoch's (RMC and VTG of one
+/// burst say the same thing), s.
+const SAME_EPOCH_S: f64 = 0.05;
+/// χ² gate of the sea's joint pseudo-measurement (3 degrees of freedom, 99.9 %).
+const SEA_GATE_CHI2: f64 = 16.27;
+/// χ² gate of a GNSS velocity (2 or 3 degrees of freedom; the 3-dof 99.9 % quantile).
+const GNSS_GATE_CHI2: f64 = 16.27;
+/// A learnt wave σ takes an innovation of at most this many of its σ (a single wild one
+/// cannot teach it a storm).
+const LEARN_CLIP_SIGMA: f64 = 5.0;
+
+/// Counters of the navigator's measurements.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct NavigatorStats {
+    pub sea_updates: u64,
+    pub sea_rejected: u64,
+    pub gnss_velocity_updates: u64,
+    pub gnss_velocity_rejected: u64,
+}
+
+/// A running mean of squared innovations: the variance of what a pseudo-measurement does
+/// not model.
+#[derive(Clone, Copy, Debug)]
+struct Learnt {
+    mean_sq: f64,
+    floor_sq: f64,
+}
+
+impl Learnt {
+    fn new(start: f64, floor: f64) -> Self {
+        Self {
+            mean_sq: start * start,
+            floor_sq: floor * floor,
+        }
+    }
+
+    fn push(&mut self, innovation: f64, dt: f64, tau: f64) {
+        let cap = LEARN_CLIP_SIGMA * LEARN_CLIP_SIGMA * self.mean_sq;
+        let k = (dt / tau).min(1.0);
+        self.mean_sq += (innovation.powi(2).min(cap) - self.mean_sq) * k;
+        self.mean_sq = self.mean_sq.max(self.floor_sq);
+    }
+
+    fn variance(&self) -> f64 {
+        self.mean_sq
+    }
+}
+
+/// The navigator and what it learns around it.
+pub struct Navigator {
+    cfg: InsConfig,
+    noise: InsNoise,
+    g: f64,
+    earth_n: Vector3<f64>,
+    init: TiltInitializer,
+    ins: Option<Ins>,
+    /// The roll centre from the IMU, body axes, m (the lever arm, negated).
+    centre_arm: Vector3<f64>,
+    speed_mps: Option<f64>,
+    /// The compass's lag before it is learnt, s.
+    compass_latency_s: f64,
+    /// Forward, lateral, level.
+    sea: [Learnt; 3],
+    gnss_learnt: Learnt,
+    since_sea_s: f64,
+    last_gnss_velocity_t: f64,
+    /// The latest raw body rate (bias not removed), rad/s.
+    gyro: Vector3<f64>,
+    stats: NavigatorStats,
+}
+
+impl Navigator {
+    pub fn new(cfg: &EstimatorConfig) -> Self {
+        let n = &cfg.noise;
+        let ic = cfg.ins;
+        let noise = InsNoise {
+            gyro_arw: n.gyro_arw_deg_rt_h.to_radians() / 60.0,
+            gyro_bias_rw: n.gyro_bias_rw_dps_rt_s.to_radians(),
+            accel_vrw: ic.accel_vrw_mps_rt_s,
+            accel_bias_rw: ic.accel_bias_rw_mps2_rt_s,
+            speed_rw: ic.speed_rw_mps_rt_s,
+            current_rw: ic.current_rw_mps_rt_s,
+            deviation_rw: ic.deviation_rw_deg_rt_s.to_radians(),
+            lag_rw: ic.lag_rw_s_rt_s,
+            init_tilt: n.init_tilt_std_deg.to_radians(),
+            init_yaw: n.init_yaw_std_deg.to_radians(),
+            init_vel: ic.sea_velocity_std_mps.max(1.0),
+            init_pos: ic.sea_level_std_m.max(1.0),
+            init_bg: n.init_bias_std_dps.to_radians(),
+            init_ba: ic.init_accel_bias_std_mps2,
+            init_speed: 3.0,
+            init_current: 1.0,
+            init_deviation_a: ic.deviation_a_std_deg.to_radians(),
+            init_deviation_bc: ic.deviation_bc_std_deg.to_radians(),
+            init_lag: ic.lag_std_s,
+            attitude_floor: n.attitude_std_floor_deg.to_radians(),
+            bias_floor: n.bias_std_floor_dps.to_radians(),
+        };
+        Self {
+            cfg: ic,
+            noise,
+            g: cfg.gravity_mps2,
+            earth_n: cfg.latitude_deg.map_or(Vector3::zeros(), earth_rate_level),
+            init: TiltInitializer::new(cfg.init_window_s),
+            ins: None,
+            centre_arm: -cfg.lever_arm(),
+            speed_mps: cfg.speed_mps,
+            compass_latency_s: cfg.compass_latency_s,
+            sea: [
+                Learnt::new(ic.sea_velocity_std_mps, ic.sea_velocity_floor_mps),
+                Learnt::new(ic.sea_velocity_std_mps, ic.sea_velocity_floor_mps),
+                Learnt::new(ic.sea_level_std_m, ic.sea_level_floor_m),
+            ],
+            gnss_learnt: Learnt::new(ic.gnss_velocity_std_mps, ic.gnss_velocity_std_mps),
+            since_sea_s: 0.0,
+            last_gnss_velocity_t: f64::NEG_INFINITY,
+            gyro: Vector3::zeros(),
+            stats: NavigatorStats::default(),
+        }
+    }
+
+    pub fn stats(&self) -> NavigatorStats {
+        self.stats
+    }
+
+    /// The navigator, once started.
+    pub fn ins(&self) -> Option<&Ins> {
+        self.ins.as_ref()
+    }
+
+    /// Drops the navigator: the next frames start a new one.
+    pub fn restart(&mut self) {
+        self.ins = None;
+        self.init.reset();
+    }
+
+    /// One sample before the start: the tilt window, then the first heading (rad, and its
+    /// age in s, already carried to now). True when the navigator started.
+    pub fn start_up(
+        &mut self,
+        gyro: &Vector3<f64>,
+        accel: Option<&Vector3<f64>>,
+        dt: f64,
+        heading: Option<f64>,
+    ) -> bool {
+        self.gyro = *gyro;
+        let Some((roll, pitch)) = self.init.push(gyro, accel, dt) else {
+            return false;
+        };
+        let Some(yaw) = heading else {
+            return false;
+        };
+        let mut x = Nominal::at_rest(quaternion_of(&Vector3::new(roll, pitch, yaw)));
+        x.lag = self.compass_latency_s;
+        if let Some(s) = self.speed_mps {
+            x.speed = s;
+            x.vel = Vector3::new(s * yaw.cos(), s * yaw.sin(), 0.0);
+        }
+        self.ins = Some(Ins::new(
+            x,
+            self.noise,
+            self.g,
+            self.earth_n,
+            self.cfg.covariance_interval_s,
+        ));
+        self.since_sea_s = 0.0;
+        true
+    }
+
+    /// Integrates one sample (raw body rate with the Earth's, rad/s; specific force, m/s²),
+    /// then applies the sea's pseudo-measurements when they are due at IMU time `t`. Returns
+    /// whether the sea's update was applied (None: not due).
+    pub fn step(
+        &mut self,
+        gyro: &Vector3<f64>,
+        accel: &Vector3<f64>,
+        dt: f64,
+        t: f64,
+    ) -> Option<bool> {
+        self.gyro = *gyro;
+        let ins = self.ins.as_mut()?;
+        ins.propagate(&ImuStep {
+            gyro: *gyro,
+            accel: *accel,
+            dt,
+        });
+        self.since_sea_s += dt;
+        if self.since_sea_s + 0.5 * dt < self.cfg.sea_interval_s {
+            return None;
+        }
+        let interval = self.since_sea_s;
+        self.since_sea_s = 0.0;
+        let gnss_fresh = t - self.last_gnss_velocity_t <= self.cfg.gnss_fresh_s;
+        let weight = self.cfg.sea_correlation_s / interval;
+        let var = self.sea.map(|l| l.variance() * weight);
+        let scalars = sea::scalars(ins.state(), gyro, &self.centre_arm, var)?;
+        let tau = self.cfg.sea_learn_tau_s;
+        for (l, s) in self.sea.iter_mut().zip(&scalars) {
+            l.push(s.innovation, interval, tau);
+        }
+        let mut used: Vec<_> = if gnss_fresh {
+            // The receiver says where the hull goes: only the level is kept.
+            scalars[2..].to_vec()
+        } else {
+            scalars.to_vec()
+        };
+        if let Some(s) = self.speed_mps.filter(|_| !gnss_fresh) {
+            used.push(sea::speed(ins.state(), s, self.cfg.speed_std_mps.powi(2)));
+        }
+        let applied = matches!(ins.update(&used, SEA_GATE_CHI2), Outcome::Applied { .. });
+        if applied {
+            self.stats.sea_updates += 1;
+        } else {
+            self.stats.sea_rejected += 1;
+        }
+        Some(applied)
+    }
+
+    /// Widens the attitude σ by `var` (rad²) on every axis, and breaks the strapdown's chain
+    /// when `gap`: motion that is not known.
+    pub fn unknown_motion(&mut self, var: f64, gap: bool) {
+        if let Some(ins) = self.ins.as_mut() {
+            ins.inflate_attitude(var);
+            if gap {
+                ins.break_chain();
+            }
+        }
+    }
+
+    /// Widens the yaw's σ by `var` (rad²).
+    pub fn inflate_yaw(&mut self, var: f64) {
+        if let Some(ins) = self.ins.as_mut() {
+            ins.inflate(I_THETA + 2, var);
+        }
+    }
+
+    /// The heading rate, rad/s: the yaw's change per unit body rotation times the rate.
+    pub fn yaw_rate(&self) -> f64 {
+        self.ins.as_ref().map_or(self.gyro.z, |ins| {
+            yaw_and_row(ins.state()).map_or(0.0, |(_, row)| {
+                row.fixed_rows::<3>(I_THETA).dot(&ins.rate())
+            })
+        })
+    }
+
+    /// A compass heading's innovation (true, as configured corrections make it; its
+    /// deviation and lag are the navigator's states) without applying it; None before the
+    /// start or with the heading undefined.
+    pub fn heading_innovation(&self, heading_rad: f64) -> Option<f64> {
+        let ins = self.ins.as_ref()?;
+        heading::scalar(ins.state(), heading_rad, self.yaw_rate(), 0.0).map(|s| s.innovation)
+    }
+
+    /// A compass heading with noise `variance` (rad²), gated at `gate_chi2`.
+    pub fn heading(&mut self, heading_rad: f64, variance: f64, gate_chi2: f64) -> Option<Outcome> {
+        let rate = self.yaw_rate();
+        let ins = self.ins.as_mut()?;
+        let s = heading::scalar(ins.state(), heading_rad, rate, variance)?;
+        Some(ins.update(&[s], gate_chi2))
+    }
+
+    /// One GNSS report at IMU time `t`: a valid fix's speed and course (and climb) as the
+    /// roll centre's velocity.
+    pub fn gnss(&mut self, r: &GnssReport, t: f64) -> Option<Outcome> {
+        if matches!(r.mode, Some(FixMode::None)) {
+            return None;
+        }
+        let (speed, track) = (r.speed_mps?, r.track_deg?);
+        if t - self.last_gnss_velocity_t < SAME_EPOCH_S {
+            return None;
+        }
+        let ins = self.ins.as_mut()?;
+        let (s, c) = track.to_radians().sin_cos();
+        let rx = r.speed_err_mps.map_or(0.0, |e| (e / 2.0).powi(2));
+        let var = self.gnss_learnt.variance() + rx;
+        let measured = [Some(speed * c), Some(speed * s), r.climb_mps.map(|v| -v)];
+        let scalars = velocity::scalars(
+            ins.state(),
+            &self.gyro,
+            &self.centre_arm,
+            measured,
+            [var; 3],
+        );
+        let dt = (t - self.last_gnss_velocity_t).min(10.0);
+        self.last_gnss_velocity_t = t;
+        for s in &scalars[..2] {
+            self.gnss_learnt
+                .push(s.innovation, dt, self.cfg.sea_learn_tau_s);
+        }
+        let out = ins.update(&scalars, GNSS_GATE_CHI2);
+        match out {
+            Outcome::Applied { .. } => self.stats.gnss_velocity_updates += 1,
+            Outcome::Rejected { .. } => self.stats.gnss_velocity_rejected += 1,
+        }
+        Some(out)
+    }
+
+    /// Roll, pitch, yaw (rad), their σ (rad), the gyro bias and its σ (rad/s), and the
+    /// bias-corrected rate (rad/s); None before the start.
+    pub fn estimate(&self) -> Option<NavEstimate> {
+        let ins = self.ins.as_ref()?;
+        let x = ins.state();
+        let att = x.euler();
+        let p = ins.covariance_lagged();
+        let e = euler_rate_matrix(&Trig::new(att.x, att.y));
+        let p_theta = p.fixed_view::<3, 3>(I_THETA, I_THETA).into_owned();
+        let cov = e * p_theta * e.transpose();
+        Some(NavEstimate {
+            attitude: att,
+            attitude_std: Vector3::from_fn(|i, _| cov[(i, i)].max(0.0).sqrt()),
+            bias: x.bg,
+            bias_std: ins.std3(I_BG),
+            rate: ins.rate(),
+        })
+    }
+}
+
+/// What the navigator estimates, in the estimator's units (rad, rad/s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NavEstimate {
+    pub attitude: Vector3<f64>,
+    pub attitude_std: Vector3<f64>,
+    pub bias: Vector3<f64>,
+    pub bias_std: Vector3<f64>,
+    pub rate: Vector3<f64>,
+}

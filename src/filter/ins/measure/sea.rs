@@ -1,0 +1,129 @@
+//! What the hull's motion on the sea says without GNSS (docs/model.md §16.4), as
+//! pseudo-measurements of the roll centre, which sits at `arm` (body axes, m) from the IMU
+//! (the IMU's lever arm, negated):
+//!
+//! - along the heading it moves at its speed through the water plus the current
+//!   (`forward`: 0 = c·(v_c − current) − speed, c the heading's unit vector);
+//! - across the heading it moves with the current only (`lateral`: 0 = c⊥·(v_c − current));
+//! - it stays on the mean sea level (`level`: 0 = p_c,down);
+//! - the configured speed, where there is one (`speed`: s = speed).
+//!
+//! Each holds up to the waves' motion, which the caller's noise covers. v_c = v + R (ω × a)
+//! and p_c = p + R a, ω the bias-corrected body rate.
+
+use nalgebra::Vector3;
+
+use super::super::Scalar;
+use super::super::state::{I_BG, I_CURRENT, I_POS, I_SPEED, I_THETA, I_VEL, Nominal, Row, skew};
+use super::{arm_velocity, yaw_and_row};
+
+/// The predictions (forward, lateral, level) and their Jacobian rows; None where the
+/// heading is not defined.
+pub fn predict_and_rows(
+    x: &Nominal,
+    gyro: &Vector3<f64>,
+    arm: &Vector3<f64>,
+) -> Option<([f64; 3], [Row; 3])> {
+    let (yaw, yaw_row) = yaw_and_row(x)?;
+    let (s, c) = yaw.sin_cos();
+    let r = x.rotation();
+    let w = arm_velocity(&(gyro - x.bg), arm);
+    let vc = x.vel + r * w;
+    let (a, b) = (vc.x - x.current.x, vc.y - x.current.y);
+    let along = c * a + s * b;
+    let across = -s * a + c * b;
+    // δv_c = δv − R [w]× δθ + R [arm]× δbg.
+    let dv_theta = -r * skew(&w);
+    let dv_bg = r * skew(arm);
+    let mut fwd = Row::zeros();
+    let mut lat = Row::zeros();
+    for k in 0..3 {
+        let (uf, ul) = ([c, s, 0.0][k], [-s, c, 0.0][k]);
+        fwd[I_VEL + k] = uf;
+        lat[I_VEL + k] = ul;
+        for j in 0..3 {
+            fwd[I_THETA + j] += uf * dv_theta[(k, j)];
+            lat[I_THETA + j] += ul * dv_theta[(k, j)];
+            fwd[I_BG + j] += uf * dv_bg[(k, j)];
+            lat[I_BG + j] += ul * dv_bg[(k, j)];
+        }
+    }
+    // Through the heading: ∂along/∂ψ = across, ∂across/∂ψ = −along.
+    fwd += yaw_row * across;
+    lat -= yaw_row * along;
+    fwd[I_CURRENT] = -c;
+    fwd[I_CURRENT + 1] = -s;
+    lat[I_CURRENT] = s;
+    lat[I_CURRENT + 1] = -c;
+    fwd[I_SPEED] = -1.0;
+    // p_c,down = p_d + (R a)_d; δ(R a) = −R [a]× δθ.
+    let ra = r * arm;
+    let dp_theta = -r * skew(arm);
+    let mut lvl = Row::zeros();
+    lvl[I_POS + 2] = 1.0;
+    for j in 0..3 {
+        lvl[I_THETA + j] = dp_theta[(2, j)];
+    }
+    Some(([along - x.speed, across, x.pos.z + ra.z], [fwd, lat, lvl]))
+}
+
+/// The three pseudo-measurements (all read 0) with their variances (forward and lateral,
+/// m²/s²; level, m²).
+pub fn scalars(
+    x: &Nominal,
+    gyro: &Vector3<f64>,
+    arm: &Vector3<f64>,
+    variance: [f64; 3],
+) -> Option<[Scalar; 3]> {
+    let (pred, rows) = predict_and_rows(x, gyro, arm)?;
+    Some(std::array::from_fn(|i| Scalar {
+        row: rows[i],
+        innovation: -pred[i],
+        variance: variance[i],
+    }))
+}
+
+/// A configured speed through the water (m/s) with its variance.
+pub fn speed(x: &Nominal, speed_mps: f64, variance: f64) -> Scalar {
+    let mut row = Row::zeros();
+    row[I_SPEED] = 1.0;
+    Scalar {
+        row,
+        innovation: speed_mps - x.speed,
+        variance,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::check;
+    use super::*;
+
+    #[test]
+    fn the_sea_rows_match_finite_differences() {
+        let gyro = Vector3::new(0.3, -0.5, 0.2);
+        let arm = Vector3::new(0.5, -0.3, 1.2);
+        for x in check::states() {
+            let (_, rows) = predict_and_rows(&x, &gyro, &arm).unwrap();
+            check::jacobian(
+                "sea",
+                &x,
+                &rows,
+                |x| predict_and_rows(x, &gyro, &arm).unwrap().0.to_vec(),
+                false,
+            );
+        }
+    }
+
+    #[test]
+    fn a_hull_at_its_speed_on_its_heading_reads_zero() {
+        let mut x = Nominal::at_rest(super::super::super::state::quaternion_of(&Vector3::new(
+            0.0, 0.0, 0.5,
+        )));
+        x.speed = 2.0;
+        x.current = nalgebra::Vector2::new(0.1, 0.2);
+        x.vel = Vector3::new(2.0 * 0.5f64.cos() + 0.1, 2.0 * 0.5f64.sin() + 0.2, 0.0);
+        let (pred, _) = predict_and_rows(&x, &Vector3::zeros(), &Vector3::zeros()).unwrap();
+        assert!(pred.iter().all(|p| p.abs() < 1e-12), "{pred:?}");
+    }
+}

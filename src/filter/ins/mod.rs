@@ -1,0 +1,457 @@
+//! An error-state (multiplicative) inertial navigator (docs/model.md §16): attitude as a
+//! quaternion, NED velocity and position, gyro and accelerometer biases, the sea's slow
+//! states (speed through the water, current) and the compass's (deviation, lag), with one
+//! covariance for all of them.
+//!
+//! Pure math, like the report's filter beside it: no clock, channel or file. `propagate`
+//! takes each IMU sample (strapdown at the IMU rate); the covariance follows on the
+//! accumulated increments every `cov_interval_s` or before a measurement; `update` takes the
+//! rows of a measurement model (`measure`) with their innovations and variances and applies
+//! them in the Joseph form, gated on their joint NIS.
+//!
+//! - `state`: the nominal state, the error-state layout, the body-frame attitude error;
+//! - `strapdown`: one IMU sample's integration (Earth rate, Coriolis, coning, sculling);
+//! - `measure`: the measurement models, each with its Jacobian.
+
+pub mod measure;
+pub mod state;
+pub mod strapdown;
+
+use nalgebra::{Matrix3, SMatrix, Vector3};
+
+use state::{
+    ErrorVector, I_BA, I_BG, I_CURRENT, I_DEVIATION, I_LAG, I_POS, I_SPEED, I_THETA, I_VEL, N,
+    Nominal, Row, skew,
+};
+use strapdown::{ImuStep, Increments};
+
+/// The error covariance.
+pub type Covariance = SMatrix<f64, N, N>;
+
+/// Noise densities and initial σ of the navigator, SI units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InsNoise {
+    /// Gyro angle random walk, rad/√s.
+    pub gyro_arw: f64,
+    /// Gyro bias random walk, rad/s/√s.
+    pub gyro_bias_rw: f64,
+    /// Accelerometer velocity random walk, m/s/√s.
+    pub accel_vrw: f64,
+    /// Accelerometer bias random walk, m/s²/√s.
+    pub accel_bias_rw: f64,
+    /// Random walk of the speed through the water, m/s/√s.
+    pub speed_rw: f64,
+    /// Random walk of the current, m/s/√s.
+    pub current_rw: f64,
+    /// Random walk of the compass deviation's coefficients, rad/√s, and of its lag, s/√s.
+    pub deviation_rw: f64,
+    pub lag_rw: f64,
+    /// Initial σ: tilt and yaw (rad), velocity (m/s), position (m), gyro bias (rad/s),
+    /// accelerometer bias (m/s²), speed and current (m/s).
+    pub init_tilt: f64,
+    pub init_yaw: f64,
+    pub init_vel: f64,
+    pub init_pos: f64,
+    pub init_bg: f64,
+    pub init_ba: f64,
+    pub init_speed: f64,
+    pub init_current: f64,
+    /// Initial σ of the deviation's A and of B and C (rad), and of the lag (s).
+    pub init_deviation_a: f64,
+    pub init_deviation_bc: f64,
+    pub init_lag: f64,
+    /// σ floors kept on the attitude (rad) and gyro bias (rad/s) diagonals.
+    pub attitude_floor: f64,
+    pub bias_floor: f64,
+}
+
+/// One scalar of a measurement: its Jacobian row, innovation (measured − predicted) and
+/// noise variance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Scalar {
+    pub row: Row,
+    pub innovation: f64,
+    pub variance: f64,
+}
+
+/// What an update did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Outcome {
+    /// Applied; the measurement's normalised innovation squared.
+    Applied { nis: f64 },
+    /// Beyond the gate: nothing changed.
+    Rejected { nis: f64 },
+}
+
+/// The increments gathered since the covariance was last propagated.
+#[derive(Clone, Copy, Debug)]
+struct Pending {
+    /// Time gathered, s.
+    t: f64,
+    /// R_nb at the start.
+    r0: Matrix3<f64>,
+    /// ∫ f_n dt and ∫∫ f_n dt², bias removed.
+    s_v: Vector3<f64>,
+    s_p: Vector3<f64>,
+}
+
+/// The navigator.
+#[derive(Clone, Debug)]
+pub struct Ins {
+    x: Nominal,
+    p: Covariance,
+    noise: InsNoise,
+    gravity_n: Vector3<f64>,
+    earth_n: Vector3<f64>,
+    prev: Increments,
+    pending: Pending,
+    /// The covariance is propagated at least this often, s.
+    cov_interval_s: f64,
+    /// The last sample's bias-corrected rate, rad/s (body).
+    rate: Vector3<f64>,
+}
+
+impl Ins {
+    /// A navigator at `x`, with the initial σ of `noise`, gravity `g` (m/s²) and the Earth's
+    /// rate `earth_n` (NED, rad/s; zero when the latitude is unknown and the gyro bias is to
+    /// hold it).
+    pub fn new(
+        x: Nominal,
+        noise: InsNoise,
+        g: f64,
+        earth_n: Vector3<f64>,
+        cov_interval_s: f64,
+    ) -> Self {
+        let mut p = Covariance::zeros();
+        let n = &noise;
+        let diag = [
+            (I_THETA, 2, n.init_tilt),
+            (I_THETA + 2, 1, n.init_yaw),
+            (I_VEL, 3, n.init_vel),
+            (I_POS, 3, n.init_pos),
+            (I_BG, 3, n.init_bg),
+            (I_BA, 3, n.init_ba),
+            (I_SPEED, 1, n.init_speed),
+            (I_CURRENT, 2, n.init_current),
+            (I_DEVIATION, 1, n.init_deviation_a),
+            (I_DEVIATION + 1, 2, n.init_deviation_bc),
+            (I_LAG, 1, n.init_lag),
+        ];
+        for (i0, len, s) in diag {
+            for i in i0..i0 + len {
+                p[(i, i)] = s * s;
+            }
+        }
+        let r0 = x.rotation();
+        Self {
+            x,
+            p,
+            noise,
+            gravity_n: Vector3::new(0.0, 0.0, g),
+            earth_n,
+            prev: Increments::default(),
+            pending: Pending {
+                t: 0.0,
+                r0,
+                s_v: Vector3::zeros(),
+                s_p: Vector3::zeros(),
+            },
+            cov_interval_s,
+            rate: Vector3::zeros(),
+        }
+    }
+
+    /// The nominal state.
+    pub fn state(&self) -> &Nominal {
+        &self.x
+    }
+
+    /// The covariance, propagated to the latest sample.
+    pub fn covariance(&mut self) -> &Covariance {
+        self.flush();
+        &self.p
+    }
+
+    /// The covariance as of the last propagation (which may lag the state by up to
+    /// `cov_interval_s`).
+    pub fn covariance_lagged(&self) -> &Covariance {
+        &self.p
+    }
+
+    /// The latest bias-corrected body rate, rad/s.
+    pub fn rate(&self) -> Vector3<f64> {
+        self.rate
+    }
+
+    /// The Earth's rate the frame turns with, NED, rad/s.
+    pub fn earth_rate(&self) -> Vector3<f64> {
+        self.earth_n
+    }
+
+    /// Sets the Earth's rate (a latitude learnt after the start).
+    pub fn set_earth_rate(&mut self, earth_n: Vector3<f64>) {
+        self.earth_n = earth_n;
+    }
+
+    /// Integrates one IMU sample.
+    pub fn propagate(&mut self, imu: &ImuStep) {
+        let terms = strapdown::step(
+            &mut self.x,
+            imu,
+            &mut self.prev,
+            &self.gravity_n,
+            &self.earth_n,
+        );
+        self.rate = imu.gyro - self.x.bg;
+        let pd = &mut self.pending;
+        pd.s_p += pd.s_v * imu.dt + terms.dvel_n * (0.5 * imu.dt);
+        pd.s_v += terms.dvel_n;
+        pd.t += imu.dt;
+        if pd.t >= self.cov_interval_s {
+            self.flush();
+        }
+    }
+
+    /// Forgets the last sample's increments (after a gap).
+    pub fn break_chain(&mut self) {
+        self.prev.break_chain();
+    }
+
+    /// Adds `var` (rad²) to the attitude error's variance on every axis: motion that is
+    /// unknown (a held-back sample, an outage).
+    pub fn inflate_attitude(&mut self, var: f64) {
+        self.flush();
+        for i in I_THETA..I_THETA + 3 {
+            self.p[(i, i)] += var;
+        }
+    }
+
+    /// Adds `var` to the variance of error-state component `i`.
+    pub fn inflate(&mut self, i: usize, var: f64) {
+        self.flush();
+        self.p[(i, i)] += var;
+    }
+
+    /// Propagates the covariance over the increments gathered since the last time.
+    fn flush(&mut self) {
+        let pd = self.pending;
+        if pd.t <= 0.0 {
+            return;
+        }
+        let t = pd.t;
+        let r1 = self.x.rotation();
+        let dr = pd.r0.transpose() * r1;
+        let i3 = Matrix3::identity();
+        let mut phi = Covariance::identity();
+        let th_bg = -(i3 + dr.transpose()) * (0.5 * t);
+        let r_mean = (pd.r0 + r1) * 0.5;
+        let sv = skew(&pd.s_v) * pd.r0;
+        let sp = skew(&pd.s_p) * pd.r0;
+        phi.fixed_view_mut::<3, 3>(I_THETA, I_THETA)
+            .copy_from(&dr.transpose());
+        phi.fixed_view_mut::<3, 3>(I_THETA, I_BG).copy_from(&th_bg);
+        phi.fixed_view_mut::<3, 3>(I_VEL, I_THETA).copy_from(&(-sv));
+        phi.fixed_view_mut::<3, 3>(I_VEL, I_BG)
+            .copy_from(&(sv * (0.5 * t)));
+        phi.fixed_view_mut::<3, 3>(I_VEL, I_BA)
+            .copy_from(&(-r_mean * t));
+        phi.fixed_view_mut::<3, 3>(I_POS, I_THETA).copy_from(&(-sp));
+        phi.fixed_view_mut::<3, 3>(I_POS, I_VEL)
+            .copy_from(&(i3 * t));
+        phi.fixed_view_mut::<3, 3>(I_POS, I_BG)
+            .copy_from(&(sp * (t / 3.0)));
+        phi.fixed_view_mut::<3, 3>(I_POS, I_BA)
+            .copy_from(&(-r_mean * (0.5 * t * t)));
+        let mut p = phi * self.p * phi.transpose();
+        let n = &self.noise;
+        let q_v = n.accel_vrw * n.accel_vrw;
+        for k in 0..3 {
+            p[(I_THETA + k, I_THETA + k)] += n.gyro_arw * n.gyro_arw * t;
+            p[(I_VEL + k, I_VEL + k)] += q_v * t;
+            p[(I_POS + k, I_POS + k)] += q_v * t * t * t / 3.0;
+            p[(I_POS + k, I_VEL + k)] += q_v * t * t / 2.0;
+            p[(I_VEL + k, I_POS + k)] += q_v * t * t / 2.0;
+            p[(I_BG + k, I_BG + k)] += n.gyro_bias_rw * n.gyro_bias_rw * t;
+            p[(I_BA + k, I_BA + k)] += n.accel_bias_rw * n.accel_bias_rw * t;
+        }
+        p[(I_SPEED, I_SPEED)] += n.speed_rw * n.speed_rw * t;
+        for k in 0..2 {
+            p[(I_CURRENT + k, I_CURRENT + k)] += n.current_rw * n.current_rw * t;
+        }
+        for k in 0..3 {
+            p[(I_DEVIATION + k, I_DEVIATION + k)] += n.deviation_rw * n.deviation_rw * t;
+        }
+        p[(I_LAG, I_LAG)] += n.lag_rw * n.lag_rw * t;
+        self.p = p;
+        self.pending = Pending {
+            t: 0.0,
+            r0: r1,
+            s_v: Vector3::zeros(),
+            s_p: Vector3::zeros(),
+        };
+    }
+
+    /// Applies the scalars of one measurement (rows linearised at the current state), or
+    /// none of them when their joint NIS exceeds `gate_chi2`.
+    pub fn update(&mut self, scalars: &[Scalar], gate_chi2: f64) -> Outcome {
+        self.flush();
+        let mut p = self.p;
+        let mut dx = ErrorVector::zeros();
+        let mut nis = 0.0;
+        for s in scalars {
+            let b = p * s.row;
+            let s0 = s.row.dot(&b);
+            let total = s0 + s.variance;
+            if total.is_nan() || total <= 0.0 || total.is_infinite() {
+                return Outcome::Rejected { nis: f64::INFINITY };
+            }
+            let nu = s.innovation - s.row.dot(&dx);
+            nis += nu * nu / total;
+            let k = b / total;
+            dx += k * nu;
+            // Joseph form, (I − k hᵀ) P (I − k hᵀ)ᵀ + r k kᵀ, in O(N²): P − k bᵀ − b kᵀ + (s0 + r) k kᵀ.
+            p -= k * b.transpose() + b * k.transpose();
+            p += (k * k.transpose()) * total;
+        }
+        if nis > gate_chi2 || !nis.is_finite() {
+            return Outcome::Rejected { nis };
+        }
+        self.p = (p + p.transpose()) * 0.5;
+        self.x.inject(&dx);
+        self.keep_floors();
+        Outcome::Applied { nis }
+    }
+
+    fn keep_floors(&mut self) {
+        let (fa, fb) = (
+            self.noise.attitude_floor.powi(2),
+            self.noise.bias_floor.powi(2),
+        );
+        for k in 0..3 {
+            let a = I_THETA + k;
+            self.p[(a, a)] = self.p[(a, a)].max(fa);
+            let b = I_BG + k;
+            self.p[(b, b)] = self.p[(b, b)].max(fb);
+        }
+    }
+
+    /// Whether the state and covariance are still a valid one (finite, variances > 0).
+    pub fn is_healthy(&self) -> bool {
+        self.x.q.coords.iter().all(|v| v.is_finite())
+            && self
+                .x
+                .vel
+                .iter()
+                .chain(self.x.bg.iter())
+                .chain(self.x.ba.iter())
+                .all(|v| v.is_finite())
+            && self.x.speed.is_finite()
+            && (0..N).all(|i| self.p[(i, i)].is_finite() && self.p[(i, i)] > 0.0)
+    }
+
+    /// σ of a block of the lagged covariance's diagonal.
+    pub fn std3(&self, i0: usize) -> Vector3<f64> {
+        Vector3::from_fn(|k, _| self.p[(i0 + k, i0 + k)].sqrt())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::filter::ins::state::quaternion_of;
+
+    pub(crate) fn noise() -> InsNoise {
+        InsNoise {
+            gyro_arw: 1e-4,
+            gyro_bias_rw: 1e-7,
+            accel_vrw: 0.01,
+            accel_bias_rw: 1e-5,
+            speed_rw: 0.02,
+            current_rw: 0.002,
+            init_tilt: 0.05,
+            init_yaw: 0.05,
+            init_vel: 1.0,
+            init_pos: 1.0,
+            init_bg: 0.01,
+            init_ba: 0.05,
+            init_speed: 2.0,
+            init_current: 0.5,
+            deviation_rw: 1e-5,
+            lag_rw: 1e-4,
+            init_deviation_a: 0.02,
+            init_deviation_bc: 0.05,
+            init_lag: 0.2,
+            attitude_floor: 1e-6,
+            bias_floor: 1e-8,
+        }
+    }
+
+    /// A rocking, turning IMU's samples and the navigator's propagated covariance agree with
+    /// a covariance propagated at every sample (the accumulated increments are enough).
+    #[test]
+    fn the_covariance_on_accumulated_increments_matches_per_sample_propagation() {
+        let q0 = quaternion_of(&Vector3::new(0.1, -0.05, 0.3));
+        let mk = |interval| {
+            Ins::new(
+                Nominal::at_rest(q0),
+                noise(),
+                9.81,
+                Vector3::zeros(),
+                interval,
+            )
+        };
+        let mut fine = mk(0.0);
+        let mut coarse = mk(0.05);
+        let dt = 0.005;
+        for k in 0..2000 {
+            let t = k as f64 * dt;
+            let imu = ImuStep {
+                gyro: Vector3::new(0.4 * (1.3 * t).cos(), 0.2 * (0.9 * t).sin(), 0.05),
+                accel: Vector3::new(0.3 * (1.1 * t).sin(), 0.5, -9.81),
+                dt,
+            };
+            fine.propagate(&imu);
+            coarse.propagate(&imu);
+        }
+        let (a, b) = (*fine.covariance(), *coarse.covariance());
+        for i in 0..N {
+            let rel = (a[(i, i)] - b[(i, i)]).abs() / a[(i, i)];
+            assert!(rel < 0.02, "diagonal {i}: {} vs {}", a[(i, i)], b[(i, i)]);
+        }
+    }
+
+    #[test]
+    fn a_gated_update_changes_nothing_and_an_applied_one_shrinks_the_variance() {
+        let mut ins = Ins::new(
+            Nominal::at_rest(quaternion_of(&Vector3::zeros())),
+            noise(),
+            9.81,
+            Vector3::zeros(),
+            0.02,
+        );
+        let mut row = Row::zeros();
+        row[I_VEL] = 1.0;
+        let before = ins.state().clone();
+        let out = ins.update(
+            &[Scalar {
+                row,
+                innovation: 100.0,
+                variance: 0.01,
+            }],
+            10.0,
+        );
+        assert!(matches!(out, Outcome::Rejected { .. }));
+        assert_eq!(ins.state(), &before);
+        let out = ins.update(
+            &[Scalar {
+                row,
+                innovation: 0.5,
+                variance: 0.01,
+            }],
+            10.0,
+        );
+        assert!(matches!(out, Outcome::Applied { .. }));
+        assert!((ins.state().vel.x - 0.5 / 1.01).abs() < 1e-12);
+        assert!((ins.covariance()[(I_VEL, I_VEL)] - 0.01 / 1.01).abs() < 1e-12);
+    }
+}
