@@ -4,6 +4,8 @@
 //!   0.05 deg/s target (docs/source-report.md);
 //! - `faults`: damaged byte streams and silent sensors;
 //! - `heave`: real-time heave and its period on a sweep of heave seas, against the truth;
+//! - `ins`: the inertial navigator against the report's filter on the same bytes: a compass
+//!   with deviation and lag, and nothing described;
 //! - `gnss`: GNSS aiding offline (aided against unaided, an outage), the daemon on an NMEA pty
 //!   with garbage, and a real gpsd fed by `gpsfake` that dies and comes back;
 //! - `cli`: the `simulate` and `replay` subcommands of the built binary;
@@ -45,6 +47,7 @@ mod faults;
 mod fixture;
 mod gnss;
 mod heave;
+mod ins;
 mod keelson;
 mod layers;
 mod link;

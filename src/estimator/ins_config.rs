@@ -56,6 +56,9 @@ pub struct InsConfig {
     pub speed_std_mps: f64,
     /// σ of a GNSS velocity component on top of the receiver's own, m/s.
     pub gnss_velocity_std_mps: f64,
+    /// Age of a GNSS velocity when its line arrives, s: it is compared with the navigator's
+    /// velocity of then (at most 1 s).
+    pub gnss_latency_s: f64,
     /// Prior σ of the compass's constant deviation A and of its heading-dependent B and C,
     /// deg (states of the navigator: B and C are learnt over turns, A only with GNSS).
     pub deviation_a_std_deg: f64,
@@ -65,9 +68,6 @@ pub struct InsConfig {
     /// Prior σ of the compass's lag about `compass_latency_s`, s, and its random walk, s/√s.
     pub lag_std_s: f64,
     pub lag_rw_s_rt_s: f64,
-    /// A GNSS velocity this recent (IMU time, s) replaces the sea's horizontal
-    /// pseudo-measurements.
-    pub gnss_fresh_s: f64,
 }
 
 impl Default for InsConfig {
@@ -88,12 +88,12 @@ impl Default for InsConfig {
             sea_level_floor_m: 0.05,
             speed_std_mps: 0.3,
             gnss_velocity_std_mps: 0.1,
+            gnss_latency_s: 0.1,
             deviation_a_std_deg: 1.0,
             deviation_bc_std_deg: 3.0,
             deviation_rw_deg_rt_s: 0.01,
             lag_std_s: 0.3,
             lag_rw_s_rt_s: 1e-4,
-            gnss_fresh_s: 2.0,
         }
     }
 }
@@ -216,13 +216,6 @@ impl InsConfig {
                 "must be in [0.001, 10] m/s",
             ),
             (
-                "gnss_fresh_s",
-                self.gnss_fresh_s,
-                0.1,
-                60.0,
-                "must be in [0.1, 60] s",
-            ),
-            (
                 "deviation_a_std_deg",
                 self.deviation_a_std_deg,
                 1e-3,
@@ -242,6 +235,13 @@ impl InsConfig {
                 0.0,
                 1.0,
                 "must be in [0, 1] deg/√s",
+            ),
+            (
+                "gnss_latency_s",
+                self.gnss_latency_s,
+                0.0,
+                1.0,
+                "must be in [0, 1] s",
             ),
             (
                 "lag_std_s",

@@ -9,7 +9,7 @@ use nalgebra::Vector3;
 
 use super::EstimatorConfig;
 use super::ins_config::InsConfig;
-use crate::filter::earth::earth_rate_level;
+use crate::filter::earth::{EARTH_RATE_RPS, earth_rate_level};
 use crate::filter::init::TiltInitializer;
 use crate::filter::ins::measure::{heading, sea, velocity, yaw_and_row};
 use crate::filter::ins::state::{I_BG, I_THETA, Nominal, quaternion_of};
@@ -25,6 +25,10 @@ const SAME_EPOCH_S: f64 = 0.05;
 const SEA_GATE_CHI2: f64 = 16.27;
 /// χ² gate of a GNSS velocity (2 or 3 degrees of freedom; the 3-dof 99.9 % quantile).
 const GNSS_GATE_CHI2: f64 = 16.27;
+/// The velocity history a late GNSS velocity is compared with: one entry this often, s, and
+/// this long, s.
+const HISTORY_STEP_S: f64 = 0.01;
+const HISTORY_S: f64 = 1.0;
 /// A learnt wave σ takes an innovation of at most this many of its σ (a single wild one
 /// cannot teach it a storm).
 const LEARN_CLIP_SIGMA: f64 = 5.0;
@@ -71,7 +75,8 @@ pub struct Navigator {
     cfg: InsConfig,
     noise: InsNoise,
     g: f64,
-    earth_n: Vector3<f64>,
+    /// The Earth's rate, NED, rad/s, where the latitude is configured.
+    earth_n: Option<Vector3<f64>>,
     init: TiltInitializer,
     ins: Option<Ins>,
     /// The roll centre from the IMU, body axes, m (the lever arm, negated).
@@ -81,11 +86,17 @@ pub struct Navigator {
     compass_latency_s: f64,
     /// Forward, lateral, level.
     sea: [Learnt; 3],
+    /// The same channels' rate of change (innovation differences over the interval), for
+    /// the waves' period: T = 2π σ / σ'.
+    sea_rate: [Learnt; 3],
+    last_sea_innovation: Option<[f64; 3]>,
     gnss_learnt: Learnt,
     since_sea_s: f64,
     last_gnss_velocity_t: f64,
     /// The latest raw body rate (bias not removed), rad/s.
     gyro: Vector3<f64>,
+    /// (IMU time, NED velocity) every `HISTORY_STEP_S` over the last `HISTORY_S`.
+    history: std::collections::VecDeque<(f64, Vector3<f64>)>,
     stats: NavigatorStats,
 }
 
@@ -113,6 +124,11 @@ impl Navigator {
             init_deviation_a: ic.deviation_a_std_deg.to_radians(),
             init_deviation_bc: ic.deviation_bc_std_deg.to_radians(),
             init_lag: ic.lag_std_s,
+            init_earth_north: if cfg.latitude_deg.is_some() {
+                1e-9
+            } else {
+                0.5 * EARTH_RATE_RPS
+            },
             attitude_floor: n.attitude_std_floor_deg.to_radians(),
             bias_floor: n.bias_std_floor_dps.to_radians(),
         };
@@ -120,12 +136,18 @@ impl Navigator {
             cfg: ic,
             noise,
             g: cfg.gravity_mps2,
-            earth_n: cfg.latitude_deg.map_or(Vector3::zeros(), earth_rate_level),
+            earth_n: cfg.latitude_deg.map(earth_rate_level),
             init: TiltInitializer::new(cfg.init_window_s),
             ins: None,
             centre_arm: -cfg.lever_arm(),
             speed_mps: cfg.speed_mps,
             compass_latency_s: cfg.compass_latency_s,
+            sea_rate: [
+                Learnt::new(ic.sea_velocity_std_mps, 1e-3),
+                Learnt::new(ic.sea_velocity_std_mps, 1e-3),
+                Learnt::new(ic.sea_level_std_m, 1e-3),
+            ],
+            last_sea_innovation: None,
             sea: [
                 Learnt::new(ic.sea_velocity_std_mps, ic.sea_velocity_floor_mps),
                 Learnt::new(ic.sea_velocity_std_mps, ic.sea_velocity_floor_mps),
@@ -135,6 +157,7 @@ impl Navigator {
             since_sea_s: 0.0,
             last_gnss_velocity_t: f64::NEG_INFINITY,
             gyro: Vector3::zeros(),
+            history: std::collections::VecDeque::new(),
             stats: NavigatorStats::default(),
         }
     }
@@ -172,6 +195,9 @@ impl Navigator {
         };
         let mut x = Nominal::at_rest(quaternion_of(&Vector3::new(roll, pitch, yaw)));
         x.lag = self.compass_latency_s;
+        // Without a latitude, the Earth's rate about north is learnt (a body-fixed bias
+        // cannot hold it across a turn), from the middle of its range.
+        x.earth_north = self.earth_n.map_or(EARTH_RATE_RPS * 0.5f64.sqrt(), |e| e.x);
         if let Some(s) = self.speed_mps {
             x.speed = s;
             x.vel = Vector3::new(s * yaw.cos(), s * yaw.sin(), 0.0);
@@ -180,7 +206,7 @@ impl Navigator {
             x,
             self.noise,
             self.g,
-            self.earth_n,
+            self.earth_n.map_or(0.0, |e| e.z),
             self.cfg.covariance_interval_s,
         ));
         self.since_sea_s = 0.0;
@@ -198,33 +224,47 @@ impl Navigator {
         t: f64,
     ) -> Option<bool> {
         self.gyro = *gyro;
+        let corr: [f64; 3] = std::array::from_fn(|i| self.correlation_s(i));
         let ins = self.ins.as_mut()?;
         ins.propagate(&ImuStep {
             gyro: *gyro,
             accel: *accel,
             dt,
         });
+        let v = ins.state().vel;
+        if self
+            .history
+            .back()
+            .is_none_or(|(ht, _)| t - ht >= HISTORY_STEP_S - 1e-9)
+        {
+            if self.history.len() >= (HISTORY_S / HISTORY_STEP_S) as usize {
+                self.history.pop_front();
+            }
+            self.history.push_back((t, v));
+        }
         self.since_sea_s += dt;
         if self.since_sea_s + 0.5 * dt < self.cfg.sea_interval_s {
             return None;
         }
         let interval = self.since_sea_s;
         self.since_sea_s = 0.0;
-        let gnss_fresh = t - self.last_gnss_velocity_t <= self.cfg.gnss_fresh_s;
-        let weight = self.cfg.sea_correlation_s / interval;
-        let var = self.sea.map(|l| l.variance() * weight);
+        let var: [f64; 3] = std::array::from_fn(|i| self.sea[i].variance() * corr[i] / interval);
         let scalars = sea::scalars(ins.state(), gyro, &self.centre_arm, var)?;
         let tau = self.cfg.sea_learn_tau_s;
         for (l, s) in self.sea.iter_mut().zip(&scalars) {
             l.push(s.innovation, interval, tau);
         }
-        let mut used: Vec<_> = if gnss_fresh {
-            // The receiver says where the hull goes: only the level is kept.
-            scalars[2..].to_vec()
-        } else {
-            scalars.to_vec()
-        };
-        if let Some(s) = self.speed_mps.filter(|_| !gnss_fresh) {
+        let now = scalars.map(|s| s.innovation);
+        if let Some(before) = self.last_sea_innovation {
+            for i in 0..3 {
+                self.sea_rate[i].push((now[i] - before[i]) / interval, interval, tau);
+            }
+        }
+        self.last_sea_innovation = Some(now);
+        // With a GNSS velocity too: it says where the hull goes over the ground, these what
+        // it does through the water; both hold.
+        let mut used = scalars.to_vec();
+        if let Some(s) = self.speed_mps {
             used.push(sea::speed(ins.state(), s, self.cfg.speed_std_mps.powi(2)));
         }
         let applied = matches!(ins.update(&used, SEA_GATE_CHI2), Outcome::Applied { .. });
@@ -234,6 +274,14 @@ impl Navigator {
             self.stats.sea_rejected += 1;
         }
         Some(applied)
+    }
+
+    /// How long the waves' motion in sea channel `i` stays correlated, s: half the period its
+    /// innovations show (2π σ / σ'), at least `sea_correlation_s`.
+    fn correlation_s(&self, i: usize) -> f64 {
+        let period =
+            std::f64::consts::TAU * (self.sea[i].variance() / self.sea_rate[i].variance()).sqrt();
+        (0.5 * period).max(self.cfg.sea_correlation_s)
     }
 
     /// Widens the attitude σ by `var` (rad²) on every axis, and breaks the strapdown's chain
@@ -289,11 +337,21 @@ impl Navigator {
         if t - self.last_gnss_velocity_t < SAME_EPOCH_S {
             return None;
         }
+        let corr: [f64; 3] = std::array::from_fn(|i| self.correlation_s(i));
         let ins = self.ins.as_mut()?;
         let (s, c) = track.to_radians().sin_cos();
         let rx = r.speed_err_mps.map_or(0.0, |e| (e / 2.0).powi(2));
-        let var = self.gnss_learnt.variance() + rx;
-        let measured = [Some(speed * c), Some(speed * s), r.climb_mps.map(|v| -v)];
+        let interval = (t - self.last_gnss_velocity_t).clamp(SAME_EPOCH_S, 10.0);
+        let weight = (corr[0].max(corr[1]) / interval).max(1.0);
+        let var = (self.gnss_learnt.variance() + rx) * weight;
+        // The fix is `gnss_latency_s` old: what the velocity did since is added to it.
+        let since =
+            velocity_change_since(&self.history, t - self.cfg.gnss_latency_s, &ins.state().vel);
+        let measured = [
+            Some(speed * c + since.x),
+            Some(speed * s + since.y),
+            r.climb_mps.map(|v| -v + since.z),
+        ];
         let scalars = velocity::scalars(
             ins.state(),
             &self.gyro,
@@ -301,11 +359,10 @@ impl Navigator {
             measured,
             [var; 3],
         );
-        let dt = (t - self.last_gnss_velocity_t).min(10.0);
         self.last_gnss_velocity_t = t;
         for s in &scalars[..2] {
             self.gnss_learnt
-                .push(s.innovation, dt, self.cfg.sea_learn_tau_s);
+                .push(s.innovation, interval, self.cfg.sea_learn_tau_s);
         }
         let out = ins.update(&scalars, GNSS_GATE_CHI2);
         match out {
@@ -333,6 +390,19 @@ impl Navigator {
             rate: ins.rate(),
         })
     }
+}
+
+/// The velocity `now` minus the history's at IMU time `then` (its nearest entry; zero
+/// without one).
+fn velocity_change_since(
+    history: &std::collections::VecDeque<(f64, Vector3<f64>)>,
+    then: f64,
+    now: &Vector3<f64>,
+) -> Vector3<f64> {
+    history
+        .iter()
+        .min_by(|a, b| (a.0 - then).abs().total_cmp(&(b.0 - then).abs()))
+        .map_or(Vector3::zeros(), |(_, v)| now - v)
 }
 
 /// What the navigator estimates, in the estimator's units (rad, rad/s).

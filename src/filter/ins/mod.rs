@@ -20,8 +20,8 @@ pub mod strapdown;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use state::{
-    ErrorVector, I_BA, I_BG, I_CURRENT, I_DEVIATION, I_LAG, I_POS, I_SPEED, I_THETA, I_VEL, N,
-    Nominal, Row, skew,
+    ErrorVector, I_BA, I_BG, I_CURRENT, I_DEVIATION, I_EARTH, I_LAG, I_POS, I_SPEED, I_THETA,
+    I_VEL, N, Nominal, Row, skew,
 };
 use strapdown::{ImuStep, Increments};
 
@@ -60,6 +60,8 @@ pub struct InsNoise {
     pub init_deviation_a: f64,
     pub init_deviation_bc: f64,
     pub init_lag: f64,
+    /// Initial σ of the Earth's rate about north, rad/s.
+    pub init_earth_north: f64,
     /// σ floors kept on the attitude (rad) and gyro bias (rad/s) diagonals.
     pub attitude_floor: f64,
     pub bias_floor: f64,
@@ -102,7 +104,9 @@ pub struct Ins {
     p: Covariance,
     noise: InsNoise,
     gravity_n: Vector3<f64>,
-    earth_n: Vector3<f64>,
+    /// The Earth's rate about down, −Ω sin(latitude), rad/s (zero when the latitude is not
+    /// known: the z gyro's bias then holds it); the part about north is a state.
+    earth_down: f64,
     prev: Increments,
     pending: Pending,
     /// The covariance is propagated at least this often, s.
@@ -113,15 +117,8 @@ pub struct Ins {
 
 impl Ins {
     /// A navigator at `x`, with the initial σ of `noise`, gravity `g` (m/s²) and the Earth's
-    /// rate `earth_n` (NED, rad/s; zero when the latitude is unknown and the gyro bias is to
-    /// hold it).
-    pub fn new(
-        x: Nominal,
-        noise: InsNoise,
-        g: f64,
-        earth_n: Vector3<f64>,
-        cov_interval_s: f64,
-    ) -> Self {
+    /// rate about down `earth_down` (rad/s; its part about north is `x.earth_north`).
+    pub fn new(x: Nominal, noise: InsNoise, g: f64, earth_down: f64, cov_interval_s: f64) -> Self {
         let mut p = Covariance::zeros();
         let n = &noise;
         let diag = [
@@ -136,6 +133,7 @@ impl Ins {
             (I_DEVIATION, 1, n.init_deviation_a),
             (I_DEVIATION + 1, 2, n.init_deviation_bc),
             (I_LAG, 1, n.init_lag),
+            (I_EARTH, 1, n.init_earth_north),
         ];
         for (i0, len, s) in diag {
             for i in i0..i0 + len {
@@ -148,7 +146,7 @@ impl Ins {
             p,
             noise,
             gravity_n: Vector3::new(0.0, 0.0, g),
-            earth_n,
+            earth_down,
             prev: Increments::default(),
             pending: Pending {
                 t: 0.0,
@@ -183,25 +181,10 @@ impl Ins {
         self.rate
     }
 
-    /// The Earth's rate the frame turns with, NED, rad/s.
-    pub fn earth_rate(&self) -> Vector3<f64> {
-        self.earth_n
-    }
-
-    /// Sets the Earth's rate (a latitude learnt after the start).
-    pub fn set_earth_rate(&mut self, earth_n: Vector3<f64>) {
-        self.earth_n = earth_n;
-    }
-
     /// Integrates one IMU sample.
     pub fn propagate(&mut self, imu: &ImuStep) {
-        let terms = strapdown::step(
-            &mut self.x,
-            imu,
-            &mut self.prev,
-            &self.gravity_n,
-            &self.earth_n,
-        );
+        let earth_n = Vector3::new(self.x.earth_north, 0.0, self.earth_down);
+        let terms = strapdown::step(&mut self.x, imu, &mut self.prev, &self.gravity_n, &earth_n);
         self.rate = imu.gyro - self.x.bg;
         let pd = &mut self.pending;
         pd.s_p += pd.s_v * imu.dt + terms.dvel_n * (0.5 * imu.dt);
@@ -250,6 +233,10 @@ impl Ins {
         phi.fixed_view_mut::<3, 3>(I_THETA, I_THETA)
             .copy_from(&dr.transpose());
         phi.fixed_view_mut::<3, 3>(I_THETA, I_BG).copy_from(&th_bg);
+        // The frame's turn about north enters the body-frame error as −Rᵀ e_N δΩ_N.
+        let r_north = (pd.r0.row(0) + r1.row(0)).transpose() * (-0.5 * t);
+        phi.fixed_view_mut::<3, 1>(I_THETA, I_EARTH)
+            .copy_from(&r_north);
         phi.fixed_view_mut::<3, 3>(I_VEL, I_THETA).copy_from(&(-sv));
         phi.fixed_view_mut::<3, 3>(I_VEL, I_BG)
             .copy_from(&(sv * (0.5 * t)));
@@ -381,6 +368,7 @@ mod tests {
             init_deviation_a: 0.02,
             init_deviation_bc: 0.05,
             init_lag: 0.2,
+            init_earth_north: 1e-5,
             attitude_floor: 1e-6,
             bias_floor: 1e-8,
         }
@@ -391,15 +379,7 @@ mod tests {
     #[test]
     fn the_covariance_on_accumulated_increments_matches_per_sample_propagation() {
         let q0 = quaternion_of(&Vector3::new(0.1, -0.05, 0.3));
-        let mk = |interval| {
-            Ins::new(
-                Nominal::at_rest(q0),
-                noise(),
-                9.81,
-                Vector3::zeros(),
-                interval,
-            )
-        };
+        let mk = |interval| Ins::new(Nominal::at_rest(q0), noise(), 9.81, 0.0, interval);
         let mut fine = mk(0.0);
         let mut coarse = mk(0.05);
         let dt = 0.005;
@@ -426,7 +406,7 @@ mod tests {
             Nominal::at_rest(quaternion_of(&Vector3::zeros())),
             noise(),
             9.81,
-            Vector3::zeros(),
+            0.0,
             0.02,
         );
         let mut row = Row::zeros();

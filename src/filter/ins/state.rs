@@ -3,7 +3,8 @@
 //! Nominal: attitude R_nb (a unit quaternion, body to NED), NED velocity and position of the
 //! IMU, gyro and accelerometer biases, the sea's slow states (the hull's speed through the
 //! water along its heading, and the current: the water's NED velocity, north and east), and
-//! the compass's: its deviation A + B sin ψ + C cos ψ and its lag.
+//! the compass's: its deviation A + B sin ψ + C cos ψ and its lag; and the Earth's rate
+//! about north (a state where the latitude is not known).
 //!
 //! The error state δx has `N` components, in the order of the `I_*` offsets. The attitude
 //! error is a body-frame rotation vector: R = R̂ Exp(δθ). Every other component is additive.
@@ -11,7 +12,7 @@
 use nalgebra::{Matrix3, SVector, UnitQuaternion, Vector2, Vector3};
 
 /// Error-state dimension.
-pub const N: usize = 22;
+pub const N: usize = 23;
 /// Offsets of the error-state blocks.
 pub const I_THETA: usize = 0;
 pub const I_VEL: usize = 3;
@@ -26,6 +27,8 @@ pub const I_CURRENT: usize = 16;
 pub const I_DEVIATION: usize = 18;
 /// Compass lag, s.
 pub const I_LAG: usize = 21;
+/// The Earth's rate about north, rad/s.
+pub const I_EARTH: usize = 22;
 
 /// An error-state vector.
 pub type ErrorVector = SVector<f64, N>;
@@ -53,6 +56,8 @@ pub struct Nominal {
     pub deviation: Vector3<f64>,
     /// Compass lag: the heading a line carries is the one of this long before, s.
     pub lag: f64,
+    /// The Earth's rate about north, Ω cos(latitude), rad/s.
+    pub earth_north: f64,
 }
 
 impl Nominal {
@@ -68,6 +73,7 @@ impl Nominal {
             current: Vector2::zeros(),
             deviation: Vector3::zeros(),
             lag: 0.0,
+            earth_north: 0.0,
         }
     }
 
@@ -96,6 +102,7 @@ impl Nominal {
         self.current += dx.fixed_rows::<2>(I_CURRENT);
         self.deviation += dx.fixed_rows::<3>(I_DEVIATION);
         self.lag += dx[I_LAG];
+        self.earth_north += dx[I_EARTH];
     }
 
     /// Roll, pitch, yaw (Z-Y-X), rad; yaw in (−π, π].

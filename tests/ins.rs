@@ -1,0 +1,135 @@
+//! The inertial navigator (`[estimator] filter = "ins"`, docs/model.md §16) against the
+//! truth, offline, on the cases where the report's filter was found wanting: a magnetic
+//! compass with deviation and lag (yaw `converged` while wrong, the yaw bias taught the
+//! compass's error), and an installation described not at all (roll and pitch worse than
+//! the report's own method). Each case runs both filters on the same bytes.
+
+use attituded::estimator::{EstimatorConfig, FilterKind};
+use attituded::sim::{CompassSentence, SimConfig};
+
+use crate::common::{errors_from, matching_estimator};
+
+/// The filter's figures on one capture.
+struct Scored {
+    acc: attituded::replay::Accuracy,
+    /// Samples `converged` with an axis off by more than max(3σ, 2°), from 30 s on.
+    converged_and_wrong: usize,
+    /// Share of samples within 3σ, per axis, from 30 s on.
+    within: [f64; 3],
+    /// |yaw bias error| at the end, deg/s.
+    yaw_bias_end: f64,
+}
+
+fn score(sim: &SimConfig, est: EstimatorConfig) -> Scored {
+    let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
+        sim.clone(),
+    ));
+    let settings = attituded::settings::ReplaySettings {
+        estimator: est,
+        ..attituded::settings::ReplaySettings::for_simulation(sim)
+    };
+    let run = attituded::replay::run(&capture, settings.pipeline(), 100.0);
+    let acc = attituded::replay::accuracy(&run.estimates, &capture.truth);
+    let mut wrong = 0;
+    let mut inside = [0usize; 3];
+    let mut n = 0usize;
+    for (e, err) in errors_from(&run.estimates, &capture.truth, 30.0) {
+        n += 1;
+        let mut off = false;
+        for i in 0..3 {
+            let bound = 3.0 * e.std_deg[i];
+            inside[i] += usize::from(err[i].abs() <= bound);
+            off |= err[i].abs() > bound.max(2.0);
+        }
+        wrong += usize::from(off && e.converged);
+    }
+    Scored {
+        converged_and_wrong: wrong,
+        within: inside.map(|k| k as f64 / n.max(1) as f64),
+        yaw_bias_end: acc.bias_err_end_dps[2].abs(),
+        acc,
+    }
+}
+
+fn with_filter(mut est: EstimatorConfig, filter: FilterKind) -> EstimatorConfig {
+    est.filter = filter;
+    est
+}
+
+/// The magnetic compass: ±3.6° of deviation it does not report (A 1°, B 3°, C −2°),
+/// 0.5 s of lag and 1° of noise, sent as HDT; the installation described.
+fn magnetic_compass(seed: u64) -> SimConfig {
+    SimConfig {
+        seed,
+        compass_uncompensated_deg: [1.0, 3.0, -2.0],
+        compass_lag_s: 0.5,
+        compass_noise_deg: 1.0,
+        compass_sentence: CompassSentence::Hdt,
+        ..SimConfig::default()
+    }
+}
+
+#[test]
+fn a_compass_with_deviation_and_lag_never_makes_the_navigator_converged_and_wrong() {
+    for seed in [1, 2] {
+        let sim = magnetic_compass(seed);
+        let est = matching_estimator(&sim);
+        let ins = score(&sim, with_filter(est.clone(), FilterKind::Ins));
+        let report = score(&sim, with_filter(est, FilterKind::Report));
+        println!(
+            "seed {seed}: ins {:?} wrong {} within {:?} yaw bias {:.4}; report {:?} wrong {} within {:?} yaw bias {:.4}",
+            ins.acc.att_rms_deg,
+            ins.converged_and_wrong,
+            ins.within,
+            ins.yaw_bias_end,
+            report.acc.att_rms_deg,
+            report.converged_and_wrong,
+            report.within,
+            report.yaw_bias_end
+        );
+        assert_eq!(ins.converged_and_wrong, 0, "seed {seed}");
+        for (axis, w) in ins.within.iter().enumerate() {
+            assert!(*w >= 0.95, "seed {seed}: axis {axis} within 3σ {w}");
+        }
+        assert!(
+            ins.yaw_bias_end <= 0.005,
+            "seed {seed}: yaw bias error {} deg/s",
+            ins.yaw_bias_end
+        );
+        for e in ins.acc.bias_err_end_dps {
+            assert!(
+                e.abs() <= 0.005,
+                "seed {seed}: {:?}",
+                ins.acc.bias_err_end_dps
+            );
+        }
+    }
+}
+
+#[test]
+fn with_nothing_described_the_navigator_beats_the_report_filter_on_the_same_bytes() {
+    for seed in [1, 2, 3] {
+        let sim = SimConfig {
+            seed,
+            ..SimConfig::default()
+        };
+        // Ports only: no lever arm, no speed, no latitude.
+        let mut est = matching_estimator(&sim);
+        est.lever_arm_m = [0.0; 3];
+        est.speed_mps = None;
+        est.latitude_deg = None;
+        let ins = score(&sim, with_filter(est.clone(), FilterKind::Ins));
+        let report = score(&sim, with_filter(est, FilterKind::Report));
+        let (a, b) = (ins.acc.att_rms_deg, report.acc.att_rms_deg);
+        println!("seed {seed}: ins {a:?} report {b:?}");
+        for axis in 0..2 {
+            assert!(a[axis] <= 0.15, "seed {seed}: ins {a:?}");
+            assert!(a[axis] <= b[axis], "seed {seed}: ins {a:?} report {b:?}");
+        }
+        assert_eq!(ins.converged_and_wrong, 0, "seed {seed}");
+        assert_eq!(
+            ins.acc.samples, report.acc.samples,
+            "the same samples scored"
+        );
+    }
+}
