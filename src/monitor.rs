@@ -1071,6 +1071,7 @@ mod tests {
                 ..crate::contract::messages::GnssStatus::default()
             },
             filter: FilterStatusMsg {
+                kind: "report".into(),
                 status: FilterState::Converged,
                 converged: true,
                 accel_updates: 4200,

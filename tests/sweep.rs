@@ -41,3 +41,34 @@ fn short_sweep_gives_a_finite_row_per_grid_point() {
     let json = sweep::json(&results);
     assert_eq!(json["trials"], trials.len());
 }
+
+/// The inertial navigator on the short grid with a GNSS receiver class too: every trial passes
+/// the sweep's rules, σ is honest per axis (RMS error / mean σ within 1.5 for attitude and
+/// bias), and roll and pitch are no worse than the report's EKF on the same bytes.
+#[test]
+fn the_navigator_passes_the_short_grid_and_is_never_behind_the_report_filter() {
+    let mut trials = sweep::grid_of(&sweep::short_seas(), &sweep::AIDING_INSTALLATIONS, 1, 300.0);
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get().min(2));
+    let report = sweep::run_all(&trials, threads);
+    for t in &mut trials {
+        t.filter = attituded::estimator::FilterKind::Ins;
+    }
+    let ins = sweep::run_all(&trials, threads);
+    println!("{}", sweep::markdown(&ins));
+    for (r, e) in ins.iter().zip(&report) {
+        let (t, a) = (&r.trial, &r.accuracy);
+        assert!(r.pass, "{t:?}: {:?}", r.failures);
+        assert_eq!(a.converged_over_target, 0, "{t:?}");
+        for ratio in a.att_err_over_sigma.iter().chain(&a.bias_err_over_sigma) {
+            assert!(*ratio <= 1.5, "{t:?}: σ optimistic: {a:?}");
+        }
+        for axis in 0..2 {
+            assert!(
+                a.att_rms_deg[axis] <= e.accuracy.att_rms_deg[axis],
+                "{t:?}: navigator {:?}, report {:?}",
+                a.att_rms_deg,
+                e.accuracy.att_rms_deg
+            );
+        }
+    }
+}

@@ -218,6 +218,10 @@ pub struct SensorStatus {
 /// Filter counters in `{prefix}/status`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct FilterStatusMsg {
+    /// The filter behind the estimate: "report" (the source report's EKF) or "ins" (the
+    /// inertial navigator). Absent from older daemons (which ran the report's).
+    #[serde(default = "report_filter")]
+    pub kind: String,
     pub status: FilterState,
     pub converged: bool,
     pub accel_updates: u64,
@@ -257,6 +261,24 @@ pub struct FilterStatusMsg {
     /// is identified; null before, and without `estimator.learn_deviation`.
     #[serde(default)]
     pub deviation: Option<crate::estimator::deviation::DeviationCurve>,
+    /// The navigator's measurements (with `kind` "ins"; absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub navigator: Option<NavigatorStatusMsg>,
+}
+
+fn report_filter() -> String {
+    "report".into()
+}
+
+/// The inertial navigator's measurement counters in `{prefix}/status` (`filter.navigator`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct NavigatorStatusMsg {
+    /// The sea's pseudo-measurements (along, across, level) applied and gated out.
+    pub sea_updates: u64,
+    pub sea_rejected: u64,
+    /// GNSS velocities applied and gated out.
+    pub gnss_velocity_updates: u64,
+    pub gnss_velocity_rejected: u64,
 }
 
 /// Queue counters in `{prefix}/status`.
@@ -808,6 +830,7 @@ mod tests {
                 speed_err_mps: Some(0.4),
             },
             filter: FilterStatusMsg {
+                kind: "report".into(),
                 status: FilterState::Converged,
                 converged: true,
                 accel_updates: 10,
@@ -830,6 +853,12 @@ mod tests {
                 long_gaps: 27,
                 compass_untimed: 28,
                 deviation: None,
+                navigator: Some(NavigatorStatusMsg {
+                    sea_updates: 29,
+                    sea_rejected: 30,
+                    gnss_velocity_updates: 31,
+                    gnss_velocity_rejected: 32,
+                }),
             },
             queue: QueueStatus {
                 capacity: 4096,
@@ -880,7 +909,7 @@ mod tests {
         };
         assert_eq!(
             json(&m),
-            r#"{"time_unix_s":1700000000.123456,"imu_time_s":123.456789,"uptime_s":130.5,"health":"degraded","health_reasons":["imu_rate_low: 500.0 Hz of 1000 Hz"],"imu":{"port":"/dev/ttyUSB0","state":"open","frames":123456,"rate_hz":999.5,"checksum_errors":1,"bad_input":2,"seq_gaps":3,"frames_lost":4,"non_finite":5,"last_sample_age_s":0.001,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":1000.0,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":6,"time_unresolved":7},"compass":{"port":"/dev/ttyUSB1","state":"lost","frames":1234,"rate_hz":0.0,"checksum_errors":0,"bad_input":0,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":null,"opens":2,"losses":1,"last_error":"read: EOF","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"gnss":{"port":"gpsd://127.0.0.1:2947","state":"open","frames":600,"rate_hz":5.0,"checksum_errors":1,"bad_input":2,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":0.1,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"aiding":{"source":"gpsd","aiding":"gnss","fix":"3d","speed_mps":1.5,"track_deg":30.25,"speeds_used":590,"no_fix":10,"lapses":1,"fix_delay_s":0.25,"satellites":12,"hdop":0.9,"climb_mps":-0.1,"speed_err_mps":0.4},"filter":{"status":"converged","converged":true,"accel_updates":10,"accel_rejected":11,"compass_updates":12,"compass_rejected":13,"reinitializations":14,"numerical_reinitializations":15,"carried_bias_starts":16,"warm_starts":17,"warm_start_rejected":18,"gyro_out_of_range":19,"gyro_step_rejected":20,"gyro_step_accepted":21,"accel_out_of_range":22,"accel_contradictions":23,"compass_contradictions":24,"gyro_invalid_frames":25,"accel_invalid_frames":26,"long_gaps":27,"compass_untimed":28,"deviation":null},"queue":{"capacity":4096,"drops":1,"max_depth":2,"wakeups":9},"publish":{"capacity":256,"drops":3,"max_depth":4,"put_failures":5,"queries":6,"queries_dropped":7},"zenoh":{"routers":1,"peers":2,"router_connects":3,"router_losses":2},"state":{"dir":"/var/lib/attituded","loaded":false,"loaded_age_s":null,"cold_start_reason":"no_file","cold_start_detail":"no state file yet","cold_starts":0,"writes":2,"write_errors":0,"last_write_age_s":12.5},"record":{"dir":null,"segments":0,"bytes":0,"write_errors":0,"episodes":0,"chunks_lost":0,"recording":false},"outputs":[{"profile":"nmea0183","sink":"udp 127.0.0.1:10110","open":true,"opens":1,"frames":30,"bytes":900,"dropped":1,"errors":0,"clients":0,"refused":0,"last_error":""}],"zid":"a1b2c3d4e5f60718"}"#
+            r#"{"time_unix_s":1700000000.123456,"imu_time_s":123.456789,"uptime_s":130.5,"health":"degraded","health_reasons":["imu_rate_low: 500.0 Hz of 1000 Hz"],"imu":{"port":"/dev/ttyUSB0","state":"open","frames":123456,"rate_hz":999.5,"checksum_errors":1,"bad_input":2,"seq_gaps":3,"frames_lost":4,"non_finite":5,"last_sample_age_s":0.001,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":1000.0,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":6,"time_unresolved":7},"compass":{"port":"/dev/ttyUSB1","state":"lost","frames":1234,"rate_hz":0.0,"checksum_errors":0,"bad_input":0,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":null,"opens":2,"losses":1,"last_error":"read: EOF","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"gnss":{"port":"gpsd://127.0.0.1:2947","state":"open","frames":600,"rate_hz":5.0,"checksum_errors":1,"bad_input":2,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":0.1,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"aiding":{"source":"gpsd","aiding":"gnss","fix":"3d","speed_mps":1.5,"track_deg":30.25,"speeds_used":590,"no_fix":10,"lapses":1,"fix_delay_s":0.25,"satellites":12,"hdop":0.9,"climb_mps":-0.1,"speed_err_mps":0.4},"filter":{"kind":"report","status":"converged","converged":true,"accel_updates":10,"accel_rejected":11,"compass_updates":12,"compass_rejected":13,"reinitializations":14,"numerical_reinitializations":15,"carried_bias_starts":16,"warm_starts":17,"warm_start_rejected":18,"gyro_out_of_range":19,"gyro_step_rejected":20,"gyro_step_accepted":21,"accel_out_of_range":22,"accel_contradictions":23,"compass_contradictions":24,"gyro_invalid_frames":25,"accel_invalid_frames":26,"long_gaps":27,"compass_untimed":28,"deviation":null,"navigator":{"sea_updates":29,"sea_rejected":30,"gnss_velocity_updates":31,"gnss_velocity_rejected":32}},"queue":{"capacity":4096,"drops":1,"max_depth":2,"wakeups":9},"publish":{"capacity":256,"drops":3,"max_depth":4,"put_failures":5,"queries":6,"queries_dropped":7},"zenoh":{"routers":1,"peers":2,"router_connects":3,"router_losses":2},"state":{"dir":"/var/lib/attituded","loaded":false,"loaded_age_s":null,"cold_start_reason":"no_file","cold_start_detail":"no state file yet","cold_starts":0,"writes":2,"write_errors":0,"last_write_age_s":12.5},"record":{"dir":null,"segments":0,"bytes":0,"write_errors":0,"episodes":0,"chunks_lost":0,"recording":false},"outputs":[{"profile":"nmea0183","sink":"udp 127.0.0.1:10110","open":true,"opens":1,"frames":30,"bytes":900,"dropped":1,"errors":0,"clients":0,"refused":0,"last_error":""}],"zid":"a1b2c3d4e5f60718"}"#
         );
         let opening = SensorStatus {
             state: PortState::Opening,

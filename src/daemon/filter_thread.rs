@@ -15,8 +15,8 @@ use super::ratelimit::RateLimit;
 use super::serial::{Input, unix_now_s};
 use crate::contract::Message;
 use crate::contract::messages::{
-    AttitudeMsg, FilterStatusMsg, GnssStatus, GyroBiasMsg, Health, MotionMsg, QueueStatus,
-    SensorStatus, StatusMsg, TelemetryMsg, ZenohStatus,
+    AttitudeMsg, FilterStatusMsg, GnssStatus, GyroBiasMsg, Health, MotionMsg, NavigatorStatusMsg,
+    QueueStatus, SensorStatus, StatusMsg, TelemetryMsg, ZenohStatus,
 };
 use crate::estimator::Estimate;
 use crate::filter::FilterStatus;
@@ -404,6 +404,7 @@ impl FilterThread {
                 }
             },
             filter: FilterStatusMsg {
+                kind: est.filter_kind().as_str().into(),
                 status: st.into(),
                 converged: est.estimate().is_some_and(|e: Estimate| e.converged),
                 accel_updates: stats.accel_updates,
@@ -426,6 +427,12 @@ impl FilterThread {
                 long_gaps: stats.long_gaps,
                 compass_untimed: stats.compass_untimed,
                 deviation: est.deviation(),
+                navigator: est.navigator_stats().map(|n| NavigatorStatusMsg {
+                    sea_updates: n.sea_updates,
+                    sea_rejected: n.sea_rejected,
+                    gnss_velocity_updates: n.gnss_velocity_updates,
+                    gnss_velocity_rejected: n.gnss_velocity_rejected,
+                }),
             },
             queue: QueueStatus {
                 capacity: self.queue.capacity(),

@@ -33,6 +33,9 @@ pub struct Simulator {
     gnss_rng: Rng,
     gnss_k: u64,
     gnss_frames: u64,
+    /// The hull's horizontal orbital velocity (north, east, m/s) at IMU time `.0`: the
+    /// integral of the wave-following acceleration, which the GNSS antenna moves with.
+    orbital: (f64, [f64; 2]),
     truth_k: u64,
     truth_rows: u64,
     next_garbage_s: f64,
@@ -152,6 +155,7 @@ impl Simulator {
             gnss_rng,
             gnss_k: 0,
             gnss_frames,
+            orbital: (0.0, [0.0; 2]),
             truth_k: 0,
             truth_rows,
             next_garbage_s,
@@ -310,10 +314,16 @@ impl Simulator {
         }
         let fix = !within(self.cfg.faults.gnss_no_fix);
         let m = self.motion.state(t);
+        // Over the ground the antenna moves along the track and with the waves' orbital
+        // motion (zero where the hull does not follow the slope).
+        let orbital = self.orbital_velocity(t);
+        let speed = self.cfg.speed_at(t).0;
+        let (s, c) = m.course_rad.sin_cos();
+        let (vn, ve) = (speed * c + orbital[0], speed * s + orbital[1]);
         let track = Track {
             t_s: t,
-            speed_mps: self.cfg.speed_at(t).0,
-            course_rad: m.course_rad,
+            speed_mps: vn.hypot(ve),
+            course_rad: ve.atan2(vn),
         };
         let bytes = self.gnss.epoch(track, fix, &mut self.gnss_rng);
         Some(Chunk {
@@ -321,6 +331,34 @@ impl Simulator {
             port: Port::Gnss,
             bytes,
         })
+    }
+
+    /// The orbital velocity at `t_s` (after the last asked for), integrated in 1 ms steps
+    /// (trapezoid) and kept about zero mean by a 60 s leak (a trim's steady tilt would
+    /// otherwise make it grow).
+    fn orbital_velocity(&mut self, t_s: f64) -> [f64; 2] {
+        const STEP_S: f64 = 1e-3;
+        const LEAK_S: f64 = 60.0;
+        let (mut t, mut v) = self.orbital;
+        if self.cfg.wave_following == 0.0 {
+            return v;
+        }
+        let g = self.cfg.gravity_mps2;
+        let accel = |t: f64| {
+            sensors::wave_following_accel(&self.motion.state(t), self.cfg.wave_following, g)
+        };
+        let mut a0 = accel(t);
+        while t < t_s {
+            let h = STEP_S.min(t_s - t);
+            let a1 = accel(t + h);
+            for i in 0..2 {
+                v[i] += 0.5 * (a0[i] + a1[i]) * h - v[i] * h / LEAK_S;
+            }
+            a0 = a1;
+            t += h;
+        }
+        self.orbital = (t, v);
+        v
     }
 
     fn garbage_chunk(&mut self, port: Port, t_s: f64) -> Chunk {
