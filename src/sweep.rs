@@ -378,6 +378,58 @@ pub fn markdown(results: &[TrialResult]) -> String {
     out
 }
 
+/// The Markdown table of the grid's classes (installation told or not, GNSS or not, gyro),
+/// one row each over its seas and seeds: the worst and the mean of max(roll, pitch) RMS, the
+/// mean yaw RMS, the least share of samples with every attitude axis within 3σ, the largest
+/// end |bias error| and the trials that failed.
+pub fn class_table(results: &[TrialResult]) -> String {
+    let mut out = String::from(
+        "| class | trials | r/p RMS worst | r/p RMS mean | yaw RMS mean | att in 3σ least | \
+         \\|bias err\\| end max | fail |\n|---|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    let mut classes: Vec<(bool, bool, GyroClass)> = Vec::new();
+    for r in results {
+        let k = (r.trial.told, r.trial.gnss, r.trial.gyro);
+        if !classes.contains(&k) {
+            classes.push(k);
+        }
+    }
+    for (told, gnss, gyro) in classes {
+        let rs: Vec<&TrialResult> = results
+            .iter()
+            .filter(|r| (r.trial.told, r.trial.gnss, r.trial.gyro) == (told, gnss, gyro))
+            .collect();
+        let n = rs.len() as f64;
+        let rp: Vec<f64> = rs
+            .iter()
+            .map(|r| r.accuracy.att_rms_deg[0].max(r.accuracy.att_rms_deg[1]))
+            .collect();
+        let yaw = rs.iter().map(|r| r.accuracy.att_rms_deg[2]).sum::<f64>() / n;
+        let within = rs
+            .iter()
+            .map(|r| r.accuracy.att_within_3sigma)
+            .fold(f64::INFINITY, f64::min);
+        let bias = rs
+            .iter()
+            .flat_map(|r| r.accuracy.bias_err_end_dps.map(f64::abs))
+            .fold(0.0, f64::max);
+        out.push_str(&format!(
+            "| {}{}, {} | {} | {:.3} | {:.3} | {:.3} | {:.2} | {:.4} | {} |\n",
+            if told { "described" } else { "not described" },
+            if gnss { " + GNSS" } else { "" },
+            gyro.as_str(),
+            rs.len(),
+            rp.iter().copied().fold(0.0, f64::max),
+            rp.iter().sum::<f64>() / n,
+            yaw,
+            within,
+            bias,
+            rs.iter().filter(|r| !r.pass).count(),
+        ));
+    }
+    out
+}
+
 /// "N trials: P pass, F fail".
 pub fn summary(results: &[TrialResult]) -> String {
     let pass = results.iter().filter(|r| r.pass).count();

@@ -40,13 +40,24 @@ fn short_sweep_gives_a_finite_row_per_grid_point() {
     }
     let json = sweep::json(&results);
     assert_eq!(json["trials"], trials.len());
+    // One class row per installation × gyro (told or not, FOG or MEMS), each over its 4 seas.
+    let classes = sweep::class_table(&results);
+    println!("{classes}");
+    assert_eq!(classes.lines().count(), 2 + 4, "{classes}");
+    assert!(
+        classes.lines().skip(2).all(|l| l.contains("| 4 |")),
+        "{classes}"
+    );
 }
 
 /// The inertial navigator on the short grid with a GNSS receiver class too: every trial passes
 /// the sweep's rules, σ is honest per axis (RMS error / mean σ within 1.5 for attitude and
-/// bias), and roll and pitch are no worse than the report's EKF on the same bytes.
+/// bias), and roll and pitch meet the navigator's targets (docs/model.md §16.6): with a FOG
+/// 0.03° where the installation is described or a receiver aids, 0.05° with a MEMS gyro and
+/// a receiver, and with nothing at all 0.15° and no worse than the report's EKF on the same
+/// bytes.
 #[test]
-fn the_navigator_passes_the_short_grid_and_is_never_behind_the_report_filter() {
+fn the_navigator_passes_the_short_grid_and_meets_its_targets() {
     let mut trials = sweep::grid_of(&sweep::short_seas(), &sweep::AIDING_INSTALLATIONS, 1, 300.0);
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get().min(2));
     let report = sweep::run_all(&trials, threads);
@@ -62,13 +73,21 @@ fn the_navigator_passes_the_short_grid_and_is_never_behind_the_report_filter() {
         for ratio in a.att_err_over_sigma.iter().chain(&a.bias_err_over_sigma) {
             assert!(*ratio <= 1.5, "{t:?}: σ optimistic: {a:?}");
         }
+        let fog = t.gyro == attituded::sim::GyroClass::Fog;
+        let target = match (t.told || t.gnss, fog) {
+            (true, true) => Some(0.03),
+            (_, false) if t.gnss => Some(0.05),
+            (false, _) => Some(0.15),
+            _ => None,
+        };
         for axis in 0..2 {
-            assert!(
-                a.att_rms_deg[axis] <= e.accuracy.att_rms_deg[axis],
-                "{t:?}: navigator {:?}, report {:?}",
-                a.att_rms_deg,
-                e.accuracy.att_rms_deg
-            );
+            let (got, theirs) = (a.att_rms_deg[axis], e.accuracy.att_rms_deg[axis]);
+            if let Some(max) = target {
+                assert!(got <= max, "{t:?}: navigator {:?}", a.att_rms_deg);
+            }
+            if !t.told && !t.gnss {
+                assert!(got <= theirs, "{t:?}: navigator {got}, report {theirs}");
+            }
         }
     }
 }

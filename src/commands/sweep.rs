@@ -68,12 +68,15 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         sweep::summary(&results),
         started.elapsed().as_secs_f64()
     );
+    let classes = sweep::class_table(&results);
     print!("{table}");
+    println!();
+    print!("{classes}");
     println!();
     println!("{summary}");
     println!("{}", sweep::json(&results));
     if let Some(path) = &a.out {
-        std::fs::write(path, format!("{table}\n{summary}\n"))
+        std::fs::write(path, format!("{table}\n{classes}\n{summary}\n"))
             .with_context(|| format!("sweep: writing {}", path.display()))?;
     }
     Ok(())
