@@ -8,7 +8,7 @@
 # INS with the stated speed along the compass heading (the better of the two is shown); the
 # aided INS with GNSS velocity and position where there is a receiver.
 # Prints a Markdown table of roll/pitch/yaw RMS (deg, from 30 s on) and the largest end
-# |bias error| (deg/s). About 10 minutes on 2 cores.
+# |bias error| (deg/s). About 15 minutes on 2 cores.
 #
 #     scripts/peers.sh [OUT.md]
 set -euo pipefail
