@@ -215,7 +215,8 @@ fn the_keelson_sdk_decodes_every_subject_as_the_json_attitude_says() {
             .collect();
         // A JSON attitude the test's own subscriber lost (its publisher drops rather than
         // blocks, and this machine is shared) leaves a tick with nothing to compare with:
-        // counted, and bounded below (a wrong value would leave every tick unmatched).
+        // counted, and bounded below (a wrong value would leave every tick unmatched; with
+        // both cores busy elsewhere 15 of 581, 2.6 %, were seen lost, hence 5 %).
         let Some(att) = candidates.iter().find(|att| matches(group, att)) else {
             unmatched += 1;
             continue;
@@ -230,7 +231,7 @@ fn the_keelson_sdk_decodes_every_subject_as_the_json_attitude_says() {
         assert!(old.is_none(), "two ticks at IMU time {imu_ms} ms");
     }
     assert!(
-        unmatched * 50 <= groups.len(),
+        unmatched * 20 <= groups.len(),
         "{unmatched} of {} Keelson ticks had no JSON attitude to compare with",
         groups.len()
     );
