@@ -133,3 +133,38 @@ fn with_nothing_described_the_navigator_beats_the_report_filter_on_the_same_byte
         );
     }
 }
+
+/// With a receiver the status says GNSS aids the navigator, and its velocities are used.
+#[test]
+fn the_navigator_says_gnss_aids_it_and_uses_the_velocities() {
+    let sim = SimConfig {
+        seed: 4,
+        duration_s: 60.0,
+        gnss_rate_hz: 5.0,
+        ..SimConfig::default()
+    };
+    let mut est = matching_estimator(&sim);
+    est.filter = FilterKind::Ins;
+    let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
+        sim.clone(),
+    ));
+    let settings = attituded::settings::ReplaySettings {
+        estimator: est,
+        ..attituded::settings::ReplaySettings::for_simulation(&sim)
+    };
+    let mut pipeline = settings.pipeline();
+    for (row, bytes) in capture.chunks() {
+        pipeline.push(row.port, bytes, row.t_s, |_| {});
+    }
+    let e = &pipeline.estimator;
+    assert_eq!(e.filter_kind(), FilterKind::Ins);
+    assert_eq!(e.aiding(), attituded::estimator::Aiding::Gnss);
+    let n = e.navigator_stats().expect("the navigator's counters");
+    // 5 Hz for about 58 s after the start, RMC and VTG of an epoch counted once.
+    assert!(n.gnss_velocity_updates > 250, "{n:?}");
+    assert!(
+        n.gnss_velocity_rejected * 20 < n.gnss_velocity_updates,
+        "{n:?}"
+    );
+    assert!(n.sea_updates > 500, "{n:?}");
+}

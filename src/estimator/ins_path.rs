@@ -74,6 +74,9 @@ impl Estimator {
         if nav.step(gyro, &f, dt, t) == Some(true) {
             self.last_accel_applied_s = t;
         }
+        // What the status says aids the estimate: a fresh GNSS speed (the navigator takes its
+        // velocity), else the configured speed, else nothing (the GNSS lapses counted).
+        self.aiding = self.gnss.horizontal(t, self.cfg.speed_mps).aiding;
         if !nav.ins().is_some_and(|i| i.is_healthy()) {
             self.stats.numerical_reinitializations += 1;
             self.stats.reinitializations += 1;
