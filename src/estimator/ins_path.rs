@@ -8,7 +8,7 @@ use super::compensation::lever_arm_accel;
 use super::navigator::Navigator;
 use super::{
     COMPASS_CONTRADICTION_RUN, COMPASS_FORCE_AFTER, Estimate, Estimator, GAP_TILT_STD_MAX_RAD,
-    INIT_HEADING_MAX_AGE_S, LONG_GAP_S, OUTAGE_RATE_RPS, OUTAGE_S,
+    LONG_GAP_S, OUTAGE_RATE_RPS, OUTAGE_S,
 };
 use crate::filter::FilterStatus;
 use crate::filter::ins::Outcome;
@@ -28,16 +28,13 @@ impl Estimator {
         let t = self.imu_time_s;
         let period = 1.0 / self.cfg.imu_rate_hz;
         let g = self.cfg.gravity_mps2;
-        let Some(nav) = self.nav.as_mut() else {
-            return;
-        };
-        if nav.ins().is_none() {
-            let latency = self.cfg.compass_latency_s;
-            let heading = self
-                .last_heading
-                .filter(|(_, ht)| t - ht <= INIT_HEADING_MAX_AGE_S)
-                .map(|(h, ht)| h + gyro.z * (t - ht + latency));
-            if nav.start_up(gyro, accel_ok.then_some(accel), dt, heading) {
+        if self.nav.as_ref().is_some_and(|n| n.ins().is_none()) {
+            let heading = self.start_heading(gyro.z);
+            let started = self
+                .nav
+                .as_mut()
+                .is_some_and(|n| n.start_up(gyro, accel_ok.then_some(accel), dt, heading));
+            if started {
                 self.convergence.reset();
                 self.last_compass_applied_s = t;
                 self.last_accel_applied_s = t;
@@ -45,6 +42,9 @@ impl Estimator {
             }
             return;
         }
+        let Some(nav) = self.nav.as_mut() else {
+            return;
+        };
         // A long gap: the motion inside it is unknown; the sample after it is integrated
         // over its own period.
         let gap = dt - period;

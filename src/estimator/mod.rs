@@ -959,15 +959,9 @@ impl Estimator {
             self.init.reset();
             return;
         }
-        let Some((heading, heading_t)) = self.last_heading else {
+        let Some(yaw) = self.start_heading(gyro.z) else {
             return;
         };
-        let age = self.imu_time_s - heading_t;
-        if age > INIT_HEADING_MAX_AGE_S {
-            return;
-        }
-        // Carry the heading to now with the (uncorrected) yaw rate; the bias σ covers the rest.
-        let yaw = heading + gyro.z * (age + self.cfg.compass_latency_s);
         let att = Vector3::new(roll, pitch, yaw);
         let noise = &self.cfg.noise;
         let carried = self.memory.carried(
@@ -1005,6 +999,16 @@ impl Estimator {
         self.last_accel_applied_s = self.imu_time_s;
         self.prev_rate = None;
         self.earth_countdown = 0;
+    }
+
+    /// The heading a filter starts from: the latest, when it is at most
+    /// `INIT_HEADING_MAX_AGE_S` old, carried to now with the (uncorrected) yaw rate
+    /// `gyro_z` over its age and the compass latency (the bias σ covers the rest), rad.
+    fn start_heading(&self, gyro_z: f64) -> Option<f64> {
+        let (heading, heading_t) = self.last_heading?;
+        let age = self.imu_time_s - heading_t;
+        (age <= INIT_HEADING_MAX_AGE_S)
+            .then_some(heading + gyro_z * (age + self.cfg.compass_latency_s))
     }
 
     /// Ends the probation of a warm or carried bias when it is decided; a rejected bias

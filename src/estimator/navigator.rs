@@ -224,7 +224,6 @@ impl Navigator {
         t: f64,
     ) -> Option<bool> {
         self.gyro = *gyro;
-        let corr: [f64; 3] = std::array::from_fn(|i| self.correlation_s(i));
         let ins = self.ins.as_mut()?;
         ins.propagate(&ImuStep {
             gyro: *gyro,
@@ -248,6 +247,9 @@ impl Navigator {
         }
         let interval = self.since_sea_s;
         self.since_sea_s = 0.0;
+        // Only when the update is due (not at every frame): the channels' correlation times.
+        let corr: [f64; 3] = std::array::from_fn(|i| self.correlation_s(i));
+        let ins = self.ins.as_mut()?;
         let var: [f64; 3] = std::array::from_fn(|i| self.sea[i].variance() * corr[i] / interval);
         let scalars = sea::scalars(ins.state(), gyro, &self.centre_arm, var)?;
         let tau = self.cfg.sea_learn_tau_s;
