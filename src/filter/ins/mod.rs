@@ -225,31 +225,28 @@ impl Ins {
         let r1 = self.x.rotation();
         let dr = pd.r0.transpose() * r1;
         let i3 = Matrix3::identity();
-        let mut phi = Covariance::identity();
         let th_bg = -(i3 + dr.transpose()) * (0.5 * t);
         let r_mean = (pd.r0 + r1) * 0.5;
         let sv = skew(&pd.s_v) * pd.r0;
         let sp = skew(&pd.s_p) * pd.r0;
-        phi.fixed_view_mut::<3, 3>(I_THETA, I_THETA)
-            .copy_from(&dr.transpose());
-        phi.fixed_view_mut::<3, 3>(I_THETA, I_BG).copy_from(&th_bg);
         // The frame's turn about north enters the body-frame error as −Rᵀ e_N δΩ_N.
         let r_north = (pd.r0.row(0) + r1.row(0)).transpose() * (-0.5 * t);
-        phi.fixed_view_mut::<3, 1>(I_THETA, I_EARTH)
-            .copy_from(&r_north);
-        phi.fixed_view_mut::<3, 3>(I_VEL, I_THETA).copy_from(&(-sv));
-        phi.fixed_view_mut::<3, 3>(I_VEL, I_BG)
-            .copy_from(&(sv * (0.5 * t)));
-        phi.fixed_view_mut::<3, 3>(I_VEL, I_BA)
-            .copy_from(&(-r_mean * t));
-        phi.fixed_view_mut::<3, 3>(I_POS, I_THETA).copy_from(&(-sp));
-        phi.fixed_view_mut::<3, 3>(I_POS, I_VEL)
-            .copy_from(&(i3 * t));
-        phi.fixed_view_mut::<3, 3>(I_POS, I_BG)
-            .copy_from(&(sp * (t / 3.0)));
-        phi.fixed_view_mut::<3, 3>(I_POS, I_BA)
-            .copy_from(&(-r_mean * (0.5 * t * t)));
-        let mut p = phi * self.p * phi.transpose();
+        let mut r_north3 = Matrix3::zeros();
+        r_north3.set_column(0, &r_north);
+        // Φ − I, block by block (row, column, 3 columns of which `width` count).
+        let blocks: [Block; 10] = [
+            (I_THETA, I_THETA, dr.transpose() - i3, 3),
+            (I_THETA, I_BG, th_bg, 3),
+            (I_THETA, I_EARTH, r_north3, 1),
+            (I_VEL, I_THETA, -sv, 3),
+            (I_VEL, I_BG, sv * (0.5 * t), 3),
+            (I_VEL, I_BA, -r_mean * t, 3),
+            (I_POS, I_THETA, -sp, 3),
+            (I_POS, I_VEL, i3 * t, 3),
+            (I_POS, I_BG, sp * (t / 3.0), 3),
+            (I_POS, I_BA, -r_mean * (0.5 * t * t), 3),
+        ];
+        let mut p = congruence(&self.p, &blocks);
         let n = &self.noise;
         let q_v = n.accel_vrw * n.accel_vrw;
         for k in 0..3 {
@@ -342,6 +339,40 @@ impl Ins {
     }
 }
 
+/// One block of Φ − I: its first row, its first column, the block, and how many of its
+/// columns count.
+type Block = (usize, usize, Matrix3<f64>, usize);
+
+/// Φ P Φᵀ for Φ = I + the `blocks`, in the blocks' rows and columns only: (I + D) P (I + D)ᵀ
+/// = A + A Dᵀ with A = P + D P.
+fn congruence(p: &Covariance, blocks: &[Block]) -> Covariance {
+    let mut a = *p;
+    for (i0, j0, m, w) in blocks {
+        for c in 0..N {
+            for r in 0..3 {
+                let mut acc = 0.0;
+                for k in 0..*w {
+                    acc += m[(r, k)] * p[(j0 + k, c)];
+                }
+                a[(i0 + r, c)] += acc;
+            }
+        }
+    }
+    let mut out = a;
+    for (i0, j0, m, w) in blocks {
+        for r in 0..N {
+            for c in 0..3 {
+                let mut acc = 0.0;
+                for k in 0..*w {
+                    acc += a[(r, j0 + k)] * m[(c, k)];
+                }
+                out[(r, i0 + c)] += acc;
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -398,6 +429,31 @@ mod tests {
             let rel = (a[(i, i)] - b[(i, i)]).abs() / a[(i, i)];
             assert!(rel < 0.02, "diagonal {i}: {} vs {}", a[(i, i)], b[(i, i)]);
         }
+    }
+
+
+    /// The block-wise congruence is the dense Φ P Φᵀ.
+    #[test]
+    fn the_block_congruence_is_the_dense_product() {
+        let mut p = Covariance::from_fn(|i, j| ((i * 7 + j * 3) % 11) as f64 * 0.01);
+        p = p * p.transpose() + Covariance::identity();
+        let m = |s: f64| Matrix3::from_fn(|i, j| s * (1.0 + i as f64 - 0.5 * j as f64));
+        let blocks: [Block; 4] = [
+            (I_THETA, I_THETA, m(0.1), 3),
+            (I_THETA, I_EARTH, m(0.3), 1),
+            (I_VEL, I_BA, m(-0.2), 3),
+            (I_POS, I_VEL, m(0.05), 3),
+        ];
+        let mut phi = Covariance::identity();
+        for (i0, j0, b, w) in &blocks {
+            for r in 0..3 {
+                for k in 0..*w {
+                    phi[(i0 + r, j0 + k)] += b[(r, k)];
+                }
+            }
+        }
+        let dense = phi * p * phi.transpose();
+        assert!((congruence(&p, &blocks) - dense).amax() < 1e-12);
     }
 
     #[test]
