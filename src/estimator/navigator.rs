@@ -29,6 +29,9 @@ const GNSS_GATE_CHI2: f64 = 16.27;
 /// this long, s.
 const HISTORY_STEP_S: f64 = 0.01;
 const HISTORY_S: f64 = 1.0;
+/// σ of the yaw before the first heading is applied to it, rad: wide enough that the
+/// heading's own σ and its deviation's prior decide what follows (docs/model.md §16.2).
+const START_YAW_STD_RAD: f64 = 0.5;
 /// A learnt wave σ takes an innovation of at most this many of its σ (a single wild one
 /// cannot teach it a storm).
 const LEARN_CLIP_SIGMA: f64 = 5.0;
@@ -84,6 +87,8 @@ pub struct Navigator {
     speed_mps: Option<f64>,
     /// The compass's lag before it is learnt, s.
     compass_latency_s: f64,
+    /// The compass's noise variance, rad².
+    compass_variance: f64,
     /// Forward, lateral, level.
     sea: [Learnt; 3],
     /// The same channels' rate of change (innovation differences over the interval), for
@@ -114,7 +119,7 @@ impl Navigator {
             deviation_rw: ic.deviation_rw_deg_rt_s.to_radians(),
             lag_rw: ic.lag_rw_s_rt_s,
             init_tilt: n.init_tilt_std_deg.to_radians(),
-            init_yaw: n.init_yaw_std_deg.to_radians(),
+            init_yaw: START_YAW_STD_RAD,
             init_vel: ic.sea_velocity_std_mps.max(1.0),
             init_pos: ic.sea_level_std_m.max(1.0),
             init_bg: n.init_bias_std_dps.to_radians(),
@@ -142,6 +147,7 @@ impl Navigator {
             centre_arm: -cfg.lever_arm(),
             speed_mps: cfg.speed_mps,
             compass_latency_s: cfg.compass_latency_s,
+            compass_variance: n.compass_variance(),
             sea_rate: [
                 Learnt::new(ic.sea_velocity_std_mps, 1e-3),
                 Learnt::new(ic.sea_velocity_std_mps, 1e-3),
@@ -202,13 +208,21 @@ impl Navigator {
             x.speed = s;
             x.vel = Vector3::new(s * yaw.cos(), s * yaw.sin(), 0.0);
         }
-        self.ins = Some(Ins::new(
+        let mut ins = Ins::new(
             x,
             self.noise,
             self.g,
             self.earth_n.map_or(0.0, |e| e.z),
             self.cfg.covariance_interval_s,
-        ));
+        );
+        // The yaw is the heading's reading: its error is that reading's deviation and noise,
+        // so the first heading is applied to a wide yaw (it leaves the yaw where it is and
+        // correlates its error with the deviation's). Later headings then average the
+        // noise, and do not split their innovation between yaw and deviation.
+        if let Some(s) = heading::scalar(ins.state(), yaw, 0.0, self.compass_variance) {
+            ins.update(&[s], f64::INFINITY);
+        }
+        self.ins = Some(ins);
         self.since_sea_s = 0.0;
         true
     }
@@ -415,4 +429,47 @@ pub struct NavEstimate {
     pub bias: Vector3<f64>,
     pub bias_std: Vector3<f64>,
     pub rate: Vector3<f64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A boat holding its heading, its compass's first line 1° off and the next ones
+    /// scattered about the truth: the yaw follows the lines' mean, and its σ still holds the
+    /// deviation no turn has taught yet.
+    #[test]
+    fn the_first_heading_leaves_no_share_of_its_error_to_the_deviation() {
+        let cfg = EstimatorConfig {
+            latitude_deg: Some(45.0),
+            ..EstimatorConfig::default()
+        };
+        let mut nav = Navigator::new(&cfg);
+        let (dt, g, yaw) = (0.005, cfg.gravity_mps2, 0.3);
+        // Still on the Earth: the gyro reads its rate in body axes.
+        let body = quaternion_of(&Vector3::new(0.0, 0.0, yaw));
+        let gyro = body.inverse() * earth_rate_level(45.0);
+        let accel = Vector3::new(0.0, 0.0, -g);
+        let first = yaw + 1f64.to_radians();
+        let mut k = 0;
+        while !nav.start_up(&gyro, Some(&accel), dt, Some(first)) {
+            k += 1;
+            assert!(k < 10_000, "the navigator did not start");
+        }
+        let mut lcg: u64 = 7;
+        for i in 0..12_000 {
+            let t = i as f64 * dt;
+            nav.step(&gyro, &accel, dt, t);
+            if i % 20 == 0 {
+                // Uniform in ±0.5° (a fixed linear congruential sequence).
+                lcg = lcg.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                let scatter = ((lcg >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 1.0;
+                nav.heading(yaw + f64::to_radians(scatter), 1e-4, f64::INFINITY);
+            }
+        }
+        let e = nav.estimate().unwrap();
+        let err = (e.attitude.z - yaw).to_degrees();
+        assert!(err.abs() < 0.1, "yaw off by {err:.3}°");
+        assert!(e.attitude_std.z.to_degrees() > 2.0, "{:?}", e.attitude_std);
+    }
 }

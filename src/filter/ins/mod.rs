@@ -431,7 +431,6 @@ mod tests {
         }
     }
 
-
     /// The block-wise congruence is the dense Φ P Φᵀ.
     #[test]
     fn the_block_congruence_is_the_dense_product() {
