@@ -61,6 +61,8 @@ impl ReplaySettings {
         e.imu_rate_hz = cfg.imu_rate_hz;
         e.latitude_deg = cfg.latitude_deg;
         e.lever_arm_m = cfg.lever_arm_m;
+        // The simulated antenna moves with the roll centre (the track and the waves' orbit).
+        e.gnss_antenna_m = Some([0.0; 3]);
         e.mount_rpy_deg = cfg.mount_rpy_deg;
         e.speed_mps = Some(cfg.speed_mps);
         e.gravity_mps2 = cfg.gravity_mps2;

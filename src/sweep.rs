@@ -139,6 +139,7 @@ impl Trial {
         let mut s = ReplaySettings::for_simulation(cfg);
         if !self.told {
             s.estimator.lever_arm_m = [0.0; 3];
+            s.estimator.gnss_antenna_m = None;
             s.estimator.speed_mps = None;
         }
         s.estimator.learn_deviation = self.learn_deviation;

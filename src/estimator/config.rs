@@ -41,6 +41,9 @@ pub struct EstimatorConfig {
     pub gravity_mps2: f64,
     /// IMU position from the roll/pitch centre, body axes, m (zero: no lever-arm term).
     pub lever_arm_m: [f64; 3],
+    /// GNSS antenna position from the roll/pitch centre, body axes, m (None: not known; the
+    /// navigator learns it, starting from the roll centre).
+    pub gnss_antenna_m: Option<[f64; 3]>,
     /// Speed through the water, m/s, for the turn's centripetal term (None: not subtracted).
     pub speed_mps: Option<f64>,
     /// Age of a compass heading when its line arrives, s (docs/model.md §4.4).
@@ -86,6 +89,7 @@ impl Default for EstimatorConfig {
             latitude_deg: None,
             gravity_mps2: 9.80665,
             lever_arm_m: [0.0; 3],
+            gnss_antenna_m: None,
             speed_mps: None,
             compass_latency_s: 0.05,
             init_window_s: 2.0,
@@ -222,12 +226,13 @@ impl EstimatorConfig {
             .mount_rpy_deg
             .iter()
             .chain(&self.lever_arm_m)
+            .chain(self.gnss_antenna_m.iter().flatten())
             .enumerate()
         {
-            let (key, max, rule) = if i < 3 {
-                ("mount_rpy_deg", 360.0, "must be in [-360, 360] deg")
-            } else {
-                ("lever_arm_m", 50.0, "must be in [-50, 50] m")
+            let (key, max, rule) = match i {
+                0..3 => ("mount_rpy_deg", 360.0, "must be in [-360, 360] deg"),
+                3..6 => ("lever_arm_m", 50.0, "must be in [-50, 50] m"),
+                _ => ("gnss_antenna_m", 50.0, "must be in [-50, 50] m"),
             };
             if !(v.is_finite() && v.abs() <= max) {
                 return Err(bad(key, *v, rule));

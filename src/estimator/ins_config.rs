@@ -68,6 +68,11 @@ pub struct InsConfig {
     /// Prior σ of the compass's lag about `compass_latency_s`, s, and its random walk, s/√s.
     pub lag_std_s: f64,
     pub lag_rw_s_rt_s: f64,
+    /// Prior σ of each coordinate of the GNSS antenna's position, m, where
+    /// `[estimator] gnss_antenna_m` is not set (it is learnt from the roll centre) and where
+    /// it is (what a tape measure leaves).
+    pub antenna_std_m: f64,
+    pub antenna_told_std_m: f64,
 }
 
 impl Default for InsConfig {
@@ -94,6 +99,8 @@ impl Default for InsConfig {
             deviation_rw_deg_rt_s: 0.01,
             lag_std_s: 0.3,
             lag_rw_s_rt_s: 1e-4,
+            antenna_std_m: 2.0,
+            antenna_told_std_m: 0.05,
         }
     }
 }
@@ -109,7 +116,7 @@ pub struct InsConfigError {
 impl InsConfig {
     /// Checks every value against its range.
     pub fn validate(&self) -> Result<(), InsConfigError> {
-        let ranged: [(&'static str, f64, f64, f64, &'static str); 21] = [
+        let ranged: [(&'static str, f64, f64, f64, &'static str); 23] = [
             (
                 "covariance_interval_s",
                 self.covariance_interval_s,
@@ -256,6 +263,20 @@ impl InsConfig {
                 0.0,
                 0.1,
                 "must be in [0, 0.1] s/√s",
+            ),
+            (
+                "antenna_std_m",
+                self.antenna_std_m,
+                1e-3,
+                20.0,
+                "must be in [0.001, 20] m",
+            ),
+            (
+                "antenna_told_std_m",
+                self.antenna_told_std_m,
+                1e-3,
+                20.0,
+                "must be in [0.001, 20] m",
             ),
         ];
         match ranged.iter().find(|r| !(r.2 <= r.1 && r.1 <= r.3)) {

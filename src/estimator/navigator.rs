@@ -84,6 +84,8 @@ pub struct Navigator {
     ins: Option<Ins>,
     /// The roll centre from the IMU, body axes, m (the lever arm, negated).
     centre_arm: Vector3<f64>,
+    /// The GNSS antenna from the IMU as configured, or the roll centre, m.
+    antenna_arm: Vector3<f64>,
     speed_mps: Option<f64>,
     /// The compass's lag before it is learnt, s.
     compass_latency_s: f64,
@@ -129,6 +131,10 @@ impl Navigator {
             init_deviation_a: ic.deviation_a_std_deg.to_radians(),
             init_deviation_bc: ic.deviation_bc_std_deg.to_radians(),
             init_lag: ic.lag_std_s,
+            init_arm: match cfg.gnss_antenna_m {
+                Some(_) => ic.antenna_told_std_m,
+                None => ic.antenna_std_m,
+            },
             init_earth_north: if cfg.latitude_deg.is_some() {
                 1e-9
             } else {
@@ -145,6 +151,7 @@ impl Navigator {
             init: TiltInitializer::new(cfg.init_window_s),
             ins: None,
             centre_arm: -cfg.lever_arm(),
+            antenna_arm: Vector3::from(cfg.gnss_antenna_m.unwrap_or([0.0; 3])) - cfg.lever_arm(),
             speed_mps: cfg.speed_mps,
             compass_latency_s: cfg.compass_latency_s,
             compass_variance: n.compass_variance(),
@@ -201,6 +208,7 @@ impl Navigator {
         };
         let mut x = Nominal::at_rest(quaternion_of(&Vector3::new(roll, pitch, yaw)));
         x.lag = self.compass_latency_s;
+        x.arm = self.antenna_arm;
         // Without a latitude, the Earth's rate about north is learnt (a body-fixed bias
         // cannot hold it across a turn), from the middle of its range.
         x.earth_north = self.earth_n.map_or(EARTH_RATE_RPS * 0.5f64.sqrt(), |e| e.x);
@@ -368,13 +376,7 @@ impl Navigator {
             Some(speed * s + since.y),
             r.climb_mps.map(|v| -v + since.z),
         ];
-        let scalars = velocity::scalars(
-            ins.state(),
-            &self.gyro,
-            &self.centre_arm,
-            measured,
-            [var; 3],
-        );
+        let scalars = velocity::scalars(ins.state(), &self.gyro, measured, [var; 3]);
         self.last_gnss_velocity_t = t;
         for s in &scalars[..2] {
             self.gnss_learnt

@@ -20,8 +20,8 @@ pub mod strapdown;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use state::{
-    ErrorVector, I_BA, I_BG, I_CURRENT, I_DEVIATION, I_EARTH, I_LAG, I_POS, I_SPEED, I_THETA,
-    I_VEL, N, Nominal, Row, skew,
+    ErrorVector, I_ARM, I_BA, I_BG, I_CURRENT, I_DEVIATION, I_EARTH, I_LAG, I_POS, I_SPEED,
+    I_THETA, I_VEL, N, Nominal, Row, skew,
 };
 use strapdown::{ImuStep, Increments};
 
@@ -62,6 +62,8 @@ pub struct InsNoise {
     pub init_lag: f64,
     /// Initial σ of the Earth's rate about north, rad/s.
     pub init_earth_north: f64,
+    /// Initial σ of the GNSS antenna's position, m.
+    pub init_arm: f64,
     /// σ floors kept on the attitude (rad) and gyro bias (rad/s) diagonals.
     pub attitude_floor: f64,
     pub bias_floor: f64,
@@ -134,6 +136,7 @@ impl Ins {
             (I_DEVIATION + 1, 2, n.init_deviation_bc),
             (I_LAG, 1, n.init_lag),
             (I_EARTH, 1, n.init_earth_north),
+            (I_ARM, 3, n.init_arm),
         ];
         for (i0, len, s) in diag {
             for i in i0..i0 + len {
@@ -328,6 +331,7 @@ impl Ins {
                 .iter()
                 .chain(self.x.bg.iter())
                 .chain(self.x.ba.iter())
+                .chain(self.x.arm.iter())
                 .all(|v| v.is_finite())
             && self.x.speed.is_finite()
             && (0..N).all(|i| self.p[(i, i)].is_finite() && self.p[(i, i)] > 0.0)
@@ -400,6 +404,7 @@ mod tests {
             init_deviation_bc: 0.05,
             init_lag: 0.2,
             init_earth_north: 1e-5,
+            init_arm: 1.0,
             attitude_floor: 1e-6,
             bias_floor: 1e-8,
         }

@@ -4,7 +4,7 @@
 //! IMU, gyro and accelerometer biases, the sea's slow states (the hull's speed through the
 //! water along its heading, and the current: the water's NED velocity, north and east), and
 //! the compass's: its deviation A + B sin ψ + C cos ψ and its lag; and the Earth's rate
-//! about north (a state where the latitude is not known).
+//! about north (a state where the latitude is not known); and the GNSS antenna's position.
 //!
 //! The error state δx has `N` components, in the order of the `I_*` offsets. The attitude
 //! error is a body-frame rotation vector: R = R̂ Exp(δθ). Every other component is additive.
@@ -12,7 +12,7 @@
 use nalgebra::{Matrix3, SVector, UnitQuaternion, Vector2, Vector3};
 
 /// Error-state dimension.
-pub const N: usize = 23;
+pub const N: usize = 26;
 /// Offsets of the error-state blocks.
 pub const I_THETA: usize = 0;
 pub const I_VEL: usize = 3;
@@ -29,6 +29,8 @@ pub const I_DEVIATION: usize = 18;
 pub const I_LAG: usize = 21;
 /// The Earth's rate about north, rad/s.
 pub const I_EARTH: usize = 22;
+/// The GNSS antenna's position from the IMU, body axes, m.
+pub const I_ARM: usize = 23;
 
 /// An error-state vector.
 pub type ErrorVector = SVector<f64, N>;
@@ -58,6 +60,8 @@ pub struct Nominal {
     pub lag: f64,
     /// The Earth's rate about north, Ω cos(latitude), rad/s.
     pub earth_north: f64,
+    /// The GNSS antenna's position from the IMU, body axes, m.
+    pub arm: Vector3<f64>,
 }
 
 impl Nominal {
@@ -74,6 +78,7 @@ impl Nominal {
             deviation: Vector3::zeros(),
             lag: 0.0,
             earth_north: 0.0,
+            arm: Vector3::zeros(),
         }
     }
 
@@ -103,6 +108,7 @@ impl Nominal {
         self.deviation += dx.fixed_rows::<3>(I_DEVIATION);
         self.lag += dx[I_LAG];
         self.earth_north += dx[I_EARTH];
+        self.arm += dx.fixed_rows::<3>(I_ARM);
     }
 
     /// Roll, pitch, yaw (Z-Y-X), rad; yaw in (−π, π].

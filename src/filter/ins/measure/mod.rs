@@ -93,6 +93,7 @@ pub(crate) mod check {
             x.ba = Vector3::new(0.02, 0.01, -0.03);
             x.speed = 2.1;
             x.current = Vector2::new(0.3, -0.2);
+            x.arm = Vector3::new(-1.0, 0.4, -2.5);
             x
         })
         .collect()
