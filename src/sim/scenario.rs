@@ -11,6 +11,7 @@ use super::gnss::{Receiver, Track};
 use super::motion::{Motion, Spectrum, SurveyTrack};
 use super::rng::Rng;
 use super::sensors::{self, CompassErrors, ImuErrors};
+use crate::filter::model::rotation_body_from_level;
 use crate::protocol::{compass, kvh};
 use crate::stream::{Chunk, Port, SimEvent, TruthRow};
 
@@ -33,9 +34,12 @@ pub struct Simulator {
     gnss_rng: Rng,
     gnss_k: u64,
     gnss_frames: u64,
-    /// The hull's horizontal orbital velocity (north, east, m/s) at IMU time `.0`: the
-    /// integral of the wave-following acceleration, which the GNSS antenna moves with.
+    /// The hull's horizontal orbital velocity (north, east, m/s) at time `.0`: the integral
+    /// of the wave-following acceleration, which the GNSS antenna moves with; integrated
+    /// twice, for the GNSS epochs and ahead of them for the IMU samples (whose specific force
+    /// holds the leak that keeps it about zero mean).
     orbital: (f64, [f64; 2]),
+    orbital_imu: (f64, [f64; 2]),
     truth_k: u64,
     truth_rows: u64,
     next_garbage_s: f64,
@@ -47,6 +51,8 @@ pub struct Simulator {
 
 /// Offset of compass sampling instants from the IMU's, so the two are not phase-locked.
 const COMPASS_PHASE_S: f64 = 0.0123;
+/// Time constant of the leak that keeps the hull's orbital velocity about zero mean, s.
+const ORBITAL_LEAK_S: f64 = 60.0;
 /// Offset of GNSS epochs from whole seconds of IMU time.
 const GNSS_PHASE_S: f64 = 0.0371;
 /// Seed offset of the GNSS receiver's noise stream.
@@ -156,6 +162,7 @@ impl Simulator {
             gnss_k: 0,
             gnss_frames,
             orbital: (0.0, [0.0; 2]),
+            orbital_imu: (0.0, [0.0; 2]),
             truth_k: 0,
             truth_rows,
             next_garbage_s,
@@ -234,8 +241,17 @@ impl Simulator {
         if surge != 0.0 {
             f += sensors::surge_force(&now, surge);
         }
-        let f =
+        let mut f =
             f + sensors::wave_following_force(&now, self.cfg.wave_following, self.cfg.gravity_mps2);
+        if self.cfg.wave_following != 0.0 {
+            // The leak that keeps the orbital velocity about zero mean is an acceleration of
+            // the hull too: the accelerometer feels it, so the GNSS velocity is the integral
+            // of what the IMU measures.
+            self.orbital_imu = self.orbital_advanced(self.orbital_imu, t);
+            let v = self.orbital_imu.1;
+            let leak = Vector3::new(-v[0] / ORBITAL_LEAK_S, -v[1] / ORBITAL_LEAK_S, 0.0);
+            f += rotation_body_from_level(now.att.x, now.att.y, now.att.z) * leak;
+        }
         let drift = Vector3::from(self.bias_drift.at(t)).map(f64::to_radians);
         let (gyro, _) = sensors::imu_sample(&mid, &f, &self.imu_errors, &drift, &mut self.rng);
         let (_, accel_g) = sensors::imu_sample(&now, &f, &self.imu_errors, &drift, &mut self.rng);
@@ -333,15 +349,20 @@ impl Simulator {
         })
     }
 
-    /// The orbital velocity at `t_s` (after the last asked for), integrated in 1 ms steps
-    /// (trapezoid) and kept about zero mean by a 60 s leak (a trim's steady tilt would
-    /// otherwise make it grow).
+    /// The orbital velocity at `t_s` (after the last asked for) for the GNSS epochs.
     fn orbital_velocity(&mut self, t_s: f64) -> [f64; 2] {
+        self.orbital = self.orbital_advanced(self.orbital, t_s);
+        self.orbital.1
+    }
+
+    /// The orbital velocity `from` (time, velocity) carried to `t_s`, integrated in 1 ms
+    /// steps (trapezoid) and kept about zero mean by a leak of `ORBITAL_LEAK_S` (a trim's
+    /// steady tilt would otherwise make it grow).
+    fn orbital_advanced(&self, from: (f64, [f64; 2]), t_s: f64) -> (f64, [f64; 2]) {
         const STEP_S: f64 = 1e-3;
-        const LEAK_S: f64 = 60.0;
-        let (mut t, mut v) = self.orbital;
+        let (mut t, mut v) = from;
         if self.cfg.wave_following == 0.0 {
-            return v;
+            return from;
         }
         let g = self.cfg.gravity_mps2;
         let accel = |t: f64| {
@@ -352,13 +373,12 @@ impl Simulator {
             let h = STEP_S.min(t_s - t);
             let a1 = accel(t + h);
             for i in 0..2 {
-                v[i] += 0.5 * (a0[i] + a1[i]) * h - v[i] * h / LEAK_S;
+                v[i] += 0.5 * (a0[i] + a1[i]) * h - v[i] * h / ORBITAL_LEAK_S;
             }
             a0 = a1;
             t += h;
         }
-        self.orbital = (t, v);
-        v
+        (t, v)
     }
 
     fn garbage_chunk(&mut self, port: Port, t_s: f64) -> Chunk {
@@ -520,6 +540,82 @@ mod tests {
             }
         }
         (h, n)
+    }
+
+    /// With the hull following the waves, the GNSS velocity is the integral of the
+    /// horizontal acceleration the IMU measures (the leak that keeps the orbital velocity
+    /// about zero mean included): an inertial navigator aided by it sees one motion.
+    #[test]
+    fn the_gnss_velocity_is_the_integral_of_what_the_imu_measures() {
+        let cfg = SimConfig {
+            duration_s: 90.0,
+            wave_following: 0.7,
+            gnss_rate_hz: 5.0,
+            gnss_latency_s: 0.0,
+            gnss_speed_noise_mps: 0.0,
+            accel_noise_mg: 0.0,
+            accel_bias_mg: [0.0; 3],
+            lever_arm_m: [0.0; 3],
+            ..SimConfig::default()
+        };
+        let rate = cfg.imu_rate_hz;
+        let sim = Simulator::new(cfg.clone());
+        let motion = sim.motion().clone();
+        let mut framer = kvh::KvhFramer::new(cfg.imu_format);
+        let mut gnss = crate::protocol::gnss::GnssReader::new();
+        // Integrated horizontal acceleration (N, E) at each IMU sample, then the GNSS
+        // velocities with their epochs.
+        let (mut k, mut v, mut prev) = (0u64, [0.0f64; 2], None::<[f64; 2]>);
+        let mut integral = Vec::new();
+        let mut fixes = Vec::new();
+        for ev in sim {
+            let SimEvent::Chunk(c) = ev else { continue };
+            match c.port {
+                Port::Imu => framer.push(&c.bytes, |r| {
+                    let f = r.expect("a valid frame").sample().accel_g;
+                    let t = k as f64 / rate;
+                    let m = motion.state(t);
+                    let r_nb = rotation_body_from_level(m.att.x, m.att.y, m.att.z).transpose();
+                    let f = Vector3::new(f64::from(f[0]), f64::from(f[1]), f64::from(f[2]));
+                    let a = r_nb * f * sensors::STANDARD_GRAVITY;
+                    let a = [a.x, a.y];
+                    if let Some(p) = prev {
+                        for i in 0..2 {
+                            v[i] += 0.5 * (a[i] + p[i]) / rate;
+                        }
+                    }
+                    prev = Some(a);
+                    integral.push((t, v));
+                    k += 1;
+                }),
+                Port::Gnss => gnss.push(&c.bytes, |r| {
+                    if let Ok(r) = r {
+                        if let (Some(s), Some(tr)) = (r.speed_mps, r.track_deg) {
+                            let (sn, cs) = tr.to_radians().sin_cos();
+                            fixes.push((c.t_s, [s * cs, s * sn]));
+                        }
+                    }
+                }),
+                _ => {}
+            }
+        }
+        let at = |t: f64| integral[((t * rate).round() as usize).min(integral.len() - 1)].1;
+        let (t0, v0) = fixes[10];
+        let i0 = at(t0);
+        let worst = fixes[10..]
+            .iter()
+            .step_by(5)
+            .map(|(t, vg)| {
+                let i = at(*t);
+                (0..2)
+                    .map(|j| ((vg[j] - v0[j]) - (i[j] - i0[j])).abs())
+                    .fold(0.0, f64::max)
+            })
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 0.02,
+            "GNSS velocity off the IMU's integral by {worst:.3} m/s"
+        );
     }
 
     #[test]
