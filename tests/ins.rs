@@ -168,3 +168,35 @@ fn the_navigator_says_gnss_aids_it_and_uses_the_velocities() {
     );
     assert!(n.sea_updates > 500, "{n:?}");
 }
+
+/// A receiver at 5 Hz whose lines are 0.15 s late, on a hull that follows the waves (its
+/// orbital velocity in the GNSS velocity), nothing described (no lever arm, antenna, speed
+/// or latency): the navigator learns the antenna and the age, and its roll and pitch reach
+/// the GNSS-aided figure while its yaw is within 0.2° and within 0.02° of the report
+/// filter's, which takes the compass alone, on the same bytes.
+#[test]
+fn with_gnss_and_nothing_described_the_navigator_learns_antenna_and_age() {
+    for seed in [1, 2] {
+        let mut sim = attituded::sim::SeaState::Moderate.config();
+        sim.seed = seed;
+        sim.gnss_rate_hz = 5.0;
+        sim.gnss_latency_s = 0.15;
+        let mut est = matching_estimator(&sim);
+        est.lever_arm_m = [0.0; 3];
+        est.gnss_antenna_m = None;
+        est.speed_mps = None;
+        let ins = score(&sim, with_filter(est.clone(), FilterKind::Ins));
+        let report = score(&sim, with_filter(est, FilterKind::Report));
+        let (a, b) = (ins.acc.att_rms_deg, report.acc.att_rms_deg);
+        println!("seed {seed}: ins {a:?} within {:?}; report {b:?}", ins.within);
+        for axis in 0..2 {
+            assert!(a[axis] <= 0.03, "seed {seed}: ins {a:?}");
+        }
+        assert!(a[2] <= 0.2, "seed {seed}: yaw, ins {a:?}");
+        assert!(a[2] <= b[2] + 0.02, "seed {seed}: yaw, ins {a:?} report {b:?}");
+        assert_eq!(ins.converged_and_wrong, 0, "seed {seed}");
+        for (axis, w) in ins.within.iter().enumerate() {
+            assert!(*w >= 0.95, "seed {seed}: axis {axis} within 3σ {w}");
+        }
+    }
+}

@@ -57,8 +57,12 @@ pub struct InsConfig {
     /// σ of a GNSS velocity component on top of the receiver's own, m/s.
     pub gnss_velocity_std_mps: f64,
     /// Age of a GNSS velocity when its line arrives, s: it is compared with the navigator's
-    /// velocity of then (at most 1 s).
+    /// velocity of then. It is a state of the navigator, this its prior mean, with σ
+    /// `gnss_latency_std_s` and a random walk (s/√s); the waves' and turns' accelerations
+    /// teach it.
     pub gnss_latency_s: f64,
+    pub gnss_latency_std_s: f64,
+    pub gnss_latency_rw_s_rt_s: f64,
     /// Prior σ of the compass's constant deviation A and of its heading-dependent B and C,
     /// deg (states of the navigator: B and C are learnt over turns, A only with GNSS).
     pub deviation_a_std_deg: f64,
@@ -94,6 +98,8 @@ impl Default for InsConfig {
             speed_std_mps: 0.3,
             gnss_velocity_std_mps: 0.1,
             gnss_latency_s: 0.1,
+            gnss_latency_std_s: 0.1,
+            gnss_latency_rw_s_rt_s: 1e-4,
             deviation_a_std_deg: 1.0,
             deviation_bc_std_deg: 3.0,
             deviation_rw_deg_rt_s: 0.01,
@@ -116,7 +122,7 @@ pub struct InsConfigError {
 impl InsConfig {
     /// Checks every value against its range.
     pub fn validate(&self) -> Result<(), InsConfigError> {
-        let ranged: [(&'static str, f64, f64, f64, &'static str); 23] = [
+        let ranged: [(&'static str, f64, f64, f64, &'static str); 25] = [
             (
                 "covariance_interval_s",
                 self.covariance_interval_s,
@@ -247,8 +253,22 @@ impl InsConfig {
                 "gnss_latency_s",
                 self.gnss_latency_s,
                 0.0,
-                1.0,
-                "must be in [0, 1] s",
+                0.8,
+                "must be in [0, 0.8] s",
+            ),
+            (
+                "gnss_latency_std_s",
+                self.gnss_latency_std_s,
+                1e-3,
+                0.5,
+                "must be in [0.001, 0.5] s",
+            ),
+            (
+                "gnss_latency_rw_s_rt_s",
+                self.gnss_latency_rw_s_rt_s,
+                0.0,
+                0.01,
+                "must be in [0, 0.01] s/√s",
             ),
             (
                 "lag_std_s",

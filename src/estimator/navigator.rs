@@ -23,12 +23,17 @@ use crate::protocol::gnss::{FixMode, GnssReport};
 const SAME_EPOCH_S: f64 = 0.05;
 /// χ² gate of the sea's joint pseudo-measurement (3 degrees of freedom, 99.9 %).
 const SEA_GATE_CHI2: f64 = 16.27;
+/// A GNSS velocity this recent (IMU time, s) replaces the sea's horizontal
+/// pseudo-measurements.
+const GNSS_FRESH_S: f64 = 2.0;
 /// χ² gate of a GNSS velocity (2 or 3 degrees of freedom; the 3-dof 99.9 % quantile).
 const GNSS_GATE_CHI2: f64 = 16.27;
 /// The velocity history a late GNSS velocity is compared with: one entry this often, s, and
 /// this long, s.
 const HISTORY_STEP_S: f64 = 0.01;
 const HISTORY_S: f64 = 1.0;
+/// The history's acceleration is its velocity's change over twice this, s.
+const ACCEL_SPAN_S: f64 = 0.05;
 /// σ of the yaw before the first heading is applied to it, rad: wide enough that the
 /// heading's own σ and its deviation's prior decide what follows (docs/model.md §16.2).
 const START_YAW_STD_RAD: f64 = 0.5;
@@ -135,6 +140,8 @@ impl Navigator {
                 Some(_) => ic.antenna_told_std_m,
                 None => ic.antenna_std_m,
             },
+            init_delay: ic.gnss_latency_std_s,
+            delay_rw: ic.gnss_latency_rw_s_rt_s,
             init_earth_north: if cfg.latitude_deg.is_some() {
                 1e-9
             } else {
@@ -209,6 +216,7 @@ impl Navigator {
         let mut x = Nominal::at_rest(quaternion_of(&Vector3::new(roll, pitch, yaw)));
         x.lag = self.compass_latency_s;
         x.arm = self.antenna_arm;
+        x.gnss_delay = self.cfg.gnss_latency_s;
         // Without a latitude, the Earth's rate about north is learnt (a body-fixed bias
         // cannot hold it across a turn), from the middle of its range.
         x.earth_north = self.earth_n.map_or(EARTH_RATE_RPS * 0.5f64.sqrt(), |e| e.x);
@@ -285,10 +293,16 @@ impl Navigator {
             }
         }
         self.last_sea_innovation = Some(now);
-        // With a GNSS velocity too: it says where the hull goes over the ground, these what
-        // it does through the water; both hold.
-        let mut used = scalars.to_vec();
-        if let Some(s) = self.speed_mps {
+        // With a fresh GNSS velocity only the level holds: the ground velocity is measured,
+        // and what the hull does through the water (sway, leeway, a current that turns)
+        // would only pull the yaw towards the course.
+        let aided = t - self.last_gnss_velocity_t <= GNSS_FRESH_S;
+        let mut used = if aided {
+            vec![scalars[2]]
+        } else {
+            scalars.to_vec()
+        };
+        if let (Some(s), false) = (self.speed_mps, aided) {
             used.push(sea::speed(ins.state(), s, self.cfg.speed_std_mps.powi(2)));
         }
         let applied = matches!(ins.update(&used, SEA_GATE_CHI2), Outcome::Applied { .. });
@@ -368,15 +382,23 @@ impl Navigator {
         let interval = (t - self.last_gnss_velocity_t).clamp(SAME_EPOCH_S, 10.0);
         let weight = (corr[0].max(corr[1]) / interval).max(1.0);
         let var = (self.gnss_learnt.variance() + rx) * weight;
-        // The fix is `gnss_latency_s` old: what the velocity did since is added to it.
-        let since =
-            velocity_change_since(&self.history, t - self.cfg.gnss_latency_s, &ins.state().vel);
+        // The fix is as old as the navigator's GNSS delay says (within the history): what the
+        // velocity did since is added to it, and the acceleration then says how a longer or
+        // shorter age would change it.
+        let delay0 = ins
+            .state()
+            .gnss_delay
+            .clamp(0.0, HISTORY_S - 2.0 * ACCEL_SPAN_S);
+        let (then, accel) =
+            history_at(&self.history, t - delay0).unwrap_or((ins.state().vel, Vector3::zeros()));
+        let since = ins.state().vel - then;
+        let age = velocity::Age { accel, delay0 };
         let measured = [
             Some(speed * c + since.x),
             Some(speed * s + since.y),
             r.climb_mps.map(|v| -v + since.z),
         ];
-        let scalars = velocity::scalars(ins.state(), &self.gyro, measured, [var; 3]);
+        let scalars = velocity::scalars(ins.state(), &self.gyro, &age, measured, [var; 3]);
         self.last_gnss_velocity_t = t;
         for s in &scalars[..2] {
             self.gnss_learnt
@@ -410,17 +432,25 @@ impl Navigator {
     }
 }
 
-/// The velocity `now` minus the history's at IMU time `then` (its nearest entry; zero
-/// without one).
-fn velocity_change_since(
+/// The history's velocity at IMU time `then` (linear between its entries) and its
+/// acceleration there (over ±`ACCEL_SPAN_S`); None without two entries about it.
+fn history_at(
     history: &std::collections::VecDeque<(f64, Vector3<f64>)>,
     then: f64,
-    now: &Vector3<f64>,
-) -> Vector3<f64> {
-    history
-        .iter()
-        .min_by(|a, b| (a.0 - then).abs().total_cmp(&(b.0 - then).abs()))
-        .map_or(Vector3::zeros(), |(_, v)| now - v)
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    let at = |t: f64| -> Option<Vector3<f64>> {
+        let k = history.iter().position(|(ht, _)| *ht >= t)?;
+        let (t1, v1) = history[k];
+        if k == 0 {
+            return (t1 - t < HISTORY_STEP_S).then_some(v1);
+        }
+        let (t0, v0) = history[k - 1];
+        let u = if t1 > t0 { (t - t0) / (t1 - t0) } else { 1.0 };
+        Some(v0 + (v1 - v0) * u)
+    };
+    let v = at(then)?;
+    let (a, b) = (at(then - ACCEL_SPAN_S)?, at(then + ACCEL_SPAN_S)?);
+    Some((v, (b - a) / (2.0 * ACCEL_SPAN_S)))
 }
 
 /// What the navigator estimates, in the estimator's units (rad, rad/s).

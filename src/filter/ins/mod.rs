@@ -20,8 +20,8 @@ pub mod strapdown;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use state::{
-    ErrorVector, I_ARM, I_BA, I_BG, I_CURRENT, I_DEVIATION, I_EARTH, I_LAG, I_POS, I_SPEED,
-    I_THETA, I_VEL, N, Nominal, Row, skew,
+    ErrorVector, I_ARM, I_BA, I_BG, I_CURRENT, I_DELAY, I_DEVIATION, I_EARTH, I_LAG, I_POS,
+    I_SPEED, I_THETA, I_VEL, N, Nominal, Row, skew,
 };
 use strapdown::{ImuStep, Increments};
 
@@ -62,8 +62,11 @@ pub struct InsNoise {
     pub init_lag: f64,
     /// Initial σ of the Earth's rate about north, rad/s.
     pub init_earth_north: f64,
-    /// Initial σ of the GNSS antenna's position, m.
+    /// Initial σ of the GNSS antenna's position, m, and of the GNSS velocities' age, s,
+    /// with that age's random walk, s/√s.
     pub init_arm: f64,
+    pub init_delay: f64,
+    pub delay_rw: f64,
     /// σ floors kept on the attitude (rad) and gyro bias (rad/s) diagonals.
     pub attitude_floor: f64,
     pub bias_floor: f64,
@@ -137,6 +140,7 @@ impl Ins {
             (I_LAG, 1, n.init_lag),
             (I_EARTH, 1, n.init_earth_north),
             (I_ARM, 3, n.init_arm),
+            (I_DELAY, 1, n.init_delay),
         ];
         for (i0, len, s) in diag {
             for i in i0..i0 + len {
@@ -269,6 +273,7 @@ impl Ins {
             p[(I_DEVIATION + k, I_DEVIATION + k)] += n.deviation_rw * n.deviation_rw * t;
         }
         p[(I_LAG, I_LAG)] += n.lag_rw * n.lag_rw * t;
+        p[(I_DELAY, I_DELAY)] += n.delay_rw * n.delay_rw * t;
         self.p = p;
         self.pending = Pending {
             t: 0.0,
@@ -334,6 +339,7 @@ impl Ins {
                 .chain(self.x.arm.iter())
                 .all(|v| v.is_finite())
             && self.x.speed.is_finite()
+            && self.x.gnss_delay.is_finite()
             && (0..N).all(|i| self.p[(i, i)].is_finite() && self.p[(i, i)] > 0.0)
     }
 
@@ -405,6 +411,8 @@ mod tests {
             init_lag: 0.2,
             init_earth_north: 1e-5,
             init_arm: 1.0,
+            init_delay: 0.1,
+            delay_rw: 1e-4,
             attitude_floor: 1e-6,
             bias_floor: 1e-8,
         }

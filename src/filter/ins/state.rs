@@ -4,7 +4,8 @@
 //! IMU, gyro and accelerometer biases, the sea's slow states (the hull's speed through the
 //! water along its heading, and the current: the water's NED velocity, north and east), and
 //! the compass's: its deviation A + B sin ψ + C cos ψ and its lag; and the Earth's rate
-//! about north (a state where the latitude is not known); and the GNSS antenna's position.
+//! about north (a state where the latitude is not known); and the GNSS antenna's position and
+//! the age of its velocities.
 //!
 //! The error state δx has `N` components, in the order of the `I_*` offsets. The attitude
 //! error is a body-frame rotation vector: R = R̂ Exp(δθ). Every other component is additive.
@@ -12,7 +13,7 @@
 use nalgebra::{Matrix3, SVector, UnitQuaternion, Vector2, Vector3};
 
 /// Error-state dimension.
-pub const N: usize = 26;
+pub const N: usize = 27;
 /// Offsets of the error-state blocks.
 pub const I_THETA: usize = 0;
 pub const I_VEL: usize = 3;
@@ -31,6 +32,8 @@ pub const I_LAG: usize = 21;
 pub const I_EARTH: usize = 22;
 /// The GNSS antenna's position from the IMU, body axes, m.
 pub const I_ARM: usize = 23;
+/// The age of a GNSS velocity when its line arrives, s.
+pub const I_DELAY: usize = 26;
 
 /// An error-state vector.
 pub type ErrorVector = SVector<f64, N>;
@@ -62,6 +65,8 @@ pub struct Nominal {
     pub earth_north: f64,
     /// The GNSS antenna's position from the IMU, body axes, m.
     pub arm: Vector3<f64>,
+    /// The age of a GNSS velocity when its line arrives, s.
+    pub gnss_delay: f64,
 }
 
 impl Nominal {
@@ -79,6 +84,7 @@ impl Nominal {
             lag: 0.0,
             earth_north: 0.0,
             arm: Vector3::zeros(),
+            gnss_delay: 0.0,
         }
     }
 
@@ -109,6 +115,7 @@ impl Nominal {
         self.lag += dx[I_LAG];
         self.earth_north += dx[I_EARTH];
         self.arm += dx.fixed_rows::<3>(I_ARM);
+        self.gnss_delay += dx[I_DELAY];
     }
 
     /// Roll, pitch, yaw (Z-Y-X), rad; yaw in (−π, π].

@@ -94,6 +94,7 @@ pub(crate) mod check {
             x.speed = 2.1;
             x.current = Vector2::new(0.3, -0.2);
             x.arm = Vector3::new(-1.0, 0.4, -2.5);
+            x.gnss_delay = 0.13;
             x
         })
         .collect()
