@@ -342,6 +342,93 @@ fn a_real_gpsd_fed_by_gpsfake_aids_the_daemon_and_may_die_and_return() {
     );
 }
 
+/// The inertial navigator (`filter = "ins"`) aided end to end by a real gpsd fed by
+/// gpsfake: status says it runs and that GNSS aids it, its counters show the TPV
+/// velocities applied, and the roll and pitch biases are learnt.
+#[test]
+#[ignore = "needs gpsd and gpsfake (Debian: apt-get install gpsd gpsd-clients); .ci/run installs \
+            them and runs it: cargo test --release --test tests gpsfake -- --ignored"]
+fn a_real_gpsd_fed_by_gpsfake_aids_the_inertial_navigator() {
+    let sim = with_receiver(SimConfig {
+        seed: 22,
+        ..SimConfig::default()
+    });
+    let (chunks, truth) = simulate(sim.clone());
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("receiver.nmea");
+    let nmea: Vec<u8> = chunks
+        .iter()
+        .filter(|c| c.port == Port::Gnss)
+        .flat_map(|c| c.bytes.clone())
+        .collect();
+    std::fs::write(&log, &nmea).unwrap();
+    let gpsd_port = free_port();
+    let fake = gpsfake(&log, gpsd_port);
+    wait_listening(gpsd_port, Duration::from_secs(15));
+
+    let sensors = Sensors::new();
+    let port = free_port();
+    let mut cfg = config_for(&sensors, port);
+    cfg.estimator = untold(&sim);
+    cfg.estimator.filter = attituded::estimator::FilterKind::Ins;
+    cfg.gnss.source = attituded::daemon::config::GnssSource::Gpsd;
+    cfg.gnss.gpsd = format!("127.0.0.1:{gpsd_port}");
+    let mut daemon = Daemon::start(&cfg, sensors.dir.path());
+    let sub = Subscriber::new(port, &keys().all());
+    sub.wait_ports_open();
+    sub.wait_for(Duration::from_secs(15), "gpsd reports in status", |m| {
+        m.iter().any(|m| {
+            m.is(Topic::Status)
+                && m.json["gnss"]["state"] == "open"
+                && m.json["gnss"]["frames"].as_u64().unwrap_or(0) > 0
+        })
+    });
+    let sensor_chunks: Vec<_> = chunks
+        .into_iter()
+        .filter(|c| c.port != Port::Gnss)
+        .collect();
+    let feeder = feed_in_background(
+        sensor_chunks,
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        &sensors.gnss,
+        4.0,
+    );
+    sub.wait_for(Duration::from_secs(60), "GNSS aids the navigator", |m| {
+        m.iter().rev().take(3).any(|m| {
+            m.is(Topic::Status)
+                && m.json["filter"]["kind"] == "ins"
+                && m.json["aiding"]["aiding"] == "gnss"
+        })
+    });
+    feeder.join().unwrap();
+    sub.wait_for_imu_time(Topic::GyroBias, 299.0, Duration::from_secs(10));
+    let st = last_status(&sub);
+    stop(fake);
+    let nav = &st["filter"]["navigator"];
+    let used = nav["gnss_velocity_updates"].as_u64().unwrap();
+    let refused = nav["gnss_velocity_rejected"].as_u64().unwrap();
+    assert!(used >= 100, "{st}");
+    assert!(refused * 10 < used, "{st}");
+    assert_eq!(st["aiding"]["source"], "gpsd", "{st}");
+    let bias = sub.of(Topic::GyroBias);
+    let last = bias
+        .iter()
+        .rev()
+        .find(|m| m.json["imu_time_s"].as_f64().unwrap() >= 299.0)
+        .unwrap();
+    let truth_bias = truth.last().unwrap().bias_dps;
+    for (axis, truth) in truth_bias.iter().enumerate().take(2) {
+        let b = last.json["bias_dps"][axis].as_f64().unwrap();
+        assert!(
+            (b - truth).abs() <= 0.005,
+            "axis {axis}: {b} vs {truth} ({st})"
+        );
+    }
+    let (exit, _) = daemon.terminate();
+    assert!(exit.success(), "{}", daemon.stderr());
+}
+
 /// Yaw RMS error against truth from IMU time `from_s` on, deg.
 fn yaw_rms_from(
     run: &attituded::replay::ReplayRun,
