@@ -1225,6 +1225,47 @@ mod tests {
         assert!(est.stats().reinitializations >= 1, "{:?}", est.stats());
     }
 
+    /// The navigator has no Euler angle inside: pitching up through 90° to 120° and back
+    /// restarts nothing, every estimate is a number, and it comes back level.
+    #[test]
+    fn the_navigator_pitches_through_ninety_degrees_without_a_restart() {
+        let mut est = Estimator::new(EstimatorConfig {
+            filter: FilterKind::Ins,
+            ..EstimatorConfig::default()
+        });
+        let rate = 60f64.to_radians();
+        let (mut pitch, mut over_the_top) = (0.0f64, false);
+        for k in 0..12_000u64 {
+            // Level for 5 s, up at 60 deg/s for 2 s, down for 2 s, level again.
+            let q = match k {
+                5000..7000 => rate,
+                7000..9000 => -rate,
+                _ => 0.0,
+            };
+            pitch += q * 0.001;
+            let a = gravity_specific_force(&Trig::new(0.0, pitch), 9.80665) / 9.80665;
+            let f = frame(
+                k,
+                [0.0, q as f32, 0.0],
+                [a.x as f32, a.y as f32, a.z as f32],
+                STATUS_ALL_VALID,
+            );
+            est.on_imu(&f, k as f64 * 0.001);
+            if k % 100 == 0 && !(5000..9000).contains(&k) {
+                est.on_heading(30.0);
+            }
+            if let Some(e) = est.estimate() {
+                assert!(e.pitch_deg.is_finite() && e.roll_deg.is_finite() && e.yaw_deg.is_finite());
+                // Past 90° the Euler angles flip: roll reads 180°.
+                over_the_top |= e.roll_deg.abs() > 170.0;
+            }
+        }
+        assert!(over_the_top, "the estimate never went over the top");
+        assert_eq!(est.stats().reinitializations, 0, "{:?}", est.stats());
+        let e = est.estimate().unwrap();
+        assert!(e.pitch_deg.abs() < 0.5 && e.roll_deg.abs() < 0.5, "{e:?}");
+    }
+
     #[test]
     fn a_tilt_beyond_the_pitch_guard_does_not_start_the_filter() {
         // Regression (found by the `pipeline` fuzz target): the start-up took any tilt, so a
