@@ -188,12 +188,18 @@ fn with_gnss_and_nothing_described_the_navigator_learns_antenna_and_age() {
         let ins = score(&sim, with_filter(est.clone(), FilterKind::Ins));
         let report = score(&sim, with_filter(est, FilterKind::Report));
         let (a, b) = (ins.acc.att_rms_deg, report.acc.att_rms_deg);
-        println!("seed {seed}: ins {a:?} within {:?}; report {b:?}", ins.within);
+        println!(
+            "seed {seed}: ins {a:?} within {:?}; report {b:?}",
+            ins.within
+        );
         for axis in 0..2 {
             assert!(a[axis] <= 0.03, "seed {seed}: ins {a:?}");
         }
         assert!(a[2] <= 0.2, "seed {seed}: yaw, ins {a:?}");
-        assert!(a[2] <= b[2] + 0.02, "seed {seed}: yaw, ins {a:?} report {b:?}");
+        assert!(
+            a[2] <= b[2] + 0.02,
+            "seed {seed}: yaw, ins {a:?} report {b:?}"
+        );
         assert_eq!(ins.converged_and_wrong, 0, "seed {seed}");
         for (axis, w) in ins.within.iter().enumerate() {
             assert!(*w >= 0.95, "seed {seed}: axis {axis} within 3σ {w}");
