@@ -344,6 +344,12 @@ pub struct SweepArgs {
     /// Every trial's compass lags by this much, s.
     #[arg(long)]
     pub compass_lag: Option<f64>,
+    /// The receiver of the trials with one (`--gnss`) is silent: START,LEN (s).
+    #[arg(long, value_parser = parse_pair_f64)]
+    pub gnss_outage: Option<(f64, f64)>,
+    /// The receiver's lines are this late, s (the estimator is not told) [default: 0.15].
+    #[arg(long)]
+    pub gnss_latency: Option<f64>,
     /// The estimator does not learn the compass deviation and lag
     /// (`estimator.learn_deviation = false`).
     #[arg(long)]

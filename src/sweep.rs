@@ -88,7 +88,8 @@ pub struct Trial {
 }
 
 /// Changes to the simulated boat that every trial of a grid shares (`attituded sweep
-/// --speed-variation`, `--compass-deviation`, `--compass-lag`).
+/// --speed-variation`, `--compass-deviation`, `--compass-lag`, `--gnss-outage`,
+/// `--gnss-latency`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct BoatChanges {
     /// Speed change around the speed: amplitude m/s, period s (`SimConfig::speed_at`).
@@ -97,6 +98,10 @@ pub struct BoatChanges {
     pub compass_deviation_deg: Option<[f64; 3]>,
     /// The compass's lag, s.
     pub compass_lag_s: Option<f64>,
+    /// The receiver (in the trials with one) is silent from START for LEN, s.
+    pub gnss_outage: Option<(f64, f64)>,
+    /// The receiver's lines are this late, s (the estimator is not told).
+    pub gnss_latency_s: Option<f64>,
 }
 
 impl BoatChanges {
@@ -110,6 +115,12 @@ impl BoatChanges {
         }
         if let Some(l) = self.compass_lag_s {
             cfg.compass_lag_s = l;
+        }
+        if self.gnss_outage.is_some() {
+            cfg.faults.gnss_outage = self.gnss_outage;
+        }
+        if let Some(l) = self.gnss_latency_s {
+            cfg.gnss_latency_s = l;
         }
     }
 }

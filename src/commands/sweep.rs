@@ -29,6 +29,8 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         speed_variation: a.speed_variation,
         compass_deviation_deg: a.compass_deviation,
         compass_lag_s: a.compass_lag,
+        gnss_outage: a.gnss_outage,
+        gnss_latency_s: a.gnss_latency,
     };
     let mut trials = sweep::grid_of(&seas, installations, seeds, a.duration);
     for t in &mut trials {
