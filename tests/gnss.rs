@@ -222,6 +222,54 @@ fn gpsfake(log: &std::path::Path, port: u16) -> Child {
     }
 }
 
+/// The receiver's sentences of `chunks`, one per line as gpsfake replays a log, written
+/// to `dir`/receiver.nmea.
+fn receiver_log(chunks: &[attituded::stream::Chunk], dir: &std::path::Path) -> std::path::PathBuf {
+    let log = dir.join("receiver.nmea");
+    let nmea: Vec<u8> = chunks
+        .iter()
+        .filter(|c| c.port == Port::Gnss)
+        .flat_map(|c| c.bytes.clone())
+        .collect();
+    std::fs::write(&log, &nmea).unwrap();
+    log
+}
+
+/// Waits until status says gpsd's connection is open and has given frames.
+fn wait_gpsd_reports(sub: &Subscriber) {
+    sub.wait_for(Duration::from_secs(15), "gpsd reports in status", |m| {
+        m.iter().any(|m| {
+            m.is(Topic::Status)
+                && m.json["gnss"]["state"] == "open"
+                && m.json["gnss"]["frames"].as_u64().unwrap_or(0) > 0
+        })
+    });
+}
+
+/// The roll and pitch bias published at IMU time 299 s or later are within `tol` (deg/s)
+/// of the truth's last.
+fn assert_roll_pitch_bias_at_300_s(
+    sub: &Subscriber,
+    truth: &[attituded::sim::TruthRow],
+    tol: f64,
+    st: &Value,
+) {
+    let bias = sub.of(Topic::GyroBias);
+    let last = bias
+        .iter()
+        .rev()
+        .find(|m| m.json["imu_time_s"].as_f64().unwrap() >= 299.0)
+        .unwrap();
+    let truth_bias = truth.last().unwrap().bias_dps;
+    for (axis, truth) in truth_bias.iter().enumerate().take(2) {
+        let b = last.json["bias_dps"][axis].as_f64().unwrap();
+        assert!(
+            (b - truth).abs() <= tol,
+            "axis {axis}: {b} vs {truth} ({st})"
+        );
+    }
+}
+
 /// Waits until something accepts TCP connections on 127.0.0.1:`port`.
 fn wait_listening(port: u16, timeout: Duration) {
     let t0 = Instant::now();
@@ -250,13 +298,7 @@ fn a_real_gpsd_fed_by_gpsfake_aids_the_daemon_and_may_die_and_return() {
     let (chunks, truth) = simulate(sim.clone());
     // The receiver's sentences, one per line, as gpsfake replays a log.
     let dir = tempfile::tempdir().unwrap();
-    let log = dir.path().join("receiver.nmea");
-    let nmea: Vec<u8> = chunks
-        .iter()
-        .filter(|c| c.port == Port::Gnss)
-        .flat_map(|c| c.bytes.clone())
-        .collect();
-    std::fs::write(&log, &nmea).unwrap();
+    let log = receiver_log(&chunks, dir.path());
     let gpsd_port = free_port();
     let fake = gpsfake(&log, gpsd_port);
     wait_listening(gpsd_port, Duration::from_secs(15));
@@ -272,13 +314,7 @@ fn a_real_gpsd_fed_by_gpsfake_aids_the_daemon_and_may_die_and_return() {
     let mut daemon = Daemon::start(&cfg, sensors.dir.path());
     let sub = Subscriber::new(port, &keys().all());
     sub.wait_ports_open();
-    sub.wait_for(Duration::from_secs(15), "gpsd reports in status", |m| {
-        m.iter().any(|m| {
-            m.is(Topic::Status)
-                && m.json["gnss"]["state"] == "open"
-                && m.json["gnss"]["frames"].as_u64().unwrap_or(0) > 0
-        })
-    });
+    wait_gpsd_reports(&sub);
     // The trial at 4× real time; gpsd dies a quarter of the way in and comes back.
     let sensor_chunks: Vec<_> = chunks
         .into_iter()
@@ -319,20 +355,7 @@ fn a_real_gpsd_fed_by_gpsfake_aids_the_daemon_and_may_die_and_return() {
     // gpsfake replays a log of June 2026: the host clock is months from the fixes' time.
     assert!(st["aiding"]["fix_delay_s"].as_f64().unwrap() > 1e6, "{st}");
     // The aided targets, end to end: roll and pitch bias within 0.003 deg/s at 300 s.
-    let bias = sub.of(Topic::GyroBias);
-    let last = bias
-        .iter()
-        .rev()
-        .find(|m| m.json["imu_time_s"].as_f64().unwrap() >= 299.0)
-        .unwrap();
-    let truth_bias = truth.last().unwrap().bias_dps;
-    for (axis, truth) in truth_bias.iter().enumerate().take(2) {
-        let b = last.json["bias_dps"][axis].as_f64().unwrap();
-        assert!(
-            (b - truth).abs() <= 0.003,
-            "axis {axis}: {b} vs {truth} ({st})"
-        );
-    }
+    assert_roll_pitch_bias_at_300_s(&sub, &truth, 0.003, &st);
     let (exit, _) = daemon.terminate();
     assert!(exit.success(), "{}", daemon.stderr());
     assert!(
@@ -355,13 +378,7 @@ fn a_real_gpsd_fed_by_gpsfake_aids_the_inertial_navigator() {
     });
     let (chunks, truth) = simulate(sim.clone());
     let dir = tempfile::tempdir().unwrap();
-    let log = dir.path().join("receiver.nmea");
-    let nmea: Vec<u8> = chunks
-        .iter()
-        .filter(|c| c.port == Port::Gnss)
-        .flat_map(|c| c.bytes.clone())
-        .collect();
-    std::fs::write(&log, &nmea).unwrap();
+    let log = receiver_log(&chunks, dir.path());
     let gpsd_port = free_port();
     let fake = gpsfake(&log, gpsd_port);
     wait_listening(gpsd_port, Duration::from_secs(15));
@@ -376,13 +393,7 @@ fn a_real_gpsd_fed_by_gpsfake_aids_the_inertial_navigator() {
     let mut daemon = Daemon::start(&cfg, sensors.dir.path());
     let sub = Subscriber::new(port, &keys().all());
     sub.wait_ports_open();
-    sub.wait_for(Duration::from_secs(15), "gpsd reports in status", |m| {
-        m.iter().any(|m| {
-            m.is(Topic::Status)
-                && m.json["gnss"]["state"] == "open"
-                && m.json["gnss"]["frames"].as_u64().unwrap_or(0) > 0
-        })
-    });
+    wait_gpsd_reports(&sub);
     let sensor_chunks: Vec<_> = chunks
         .into_iter()
         .filter(|c| c.port != Port::Gnss)
@@ -411,20 +422,7 @@ fn a_real_gpsd_fed_by_gpsfake_aids_the_inertial_navigator() {
     assert!(used >= 100, "{st}");
     assert!(refused * 10 < used, "{st}");
     assert_eq!(st["aiding"]["source"], "gpsd", "{st}");
-    let bias = sub.of(Topic::GyroBias);
-    let last = bias
-        .iter()
-        .rev()
-        .find(|m| m.json["imu_time_s"].as_f64().unwrap() >= 299.0)
-        .unwrap();
-    let truth_bias = truth.last().unwrap().bias_dps;
-    for (axis, truth) in truth_bias.iter().enumerate().take(2) {
-        let b = last.json["bias_dps"][axis].as_f64().unwrap();
-        assert!(
-            (b - truth).abs() <= 0.005,
-            "axis {axis}: {b} vs {truth} ({st})"
-        );
-    }
+    assert_roll_pitch_bias_at_300_s(&sub, &truth, 0.005, &st);
     let (exit, _) = daemon.terminate();
     assert!(exit.success(), "{}", daemon.stderr());
 }
