@@ -72,6 +72,8 @@ mod tests {
             heave_accel_mps2: 0.0,
             heave_m: 0.0,
             heave_velocity_mps: 0.0,
+            roll_integral: 0.0,
+            pitch_integral: 0.0,
         };
         let alpha = Vector3::new(3.0, -1.0, 0.2);
         let r = Vector3::new(0.4, 0.1, -0.3);

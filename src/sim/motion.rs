@@ -91,6 +91,15 @@ impl Spectrum {
         (x, v)
     }
 
+    /// The zero-mean antiderivative at `t` (the integral whose derivative is the value).
+    pub fn integral(&self, t: f64) -> f64 {
+        self.0
+            .iter()
+            .filter(|c| c.omega > 0.0)
+            .map(|c| -c.amp / c.omega * (c.omega * t + c.phase).cos())
+            .sum()
+    }
+
     /// Value, first and second derivative at `t`.
     pub fn eval(&self, t: f64) -> (f64, f64, f64) {
         let (mut x, mut v, mut a) = (0.0, 0.0, 0.0);
@@ -155,6 +164,10 @@ pub struct MotionState {
     /// the double integral of `heave_accel_mps2` with zero mean.
     pub heave_m: f64,
     pub heave_velocity_mps: f64,
+    /// The zero-mean antiderivatives of the wave roll and pitch, rad·s: a hull that follows
+    /// the slope has an orbital velocity in proportion (`sensors::orbital_velocity`).
+    pub roll_integral: f64,
+    pub pitch_integral: f64,
 }
 
 /// The motion model: track plus waves.
@@ -186,6 +199,8 @@ impl Motion {
             heave_accel_mps2: h,
             heave_m,
             heave_velocity_mps,
+            roll_integral: self.roll.integral(t),
+            pitch_integral: self.pitch.integral(t),
         }
     }
 

@@ -11,7 +11,6 @@ use super::gnss::{Receiver, Track};
 use super::motion::{Motion, Spectrum, SurveyTrack};
 use super::rng::Rng;
 use super::sensors::{self, CompassErrors, ImuErrors};
-use crate::filter::model::rotation_body_from_level;
 use crate::protocol::{compass, kvh};
 use crate::stream::{Chunk, Port, SimEvent, TruthRow};
 
@@ -34,12 +33,6 @@ pub struct Simulator {
     gnss_rng: Rng,
     gnss_k: u64,
     gnss_frames: u64,
-    /// The hull's horizontal orbital velocity (north, east, m/s) at time `.0`: the integral
-    /// of the wave-following acceleration, which the GNSS antenna moves with; integrated
-    /// twice, for the GNSS epochs and ahead of them for the IMU samples (whose specific force
-    /// holds the leak that keeps it about zero mean).
-    orbital: (f64, [f64; 2]),
-    orbital_imu: (f64, [f64; 2]),
     truth_k: u64,
     truth_rows: u64,
     next_garbage_s: f64,
@@ -51,8 +44,6 @@ pub struct Simulator {
 
 /// Offset of compass sampling instants from the IMU's, so the two are not phase-locked.
 const COMPASS_PHASE_S: f64 = 0.0123;
-/// Time constant of the leak that keeps the hull's orbital velocity about zero mean, s.
-const ORBITAL_LEAK_S: f64 = 60.0;
 /// Offset of GNSS epochs from whole seconds of IMU time.
 const GNSS_PHASE_S: f64 = 0.0371;
 /// Seed offset of the GNSS receiver's noise stream.
@@ -161,8 +152,6 @@ impl Simulator {
             gnss_rng,
             gnss_k: 0,
             gnss_frames,
-            orbital: (0.0, [0.0; 2]),
-            orbital_imu: (0.0, [0.0; 2]),
             truth_k: 0,
             truth_rows,
             next_garbage_s,
@@ -241,17 +230,8 @@ impl Simulator {
         if surge != 0.0 {
             f += sensors::surge_force(&now, surge);
         }
-        let mut f =
+        let f =
             f + sensors::wave_following_force(&now, self.cfg.wave_following, self.cfg.gravity_mps2);
-        if self.cfg.wave_following != 0.0 {
-            // The leak that keeps the orbital velocity about zero mean is an acceleration of
-            // the hull too: the accelerometer feels it, so the GNSS velocity is the integral
-            // of what the IMU measures.
-            self.orbital_imu = self.orbital_advanced(self.orbital_imu, t);
-            let v = self.orbital_imu.1;
-            let leak = Vector3::new(-v[0] / ORBITAL_LEAK_S, -v[1] / ORBITAL_LEAK_S, 0.0);
-            f += rotation_body_from_level(now.att.x, now.att.y, now.att.z) * leak;
-        }
         let drift = Vector3::from(self.bias_drift.at(t)).map(f64::to_radians);
         let (gyro, _) = sensors::imu_sample(&mid, &f, &self.imu_errors, &drift, &mut self.rng);
         let (_, accel_g) = sensors::imu_sample(&now, &f, &self.imu_errors, &drift, &mut self.rng);
@@ -332,7 +312,7 @@ impl Simulator {
         let m = self.motion.state(t);
         // Over the ground the antenna moves along the track and with the waves' orbital
         // motion (zero where the hull does not follow the slope).
-        let orbital = self.orbital_velocity(t);
+        let orbital = sensors::orbital_velocity(&m, self.cfg.wave_following, self.cfg.gravity_mps2);
         let speed = self.cfg.speed_at(t).0;
         let (s, c) = m.course_rad.sin_cos();
         let (vn, ve) = (speed * c + orbital[0], speed * s + orbital[1]);
@@ -347,38 +327,6 @@ impl Simulator {
             port: Port::Gnss,
             bytes,
         })
-    }
-
-    /// The orbital velocity at `t_s` (after the last asked for) for the GNSS epochs.
-    fn orbital_velocity(&mut self, t_s: f64) -> [f64; 2] {
-        self.orbital = self.orbital_advanced(self.orbital, t_s);
-        self.orbital.1
-    }
-
-    /// The orbital velocity `from` (time, velocity) carried to `t_s`, integrated in 1 ms
-    /// steps (trapezoid) and kept about zero mean by a leak of `ORBITAL_LEAK_S` (a trim's
-    /// steady tilt would otherwise make it grow).
-    fn orbital_advanced(&self, from: (f64, [f64; 2]), t_s: f64) -> (f64, [f64; 2]) {
-        const STEP_S: f64 = 1e-3;
-        let (mut t, mut v) = from;
-        if self.cfg.wave_following == 0.0 {
-            return from;
-        }
-        let g = self.cfg.gravity_mps2;
-        let accel = |t: f64| {
-            sensors::wave_following_accel(&self.motion.state(t), self.cfg.wave_following, g)
-        };
-        let mut a0 = accel(t);
-        while t < t_s {
-            let h = STEP_S.min(t_s - t);
-            let a1 = accel(t + h);
-            for i in 0..2 {
-                v[i] += 0.5 * (a0[i] + a1[i]) * h - v[i] * h / ORBITAL_LEAK_S;
-            }
-            a0 = a1;
-            t += h;
-        }
-        (t, v)
     }
 
     fn garbage_chunk(&mut self, port: Port, t_s: f64) -> Chunk {
@@ -501,6 +449,7 @@ impl Simulator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::filter::model::rotation_body_from_level;
 
     /// FNV-1a over every event of a trial: chunk times, ports and bytes, and truth rows.
     fn stream_hash(cfg: SimConfig) -> (u64, usize) {
@@ -543,8 +492,8 @@ mod tests {
     }
 
     /// With the hull following the waves, the GNSS velocity is the integral of the
-    /// horizontal acceleration the IMU measures (the leak that keeps the orbital velocity
-    /// about zero mean included): an inertial navigator aided by it sees one motion.
+    /// horizontal acceleration the IMU measures (turns included): an inertial navigator
+    /// aided by it sees one motion.
     #[test]
     fn the_gnss_velocity_is_the_integral_of_what_the_imu_measures() {
         let cfg = SimConfig {
@@ -616,6 +565,44 @@ mod tests {
             worst < 0.02,
             "GNSS velocity off the IMU's integral by {worst:.3} m/s"
         );
+    }
+
+    /// A hull on a long swell moves in an orbit about its mean track, as linear waves do: its
+    /// orbital velocity has no mean and its displacement stays within a few metres, through
+    /// the turns. (The orbit once started from rest and drifted up to 140 m away.)
+    #[test]
+    fn the_orbit_stays_about_its_mean_track() {
+        for seed in 1..=3 {
+            let mut cfg = SimConfig {
+                seed,
+                duration_s: 300.0,
+                ..SimConfig::default()
+            };
+            crate::sim::Sea::new((5.0, 8.0), (3.0, 7.0), (0.5, 8.0), (0.5, 8.0))
+                .following(0.7)
+                .apply(&mut cfg);
+            let sim = Simulator::new(cfg.clone());
+            let (g, f) = (cfg.gravity_mps2, cfg.wave_following);
+            let (dt, mut d, mut sum, mut peak_v) = (0.01, [0.0f64; 2], [0.0f64; 2], 0.0f64);
+            let mut far = 0.0f64;
+            let n = (cfg.duration_s / dt) as usize;
+            for k in 0..n {
+                let v = sensors::orbital_velocity(&sim.motion().state(k as f64 * dt), f, g);
+                for i in 0..2 {
+                    d[i] += v[i] * dt;
+                    sum[i] += v[i];
+                }
+                peak_v = peak_v.max(v[0].hypot(v[1]));
+                far = far.max(d[0].hypot(d[1]));
+            }
+            let mean = (sum[0].hypot(sum[1])) / n as f64;
+            assert!(peak_v > 0.5, "seed {seed}: no orbit ({peak_v:.2} m/s)");
+            assert!(
+                mean < 0.05,
+                "seed {seed}: mean orbital velocity {mean:.3} m/s"
+            );
+            assert!(far < 8.0, "seed {seed}: {far:.1} m from the mean track");
+        }
     }
 
     #[test]

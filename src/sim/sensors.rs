@@ -42,18 +42,37 @@ pub fn surge_force(m: &MotionState, surge_mps2: f64) -> Vector3<f64> {
 /// Horizontal wave acceleration, level frame (north, east, down), m/s², of a hull that
 /// follows the wave surface by `following` (0: none, 1: a raft riding the slope): the orbital
 /// acceleration that tilts the apparent vertical towards the surface normal, so that the
-/// accelerometer alone would see `1 − following` of the wave roll and pitch. This is what
-/// makes an accelerometer a poor vertical reference at wave frequency on a real sea.
+/// accelerometer alone would see `1 − following` of the wave roll and pitch (to first order,
+/// as linear wave theory has it: g times the slope). This is what makes an accelerometer a
+/// poor vertical reference at wave frequency on a real sea.
+///
+/// It is the derivative of `orbital_velocity`: the orbit is along and across the course, so
+/// a turn carries the orbital velocity round with it.
 pub fn wave_following_accel(m: &MotionState, following: f64, g: f64) -> Vector3<f64> {
     if following == 0.0 {
         return Vector3::zeros();
     }
-    let (roll, pitch) = (m.att.x, m.att.y);
-    // Along and across the heading, then to north/east.
-    let along = -following * g * pitch.tan();
-    let across = following * g * roll.tan() / pitch.cos();
-    let (s, c) = m.att.z.sin_cos();
-    Vector3::new(along * c - across * s, along * s + across * c, 0.0)
+    let k = following * g;
+    let (along, across) = (-k * m.att.y, k * m.att.x);
+    let (v_along, v_across) = (-k * m.pitch_integral, k * m.roll_integral);
+    let (s, c) = m.course_rad.sin_cos();
+    let w = m.course_rate_rps;
+    Vector3::new(
+        along * c - across * s - w * (v_along * s + v_across * c),
+        along * s + across * c + w * (v_along * c - v_across * s),
+        0.0,
+    )
+}
+
+/// The hull's orbital velocity (north, east), m/s, where it follows the wave surface by
+/// `following`: the zero-mean integral of the wave slope's acceleration along and across the
+/// course. The GNSS antenna moves with it, and it is the integral of what the accelerometer
+/// feels of the waves (`wave_following_accel`).
+pub fn orbital_velocity(m: &MotionState, following: f64, g: f64) -> [f64; 2] {
+    let k = following * g;
+    let (v_along, v_across) = (-k * m.pitch_integral, k * m.roll_integral);
+    let (s, c) = m.course_rad.sin_cos();
+    [v_along * c - v_across * s, v_along * s + v_across * c]
 }
 
 /// `wave_following_accel` as specific force in body axes, m/s².
@@ -158,6 +177,8 @@ mod tests {
             heave_accel_mps2: 0.0,
             heave_m: 0.0,
             heave_velocity_mps: 0.0,
+            roll_integral: 0.0,
+            pitch_integral: 0.0,
         };
         let f = specific_force(
             &m,
@@ -180,6 +201,8 @@ mod tests {
             heave_accel_mps2: 0.0,
             heave_m: 0.0,
             heave_velocity_mps: 0.0,
+            roll_integral: 0.0,
+            pitch_integral: 0.0,
         };
         let f = specific_force(&m, &Vector3::zeros(), &Vector3::zeros(), 2.0, 9.8);
         assert!((f.y - 0.2).abs() < 1e-12, "{f}");
@@ -198,8 +221,11 @@ mod tests {
         assert!((f.y - 0.6).abs() < 1e-12, "{f}");
     }
 
+    /// Linear wave theory's orbit: a raft riding the slope sees the apparent vertical tilted
+    /// by what is left beyond first order (under a tenth of the slope at these 9-17°), and a
+    /// hull following half of it sees half the roll.
     #[test]
-    fn a_raft_riding_the_slope_sees_no_tilt() {
+    fn a_raft_riding_the_slope_sees_almost_no_tilt() {
         let g = 9.8;
         for (roll, pitch, yaw) in [(0.3, 0.0, 0.0), (0.0, -0.2, 1.0), (0.25, 0.15, -2.0)] {
             let m = MotionState {
@@ -211,15 +237,23 @@ mod tests {
                 heave_accel_mps2: 0.0,
                 heave_m: 0.0,
                 heave_velocity_mps: 0.0,
+                roll_integral: 0.0,
+                pitch_integral: 0.0,
             };
             let f = specific_force(&m, &Vector3::zeros(), &Vector3::zeros(), 0.0, g)
                 + wave_following_force(&m, 1.0, g);
             let (r, p) = crate::filter::init::tilt_from_accel(&f);
-            assert!(r.abs() < 1e-9 && p.abs() < 1e-9, "{roll} {pitch}: {r} {p}");
+            assert!(
+                r.abs() < 0.1 * roll.abs() + 1e-9 && p.abs() < 0.1 * pitch.abs() + 1e-9,
+                "{roll} {pitch}: {r} {p}"
+            );
             let half = specific_force(&m, &Vector3::zeros(), &Vector3::zeros(), 0.0, g)
                 + wave_following_force(&m, 0.5, g);
             let (r, _) = crate::filter::init::tilt_from_accel(&half);
-            assert!((r.tan() - 0.5 * roll.tan() / pitch.cos()).abs() < 0.05 * roll.abs() + 1e-9);
+            assert!(
+                (r - 0.5 * roll).abs() < 0.1 * roll.abs() + 1e-9,
+                "{roll}: {r}"
+            );
         }
     }
 
