@@ -432,6 +432,7 @@ impl FilterThread {
                     sea_rejected: n.sea_rejected,
                     gnss_velocity_updates: n.gnss_velocity_updates,
                     gnss_velocity_rejected: n.gnss_velocity_rejected,
+                    track_resets: n.track_resets,
                 }),
             },
             queue: QueueStatus {

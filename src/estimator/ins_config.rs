@@ -52,6 +52,12 @@ pub struct InsConfig {
     pub sea_level_std_m: f64,
     pub sea_velocity_floor_mps: f64,
     pub sea_level_floor_m: f64,
+    /// Starting and least σ of the roll centre's distance from its mean track (the waves'
+    /// horizontal orbit), m, and the track's random walk, m/√s: what the speed and the
+    /// current do not explain of where the hull goes.
+    pub sea_displacement_std_m: f64,
+    pub sea_displacement_floor_m: f64,
+    pub track_rw_m_rt_s: f64,
     /// σ of a configured speed through the water, m/s.
     pub speed_std_mps: f64,
     /// σ of a GNSS velocity component on top of the receiver's own, m/s.
@@ -95,6 +101,9 @@ impl Default for InsConfig {
             sea_level_std_m: 0.5,
             sea_velocity_floor_mps: 0.05,
             sea_level_floor_m: 0.05,
+            sea_displacement_std_m: 1.0,
+            sea_displacement_floor_m: 0.05,
+            track_rw_m_rt_s: 0.01,
             speed_std_mps: 0.3,
             gnss_velocity_std_mps: 0.1,
             gnss_latency_s: 0.1,
@@ -122,7 +131,7 @@ pub struct InsConfigError {
 impl InsConfig {
     /// Checks every value against its range.
     pub fn validate(&self) -> Result<(), InsConfigError> {
-        let ranged: [(&'static str, f64, f64, f64, &'static str); 25] = [
+        let ranged: [(&'static str, f64, f64, f64, &'static str); 28] = [
             (
                 "covariance_interval_s",
                 self.covariance_interval_s,
@@ -213,6 +222,27 @@ impl InsConfig {
                 1e-3,
                 50.0,
                 "must be in [0.001, 50] m",
+            ),
+            (
+                "sea_displacement_std_m",
+                self.sea_displacement_std_m,
+                1e-3,
+                100.0,
+                "must be in [0.001, 100] m",
+            ),
+            (
+                "sea_displacement_floor_m",
+                self.sea_displacement_floor_m,
+                1e-3,
+                100.0,
+                "must be in [0.001, 100] m",
+            ),
+            (
+                "track_rw_m_rt_s",
+                self.track_rw_m_rt_s,
+                0.0,
+                10.0,
+                "must be in [0, 10] m/√s",
             ),
             (
                 "speed_std_mps",

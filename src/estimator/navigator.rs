@@ -23,6 +23,9 @@ use crate::protocol::gnss::{FixMode, GnssReport};
 const SAME_EPOCH_S: f64 = 0.05;
 /// χ² gate of the sea's joint pseudo-measurement (3 degrees of freedom, 99.9 %).
 const SEA_GATE_CHI2: f64 = 16.27;
+/// χ² gate of the displacement from the mean track (2 degrees of freedom, 99.9 %): beyond
+/// it the track starts again where the hull is.
+const TRACK_GATE_CHI2: f64 = 13.82;
 /// A GNSS velocity this recent (IMU time, s) replaces the sea's horizontal
 /// pseudo-measurements.
 const GNSS_FRESH_S: f64 = 2.0;
@@ -48,6 +51,9 @@ pub struct NavigatorStats {
     pub sea_rejected: u64,
     pub gnss_velocity_updates: u64,
     pub gnss_velocity_rejected: u64,
+    /// Times the mean track started again at the roll centre (after GNSS aiding, or when
+    /// the hull was farther from it than the waves explain).
+    pub track_resets: u64,
 }
 
 /// A running mean of squared innovations: the variance of what a pseudo-measurement does
@@ -96,12 +102,15 @@ pub struct Navigator {
     compass_latency_s: f64,
     /// The compass's noise variance, rad².
     compass_variance: f64,
-    /// Forward, lateral, level.
-    sea: [Learnt; 3],
+    /// Forward, lateral, level, then the displacement from the mean track along and across.
+    sea: [Learnt; 5],
     /// The same channels' rate of change (innovation differences over the interval), for
     /// the waves' period: T = 2π σ / σ'.
-    sea_rate: [Learnt; 3],
-    last_sea_innovation: Option<[f64; 3]>,
+    sea_rate: [Learnt; 5],
+    last_sea_innovation: Option<[f64; 5]>,
+    /// Whether the displacement from the mean track was applied last time (if not, the
+    /// track starts again before it is).
+    track_live: bool,
     gnss_learnt: Learnt,
     since_sea_s: f64,
     last_gnss_velocity_t: f64,
@@ -142,6 +151,8 @@ impl Navigator {
             },
             init_delay: ic.gnss_latency_std_s,
             delay_rw: ic.gnss_latency_rw_s_rt_s,
+            init_track: ic.sea_displacement_std_m,
+            track_rw: ic.track_rw_m_rt_s,
             init_earth_north: if cfg.latitude_deg.is_some() {
                 1e-9
             } else {
@@ -166,12 +177,17 @@ impl Navigator {
                 Learnt::new(ic.sea_velocity_std_mps, 1e-3),
                 Learnt::new(ic.sea_velocity_std_mps, 1e-3),
                 Learnt::new(ic.sea_level_std_m, 1e-3),
+                Learnt::new(ic.sea_displacement_std_m, 1e-3),
+                Learnt::new(ic.sea_displacement_std_m, 1e-3),
             ],
             last_sea_innovation: None,
+            track_live: false,
             sea: [
                 Learnt::new(ic.sea_velocity_std_mps, ic.sea_velocity_floor_mps),
                 Learnt::new(ic.sea_velocity_std_mps, ic.sea_velocity_floor_mps),
                 Learnt::new(ic.sea_level_std_m, ic.sea_level_floor_m),
+                Learnt::new(ic.sea_displacement_std_m, ic.sea_displacement_floor_m),
+                Learnt::new(ic.sea_displacement_std_m, ic.sea_displacement_floor_m),
             ],
             gnss_learnt: Learnt::new(ic.gnss_velocity_std_mps, ic.gnss_velocity_std_mps),
             since_sea_s: 0.0,
@@ -238,6 +254,8 @@ impl Navigator {
         if let Some(s) = heading::scalar(ins.state(), yaw, 0.0, self.compass_variance) {
             ins.update(&[s], f64::INFINITY);
         }
+        ins.reset_track(&self.centre_arm, self.sea[3].variance());
+        self.track_live = true;
         self.ins = Some(ins);
         self.since_sea_s = 0.0;
         true
@@ -278,25 +296,38 @@ impl Navigator {
         let interval = self.since_sea_s;
         self.since_sea_s = 0.0;
         // Only when the update is due (not at every frame): the channels' correlation times.
-        let corr: [f64; 3] = std::array::from_fn(|i| self.correlation_s(i));
-        let ins = self.ins.as_mut()?;
-        let var: [f64; 3] = std::array::from_fn(|i| self.sea[i].variance() * corr[i] / interval);
-        let scalars = sea::scalars(ins.state(), gyro, &self.centre_arm, var)?;
-        let tau = self.cfg.sea_learn_tau_s;
-        for (l, s) in self.sea.iter_mut().zip(&scalars) {
-            l.push(s.innovation, interval, tau);
+        let corr: [f64; 5] = std::array::from_fn(|i| self.correlation_s(i));
+        let var: [f64; 5] = std::array::from_fn(|i| self.sea[i].variance() * corr[i] / interval);
+        // With a fresh GNSS velocity only the level holds: the ground velocity is measured,
+        // and what the hull does through the water (sway, leeway, a current that turns)
+        // would only pull the yaw towards the course. The mean track starts again after.
+        let aided = t - self.last_gnss_velocity_t <= GNSS_FRESH_S;
+        if !aided && !self.track_live {
+            self.restart_track();
         }
-        let now = scalars.map(|s| s.innovation);
+        let ins = self.ins.as_mut()?;
+        let scalars = sea::scalars(
+            ins.state(),
+            gyro,
+            &self.centre_arm,
+            [var[0], var[1], var[2]],
+        )?;
+        let displacement = sea::displacement(ins.state(), &self.centre_arm, [var[3], var[4]])?;
+        let tau = self.cfg.sea_learn_tau_s;
+        let now: [f64; 5] = std::array::from_fn(|i| match i {
+            0..3 => scalars[i].innovation,
+            _ => displacement[i - 3].innovation,
+        });
+        let learn = if aided { 3 } else { 5 };
+        for (l, v) in self.sea.iter_mut().zip(&now).take(learn) {
+            l.push(*v, interval, tau);
+        }
         if let Some(before) = self.last_sea_innovation {
-            for i in 0..3 {
-                self.sea_rate[i].push((now[i] - before[i]) / interval, interval, tau);
+            for ((l, v), b) in self.sea_rate.iter_mut().zip(&now).zip(&before).take(learn) {
+                l.push((v - b) / interval, interval, tau);
             }
         }
         self.last_sea_innovation = Some(now);
-        // With a fresh GNSS velocity only the level holds: the ground velocity is measured,
-        // and what the hull does through the water (sway, leeway, a current that turns)
-        // would only pull the yaw towards the course.
-        let aided = t - self.last_gnss_velocity_t <= GNSS_FRESH_S;
         let mut used = if aided {
             vec![scalars[2]]
         } else {
@@ -305,13 +336,39 @@ impl Navigator {
         if let (Some(s), false) = (self.speed_mps, aided) {
             used.push(sea::speed(ins.state(), s, self.cfg.speed_std_mps.powi(2)));
         }
-        let applied = matches!(ins.update(&used, SEA_GATE_CHI2), Outcome::Applied { .. });
+        let applied = matches!(
+            ins.update_sparing_heading(&used, SEA_GATE_CHI2),
+            Outcome::Applied { .. }
+        );
         if applied {
             self.stats.sea_updates += 1;
         } else {
             self.stats.sea_rejected += 1;
         }
+        self.track_live = false;
+        if !aided {
+            let ins = self.ins.as_mut()?;
+            // Linearised again after the update above.
+            if let Some(d) = sea::displacement(ins.state(), &self.centre_arm, [var[3], var[4]]) {
+                self.track_live = matches!(
+                    ins.update_sparing_heading(&d, TRACK_GATE_CHI2),
+                    Outcome::Applied { .. }
+                );
+            }
+        }
         Some(applied)
+    }
+
+    /// Starts the mean track again at the roll centre, its distance from it as uncertain as
+    /// the learnt orbit.
+    fn restart_track(&mut self) {
+        let var = self.sea[3].variance().max(self.sea[4].variance());
+        if let Some(ins) = self.ins.as_mut() {
+            ins.reset_track(&self.centre_arm, var);
+            self.stats.track_resets += 1;
+            self.track_live = true;
+            self.last_sea_innovation = None;
+        }
     }
 
     /// How long the waves' motion in sea channel `i` stays correlated, s: half the period its

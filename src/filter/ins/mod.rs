@@ -21,7 +21,7 @@ use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use state::{
     ErrorVector, I_ARM, I_BA, I_BG, I_CURRENT, I_DELAY, I_DEVIATION, I_EARTH, I_LAG, I_POS,
-    I_SPEED, I_THETA, I_VEL, N, Nominal, Row, skew,
+    I_SPEED, I_THETA, I_TRACK, I_VEL, N, Nominal, Row, skew,
 };
 use strapdown::{ImuStep, Increments};
 
@@ -67,6 +67,10 @@ pub struct InsNoise {
     pub init_arm: f64,
     pub init_delay: f64,
     pub delay_rw: f64,
+    /// Initial σ of the roll centre's distance from its mean track, m, and the track's random
+    /// walk, m/√s (what speed and current do not explain).
+    pub init_track: f64,
+    pub track_rw: f64,
     /// σ floors kept on the attitude (rad) and gyro bias (rad/s) diagonals.
     pub attitude_floor: f64,
     pub bias_floor: f64,
@@ -141,6 +145,7 @@ impl Ins {
             (I_EARTH, 1, n.init_earth_north),
             (I_ARM, 3, n.init_arm),
             (I_DELAY, 1, n.init_delay),
+            (I_TRACK, 2, n.init_track),
         ];
         for (i0, len, s) in diag {
             for i in i0..i0 + len {
@@ -222,6 +227,42 @@ impl Ins {
         self.p[(i, i)] += var;
     }
 
+    /// Starts the mean track again at the roll centre, `arm` (body axes, m) from the IMU: its
+    /// error is then the roll centre's, plus an independent one of variance `var` (m²), the
+    /// waves' orbit. For when the track no longer explains where the hull is (after GNSS
+    /// aiding, or when the sea's displacement is refused).
+    pub fn reset_track(&mut self, arm: &Vector3<f64>, var: f64) {
+        self.flush();
+        let r = self.x.rotation();
+        let centre = self.x.pos + r * arm;
+        self.x.track = nalgebra::Vector2::new(centre.x, centre.y);
+        // δp_c = δp − R [arm]× δθ, horizontal rows.
+        let dp_theta = -r * skew(arm);
+        let mut h = [Row::zeros(), Row::zeros()];
+        for (k, row) in h.iter_mut().enumerate() {
+            row[I_POS + k] = 1.0;
+            for j in 0..3 {
+                row[I_THETA + j] = dp_theta[(k, j)];
+            }
+        }
+        let hp = [self.p * h[0], self.p * h[1]];
+        let hph = [
+            [h[0].dot(&hp[0]), h[0].dot(&hp[1])],
+            [h[1].dot(&hp[0]), h[1].dot(&hp[1])],
+        ];
+        for (k, (hp_k, hph_k)) in hp.iter().zip(&hph).enumerate() {
+            for (j, v) in hp_k.iter().enumerate() {
+                if j != I_TRACK && j != I_TRACK + 1 {
+                    self.p[(I_TRACK + k, j)] = *v;
+                    self.p[(j, I_TRACK + k)] = *v;
+                }
+            }
+            for (l, v) in hph_k.iter().enumerate() {
+                self.p[(I_TRACK + k, I_TRACK + l)] = v + if k == l { var } else { 0.0 };
+            }
+        }
+    }
+
     /// Propagates the covariance over the increments gathered since the last time.
     fn flush(&mut self) {
         let pd = self.pending;
@@ -240,18 +281,43 @@ impl Ins {
         let r_north = (pd.r0.row(0) + r1.row(0)).transpose() * (-0.5 * t);
         let mut r_north3 = Matrix3::zeros();
         r_north3.set_column(0, &r_north);
-        // Φ − I, block by block (row, column, 3 columns of which `width` count).
-        let blocks: [Block; 10] = [
-            (I_THETA, I_THETA, dr.transpose() - i3, 3),
-            (I_THETA, I_BG, th_bg, 3),
-            (I_THETA, I_EARTH, r_north3, 1),
-            (I_VEL, I_THETA, -sv, 3),
-            (I_VEL, I_BG, sv * (0.5 * t), 3),
-            (I_VEL, I_BA, -r_mean * t, 3),
-            (I_POS, I_THETA, -sp, 3),
-            (I_POS, I_VEL, i3 * t, 3),
-            (I_POS, I_BG, sp * (t / 3.0), 3),
-            (I_POS, I_BA, -r_mean * (0.5 * t * t), 3),
+        // The mean track moves at the speed along the mean heading plus the current; a yaw
+        // error turns its motion (∂c/∂ψ = c⊥).
+        let (h_n, h_e) = (r_mean[(0, 0)], r_mean[(1, 0)]);
+        let h = h_n.hypot(h_e);
+        let (c_n, c_e) = if h > 1e-2 {
+            (h_n / h, h_e / h)
+        } else {
+            (0.0, 0.0)
+        };
+        let speed = self.x.speed;
+        self.x.track += (nalgebra::Vector2::new(c_n, c_e) * speed + self.x.current) * t;
+        let mut tr_speed = Matrix3::zeros();
+        tr_speed[(0, 0)] = c_n * t;
+        tr_speed[(1, 0)] = c_e * t;
+        let mut tr_theta = Matrix3::zeros();
+        if let Some((_, yaw_row)) = measure::yaw_and_row(&self.x) {
+            for j in 0..3 {
+                tr_theta[(0, j)] = -c_e * speed * t * yaw_row[I_THETA + j];
+                tr_theta[(1, j)] = c_n * speed * t * yaw_row[I_THETA + j];
+            }
+        }
+        // Φ − I, block by block (row, column, the block, how many of its rows and columns
+        // count).
+        let blocks: [Block; 13] = [
+            (I_THETA, I_THETA, dr.transpose() - i3, 3, 3),
+            (I_THETA, I_BG, th_bg, 3, 3),
+            (I_THETA, I_EARTH, r_north3, 3, 1),
+            (I_VEL, I_THETA, -sv, 3, 3),
+            (I_VEL, I_BG, sv * (0.5 * t), 3, 3),
+            (I_VEL, I_BA, -r_mean * t, 3, 3),
+            (I_POS, I_THETA, -sp, 3, 3),
+            (I_POS, I_VEL, i3 * t, 3, 3),
+            (I_POS, I_BG, sp * (t / 3.0), 3, 3),
+            (I_POS, I_BA, -r_mean * (0.5 * t * t), 3, 3),
+            (I_TRACK, I_THETA, tr_theta, 2, 3),
+            (I_TRACK, I_SPEED, tr_speed, 2, 1),
+            (I_TRACK, I_CURRENT, i3 * t, 2, 2),
         ];
         let mut p = congruence(&self.p, &blocks);
         let n = &self.noise;
@@ -274,6 +340,9 @@ impl Ins {
         }
         p[(I_LAG, I_LAG)] += n.lag_rw * n.lag_rw * t;
         p[(I_DELAY, I_DELAY)] += n.delay_rw * n.delay_rw * t;
+        for k in 0..2 {
+            p[(I_TRACK + k, I_TRACK + k)] += n.track_rw * n.track_rw * t;
+        }
         self.p = p;
         self.pending = Pending {
             t: 0.0,
@@ -286,7 +355,22 @@ impl Ins {
     /// Applies the scalars of one measurement (rows linearised at the current state), or
     /// none of them when their joint NIS exceeds `gate_chi2`.
     pub fn update(&mut self, scalars: &[Scalar], gate_chi2: f64) -> Outcome {
+        self.update_with(scalars, gate_chi2, false)
+    }
+
+    /// `update`, but leaving the heading to other measurements: the gain is kept off the yaw
+    /// (the attitude error about the vertical) and off the compass's deviation and lag. The
+    /// Joseph form keeps the covariance right for such a gain (a Schmidt "consider"
+    /// update). For the sea's pseudo-measurements, whose wave motion would otherwise be
+    /// read as a heading error.
+    pub fn update_sparing_heading(&mut self, scalars: &[Scalar], gate_chi2: f64) -> Outcome {
+        self.update_with(scalars, gate_chi2, true)
+    }
+
+    fn update_with(&mut self, scalars: &[Scalar], gate_chi2: f64, spare_heading: bool) -> Outcome {
         self.flush();
+        // The vertical in body axes: an attitude error about it is a pure yaw error.
+        let up = self.x.rotation().row(2).transpose();
         let mut p = self.p;
         let mut dx = ErrorVector::zeros();
         let mut nis = 0.0;
@@ -299,7 +383,17 @@ impl Ins {
             }
             let nu = s.innovation - s.row.dot(&dx);
             nis += nu * nu / total;
-            let k = b / total;
+            let mut k = b / total;
+            if spare_heading {
+                let along = up.dot(&k.fixed_rows::<3>(I_THETA));
+                for j in 0..3 {
+                    k[I_THETA + j] -= up[j] * along;
+                }
+                for j in I_DEVIATION..I_DEVIATION + 3 {
+                    k[j] = 0.0;
+                }
+                k[I_LAG] = 0.0;
+            }
             dx += k * nu;
             // Joseph form, (I − k hᵀ) P (I − k hᵀ)ᵀ + r k kᵀ, in O(N²): P − k bᵀ − b kᵀ + (s0 + r) k kᵀ.
             p -= k * b.transpose() + b * k.transpose();
@@ -337,6 +431,7 @@ impl Ins {
                 .chain(self.x.bg.iter())
                 .chain(self.x.ba.iter())
                 .chain(self.x.arm.iter())
+                .chain(self.x.track.iter())
                 .all(|v| v.is_finite())
             && self.x.speed.is_finite()
             && self.x.gnss_delay.is_finite()
@@ -350,16 +445,16 @@ impl Ins {
 }
 
 /// One block of Φ − I: its first row, its first column, the block, and how many of its
-/// columns count.
-type Block = (usize, usize, Matrix3<f64>, usize);
+/// rows and columns count.
+type Block = (usize, usize, Matrix3<f64>, usize, usize);
 
 /// Φ P Φᵀ for Φ = I + the `blocks`, in the blocks' rows and columns only: (I + D) P (I + D)ᵀ
 /// = A + A Dᵀ with A = P + D P.
 fn congruence(p: &Covariance, blocks: &[Block]) -> Covariance {
     let mut a = *p;
-    for (i0, j0, m, w) in blocks {
+    for (i0, j0, m, h, w) in blocks {
         for c in 0..N {
-            for r in 0..3 {
+            for r in 0..*h {
                 let mut acc = 0.0;
                 for k in 0..*w {
                     acc += m[(r, k)] * p[(j0 + k, c)];
@@ -369,9 +464,9 @@ fn congruence(p: &Covariance, blocks: &[Block]) -> Covariance {
         }
     }
     let mut out = a;
-    for (i0, j0, m, w) in blocks {
+    for (i0, j0, m, h, w) in blocks {
         for r in 0..N {
-            for c in 0..3 {
+            for c in 0..*h {
                 let mut acc = 0.0;
                 for k in 0..*w {
                     acc += a[(r, j0 + k)] * m[(c, k)];
@@ -413,6 +508,8 @@ mod tests {
             init_arm: 1.0,
             init_delay: 0.1,
             delay_rw: 1e-4,
+            init_track: 1.0,
+            track_rw: 1e-3,
             attitude_floor: 1e-6,
             bias_floor: 1e-8,
         }
@@ -450,15 +547,16 @@ mod tests {
         let mut p = Covariance::from_fn(|i, j| ((i * 7 + j * 3) % 11) as f64 * 0.01);
         p = p * p.transpose() + Covariance::identity();
         let m = |s: f64| Matrix3::from_fn(|i, j| s * (1.0 + i as f64 - 0.5 * j as f64));
-        let blocks: [Block; 4] = [
-            (I_THETA, I_THETA, m(0.1), 3),
-            (I_THETA, I_EARTH, m(0.3), 1),
-            (I_VEL, I_BA, m(-0.2), 3),
-            (I_POS, I_VEL, m(0.05), 3),
+        let blocks: [Block; 5] = [
+            (I_THETA, I_THETA, m(0.1), 3, 3),
+            (I_THETA, I_EARTH, m(0.3), 3, 1),
+            (I_VEL, I_BA, m(-0.2), 3, 3),
+            (I_POS, I_VEL, m(0.05), 3, 3),
+            (I_TRACK, I_SPEED, m(0.4), 2, 1),
         ];
         let mut phi = Covariance::identity();
-        for (i0, j0, b, w) in &blocks {
-            for r in 0..3 {
+        for (i0, j0, b, h, w) in &blocks {
+            for r in 0..*h {
                 for k in 0..*w {
                     phi[(i0 + r, j0 + k)] += b[(r, k)];
                 }
@@ -466,6 +564,137 @@ mod tests {
         }
         let dense = phi * p * phi.transpose();
         assert!((congruence(&p, &blocks) - dense).amax() < 1e-12);
+    }
+
+    /// The mean track's rows of Φ: a covariance that holds one state's variance only is
+    /// carried into the track as the nominal track moves when that state is moved (speed,
+    /// current, yaw), over 10 s at 2 m/s.
+    #[test]
+    fn the_mean_track_moves_with_the_speed_the_current_and_the_heading() {
+        let mut x = Nominal::at_rest(quaternion_of(&Vector3::new(0.05, -0.03, 0.7)));
+        x.speed = 2.0;
+        x.current = nalgebra::Vector2::new(0.2, -0.1);
+        let g = 9.81;
+        let imu = |x: &Nominal| ImuStep {
+            gyro: Vector3::zeros(),
+            accel: x.rotation().transpose() * Vector3::new(0.0, 0.0, -g),
+            dt: 0.01,
+        };
+        // No process noise: the cross-covariance is then Φ's alone.
+        let quiet = InsNoise {
+            gyro_arw: 0.0,
+            gyro_bias_rw: 0.0,
+            accel_vrw: 0.0,
+            accel_bias_rw: 0.0,
+            speed_rw: 0.0,
+            current_rw: 0.0,
+            track_rw: 0.0,
+            ..noise()
+        };
+        let run = |x: &Nominal, p: Option<Covariance>| {
+            let mut ins = Ins::new(x.clone(), quiet, g, 0.0, 0.05);
+            let step = imu(x);
+            if let Some(p) = p {
+                ins.p = p;
+            }
+            for _ in 0..1000 {
+                ins.propagate(&step);
+            }
+            let p = *ins.covariance();
+            (ins.state().track, p)
+        };
+        let (track0, _) = run(&x, None);
+        for j in [I_SPEED, I_CURRENT, I_CURRENT + 1, I_THETA + 2] {
+            let var = 1e-6;
+            let mut p = Covariance::zeros();
+            p[(j, j)] = var;
+            let (_, pp) = run(&x, Some(p));
+            let mut dx = ErrorVector::zeros();
+            dx[j] = var.sqrt();
+            let (moved, _) = run(&x.plus(&dx), None);
+            for k in 0..2 {
+                let fd = (moved[k] - track0[k]) / var.sqrt();
+                let phi = pp[(I_TRACK + k, j)] / var;
+                assert!(
+                    (fd - phi).abs() < 1e-3 * (1.0 + fd.abs()),
+                    "track {k} from state {j}: Φ {phi} against {fd}"
+                );
+            }
+        }
+        // At 2 m/s plus the current for 10 s.
+        let c = Vector3::new(0.7f64.cos(), 0.7f64.sin(), 0.0) * 2.0;
+        assert!((track0.x - 10.0 * (c.x + 0.2)).abs() < 0.05, "{track0}");
+        assert!((track0.y - 10.0 * (c.y - 0.1)).abs() < 0.05, "{track0}");
+    }
+
+    /// Started again, the track is at the roll centre, its error the roll centre's plus the
+    /// orbit's.
+    #[test]
+    fn a_restarted_track_is_at_the_roll_centre() {
+        let q = quaternion_of(&Vector3::new(0.2, 0.1, -1.0));
+        let mut x = Nominal::at_rest(q);
+        x.pos = Vector3::new(3.0, -2.0, 0.5);
+        x.track = nalgebra::Vector2::new(50.0, 50.0);
+        let mut ins = Ins::new(x, noise(), 9.81, 0.0, 0.05);
+        let arm = Vector3::new(-1.0, 0.5, 2.0);
+        ins.reset_track(&arm, 4.0);
+        let centre = ins.state().pos + ins.state().rotation() * arm;
+        assert!((ins.state().track - centre.xy()).norm() < 1e-12);
+        let p = *ins.covariance();
+        for k in 0..2 {
+            // σ² of the roll centre (1 m of position, 0.05 rad of tilt on a 2 m arm) + 4.
+            let t = p[(I_TRACK + k, I_TRACK + k)];
+            assert!(t > 1.0 + 4.0 && t < 1.0 + 4.0 + 0.1, "{t}");
+            assert!((p[(I_TRACK + k, I_POS + k)] - p[(I_POS + k, I_POS + k)]).abs() < 1e-12);
+        }
+        assert!(p.symmetric_eigen().eigenvalues.min() > 0.0);
+    }
+
+    /// An update that spares the heading moves neither the yaw nor the compass's states, nor
+    /// their variances, where the same update without it would.
+    #[test]
+    fn an_update_sparing_the_heading_leaves_yaw_and_deviation_alone() {
+        let x = Nominal::at_rest(quaternion_of(&Vector3::new(0.0, 0.0, 0.4)));
+        let mut n = noise();
+        n.init_yaw = 0.1;
+        let mut row = Row::zeros();
+        row[I_VEL + 1] = 1.0;
+        row[I_THETA + 2] = 2.0;
+        row[I_THETA] = 1.5;
+        let s = Scalar {
+            row,
+            innovation: 0.3,
+            variance: 0.01,
+        };
+        let mut spared = Ins::new(x.clone(), n, 9.81, 0.0, 0.05);
+        let mut p = *spared.covariance();
+        p[(I_THETA + 2, I_DEVIATION)] =
+            0.5 * (p[(I_THETA + 2, I_THETA + 2)] * p[(I_DEVIATION, I_DEVIATION)]).sqrt();
+        p[(I_DEVIATION, I_THETA + 2)] = p[(I_THETA + 2, I_DEVIATION)];
+        spared.p = p;
+        let mut plain = spared.clone();
+        assert!(matches!(
+            spared.update_sparing_heading(&[s], 1e9),
+            Outcome::Applied { .. }
+        ));
+        assert!(matches!(plain.update(&[s], 1e9), Outcome::Applied { .. }));
+        let (ps, pp) = (*spared.covariance(), *plain.covariance());
+        assert!((spared.state().euler().z - 0.4).abs() < 1e-12);
+        assert!((plain.state().euler().z - 0.4).abs() > 1e-3);
+        assert_eq!(spared.state().deviation, x.deviation);
+        assert_eq!(
+            ps[(I_THETA + 2, I_THETA + 2)],
+            p[(I_THETA + 2, I_THETA + 2)]
+        );
+        assert_eq!(
+            ps[(I_DEVIATION, I_DEVIATION)],
+            p[(I_DEVIATION, I_DEVIATION)]
+        );
+        assert!(pp[(I_THETA + 2, I_THETA + 2)] < p[(I_THETA + 2, I_THETA + 2)]);
+        // The roll is still taught, a little less than by the optimal gain.
+        assert!(ps[(I_THETA, I_THETA)] < p[(I_THETA, I_THETA)]);
+        assert!(ps[(I_THETA, I_THETA)] >= pp[(I_THETA, I_THETA)]);
+        assert!(ps.symmetric_eigen().eigenvalues.min() > 0.0);
     }
 
     #[test]

@@ -5,7 +5,8 @@
 //! water along its heading, and the current: the water's NED velocity, north and east), and
 //! the compass's: its deviation A + B sin ψ + C cos ψ and its lag; and the Earth's rate
 //! about north (a state where the latitude is not known); and the GNSS antenna's position and
-//! the age of its velocities.
+//! the age of its velocities; and the mean track: where the roll centre would be without the
+//! waves.
 //!
 //! The error state δx has `N` components, in the order of the `I_*` offsets. The attitude
 //! error is a body-frame rotation vector: R = R̂ Exp(δθ). Every other component is additive.
@@ -13,7 +14,7 @@
 use nalgebra::{Matrix3, SVector, UnitQuaternion, Vector2, Vector3};
 
 /// Error-state dimension.
-pub const N: usize = 27;
+pub const N: usize = 29;
 /// Offsets of the error-state blocks.
 pub const I_THETA: usize = 0;
 pub const I_VEL: usize = 3;
@@ -34,6 +35,8 @@ pub const I_EARTH: usize = 22;
 pub const I_ARM: usize = 23;
 /// The age of a GNSS velocity when its line arrives, s.
 pub const I_DELAY: usize = 26;
+/// The mean track's position, north and east, m.
+pub const I_TRACK: usize = 27;
 
 /// An error-state vector.
 pub type ErrorVector = SVector<f64, N>;
@@ -67,6 +70,10 @@ pub struct Nominal {
     pub arm: Vector3<f64>,
     /// The age of a GNSS velocity when its line arrives, s.
     pub gnss_delay: f64,
+    /// The mean track's position, north and east from the start point, m: it moves at the
+    /// speed along the heading plus the current, and the roll centre's horizontal position
+    /// is on it up to the waves' orbit (docs/model.md §16.4).
+    pub track: Vector2<f64>,
 }
 
 impl Nominal {
@@ -85,6 +92,7 @@ impl Nominal {
             earth_north: 0.0,
             arm: Vector3::zeros(),
             gnss_delay: 0.0,
+            track: Vector2::zeros(),
         }
     }
 
@@ -116,6 +124,7 @@ impl Nominal {
         self.earth_north += dx[I_EARTH];
         self.arm += dx.fixed_rows::<3>(I_ARM);
         self.gnss_delay += dx[I_DELAY];
+        self.track += dx.fixed_rows::<2>(I_TRACK);
     }
 
     /// Roll, pitch, yaw (Z-Y-X), rad; yaw in (−π, π].

@@ -6,6 +6,8 @@
 //!   (`forward`: 0 = c·(v_c − current) − speed, c the heading's unit vector);
 //! - across the heading it moves with the current only (`lateral`: 0 = c⊥·(v_c − current));
 //! - it stays on the mean sea level (`level`: 0 = p_c,down);
+//! - it stays on its mean track, along and across the heading (`displacement`: 0 = c·d and
+//!   0 = c⊥·d, d = p_c,horizontal − track): the waves move it in an orbit, not away;
 //! - the configured speed, where there is one (`speed`: s = speed).
 //!
 //! Each holds up to the waves' motion, which the caller's noise covers. v_c = v + R (ω × a)
@@ -14,7 +16,9 @@
 use nalgebra::Vector3;
 
 use super::super::Scalar;
-use super::super::state::{I_BG, I_CURRENT, I_POS, I_SPEED, I_THETA, I_VEL, Nominal, Row, skew};
+use super::super::state::{
+    I_BG, I_CURRENT, I_POS, I_SPEED, I_THETA, I_TRACK, I_VEL, Nominal, Row, skew,
+};
 use super::{arm_velocity, yaw_and_row};
 
 /// The predictions (forward, lateral, level) and their Jacobian rows; None where the
@@ -67,6 +71,43 @@ pub fn predict_and_rows(
     Some(([along - x.speed, across, x.pos.z + ra.z], [fwd, lat, lvl]))
 }
 
+/// The displacement from the mean track along and across the heading, and its Jacobian
+/// rows; None where the heading is not defined.
+pub fn displacement_and_rows(x: &Nominal, arm: &Vector3<f64>) -> Option<([f64; 2], [Row; 2])> {
+    let (yaw, yaw_row) = yaw_and_row(x)?;
+    let (s, c) = yaw.sin_cos();
+    let r = x.rotation();
+    let pc = x.pos + r * arm;
+    let (dn, de) = (pc.x - x.track.x, pc.y - x.track.y);
+    let along = c * dn + s * de;
+    let across = -s * dn + c * de;
+    // δp_c = δp − R [arm]× δθ; δd = δp_c,h − δtrack.
+    let dp_theta = -r * skew(arm);
+    let mut rows = [Row::zeros(), Row::zeros()];
+    for (row, u) in rows.iter_mut().zip([[c, s], [-s, c]]) {
+        for k in 0..2 {
+            row[I_POS + k] = u[k];
+            row[I_TRACK + k] = -u[k];
+            for j in 0..3 {
+                row[I_THETA + j] += u[k] * dp_theta[(k, j)];
+            }
+        }
+    }
+    rows[0] += yaw_row * across;
+    rows[1] -= yaw_row * along;
+    Some(([along, across], rows))
+}
+
+/// The displacement's two pseudo-measurements (both read 0) with their variances, m².
+pub fn displacement(x: &Nominal, arm: &Vector3<f64>, variance: [f64; 2]) -> Option<[Scalar; 2]> {
+    let (pred, rows) = displacement_and_rows(x, arm)?;
+    Some(std::array::from_fn(|i| Scalar {
+        row: rows[i],
+        innovation: -pred[i],
+        variance: variance[i],
+    }))
+}
+
 /// The three pseudo-measurements (all read 0) with their variances (forward and lateral,
 /// m²/s²; level, m²).
 pub fn scalars(
@@ -110,6 +151,22 @@ mod tests {
                 &x,
                 &rows,
                 |x| predict_and_rows(x, &gyro, &arm).unwrap().0.to_vec(),
+                false,
+            );
+        }
+    }
+
+    #[test]
+    fn the_displacement_rows_match_finite_differences() {
+        let arm = Vector3::new(0.5, -0.3, 1.2);
+        for mut x in check::states() {
+            x.track = nalgebra::Vector2::new(9.0, -3.5);
+            let (_, rows) = displacement_and_rows(&x, &arm).unwrap();
+            check::jacobian(
+                "displacement",
+                &x,
+                &rows,
+                |x| displacement_and_rows(x, &arm).unwrap().0.to_vec(),
                 false,
             );
         }
