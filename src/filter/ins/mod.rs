@@ -449,33 +449,37 @@ impl Ins {
 type Block = (usize, usize, Matrix3<f64>, usize, usize);
 
 /// Φ P Φᵀ for Φ = I + the `blocks`, in the blocks' rows and columns only: (I + D) P (I + D)ᵀ
-/// = A + A Dᵀ with A = P + D P.
+/// = A + A Dᵀ with A = P + D P = (P + P Dᵀ)ᵀ (P symmetric). Each product by Dᵀ adds
+/// multiples of whole columns to whole columns, which the column-major storage holds
+/// contiguous.
 fn congruence(p: &Covariance, blocks: &[Block]) -> Covariance {
-    let mut a = *p;
-    for (i0, j0, m, h, w) in blocks {
-        for c in 0..N {
+    let times_dt = |src: &Covariance| {
+        let mut dst = *src;
+        for (i0, j0, m, h, w) in blocks {
             for r in 0..*h {
-                let mut acc = 0.0;
                 for k in 0..*w {
-                    acc += m[(r, k)] * p[(j0 + k, c)];
+                    axpy(&mut dst, i0 + r, m[(r, k)], src, j0 + k);
                 }
-                a[(i0 + r, c)] += acc;
             }
         }
+        dst
+    };
+    times_dt(&times_dt(p).transpose())
+}
+
+/// Column `to` of `dst` += `a` × column `from` of `src`.
+#[inline]
+fn axpy(dst: &mut Covariance, to: usize, a: f64, src: &Covariance, from: usize) {
+    if a == 0.0 {
+        return;
     }
-    let mut out = a;
-    for (i0, j0, m, h, w) in blocks {
-        for r in 0..N {
-            for c in 0..*h {
-                let mut acc = 0.0;
-                for k in 0..*w {
-                    acc += a[(r, j0 + k)] * m[(c, k)];
-                }
-                out[(r, i0 + c)] += acc;
-            }
-        }
+    let (d, s) = (
+        &mut dst.as_mut_slice()[to * N..(to + 1) * N],
+        &src.as_slice()[from * N..(from + 1) * N],
+    );
+    for (x, y) in d.iter_mut().zip(s) {
+        *x += a * y;
     }
-    out
 }
 
 #[cfg(test)]
