@@ -233,18 +233,9 @@ impl Ins {
     /// aiding, or when the sea's displacement is refused).
     pub fn reset_track(&mut self, arm: &Vector3<f64>, var: f64) {
         self.flush();
-        let r = self.x.rotation();
-        let centre = self.x.pos + r * arm;
+        let (centre, [north, east, _]) = measure::point_position_and_rows(&self.x, arm);
         self.x.track = nalgebra::Vector2::new(centre.x, centre.y);
-        // δp_c = δp − R [arm]× δθ, horizontal rows.
-        let dp_theta = -r * skew(arm);
-        let mut h = [Row::zeros(), Row::zeros()];
-        for (k, row) in h.iter_mut().enumerate() {
-            row[I_POS + k] = 1.0;
-            for j in 0..3 {
-                row[I_THETA + j] = dp_theta[(k, j)];
-            }
-        }
+        let h = [north, east];
         let hp = [self.p * h[0], self.p * h[1]];
         let hph = [
             [h[0].dot(&hp[0]), h[0].dot(&hp[1])],

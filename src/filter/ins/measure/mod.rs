@@ -14,7 +14,7 @@ pub mod velocity;
 
 use nalgebra::Vector3;
 
-use super::state::{I_THETA, Nominal, Row};
+use super::state::{I_POS, I_THETA, Nominal, Row, skew};
 
 /// Yaw of R_nb (rad) and its Jacobian row with respect to the body-frame attitude error.
 /// `None` where the heading is not defined: the body's x axis within about 0.6° of the
@@ -31,6 +31,22 @@ pub fn yaw_and_row(x: &Nominal) -> Option<(f64, Row)> {
     row[I_THETA + 1] = (-r00 * r[(1, 2)] + r10 * r[(0, 2)]) / d;
     row[I_THETA + 2] = (r00 * r[(1, 1)] - r10 * r[(0, 1)]) / d;
     Some((r10.atan2(r00), row))
+}
+
+/// The NED position of a point `arm` (body axes, m) from the IMU, p + R arm, and the Jacobian
+/// rows of its north, east and down: δ(p + R arm) = δp − R [arm]× δθ.
+pub fn point_position_and_rows(x: &Nominal, arm: &Vector3<f64>) -> (Vector3<f64>, [Row; 3]) {
+    let r = x.rotation();
+    let dp_theta = -r * skew(arm);
+    let rows = std::array::from_fn(|k| {
+        let mut row = Row::zeros();
+        row[I_POS + k] = 1.0;
+        for j in 0..3 {
+            row[I_THETA + j] = dp_theta[(k, j)];
+        }
+        row
+    });
+    (x.pos + r * arm, rows)
 }
 
 /// The rotation of a lever arm's end, body rate `w` (rad/s) × arm `r` (m), in body axes.

@@ -16,10 +16,8 @@
 use nalgebra::Vector3;
 
 use super::super::Scalar;
-use super::super::state::{
-    I_BG, I_CURRENT, I_POS, I_SPEED, I_THETA, I_TRACK, I_VEL, Nominal, Row, skew,
-};
-use super::{arm_velocity, yaw_and_row};
+use super::super::state::{I_BG, I_CURRENT, I_SPEED, I_THETA, I_TRACK, I_VEL, Nominal, Row, skew};
+use super::{arm_velocity, point_position_and_rows, yaw_and_row};
 
 /// The predictions (forward, lateral, level) and their Jacobian rows; None where the
 /// heading is not defined.
@@ -60,15 +58,8 @@ pub fn predict_and_rows(
     lat[I_CURRENT] = s;
     lat[I_CURRENT + 1] = -c;
     fwd[I_SPEED] = -1.0;
-    // p_c,down = p_d + (R a)_d; δ(R a) = −R [a]× δθ.
-    let ra = r * arm;
-    let dp_theta = -r * skew(arm);
-    let mut lvl = Row::zeros();
-    lvl[I_POS + 2] = 1.0;
-    for j in 0..3 {
-        lvl[I_THETA + j] = dp_theta[(2, j)];
-    }
-    Some(([along - x.speed, across, x.pos.z + ra.z], [fwd, lat, lvl]))
+    let (pc, [_, _, lvl]) = point_position_and_rows(x, arm);
+    Some(([along - x.speed, across, pc.z], [fwd, lat, lvl]))
 }
 
 /// The displacement from the mean track along and across the heading, and its Jacobian
@@ -76,22 +67,15 @@ pub fn predict_and_rows(
 pub fn displacement_and_rows(x: &Nominal, arm: &Vector3<f64>) -> Option<([f64; 2], [Row; 2])> {
     let (yaw, yaw_row) = yaw_and_row(x)?;
     let (s, c) = yaw.sin_cos();
-    let r = x.rotation();
-    let pc = x.pos + r * arm;
+    let (pc, [north, east, _]) = point_position_and_rows(x, arm);
     let (dn, de) = (pc.x - x.track.x, pc.y - x.track.y);
     let along = c * dn + s * de;
     let across = -s * dn + c * de;
-    // δp_c = δp − R [arm]× δθ; δd = δp_c,h − δtrack.
-    let dp_theta = -r * skew(arm);
-    let mut rows = [Row::zeros(), Row::zeros()];
+    // δd = δp_c,horizontal − δtrack, along and across.
+    let mut rows = [north * c + east * s, east * c - north * s];
     for (row, u) in rows.iter_mut().zip([[c, s], [-s, c]]) {
-        for k in 0..2 {
-            row[I_POS + k] = u[k];
-            row[I_TRACK + k] = -u[k];
-            for j in 0..3 {
-                row[I_THETA + j] += u[k] * dp_theta[(k, j)];
-            }
-        }
+        row[I_TRACK] = -u[0];
+        row[I_TRACK + 1] = -u[1];
     }
     rows[0] += yaw_row * across;
     rows[1] -= yaw_row * along;
