@@ -20,7 +20,11 @@ struct Scored {
     yaw_bias_end: f64,
 }
 
-fn score(sim: &SimConfig, est: EstimatorConfig) -> Scored {
+/// Simulates `sim` and replays it with `est` at 100 Hz of estimates: the run and the truth.
+fn replay(
+    sim: &SimConfig,
+    est: EstimatorConfig,
+) -> (attituded::replay::ReplayRun, Vec<attituded::sim::TruthRow>) {
     let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
         sim.clone(),
     ));
@@ -29,11 +33,16 @@ fn score(sim: &SimConfig, est: EstimatorConfig) -> Scored {
         ..attituded::settings::ReplaySettings::for_simulation(sim)
     };
     let run = attituded::replay::run(&capture, settings.pipeline(), 100.0);
-    let acc = attituded::replay::accuracy(&run.estimates, &capture.truth);
+    (run, capture.truth)
+}
+
+fn score(sim: &SimConfig, est: EstimatorConfig) -> Scored {
+    let (run, truth) = replay(sim, est);
+    let acc = attituded::replay::accuracy(&run.estimates, &truth);
     let mut wrong = 0;
     let mut inside = [0usize; 3];
     let mut n = 0usize;
-    for (e, err) in errors_from(&run.estimates, &capture.truth, 30.0) {
+    for (e, err) in errors_from(&run.estimates, &truth, 30.0) {
         n += 1;
         let mut off = false;
         for i in 0..3 {
@@ -54,6 +63,29 @@ fn score(sim: &SimConfig, est: EstimatorConfig) -> Scored {
 fn with_filter(mut est: EstimatorConfig, filter: FilterKind) -> EstimatorConfig {
     est.filter = filter;
     est
+}
+
+/// `est` told nothing of the installation: no lever arm, antenna or speed.
+fn nothing_described(mut est: EstimatorConfig) -> EstimatorConfig {
+    est.lever_arm_m = [0.0; 3];
+    est.gnss_antenna_m = None;
+    est.speed_mps = None;
+    est
+}
+
+/// The sweep's long swell (8 s waves, the hull following 70 % of the slope) on `seed`.
+fn swell(seed: u64) -> SimConfig {
+    let sea = attituded::sweep::seas()
+        .into_iter()
+        .find(|p| p.label == "swell")
+        .and_then(|p| p.sea)
+        .expect("the sweep's swell");
+    let mut sim = SimConfig {
+        seed,
+        ..SimConfig::default()
+    };
+    sea.apply(&mut sim);
+    sim
 }
 
 /// The magnetic compass: ±3.6° of deviation it does not report (A 1°, B 3°, C −2°),
@@ -141,17 +173,8 @@ fn with_nothing_described_the_navigator_beats_the_report_filter_on_the_same_byte
 /// pull (before: roll RMS 0.22°, yaw 0.41°, on seed 1).
 #[test]
 fn in_a_long_swell_without_gnss_the_navigator_keeps_level_and_heading() {
-    let swell = attituded::sweep::seas()
-        .into_iter()
-        .find(|p| p.label == "swell")
-        .and_then(|p| p.sea)
-        .expect("the sweep's swell");
     for seed in [1, 2] {
-        let mut sim = SimConfig {
-            seed,
-            ..SimConfig::default()
-        };
-        swell.apply(&mut sim);
+        let sim = swell(seed);
         let est = matching_estimator(&sim);
         let ins = score(&sim, with_filter(est.clone(), FilterKind::Ins));
         let report = score(&sim, with_filter(est, FilterKind::Report));
@@ -227,10 +250,7 @@ fn with_gnss_and_nothing_described_the_navigator_learns_antenna_and_age() {
         sim.seed = seed;
         sim.gnss_rate_hz = 5.0;
         sim.gnss_latency_s = 0.15;
-        let mut est = matching_estimator(&sim);
-        est.lever_arm_m = [0.0; 3];
-        est.gnss_antenna_m = None;
-        est.speed_mps = None;
+        let est = nothing_described(matching_estimator(&sim));
         let ins = score(&sim, with_filter(est.clone(), FilterKind::Ins));
         let report = score(&sim, with_filter(est, FilterKind::Report));
         let (a, b) = (ins.acc.att_rms_deg, report.acc.att_rms_deg);
@@ -286,37 +306,21 @@ fn window_errors(
 /// moderate sea and in the long swell.
 #[test]
 fn through_a_60_s_gnss_outage_the_navigator_stays_level_and_comes_back() {
-    let swell = attituded::sweep::seas()
-        .into_iter()
-        .find(|p| p.label == "swell")
-        .and_then(|p| p.sea)
-        .expect("the sweep's swell");
     for (name, seed) in [("moderate", 1), ("moderate", 2), ("swell", 1)] {
-        let mut sim = attituded::sim::SeaState::Moderate.config();
-        if name == "swell" {
-            sim = SimConfig::default();
-            swell.apply(&mut sim);
-        }
+        let mut sim = if name == "swell" {
+            swell(seed)
+        } else {
+            attituded::sim::SeaState::Moderate.config()
+        };
         sim.seed = seed;
         sim.gnss_rate_hz = 5.0;
         sim.gnss_latency_s = 0.15;
         sim.faults.gnss_outage = Some((120.0, 60.0));
-        let mut est = matching_estimator(&sim);
-        est.lever_arm_m = [0.0; 3];
-        est.gnss_antenna_m = None;
-        est.speed_mps = None;
-        let est = with_filter(est, FilterKind::Ins);
-        let capture = attituded::stream::capture::Capture::from_events(
-            attituded::sim::Simulator::new(sim.clone()),
-        );
-        let settings = attituded::settings::ReplaySettings {
-            estimator: est,
-            ..attituded::settings::ReplaySettings::for_simulation(&sim)
-        };
-        let run = attituded::replay::run(&capture, settings.pipeline(), 100.0);
-        let (before, _) = window_errors(&run, &capture.truth, 60.0, 120.0);
-        let (during, peak) = window_errors(&run, &capture.truth, 120.0, 180.0);
-        let (after, _) = window_errors(&run, &capture.truth, 210.0, 300.0);
+        let est = nothing_described(matching_estimator(&sim));
+        let (run, truth) = replay(&sim, with_filter(est, FilterKind::Ins));
+        let (before, _) = window_errors(&run, &truth, 60.0, 120.0);
+        let (during, peak) = window_errors(&run, &truth, 120.0, 180.0);
+        let (after, _) = window_errors(&run, &truth, 210.0, 300.0);
         println!(
             "{name} {seed}: before {before:.3} during {during:.3} (peak {peak:.3}) after {after:.3}"
         );
