@@ -326,7 +326,7 @@ fn through_a_60_s_gnss_outage_the_navigator_stays_level_and_comes_back() {
         );
         assert!(during <= 0.05, "{name} {seed}: {during:.3}° in the outage");
         assert!(
-            peak <= 0.15,
+            peak <= 0.05,
             "{name} {seed}: {peak:.3}° at worst in the outage"
         );
         assert!(
