@@ -54,12 +54,13 @@ pub fn wave_following_accel(m: &MotionState, following: f64, g: f64) -> Vector3<
     }
     let k = following * g;
     let (along, across) = (-k * m.att.y, k * m.att.x);
-    let (v_along, v_across) = (-k * m.pitch_integral, k * m.roll_integral);
     let (s, c) = m.course_rad.sin_cos();
+    // The turn rotates the orbital velocity v: d(R v)/dt adds ψ' (−v_E, v_N).
+    let [v_n, v_e] = orbital_velocity(m, following, g);
     let w = m.course_rate_rps;
     Vector3::new(
-        along * c - across * s - w * (v_along * s + v_across * c),
-        along * s + across * c + w * (v_along * c - v_across * s),
+        along * c - across * s - w * v_e,
+        along * s + across * c + w * v_n,
         0.0,
     )
 }
