@@ -4,7 +4,7 @@
 //! compass's error), and an installation described not at all (roll and pitch worse than
 //! the report's own method). Each case runs both filters on the same bytes.
 
-use attituded::estimator::{EstimatorConfig, FilterKind};
+use attituded::estimator::{BiasBelief, EstimatorConfig, FilterKind};
 use attituded::sim::{CompassSentence, SimConfig};
 
 use crate::common::{errors_from, matching_estimator};
@@ -25,6 +25,15 @@ fn replay(
     sim: &SimConfig,
     est: EstimatorConfig,
 ) -> (attituded::replay::ReplayRun, Vec<attituded::sim::TruthRow>) {
+    replay_from(sim, est, None)
+}
+
+/// `replay`, the filter started from `warm` (a belief from the state file) where given.
+fn replay_from(
+    sim: &SimConfig,
+    est: EstimatorConfig,
+    warm: Option<BiasBelief>,
+) -> (attituded::replay::ReplayRun, Vec<attituded::sim::TruthRow>) {
     let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
         sim.clone(),
     ));
@@ -32,7 +41,11 @@ fn replay(
         estimator: est,
         ..attituded::settings::ReplaySettings::for_simulation(sim)
     };
-    let run = attituded::replay::run(&capture, settings.pipeline(), 100.0);
+    let mut pipeline = settings.pipeline();
+    if let Some(b) = warm {
+        pipeline.estimator.warm_start(b);
+    }
+    let run = attituded::replay::run(&capture, pipeline, 100.0);
     (run, capture.truth)
 }
 
@@ -333,5 +346,152 @@ fn through_a_60_s_gnss_outage_the_navigator_stays_level_and_comes_back() {
             after <= before + 0.01,
             "{name} {seed}: {after:.3}° after, {before:.3}° before"
         );
+    }
+}
+
+/// The first estimate `converged`, IMU time s (None: never).
+fn first_converged_s(estimates: &[attituded::estimator::Estimate]) -> Option<f64> {
+    estimates.iter().find(|e| e.converged).map(|e| e.imu_time_s)
+}
+
+/// Started from the state file's bias, right within its σ, the navigator is converged
+/// within seconds of its start instead of after the minute a cold start takes, keeps the
+/// bias, and is at least as level as the cold start over the first two minutes.
+#[test]
+fn a_right_warm_bias_starts_the_navigator_converged_and_is_kept() {
+    for seed in [1, 2] {
+        let sim = SimConfig {
+            seed,
+            duration_s: 120.0,
+            ..SimConfig::default()
+        };
+        let est = with_filter(matching_estimator(&sim), FilterKind::Ins);
+        let truth = sim.gyro_bias_dps;
+        let belief = BiasBelief {
+            bias_dps: [truth[0] + 0.002, truth[1] - 0.002, truth[2] + 0.003],
+            std_dps: [0.005; 3],
+        };
+        let (warm, truth_rows) = replay_from(&sim, est.clone(), Some(belief));
+        let (cold, _) = replay_from(&sim, est, None);
+        let s = warm.estimator;
+        assert_eq!(
+            (s.warm_starts, s.warm_start_rejected),
+            (1, 0),
+            "seed {seed}: {s:?}"
+        );
+        let (w, c) = (
+            first_converged_s(&warm.estimates),
+            first_converged_s(&cold.estimates),
+        );
+        println!("seed {seed}: converged warm {w:?} cold {c:?}");
+        let start = warm.estimates.first().map_or(f64::NAN, |e| e.imu_time_s);
+        assert!(
+            w.is_some_and(|w| w <= start + 1.0),
+            "seed {seed}: {w:?} from {start}"
+        );
+        assert!(
+            c.is_some_and(|c| c > start + 10.0),
+            "seed {seed}: {c:?} from {start}"
+        );
+        let rms = |run: &attituded::replay::ReplayRun| {
+            let mut sum = [0.0f64; 2];
+            let mut n = 0usize;
+            for (_, err) in errors_from(&run.estimates, &truth_rows, 0.0) {
+                n += 1;
+                for axis in 0..2 {
+                    sum[axis] += err[axis] * err[axis];
+                }
+            }
+            sum.map(|v| (v / n.max(1) as f64).sqrt())
+        };
+        let (rw, rc) = (rms(&warm), rms(&cold));
+        println!("seed {seed}: roll/pitch RMS from the start warm {rw:?} cold {rc:?}");
+        for axis in 0..2 {
+            assert!(
+                rw[axis] <= rc[axis] * 1.05,
+                "seed {seed}: warm {rw:?} cold {rc:?}"
+            );
+        }
+        let e = warm.estimates.last().expect("estimates");
+        for axis in 0..3 {
+            assert!(
+                (e.bias_dps[axis] - truth[axis]).abs() <= 0.005,
+                "seed {seed}: {:?} vs {truth:?}",
+                e.bias_dps
+            );
+        }
+    }
+}
+
+/// A state file whose bias is 0.2 deg/s wrong on one axis, with a small σ (an edited file, a
+/// gyro changed): the attitude it spoils is never published with a σ that vouches for it
+/// (the σ on probation covers the cold shadow's disagreement), the shadow turns the bias
+/// down, on roll and on yaw alike, and from then on the filter is the one a cold start
+/// gives. Both filters: before the σ covered the disagreement, the report filter's roll was
+/// up to 2.7° off and beyond its 3σ for 28 s, and the navigator's 2.0° off with σ 0.3°.
+#[test]
+fn a_wrong_warm_bias_is_never_vouched_for_and_is_turned_down() {
+    for (filter, axis, seed) in [
+        (FilterKind::Ins, 0usize, 1u64),
+        (FilterKind::Ins, 2, 2),
+        (FilterKind::Report, 0, 3),
+        (FilterKind::Report, 2, 4),
+    ] {
+        let sim = SimConfig {
+            seed,
+            duration_s: 180.0,
+            ..SimConfig::default()
+        };
+        let est = with_filter(matching_estimator(&sim), filter);
+        let truth = sim.gyro_bias_dps;
+        let mut bias_dps = truth;
+        bias_dps[axis] += 0.2;
+        let belief = BiasBelief {
+            bias_dps,
+            std_dps: [0.003; 3],
+        };
+        let (run, truth_rows) = replay_from(&sim, est, Some(belief));
+        let s = run.estimator;
+        assert_eq!(
+            (s.warm_starts, s.warm_start_rejected),
+            (1, 1),
+            "{filter:?} axis {axis}: {s:?}"
+        );
+        // Converged samples off by more than 3σ: the σ published while on probation covers
+        // the shadow's disagreement, so not one, from the first frame.
+        let mut worst = [0.0f64; 3];
+        let mut beyond = 0usize;
+        let (mut sum, mut n) = ([0.0f64; 2], 0usize);
+        for (e, err) in errors_from(&run.estimates, &truth_rows, 0.0) {
+            if e.converged {
+                for i in 0..3 {
+                    worst[i] = worst[i].max(err[i].abs());
+                    beyond += usize::from(err[i].abs() > 3.0 * e.std_deg[i]);
+                }
+            }
+            if e.imu_time_s >= 60.0 {
+                n += 1;
+                for i in 0..2 {
+                    sum[i] += err[i] * err[i];
+                }
+            }
+        }
+        let late = sum.map(|v| (v / n.max(1) as f64).sqrt());
+        println!(
+            "{filter:?} axis {axis}: worst converged error {worst:?}, {beyond} beyond 3σ; RMS from 60 s {late:?}"
+        );
+        assert_eq!(beyond, 0, "{filter:?} axis {axis}");
+        assert!(
+            late.iter().all(|v| *v <= 0.1),
+            "{filter:?} axis {axis}: {late:?}"
+        );
+        let e = run.estimates.last().expect("estimates");
+        for i in 0..3 {
+            assert!(
+                (e.bias_dps[i] - truth[i]).abs() <= 0.01,
+                "{filter:?} axis {axis}: {:?} vs {truth:?}",
+                e.bias_dps
+            );
+        }
     }
 }

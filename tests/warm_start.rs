@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use attituded::daemon::state_file::{FILE_NAME, path_in};
-use attituded::estimator::BiasBelief;
+use attituded::estimator::{BiasBelief, FilterKind};
 use attituded::sim::{Chunk, SimConfig};
 use attituded::state::{Installation, StateFile};
 use serde_json::Value;
@@ -96,6 +96,16 @@ fn last_status(sub: &Subscriber) -> Value {
 
 #[test]
 fn kill_9_and_restart_on_a_moving_boat_starts_warm() {
+    kill_9_and_restart_starts_warm(FilterKind::Report);
+}
+
+/// The same with the inertial navigator: its bias goes to the state file and comes back.
+#[test]
+fn kill_9_and_restart_starts_the_navigator_warm() {
+    kill_9_and_restart_starts_warm(FilterKind::Ins);
+}
+
+fn kill_9_and_restart_starts_warm(filter: FilterKind) {
     let sensors = Sensors::new();
     let state = tempfile::tempdir().unwrap();
     let dir_arg = [OsStr::new("--state-dir"), state.path().as_os_str()];
@@ -109,7 +119,7 @@ fn kill_9_and_restart_on_a_moving_boat_starts_warm() {
 
     // First run: cold (no file yet), fed at 5× until converged for 10 s of IMU time with at
     // least two writes (one at convergence, one 10 s later).
-    let (mut first, sub) = start(&sensors, |_| {}, &dir_arg, &[]);
+    let (mut first, sub) = start(&sensors, |c| c.estimator.filter = filter, &dir_arg, &[]);
     let feed = Feed::start(chunks.clone(), &sensors, 5.0);
     sub.wait_for(
         Duration::from_secs(40),
@@ -165,7 +175,7 @@ fn kill_9_and_restart_on_a_moving_boat_starts_warm() {
     );
 
     // Second run on the same state directory, fed from where the feed stopped.
-    let (mut second, sub) = start(&sensors, |_| {}, &dir_arg, &[]);
+    let (mut second, sub) = start(&sensors, |c| c.estimator.filter = filter, &dir_arg, &[]);
     let rest: Vec<Chunk> = chunks.into_iter().filter(|c| c.t_s > t_kill).collect();
     let fed = Instant::now();
     let feed = Feed::start(rest, &sensors, 5.0);

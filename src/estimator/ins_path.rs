@@ -6,6 +6,7 @@ use nalgebra::Vector3;
 
 use super::compensation::lever_arm_accel;
 use super::navigator::Navigator;
+use super::probation::{Probation, Verdict, joint_contradiction, widened_by_disagreement};
 use super::{
     COMPASS_CONTRADICTION_RUN, COMPASS_FORCE_AFTER, Estimate, Estimator, GAP_TILT_STD_MAX_RAD,
     LONG_GAP_S, OUTAGE_RATE_RPS, OUTAGE_S,
@@ -30,11 +31,30 @@ impl Estimator {
         let g = self.cfg.gravity_mps2;
         if self.nav.as_ref().is_some_and(|n| n.ins().is_none()) {
             let heading = self.start_heading(gyro.z);
-            let started = self
-                .nav
-                .as_mut()
-                .is_some_and(|n| n.start_up(gyro, accel_ok.then_some(accel), dt, heading));
-            if started {
+            let noise = &self.cfg.noise;
+            let prior = self.warm.or_else(|| {
+                self.memory.carried(
+                    t,
+                    noise.gyro_bias_rw_dps_rt_s,
+                    self.cfg.reinit_bias_allowance_dps,
+                )
+            });
+            let Some(nav) = self.nav.as_mut() else {
+                return;
+            };
+            if nav.start_up(gyro, accel_ok.then_some(accel), dt, heading, prior.as_ref()) {
+                if self.warm.take().is_some() {
+                    self.stats.warm_starts += 1;
+                } else if prior.is_some() {
+                    self.stats.carried_bias_starts += 1;
+                }
+                // A bias the navigator did not learn itself is on probation: a copy started
+                // cold checks it.
+                self.nav_probation = prior.map(|_| {
+                    let mut shadow = nav.clone();
+                    shadow.forget_bias();
+                    Probation::new(Box::new(shadow), t)
+                });
                 self.convergence.reset();
                 self.last_compass_applied_s = t;
                 self.last_accel_applied_s = t;
@@ -42,18 +62,16 @@ impl Estimator {
             }
             return;
         }
-        let Some(nav) = self.nav.as_mut() else {
-            return;
-        };
         // A long gap: the motion inside it is unknown; the sample after it is integrated
         // over its own period.
         let gap = dt - period;
         let long = gap > LONG_GAP_S || unresolved;
-        let dt = if long {
-            let var = (OUTAGE_RATE_RPS * gap.max(0.0))
+        let gap_var = long.then(|| {
+            (OUTAGE_RATE_RPS * gap.max(0.0))
                 .min(GAP_TILT_STD_MAX_RAD)
-                .powi(2);
-            nav.unknown_motion(var, true);
+                .powi(2)
+        });
+        let dt = if long {
             self.stats.long_gaps += u64::from(gap > LONG_GAP_S);
             self.prev_rate = None;
             period
@@ -62,16 +80,32 @@ impl Estimator {
         };
         let unknown = u8::from(held) + u8::from(dt > OUTAGE_S);
         if unknown > 0 {
-            let var = f64::from(unknown) * (OUTAGE_RATE_RPS * dt).powi(2);
-            nav.unknown_motion(var, dt > OUTAGE_S);
             self.prev_rate = None;
         }
-        // Without a whole accelerometer sample the hull is taken as unaccelerated.
-        let f = match (accel_ok, nav.ins()) {
-            (true, _) | (false, None) => *accel,
-            (false, Some(ins)) => ins.state().q.inverse() * Vector3::new(0.0, 0.0, -g),
+        let unknown_var = f64::from(unknown) * (OUTAGE_RATE_RPS * dt).powi(2);
+        // Both the navigator and a probation's shadow take the sample the same way.
+        let one = |nav: &mut Navigator| {
+            if let Some(var) = gap_var {
+                nav.unknown_motion(var, true);
+            }
+            if unknown > 0 {
+                nav.unknown_motion(unknown_var, dt > OUTAGE_S);
+            }
+            // Without a whole accelerometer sample the hull is taken as unaccelerated.
+            let f = match (accel_ok, nav.ins()) {
+                (true, _) | (false, None) => *accel,
+                (false, Some(ins)) => ins.state().q.inverse() * Vector3::new(0.0, 0.0, -g),
+            };
+            (nav.step(gyro, &f, dt, t), f)
         };
-        if nav.step(gyro, &f, dt, t) == Some(true) {
+        if let Some(p) = self.nav_probation.as_mut() {
+            one(&mut p.shadow);
+        }
+        let Some(nav) = self.nav.as_mut() else {
+            return;
+        };
+        let (applied, f) = one(nav);
+        if applied == Some(true) {
             self.last_accel_applied_s = t;
         }
         // What the status says aids the estimate: a fresh GNSS speed (the navigator takes its
@@ -81,13 +115,21 @@ impl Estimator {
             self.stats.numerical_reinitializations += 1;
             self.stats.reinitializations += 1;
             nav.restart();
+            self.nav_probation = None;
             self.convergence.reset();
             return;
         }
+        self.judge_ins_probation();
+        let Some(nav) = self.nav.as_ref() else {
+            return;
+        };
         let Some(est) = nav.estimate() else {
             return;
         };
         self.convergence.update(est.bias_std.amax().to_degrees());
+        if let Some(b) = nav.belief() {
+            self.memory.offer(t, || b);
+        }
         let rate = est.rate;
         let mut lever = Vector3::zeros();
         if let (Some(r), Some(prev)) = (&self.lever_arm, self.prev_rate) {
@@ -141,6 +183,12 @@ impl Estimator {
         } else {
             n.compass_gate_chi2
         };
+        if let Some(p) = self.nav_probation.as_mut() {
+            p.shadow.heading(heading_rad, n.compass_variance(), gate);
+        }
+        let Some(nav) = self.nav.as_mut() else {
+            return;
+        };
         match nav.heading(heading_rad, n.compass_variance(), gate) {
             Some(Outcome::Applied { .. }) => {
                 self.stats.compass_updates += 1;
@@ -158,18 +206,65 @@ impl Estimator {
         }
     }
 
+    /// Ends the probation of a warm or carried bias when it is decided: the attitude turned
+    /// away from the cold shadow's, or, once the shadow knows the bias, the biases differ
+    /// (`probation`). A rejected bias gives way to the shadow, and the bias memory (which
+    /// held snapshots of the rejected navigator) is cleared.
+    fn judge_ins_probation(&mut self) {
+        let (Some(p), Some(nav)) = (self.nav_probation.as_ref(), self.nav.as_ref()) else {
+            return;
+        };
+        if !p.shadow.ins().is_some_and(|i| i.is_healthy()) {
+            self.nav_probation = None;
+            return;
+        }
+        let (Some(wb), Some(sb), Some(wa), Some(sa)) = (
+            nav.bias_estimate(),
+            p.shadow.bias_estimate(),
+            nav.attitude_estimate(),
+            p.shadow.attitude_estimate(),
+        ) else {
+            return;
+        };
+        let verdict = match joint_contradiction(&wa, &sa) {
+            Some(nis) => Verdict::Rejected { nis },
+            None => p.check(&wb, &sb, self.imu_time_s),
+        };
+        match verdict {
+            Verdict::Pending => {}
+            Verdict::Kept => self.nav_probation = None,
+            Verdict::Rejected { .. } => {
+                self.stats.warm_start_rejected += 1;
+                if let Some(p) = self.nav_probation.take() {
+                    self.nav = Some(*p.shadow);
+                }
+                self.convergence.reset();
+                self.memory.clear();
+            }
+        }
+    }
+
     /// The estimate from the navigator (None before it starts).
     pub(super) fn ins_estimate(&self, nav: &Navigator) -> Option<Estimate> {
         let e = nav.estimate()?;
         let deg = |v: Vector3<f64>| -> [f64; 3] { v.map(f64::to_degrees).into() };
         let att = deg(e.attitude);
+        // On probation the σ also covers the cold shadow's disagreement (`probation`).
+        let shadow = self
+            .nav_probation
+            .as_ref()
+            .and_then(|p| p.shadow.estimate());
+        let std = match shadow {
+            Some(sh) => widened_by_disagreement(&e.attitude_std, &e.attitude, &sh.attitude),
+            None => e.attitude_std,
+        };
         Some(Estimate {
             imu_time_s: self.imu_time_s,
             roll_deg: att[0],
             pitch_deg: att[1],
             yaw_deg: crate::filter::model::wrap_360_deg(att[2]),
             rate_dps: deg(e.rate),
-            std_deg: deg(e.attitude_std),
+            std_deg: deg(std),
             bias_dps: deg(e.bias),
             bias_std_dps: deg(e.bias_std),
             status: self.status(),

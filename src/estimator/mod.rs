@@ -45,7 +45,7 @@ use deviation::DeviationLearner;
 pub use ins_config::FilterKind;
 use navigator::Navigator;
 use plausibility::{GyroGuard, GyroVerdict, accel_plausible};
-use probation::{Probation, Verdict};
+use probation::{BiasEstimate, Probation, Verdict};
 
 /// Earth rate in body axes is refreshed every this many IMU frames (it changes with attitude
 /// slowly next to its 7e-5 rad/s size).
@@ -264,10 +264,12 @@ pub struct Estimator {
     /// A belief handed in by `warm_start`, used by the next start.
     warm: Option<BiasBelief>,
     /// The cold shadow that checks a warm or carried bias (see `probation`).
-    probation: Option<Probation>,
+    probation: Option<Probation<Ekf>>,
     last_reinit: Option<ReinitRecord>,
     /// The inertial navigator, in place of `ekf` (`filter = "ins"`).
     nav: Option<Navigator>,
+    /// The navigator's cold shadow while its warm or carried bias is on probation.
+    nav_probation: Option<Probation<Box<Navigator>>>,
 }
 
 impl Estimator {
@@ -329,6 +331,7 @@ impl Estimator {
             probation: None,
             last_reinit: None,
             nav: (cfg.filter == FilterKind::Ins).then(|| Navigator::new(&cfg)),
+            nav_probation: None,
             cfg,
         }
     }
@@ -370,6 +373,9 @@ impl Estimator {
 
     /// The current bias and its σ, while the filter runs and is healthy.
     pub fn bias_belief(&self) -> Option<BiasBelief> {
+        if let Some(nav) = &self.nav {
+            return nav.belief();
+        }
         let ekf = self.ekf.as_ref().filter(|e| e.is_healthy())?;
         Some(belief_of(ekf))
     }
@@ -838,6 +844,9 @@ impl Estimator {
         self.gnss.on_report(report, self.imu_time_s);
         if let Some(nav) = self.nav.as_mut() {
             nav.gnss(report, self.imu_time_s);
+            if let Some(p) = self.nav_probation.as_mut() {
+                p.shadow.gnss(report, self.imu_time_s);
+            }
             return;
         }
         // A course over ground (from a valid fix: the reader gives none otherwise) tells the
@@ -893,7 +902,12 @@ impl Estimator {
         let ekf = self.ekf.as_ref()?;
         let att = ekf.attitude().map(f64::to_degrees);
         let rate = ekf.corrected_rate(&self.gyro).map(f64::to_degrees);
-        let std = published_std_rad(ekf, &self.doubt).map(f64::to_degrees);
+        let mut std = published_std_rad(ekf, &self.doubt);
+        // On probation the σ also covers the cold shadow's disagreement (`probation`).
+        if let Some(p) = &self.probation {
+            std = probation::widened_by_disagreement(&std, &ekf.attitude(), &p.shadow.attitude());
+        }
+        let std = std.map(f64::to_degrees);
         let bias = ekf.bias().map(f64::to_degrees);
         let bias_std = ekf.bias_std().map(f64::to_degrees);
         Some(Estimate {
@@ -1022,7 +1036,11 @@ impl Estimator {
             self.probation = None;
             return;
         }
-        match p.check(ekf, self.imu_time_s) {
+        match p.check(
+            &BiasEstimate::of_ekf(ekf),
+            &BiasEstimate::of_ekf(&p.shadow),
+            self.imu_time_s,
+        ) {
             Verdict::Pending => {}
             Verdict::Kept => self.probation = None,
             Verdict::Rejected { .. } => {
@@ -1038,7 +1056,7 @@ impl Estimator {
 
     /// True while a warm or carried bias is on probation.
     pub fn on_probation(&self) -> bool {
-        self.probation.is_some()
+        self.probation.is_some() || self.nav_probation.is_some()
     }
 
     fn restart(&mut self, cause: ReinitCause) {

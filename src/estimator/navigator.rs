@@ -8,7 +8,9 @@
 use nalgebra::Vector3;
 
 use super::EstimatorConfig;
+use super::bias_memory::BiasBelief;
 use super::ins_config::InsConfig;
+use super::probation::{AttitudeEstimate, BiasEstimate};
 use crate::filter::earth::{EARTH_RATE_RPS, earth_rate_level};
 use crate::filter::init::TiltInitializer;
 use crate::filter::ins::measure::{heading, sea, velocity, yaw_and_row};
@@ -85,6 +87,7 @@ impl Learnt {
 }
 
 /// The navigator and what it learns around it.
+#[derive(Clone, Debug)]
 pub struct Navigator {
     cfg: InsConfig,
     noise: InsNoise,
@@ -214,13 +217,16 @@ impl Navigator {
     }
 
     /// One sample before the start: the tilt window, then the first heading (rad, and its
-    /// age in s, already carried to now). True when the navigator started.
+    /// age in s, already carried to now). The gyro bias starts from `prior` (a belief learnt
+    /// before) where one is given, else at zero with the configured σ. True when the
+    /// navigator started.
     pub fn start_up(
         &mut self,
         gyro: &Vector3<f64>,
         accel: Option<&Vector3<f64>>,
         dt: f64,
         heading: Option<f64>,
+        prior: Option<&BiasBelief>,
     ) -> bool {
         self.gyro = *gyro;
         let Some((roll, pitch)) = self.init.push(gyro, accel, dt) else {
@@ -247,6 +253,12 @@ impl Navigator {
             self.earth_n.map_or(0.0, |e| e.z),
             self.cfg.covariance_interval_s,
         );
+        if let Some(b) = prior {
+            ins.restart_bias(
+                &Vector3::from(b.bias_dps).map(f64::to_radians),
+                &Vector3::from(b.std_dps).map(f64::to_radians),
+            );
+        }
         // The yaw is the heading's reading: its error is that reading's deviation and noise,
         // so the first heading is applied to a wide yaw (it leaves the yaw where it is and
         // correlates its error with the deviation's). Later headings then average the
@@ -469,6 +481,48 @@ impl Navigator {
         Some(out)
     }
 
+    /// Starts the gyro bias again from zero with the configured σ: the cold shadow of a
+    /// navigator started warm.
+    pub fn forget_bias(&mut self) {
+        if let Some(ins) = self.ins.as_mut() {
+            ins.restart_bias(&Vector3::zeros(), &Vector3::repeat(self.noise.init_bg));
+        }
+    }
+
+    /// The gyro bias and its σ in deg/s, while the navigator runs and is healthy.
+    pub fn belief(&self) -> Option<BiasBelief> {
+        let ins = self.ins.as_ref().filter(|i| i.is_healthy())?;
+        Some(BiasBelief {
+            bias_dps: ins.state().bg.map(f64::to_degrees).into(),
+            std_dps: ins.std3(I_BG).map(f64::to_degrees).into(),
+        })
+    }
+
+    /// The gyro bias and its covariance, for a probation (None before the start).
+    pub fn bias_estimate(&self) -> Option<BiasEstimate> {
+        let ins = self.ins.as_ref()?;
+        Some(BiasEstimate {
+            bias: ins.state().bg,
+            covariance: ins
+                .covariance_lagged()
+                .fixed_view::<3, 3>(I_BG, I_BG)
+                .into_owned(),
+        })
+    }
+
+    /// The attitude and the gyro bias with their joint covariance, for a probation (None
+    /// before the start).
+    pub fn attitude_estimate(&self) -> Option<AttitudeEstimate> {
+        let ins = self.ins.as_ref()?;
+        let p = ins.covariance_lagged();
+        let at = |k: usize| if k < 3 { I_THETA + k } else { I_BG + k - 3 };
+        Some(AttitudeEstimate {
+            rotation: ins.state().rotation(),
+            bias: ins.state().bg,
+            covariance: nalgebra::Matrix6::from_fn(|r, c| p[(at(r), at(c))]),
+        })
+    }
+
     /// Roll, pitch, yaw (rad), their σ (rad), the gyro bias and its σ (rad/s), and the
     /// bias-corrected rate (rad/s); None before the start.
     pub fn estimate(&self) -> Option<NavEstimate> {
@@ -541,7 +595,7 @@ mod tests {
         let accel = Vector3::new(0.0, 0.0, -g);
         let first = yaw + 1f64.to_radians();
         let mut k = 0;
-        while !nav.start_up(&gyro, Some(&accel), dt, Some(first)) {
+        while !nav.start_up(&gyro, Some(&accel), dt, Some(first), None) {
             k += 1;
             assert!(k < 10_000, "the navigator did not start");
         }

@@ -3,15 +3,20 @@
 //!
 //! A wrong warm bias with a small σ is the dangerous case: the filter would trust it, gate
 //! out the measurements that contradict it, and publish a drifting attitude as `converged`.
-//! So while the warm filter runs, a shadow filter starts cold (zero bias, the prior σ) from
-//! the same attitude and takes the same samples. Once the shadow has learnt the bias to
-//! `TEST_STD_DPS`, the difference of the two estimates is tested against their summed
-//! covariance (χ², 3 degrees of freedom; the summed covariance ignores their positive
-//! correlation, so the test errs towards keeping the warm bias). A failed test hands over to
-//! the shadow, which has been learning since the start; a passed test, or `MAX_S` of IMU time,
-//! ends the probation.
+//! So while the warm filter runs, a shadow filter of the same kind starts cold (zero bias,
+//! the prior σ) from the same attitude and takes the same samples. On every check the
+//! difference of the two biases is tested against their summed covariance (χ², 3 degrees of
+//! freedom; the summed covariance ignores their positive correlation, so the test errs
+//! towards keeping the warm bias). A failed test hands over to the shadow, which has been
+//! learning since the start, as soon as the shadow's σ is small enough for the difference
+//! to show. A passed test ends the probation once the shadow has learnt the bias to
+//! `TEST_STD_DPS` (or after `MAX_S` of IMU time).
+//!
+//! Where the filter gives its attitude's covariance (the navigator), the two attitudes are
+//! also compared on every check, from the start: a wrong bias turns the warm attitude away
+//! from the cold one long before the shadow knows the bias.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 use crate::filter::Ekf;
 
@@ -19,6 +24,8 @@ use crate::filter::Ekf;
 pub const TEST_STD_DPS: f64 = 0.03;
 /// χ²(3) 99.9 % quantile.
 pub const GATE_CHI2: f64 = 16.27;
+/// χ²(6) 99.9 % quantile, for the attitude and bias together.
+pub const JOINT_GATE_CHI2: f64 = 22.46;
 /// Probation ends after this much IMU time whatever the shadow knows, s.
 pub const MAX_S: f64 = 300.0;
 
@@ -33,30 +40,63 @@ pub enum Verdict {
     Rejected { nis: f64 },
 }
 
+/// A filter's gyro bias (rad/s) and its covariance ((rad/s)²).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BiasEstimate {
+    pub bias: Vector3<f64>,
+    pub covariance: Matrix3<f64>,
+}
+
+impl BiasEstimate {
+    pub fn of_ekf(ekf: &Ekf) -> Self {
+        Self {
+            bias: ekf.bias(),
+            covariance: ekf.bias_covariance(),
+        }
+    }
+
+    /// The largest σ of the three axes, deg/s.
+    fn max_std_dps(&self) -> f64 {
+        (0..3)
+            .map(|i| self.covariance[(i, i)].max(0.0).sqrt())
+            .fold(0.0, f64::max)
+            .to_degrees()
+    }
+}
+
+/// An attitude (body to NED) with the gyro bias (rad/s), and the joint covariance of the
+/// attitude's body-frame error (R = R̂ Exp(δθ)) and the bias's: δθ first, then δb.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AttitudeEstimate {
+    pub rotation: Matrix3<f64>,
+    pub bias: Vector3<f64>,
+    pub covariance: Matrix6<f64>,
+}
+
 /// The cold shadow filter and when it started.
 #[derive(Clone, Debug)]
-pub struct Probation {
-    pub shadow: Ekf,
+pub struct Probation<S> {
+    pub shadow: S,
     started_s: f64,
 }
 
-impl Probation {
-    pub fn new(shadow: Ekf, started_s: f64) -> Self {
+impl<S> Probation<S> {
+    pub fn new(shadow: S, started_s: f64) -> Self {
         Self { shadow, started_s }
     }
 
-    /// Compares `warm` with the shadow at IMU time `t_s`.
-    pub fn check(&self, warm: &Ekf, t_s: f64) -> Verdict {
-        let shadow_std = self.shadow.bias_std().amax().to_degrees();
-        if shadow_std <= TEST_STD_DPS {
-            let nis = bias_difference_nis(warm, &self.shadow);
-            return if nis.is_finite() && nis <= GATE_CHI2 {
-                Verdict::Kept
-            } else {
-                Verdict::Rejected { nis }
-            };
+    /// Compares the warm filter's bias with the shadow's at IMU time `t_s`. A contradiction
+    /// rejects the warm bias whenever it shows, however little the shadow knows yet; the
+    /// warm bias is kept only once the shadow knows the bias to `TEST_STD_DPS`.
+    pub fn check(&self, warm: &BiasEstimate, shadow: &BiasEstimate, t_s: f64) -> Verdict {
+        let nis = difference_nis(
+            &(warm.bias - shadow.bias),
+            &(warm.covariance + shadow.covariance),
+        );
+        if !nis.is_finite() || nis > GATE_CHI2 {
+            return Verdict::Rejected { nis };
         }
-        if t_s - self.started_s >= MAX_S {
+        if shadow.max_std_dps() <= TEST_STD_DPS || t_s - self.started_s >= MAX_S {
             Verdict::Kept
         } else {
             Verdict::Pending
@@ -64,12 +104,52 @@ impl Probation {
     }
 }
 
-/// dᵀ (P_a + P_b)⁻¹ d for the bias difference d of two filters (∞ when singular).
-pub fn bias_difference_nis(a: &Ekf, b: &Ekf) -> f64 {
-    let d: Vector3<f64> = a.bias() - b.bias();
-    let s: Matrix3<f64> = a.bias_covariance() + b.bias_covariance();
+/// Whether the warm attitude and bias, together, are further from the shadow's than their
+/// summed covariance allows (χ²(6), `JOINT_GATE_CHI2`): the NIS when they are. The joint
+/// test is the sharper one early on: the shadow's attitude and bias errors are strongly
+/// correlated while it learns, so together they say more than either σ alone.
+pub fn joint_contradiction(warm: &AttitudeEstimate, shadow: &AttitudeEstimate) -> Option<f64> {
+    let nis = joint_nis(warm, shadow);
+    (!nis.is_finite() || nis > JOINT_GATE_CHI2).then_some(nis)
+}
+
+/// The NIS of the warm attitude and bias against the shadow's (∞ when singular).
+pub fn joint_nis(warm: &AttitudeEstimate, shadow: &AttitudeEstimate) -> f64 {
+    // The warm attitude as a body-frame error of the shadow's: R_w = R_s Exp(d).
+    let between =
+        nalgebra::Rotation3::from_matrix_unchecked(shadow.rotation.transpose() * warm.rotation);
+    let d_theta = between.scaled_axis();
+    let d_bias = warm.bias - shadow.bias;
+    let d = Vector6::new(
+        d_theta.x, d_theta.y, d_theta.z, d_bias.x, d_bias.y, d_bias.z,
+    );
+    // The two body frames differ by d only: the warm covariance is taken in the shadow's
+    // frame as it is.
+    let s = warm.covariance + shadow.covariance;
     match s.cholesky() {
         Some(c) => d.dot(&c.solve(&d)),
+        None => f64::INFINITY,
+    }
+}
+
+/// The attitude σ (roll, pitch, yaw; rad) a filter on probation publishes: its own,
+/// root-sum-squared per axis with how far its attitude (Euler, rad) is from the shadow's.
+/// Until the shadow can judge the warm bias, the two attitudes are the alternatives the
+/// data allow, and a wrong warm bias shows first as their disagreement.
+pub fn widened_by_disagreement(
+    std: &Vector3<f64>,
+    warm: &Vector3<f64>,
+    shadow: &Vector3<f64>,
+) -> Vector3<f64> {
+    let mut d = warm - shadow;
+    d.z = (d.z + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    std.zip_map(&d, f64::hypot)
+}
+
+/// dᵀ S⁻¹ d (∞ when S is singular).
+fn difference_nis(d: &Vector3<f64>, s: &Matrix3<f64>) -> f64 {
+    match s.cholesky() {
+        Some(c) => d.dot(&c.solve(d)),
         None => f64::INFINITY,
     }
 }
@@ -88,14 +168,22 @@ mod tests {
         )
     }
 
+    fn check(p: &Probation<Ekf>, warm: &Ekf, t: f64) -> Verdict {
+        p.check(
+            &BiasEstimate::of_ekf(warm),
+            &BiasEstimate::of_ekf(&p.shadow),
+            t,
+        )
+    }
+
     #[test]
     fn waits_for_the_shadow_then_keeps_an_agreeing_bias() {
         let warm = filter([0.5, -0.7, 0.9], 0.01);
         let p = Probation::new(filter([0.0; 3], 1.0), 0.0);
-        assert_eq!(p.check(&warm, 10.0), Verdict::Pending);
-        assert_eq!(p.check(&warm, MAX_S), Verdict::Kept);
+        assert_eq!(check(&p, &warm, 10.0), Verdict::Pending);
+        assert_eq!(check(&p, &warm, MAX_S), Verdict::Kept);
         let p = Probation::new(filter([0.51, -0.69, 0.9], 0.02), 0.0);
-        assert_eq!(p.check(&warm, 10.0), Verdict::Kept);
+        assert_eq!(check(&p, &warm, 10.0), Verdict::Kept);
     }
 
     #[test]
@@ -103,9 +191,61 @@ mod tests {
         let warm = filter([0.5, -0.7, 0.9], 0.01);
         // 0.2 deg/s off on one axis with σ 0.01 and 0.02: NIS = 0.04 / 5e-4 = 80.
         let p = Probation::new(filter([0.7, -0.7, 0.9], 0.02), 0.0);
-        match p.check(&warm, 10.0) {
+        match check(&p, &warm, 10.0) {
             Verdict::Rejected { nis } => assert!((nis - 80.0).abs() < 1e-6, "{nis}"),
             v => panic!("{v:?}"),
         }
+        // Before the shadow knows the bias to TEST_STD_DPS (σ 0.05 here), a difference it
+        // already contradicts rejects: 0.4 deg/s off, NIS 0.16 / 0.0026 ≈ 61.5.
+        let p = Probation::new(filter([0.9, -0.7, 0.9], 0.05), 0.0);
+        assert!(matches!(check(&p, &warm, 10.0), Verdict::Rejected { nis } if nis > GATE_CHI2));
+        // ... and one it does not is pending, not kept.
+        let p = Probation::new(filter([0.55, -0.7, 0.9], 0.05), 0.0);
+        assert_eq!(check(&p, &warm, 10.0), Verdict::Pending);
+    }
+
+    #[test]
+    fn an_attitude_and_bias_beyond_their_summed_covariance_contradict() {
+        use nalgebra::Rotation3;
+        let sd = 0.01f64.to_radians();
+        let cov = Matrix6::from_diagonal_element(sd * sd);
+        let shadow = AttitudeEstimate {
+            rotation: Rotation3::from_euler_angles(0.1, -0.2, 1.0).into_inner(),
+            bias: Vector3::new(0.01, 0.0, -0.01),
+            covariance: cov * 4.0,
+        };
+        // Summed σ √5 × 0.01 per component: 0.05° of roll is NIS 5 (kept), 0.1° 20 and
+        // 0.01 deg/s of bias on top 20 + 0.2 (also kept), 0.12° 28.8 (not).
+        for (roll_deg, bias_dps, want) in [
+            (0.05, 0.0, None),
+            (0.1, 0.01, None),
+            (0.12, 0.0, Some(28.8)),
+        ] {
+            let turn = Rotation3::from_euler_angles(f64::to_radians(roll_deg), 0.0, 0.0);
+            let warm = AttitudeEstimate {
+                rotation: shadow.rotation * turn.into_inner(),
+                bias: shadow.bias + Vector3::new(0.0, f64::to_radians(bias_dps), 0.0),
+                covariance: cov,
+            };
+            let got = joint_contradiction(&warm, &shadow);
+            match (got, want) {
+                (None, None) => {}
+                (Some(nis), Some(w)) => assert!((nis - w).abs() < 1e-6, "{roll_deg}: {nis}"),
+                _ => panic!("{roll_deg}, {bias_dps}: {got:?}, wanted {want:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn the_published_sigma_covers_the_disagreement_with_the_shadow() {
+        let std = Vector3::new(0.003, 0.004, 0.01);
+        // 0.004 of roll apart: hypot(0.003, 0.004) = 0.005; yaw across ±π: 0.02 apart.
+        let pi = std::f64::consts::PI;
+        let warm = Vector3::new(0.104, 0.0, pi - 0.01);
+        let shadow = Vector3::new(0.1, 0.0, -pi + 0.01);
+        let w = widened_by_disagreement(&std, &warm, &shadow);
+        assert!((w.x - 0.005).abs() < 1e-12, "{w}");
+        assert!((w.y - 0.004).abs() < 1e-12, "{w}");
+        assert!((w.z - 0.01f64.hypot(0.02)).abs() < 1e-9, "{w}");
     }
 }

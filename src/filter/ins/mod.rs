@@ -221,6 +221,22 @@ impl Ins {
         }
     }
 
+    /// Starts the gyro bias again at `bias` with σ `std` per axis (rad/s), uncorrelated with
+    /// the rest of the state: a bias learnt before (a warm start), or the cold prior of a
+    /// probation's shadow.
+    pub fn restart_bias(&mut self, bias: &Vector3<f64>, std: &Vector3<f64>) {
+        self.flush();
+        self.x.bg = *bias;
+        for a in 0..3 {
+            let i = I_BG + a;
+            for k in 0..N {
+                self.p[(i, k)] = 0.0;
+                self.p[(k, i)] = 0.0;
+            }
+            self.p[(i, i)] = std[a] * std[a];
+        }
+    }
+
     /// Adds `var` to the variance of error-state component `i`.
     pub fn inflate(&mut self, i: usize, var: f64) {
         self.flush();
