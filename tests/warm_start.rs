@@ -111,7 +111,7 @@ fn kill_9_and_restart_starts_warm(filter: FilterKind) {
     let dir_arg = [OsStr::new("--state-dir"), state.path().as_os_str()];
     let sim = SimConfig {
         seed: 21,
-        duration_s: 110.0,
+        duration_s: 200.0,
         ..SimConfig::default()
     };
     let truth = sim.gyro_bias_dps;
@@ -187,8 +187,30 @@ fn kill_9_and_restart_starts_warm(filter: FilterKind) {
         .iter()
         .find(|m| m.json["converged"] == true)
         .map(|_| fed.elapsed());
+    // On probation the loaded bias is not written back; once the cold shadow has vouched for
+    // it (it knows the bias to 0.03 deg/s), it is.
+    let early = last_status(&sub);
+    assert_eq!(early["state"]["writes"], 0, "{early}");
+    let t_early = imu_t(sub.of(Topic::GyroBias).last().expect("gyro_bias"));
+    sub.wait_for(
+        Duration::from_secs(40),
+        "a state write after the probation",
+        |m| {
+            m.iter()
+                .rev()
+                .find(|m| m.is(Topic::Status))
+                .and_then(|m| m.json["state"]["writes"].as_u64())
+                .is_some_and(|w| w >= 1)
+        },
+    );
+    let written_by = imu_t(sub.of(Topic::GyroBias).last().expect("gyro_bias"));
+    println!("restart: nothing written by imu {t_early:.1} s, written again by {written_by:.1} s");
     feed.stop();
-    let biases = sub.of(Topic::GyroBias);
+    let biases: Vec<Msg> = sub
+        .of(Topic::GyroBias)
+        .into_iter()
+        .filter(|m| imu_t(m) <= 8.0)
+        .collect();
     let first_msg = &biases[0].json;
     let b = arr3(&first_msg["bias_dps"]);
     let err: Vec<f64> = (0..3).map(|i| b[i] - truth[i]).collect();
@@ -321,4 +343,65 @@ fn state_file_of_another_installation_is_a_counted_cold_start() {
     let st = last_status(&sub);
     assert_eq!(st["state"]["loaded"], true, "{st}");
     drop(daemon);
+}
+
+/// A state file whose roll bias is 0.2 deg/s wrong with a small σ (edited, or the gyro
+/// changed): the daemon starts warm from it, and does not write that bias back while it is on
+/// probation. Before, it was written at the start and every 10 s until the rejection.
+#[test]
+fn a_warm_bias_on_probation_is_not_written_back() {
+    let sensors = Sensors::new();
+    let state = tempfile::tempdir().unwrap();
+    let example = config_for(&sensors, 1);
+    let sim = SimConfig {
+        seed: 22,
+        duration_s: 60.0,
+        ..SimConfig::default()
+    };
+    let mut wrong = sim.gyro_bias_dps;
+    wrong[0] += 0.2;
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64();
+    let rec = StateFile::new(
+        BiasBelief {
+            bias_dps: wrong,
+            std_dps: [0.003; 3],
+        },
+        Installation::of(&example.vehicle, example.imu.format, &example.estimator),
+        now - 5.0,
+        60.0,
+        61.0,
+    );
+    let path = path_in(state.path());
+    std::fs::write(&path, rec.to_text().unwrap()).unwrap();
+    let dir_arg = [OsStr::new("--state-dir"), state.path().as_os_str()];
+    let (chunks, _) = simulate(sim);
+    let (daemon, sub) = start(&sensors, |_| {}, &dir_arg, &[]);
+    let feed = Feed::start(chunks, &sensors, 5.0);
+    sub.wait_for(Duration::from_secs(40), "the warm bias rejected", |m| {
+        m.iter()
+            .rev()
+            .find(|m| m.is(Topic::Status))
+            .is_some_and(|m| m.json["filter"]["warm_start_rejected"] == 1)
+    });
+    let rejected = sub
+        .of(Topic::Status)
+        .into_iter()
+        .find(|m| m.json["filter"]["warm_start_rejected"] == 1)
+        .expect("a status after the rejection");
+    let st = &rejected.json;
+    println!(
+        "rejected by imu {:.1} s; writes until then {}",
+        imu_t(&rejected),
+        st["state"]["writes"]
+    );
+    assert_eq!(st["filter"]["warm_starts"], 1, "{st}");
+    assert_eq!(st["state"]["cold_start_reason"], "rejected", "{st}");
+    assert_eq!(st["state"]["writes"], 0, "{st}");
+    let on_disk = StateFile::parse(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert_eq!(on_disk.bias_dps, wrong, "the file is as it was");
+    feed.stop();
+    drop((daemon, sub));
 }

@@ -371,7 +371,13 @@ impl Persistence {
         }
     }
 
+    /// What the file would say now: None while the bias is on probation (a warm or carried
+    /// bias the data have not vouched for yet is not written back, so a wrong one cannot
+    /// outlive its rejection in the file).
     fn record(&self, est: &Estimator, utc_s: f64) -> Option<StateFile> {
+        if est.on_probation() {
+            return None;
+        }
         let belief = est.bias_belief()?;
         let mut rec = StateFile::new(
             belief,
