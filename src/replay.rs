@@ -40,6 +40,12 @@ pub struct ReplayRun {
 /// Replays `capture` through `pipeline`, sampling an estimate every `1 / sample_rate_hz`
 /// seconds of IMU time.
 pub fn run(capture: &Capture, mut pipeline: Pipeline, sample_rate_hz: f64) -> ReplayRun {
+    run_through(capture, &mut pipeline, sample_rate_hz)
+}
+
+/// `run`, leaving the pipeline to the caller (what its estimator learnt: a deviation
+/// curve, a bias for the state file).
+pub fn run_through(capture: &Capture, pipeline: &mut Pipeline, sample_rate_hz: f64) -> ReplayRun {
     let mut out = ReplayRun::default();
     let period = 1.0 / sample_rate_hz;
     // Sample k is taken at the first frame at or after k·period (half a frame of slack).

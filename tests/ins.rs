@@ -495,3 +495,79 @@ fn a_wrong_warm_bias_is_never_vouched_for_and_is_turned_down() {
         }
     }
 }
+
+/// The magnetic compass on `seed` through the navigator, started from `curve` where
+/// given (as the state file's, or as the configured `deviation_seed` when `as_seed`): the
+/// run, the truth and the curve the navigator knows at the end.
+fn replay_deviation(
+    seed: u64,
+    curve: Option<attituded::estimator::deviation::DeviationCurve>,
+    as_seed: bool,
+) -> (
+    attituded::replay::ReplayRun,
+    Vec<attituded::sim::TruthRow>,
+    Option<attituded::estimator::deviation::DeviationCurve>,
+) {
+    let sim = magnetic_compass(seed);
+    let mut est = with_filter(matching_estimator(&sim), FilterKind::Ins);
+    if as_seed {
+        est.deviation_seed = curve;
+    }
+    let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
+        sim.clone(),
+    ));
+    let settings = attituded::settings::ReplaySettings {
+        estimator: est,
+        ..attituded::settings::ReplaySettings::for_simulation(&sim)
+    };
+    let mut pipeline = settings.pipeline();
+    if let (Some(c), false) = (curve, as_seed) {
+        pipeline.estimator.warm_start_deviation(c);
+    }
+    let run = attituded::replay::run_through(&capture, &mut pipeline, 100.0);
+    (run, capture.truth, pipeline.estimator.deviation())
+}
+
+/// The largest |yaw error| over [from, to) s, deg.
+fn yaw_worst(
+    run: &attituded::replay::ReplayRun,
+    truth: &[attituded::sim::TruthRow],
+    from: f64,
+    to: f64,
+) -> f64 {
+    errors_from(&run.estimates, truth, from)
+        .filter(|(e, _)| e.imu_time_s < to)
+        .map(|(_, err)| err[2].abs())
+        .fold(0.0, f64::max)
+}
+
+/// The navigator's compass deviation and lag go to the state file and come back: learnt on
+/// one run (B 3°, C −2°, lag 0.5 s), they start the next, whose yaw then stays right through
+/// its first turn instead of swinging with the curve it has not learnt yet; the configured
+/// `deviation_seed` does the same (the navigator ignored it before).
+#[test]
+fn the_navigator_starts_from_a_learnt_deviation_or_the_configured_seed() {
+    let (_, _, learnt) = replay_deviation(1, None, false);
+    let curve = learnt.expect("a curve after 300 s with turns");
+    println!("learnt {curve:?}");
+    assert!((curve.b_deg - 3.0).abs() < 0.5, "{curve:?}");
+    assert!((curve.c_deg + 2.0).abs() < 0.5, "{curve:?}");
+    assert!((curve.lag_s - 0.5).abs() < 0.1, "{curve:?}");
+    let (cold, truth, _) = replay_deviation(2, None, false);
+    let (warm, _, again) = replay_deviation(2, Some(curve), false);
+    let (seeded, _, _) = replay_deviation(2, Some(curve), true);
+    // The first turn (about 65-90 s, 30° to 210°): the curve and the lag it has not learnt
+    // turn a cold start's yaw away; A (about 1°, not observable without GNSS) stays in both.
+    let (c, w, s) = (
+        yaw_worst(&cold, &truth, 60.0, 100.0),
+        yaw_worst(&warm, &truth, 60.0, 100.0),
+        yaw_worst(&seeded, &truth, 60.0, 100.0),
+    );
+    println!(
+        "worst yaw error in the first turn: cold {c:.3}, warm {w:.3}, seeded {s:.3}; again {again:?}"
+    );
+    assert!(w < 0.6 * c, "warm {w} cold {c}");
+    assert_eq!(w, s, "the seed is the warm curve's path");
+    assert!(again.is_some());
+    assert_eq!(warm.estimator.warm_starts, 0, "no bias was handed in");
+}

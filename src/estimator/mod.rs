@@ -860,16 +860,24 @@ impl Estimator {
         }
     }
 
-    /// Starts the deviation learner (when `learn_deviation` is on) from `curve`, a curve
-    /// learnt before a restart, instead of the configured seed.
+    /// Starts the deviation learner (when `learn_deviation` is on), or the navigator's
+    /// deviation and lag states, from `curve`, a curve learnt before a restart, instead of the
+    /// configured seed.
     pub fn warm_start_deviation(&mut self, curve: deviation::DeviationCurve) {
+        if let Some(nav) = self.nav.as_mut() {
+            nav.set_deviation_prior(curve);
+        }
         if let Some(d) = self.deviation.as_mut() {
             *d = deviation_learner(&self.cfg, Some(curve));
         }
     }
 
-    /// The learnt compass deviation curve and lag, once any part of it is identified.
+    /// The learnt compass deviation curve and lag, once any part of it is identified (the
+    /// learner's, or the navigator's states).
     pub fn deviation(&self) -> Option<deviation::DeviationCurve> {
+        if let Some(nav) = &self.nav {
+            return nav.deviation_curve();
+        }
         self.deviation.as_ref().and_then(DeviationLearner::curve)
     }
 

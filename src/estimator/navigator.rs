@@ -9,12 +9,13 @@ use nalgebra::Vector3;
 
 use super::EstimatorConfig;
 use super::bias_memory::BiasBelief;
+use super::deviation::{DeviationCurve, DeviationStd};
 use super::ins_config::InsConfig;
 use super::probation::{AttitudeEstimate, BiasEstimate};
 use crate::filter::earth::{EARTH_RATE_RPS, earth_rate_level};
 use crate::filter::init::TiltInitializer;
 use crate::filter::ins::measure::{heading, sea, velocity, yaw_and_row};
-use crate::filter::ins::state::{I_BG, I_THETA, Nominal, quaternion_of};
+use crate::filter::ins::state::{I_BG, I_DEVIATION, I_LAG, I_THETA, Nominal, quaternion_of};
 use crate::filter::ins::strapdown::ImuStep;
 use crate::filter::ins::{Ins, InsNoise, Outcome};
 use crate::filter::model::{Trig, euler_rate_matrix};
@@ -122,7 +123,13 @@ pub struct Navigator {
     /// (IMU time, NED velocity) every `HISTORY_STEP_S` over the last `HISTORY_S`.
     history: std::collections::VecDeque<(f64, Vector3<f64>)>,
     stats: NavigatorStats,
+    /// The compass deviation curve and lag the next start begins from: the state file's, else
+    /// the configured `deviation_seed`, else none (the configured priors).
+    deviation_prior: Option<DeviationCurve>,
 }
+
+/// A learnt state's σ below this share of its prior's says the data taught it.
+const LEARNT_SHARE: f64 = 0.5;
 
 impl Navigator {
     pub fn new(cfg: &EstimatorConfig) -> Self {
@@ -198,6 +205,7 @@ impl Navigator {
             gyro: Vector3::zeros(),
             history: std::collections::VecDeque::new(),
             stats: NavigatorStats::default(),
+            deviation_prior: cfg.deviation_seed.filter(curve_is_usable),
         }
     }
 
@@ -258,6 +266,31 @@ impl Navigator {
                 &Vector3::from(b.bias_dps).map(f64::to_radians),
                 &Vector3::from(b.std_dps).map(f64::to_radians),
             );
+        }
+        if let Some(c) = &self.deviation_prior {
+            let x = ins.state().clone();
+            let a_std = c.std.a_deg.unwrap_or(self.cfg.deviation_a_std_deg);
+            let priors = [
+                (
+                    I_DEVIATION,
+                    c.a_deg.unwrap_or(0.0).to_radians() - x.deviation.x,
+                    a_std.to_radians(),
+                ),
+                (
+                    I_DEVIATION + 1,
+                    c.b_deg.to_radians() - x.deviation.y,
+                    c.std.b_deg.to_radians(),
+                ),
+                (
+                    I_DEVIATION + 2,
+                    c.c_deg.to_radians() - x.deviation.z,
+                    c.std.c_deg.to_radians(),
+                ),
+                (I_LAG, c.lag_s - x.lag, c.std.lag_s),
+            ];
+            for (i, shift, std) in priors {
+                ins.restart_component(i, shift, std);
+            }
         }
         // The yaw is the heading's reading: its error is that reading's deviation and noise,
         // so the first heading is applied to a wide yaw (it leaves the yaw where it is and
@@ -498,6 +531,42 @@ impl Navigator {
         })
     }
 
+    /// Starts the next navigator's compass deviation and lag from `curve` (a curve learnt
+    /// before a restart) instead of the configured seed; an unusable one is ignored.
+    pub fn set_deviation_prior(&mut self, curve: DeviationCurve) {
+        if curve_is_usable(&curve) {
+            self.deviation_prior = Some(curve);
+        }
+    }
+
+    /// The compass deviation (A, B, C) and lag as the navigator knows them, with their σ,
+    /// once the data have taught B, C or the lag (its σ under half its prior's); None before.
+    pub fn deviation_curve(&self) -> Option<DeviationCurve> {
+        let ins = self.ins.as_ref().filter(|i| i.is_healthy())?;
+        let p = ins.covariance_lagged();
+        let sd = |i: usize| p[(i, i)].max(0.0).sqrt();
+        let bc = self.cfg.deviation_bc_std_deg.to_radians();
+        let taught = sd(I_DEVIATION + 1) < LEARNT_SHARE * bc
+            || sd(I_DEVIATION + 2) < LEARNT_SHARE * bc
+            || sd(I_LAG) < LEARNT_SHARE * self.cfg.lag_std_s;
+        if !taught {
+            return None;
+        }
+        let d = ins.state().deviation.map(f64::to_degrees);
+        Some(DeviationCurve {
+            a_deg: Some(d.x),
+            b_deg: d.y,
+            c_deg: d.z,
+            lag_s: ins.state().lag,
+            std: DeviationStd {
+                a_deg: Some(sd(I_DEVIATION).to_degrees()),
+                b_deg: sd(I_DEVIATION + 1).to_degrees(),
+                c_deg: sd(I_DEVIATION + 2).to_degrees(),
+                lag_s: sd(I_LAG),
+            },
+        })
+    }
+
     /// The gyro bias and its covariance, for a probation (None before the start).
     pub fn bias_estimate(&self) -> Option<BiasEstimate> {
         let ins = self.ins.as_ref()?;
@@ -541,6 +610,21 @@ impl Navigator {
             rate: ins.rate(),
         })
     }
+}
+
+/// Whether every value of `c` is finite and every σ positive (A's only where given), and
+/// the lag not negative.
+fn curve_is_usable(c: &DeviationCurve) -> bool {
+    let values = [Some(c.b_deg), Some(c.c_deg), Some(c.lag_s), c.a_deg];
+    let stds = [
+        Some(c.std.b_deg),
+        Some(c.std.c_deg),
+        Some(c.std.lag_s),
+        c.std.a_deg,
+    ];
+    values.iter().flatten().all(|v| v.is_finite())
+        && stds.iter().flatten().all(|v| v.is_finite() && *v > 0.0)
+        && c.lag_s >= 0.0
 }
 
 /// The history's velocity at IMU time `then` (linear between its entries) and its

@@ -225,16 +225,26 @@ impl Ins {
     /// the rest of the state: a bias learnt before (a warm start), or the cold prior of a
     /// probation's shadow.
     pub fn restart_bias(&mut self, bias: &Vector3<f64>, std: &Vector3<f64>) {
-        self.flush();
-        self.x.bg = *bias;
         for a in 0..3 {
-            let i = I_BG + a;
-            for k in 0..N {
-                self.p[(i, k)] = 0.0;
-                self.p[(k, i)] = 0.0;
-            }
-            self.p[(i, i)] = std[a] * std[a];
+            self.restart_component(I_BG + a, bias[a] - self.x.bg[a], std[a]);
         }
+    }
+
+    /// Moves additive error-state component `i` (not the attitude) by `shift` and gives it σ
+    /// `std`, uncorrelated with the rest: a prior learnt before, set before it is used.
+    pub fn restart_component(&mut self, i: usize, shift: f64, std: f64) {
+        if i < I_THETA + 3 {
+            return;
+        }
+        self.flush();
+        let mut dx = ErrorVector::zeros();
+        dx[i] = shift;
+        self.x.inject(&dx);
+        for k in 0..N {
+            self.p[(i, k)] = 0.0;
+            self.p[(k, i)] = 0.0;
+        }
+        self.p[(i, i)] = std * std;
     }
 
     /// Adds `var` to the variance of error-state component `i`.
