@@ -140,6 +140,10 @@ pub struct StateFile {
     /// learner had one; it seeds the next start's learner. Absent from older files.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub deviation: Option<crate::estimator::deviation::DeviationCurve>,
+    /// The accelerometer bias learnt with it (the navigator's, once the data taught it);
+    /// it starts the next navigator's. Absent from older files and the report filter's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel: Option<crate::estimator::bias_memory::AccelBelief>,
     pub installation: Installation,
 }
 
@@ -178,6 +182,7 @@ impl StateFile {
             bias_dps: belief.bias_dps,
             std_dps: belief.std_dps,
             deviation: None,
+            accel: None,
             installation,
         }
     }
@@ -475,6 +480,31 @@ mod tests {
         let text = f.to_text().unwrap();
         let a = load(&text, &installation(), NOW, &policy()).unwrap();
         assert_eq!(a.file.deviation, Some(curve), "{text}");
+    }
+
+    #[test]
+    fn a_learnt_accelerometer_bias_reads_back_and_older_files_have_none() {
+        use crate::estimator::bias_memory::AccelBelief;
+        let plain = file(NOW).to_text().unwrap();
+        assert!(!plain.contains("accel"), "{plain}");
+        let older = load(&plain, &installation(), NOW, &policy()).unwrap();
+        assert_eq!(older.file.accel, None);
+        let accel = AccelBelief {
+            bias_mps2: [0.059, -0.039, 0.029],
+            std_mps2: [5e-4, 5e-4, 3e-4],
+        };
+        let mut f = file(NOW);
+        f.accel = Some(accel);
+        let text = f.to_text().unwrap();
+        assert!(text.contains("[accel]"), "{text}");
+        let a = load(&text, &installation(), NOW, &policy()).unwrap();
+        assert_eq!(a.file.accel, Some(accel), "{text}");
+        // A field the table does not know is refused like any other.
+        let bad = text.replace("std_mps2", "sigma_mps2");
+        assert!(
+            load(&bad, &installation(), NOW, &policy()).is_err(),
+            "{bad}"
+        );
     }
 
     #[test]

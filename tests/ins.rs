@@ -571,3 +571,122 @@ fn the_navigator_starts_from_a_learnt_deviation_or_the_configured_seed() {
     assert!(again.is_some());
     assert_eq!(warm.estimator.warm_starts, 0, "no bias was handed in");
 }
+
+/// A sea whose accelerometer has a bias worth learning (6, −4, 3 mg: about the navigator's
+/// prior σ, 0.05 m/s²).
+fn biased_accelerometer(seed: u64) -> SimConfig {
+    SimConfig {
+        seed,
+        accel_bias_mg: [6.0, -4.0, 3.0],
+        ..SimConfig::default()
+    }
+}
+
+/// The navigator on `sim` started from `gyro` and `accel` beliefs where given: the run, the
+/// truth and the accelerometer bias it knows at the end.
+fn replay_accel(
+    sim: &SimConfig,
+    gyro: Option<BiasBelief>,
+    accel: Option<attituded::estimator::bias_memory::AccelBelief>,
+) -> (
+    attituded::replay::ReplayRun,
+    Vec<attituded::sim::TruthRow>,
+    Option<attituded::estimator::bias_memory::AccelBelief>,
+) {
+    let est = with_filter(matching_estimator(sim), FilterKind::Ins);
+    let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
+        sim.clone(),
+    ));
+    let settings = attituded::settings::ReplaySettings {
+        estimator: est,
+        ..attituded::settings::ReplaySettings::for_simulation(sim)
+    };
+    let mut pipeline = settings.pipeline();
+    if let Some(b) = gyro {
+        pipeline.estimator.warm_start(b);
+    }
+    if let Some(a) = accel {
+        pipeline.estimator.warm_start_accel(a);
+    }
+    let run = attituded::replay::run_through(&capture, &mut pipeline, 100.0);
+    (run, capture.truth, pipeline.estimator.accel_belief())
+}
+
+/// Roll and pitch RMS over [from, to) s, deg.
+fn tilt_rms(
+    run: &attituded::replay::ReplayRun,
+    truth: &[attituded::sim::TruthRow],
+    from: f64,
+    to: f64,
+) -> [f64; 2] {
+    let (mut sum, mut n) = ([0.0f64; 2], 0usize);
+    for (e, err) in errors_from(&run.estimates, truth, from) {
+        if e.imu_time_s < to {
+            n += 1;
+            for i in 0..2 {
+                sum[i] += err[i] * err[i];
+            }
+        }
+    }
+    sum.map(|v| (v / n.max(1) as f64).sqrt())
+}
+
+/// The navigator's accelerometer bias goes to the state file and comes back: learnt on one
+/// run, it starts the next, whose tilt over its first minute is then better than with the
+/// gyro bias alone; a wrong one (0.1 m/s², about 0.6° of tilt, with a small σ) is checked by
+/// the probation's cold shadow like a wrong gyro bias: never published with a σ that vouches
+/// for it, and turned down.
+#[test]
+fn the_navigator_starts_from_a_learnt_accelerometer_bias_and_checks_it() {
+    let sim = biased_accelerometer(1);
+    let truth_mps2 = sim.accel_bias_mg.map(|v| v * 9.80665e-3);
+    let (first, _, learnt) = replay_accel(&sim, None, None);
+    let accel = learnt.expect("an accelerometer bias after 300 s");
+    println!("learnt {accel:?}, truth {truth_mps2:?}");
+    for k in 0..3 {
+        assert!(
+            (accel.bias_mps2[k] - truth_mps2[k]).abs() <= 3.0 * accel.std_mps2[k],
+            "axis {k}: {accel:?} vs {truth_mps2:?}"
+        );
+    }
+    let last = first.estimates.last().expect("estimates");
+    let gyro = BiasBelief {
+        bias_dps: last.bias_dps,
+        std_dps: last.bias_std_dps,
+    };
+    let next = biased_accelerometer(2);
+    let (gyro_only, truth, _) = replay_accel(&next, Some(gyro), None);
+    let (both, _, _) = replay_accel(&next, Some(gyro), Some(accel));
+    let (g, b) = (
+        tilt_rms(&gyro_only, &truth, 0.0, 60.0),
+        tilt_rms(&both, &truth, 0.0, 60.0),
+    );
+    println!(
+        "roll/pitch RMS over the first minute: gyro bias only {g:?}, with the accelerometer's {b:?}"
+    );
+    assert_eq!(
+        both.estimator.warm_start_rejected, 0,
+        "{:?}",
+        both.estimator
+    );
+    assert!(b[0] + b[1] < g[0] + g[1], "{b:?} vs {g:?}");
+
+    let mut wrong = accel;
+    wrong.bias_mps2[0] += 0.1;
+    wrong.std_mps2 = [0.002; 3];
+    let (run, truth, _) = replay_accel(&next, Some(gyro), Some(wrong));
+    let mut beyond = 0usize;
+    for (e, err) in errors_from(&run.estimates, &truth, 0.0) {
+        if e.converged {
+            beyond += (0..3)
+                .filter(|&i| err[i].abs() > 3.0 * e.std_deg[i])
+                .count();
+        }
+    }
+    println!(
+        "wrong accelerometer bias: {:?}, {beyond} beyond 3σ",
+        run.estimator
+    );
+    assert_eq!(run.estimator.warm_start_rejected, 1);
+    assert_eq!(beyond, 0);
+}

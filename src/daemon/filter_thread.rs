@@ -133,6 +133,9 @@ impl FilterThread {
         if let Some(c) = keeper.as_mut().and_then(|k| k.take_warm_deviation()) {
             pipeline.estimator.warm_start_deviation(c);
         }
+        if let Some(a) = keeper.as_mut().and_then(|k| k.take_warm_accel()) {
+            pipeline.estimator.warm_start_accel(a);
+        }
         let p = &self.cfg.publish;
         let slack = 0.5 / self.cfg.estimator.imu_rate_hz;
         let (mut att, mut bias, mut status, mut telem) = (

@@ -216,6 +216,8 @@ pub struct Persistence {
     warm: Option<BiasBelief>,
     /// The loaded file's deviation curve, for the learner's seed.
     warm_deviation: Option<crate::estimator::deviation::DeviationCurve>,
+    /// The loaded file's accelerometer bias, for the navigator.
+    warm_accel: Option<crate::estimator::bias_memory::AccelBelief>,
     epoch: Instant,
     status: StateStatus,
     /// `warm_start_rejected` already looked at.
@@ -245,9 +247,18 @@ impl Persistence {
             .as_ref()
             .map_or_else(String::new, |f| f.display().to_string());
         let mut warm_deviation = None;
+        let mut warm_accel = None;
         let warm = match outcome {
             Ok(a) => {
                 warm_deviation = a.file.deviation;
+                warm_accel = a.file.accel.filter(|b| b.is_usable());
+                if let Some(b) = &warm_accel {
+                    tracing::info!(
+                        "warm start from {shown}: accelerometer bias {:.4?} m/s², σ {:.4?} m/s²",
+                        b.bias_mps2,
+                        b.std_mps2
+                    );
+                }
                 if let Some(c) = &warm_deviation {
                     tracing::info!(
                         "warm start from {shown}: compass deviation B {:.2}° C {:.2}°, lag {:.3} s",
@@ -295,6 +306,7 @@ impl Persistence {
             writer,
             warm,
             warm_deviation,
+            warm_accel,
             epoch,
             status,
             rejected_seen: 0,
@@ -309,6 +321,11 @@ impl Persistence {
     /// The loaded deviation curve, once: for `Estimator::warm_start_deviation`.
     pub fn take_warm_deviation(&mut self) -> Option<crate::estimator::deviation::DeviationCurve> {
         self.warm_deviation.take()
+    }
+
+    /// The loaded accelerometer bias, once: for `Estimator::warm_start_accel`.
+    pub fn take_warm_accel(&mut self) -> Option<crate::estimator::bias_memory::AccelBelief> {
+        self.warm_accel.take()
     }
 
     /// After each frame with an estimate: hands the belief to the writer when due.
@@ -387,6 +404,7 @@ impl Persistence {
             self.epoch.elapsed().as_secs_f64(),
         );
         rec.deviation = est.deviation();
+        rec.accel = est.accel_belief();
         Some(rec)
     }
 }

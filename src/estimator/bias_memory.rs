@@ -33,6 +33,22 @@ impl BiasBelief {
     }
 }
 
+/// An accelerometer-bias estimate and its σ per axis, body axes, m/s² (the navigator's).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AccelBelief {
+    pub bias_mps2: [f64; 3],
+    pub std_mps2: [f64; 3],
+}
+
+impl AccelBelief {
+    /// True when every value is finite and every σ positive.
+    pub fn is_usable(&self) -> bool {
+        self.bias_mps2.iter().all(|v| v.is_finite())
+            && self.std_mps2.iter().all(|v| v.is_finite() && *v > 0.0)
+    }
+}
+
 /// Snapshots of a healthy filter's bias, taken every `PERIOD_S` of IMU time. A restart uses
 /// the older of the last two, taken 1-2 periods before the fault, so a bias that the fault
 /// itself had begun to spoil is not carried.

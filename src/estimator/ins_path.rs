@@ -6,7 +6,9 @@ use nalgebra::Vector3;
 
 use super::compensation::lever_arm_accel;
 use super::navigator::Navigator;
-use super::probation::{Probation, Verdict, joint_contradiction, widened_by_disagreement};
+use super::probation::{
+    ACCEL_TEST_STD_MPS2, Probation, Verdict, joint_contradiction, widened_by_disagreement,
+};
 use super::{
     COMPASS_CONTRADICTION_RUN, COMPASS_FORCE_AFTER, Estimate, Estimator, GAP_TILT_STD_MAX_RAD,
     LONG_GAP_S, OUTAGE_RATE_RPS, OUTAGE_S,
@@ -42,7 +44,17 @@ impl Estimator {
             let Some(nav) = self.nav.as_mut() else {
                 return;
             };
-            if nav.start_up(gyro, accel_ok.then_some(accel), dt, heading, prior.as_ref()) {
+            let accel_prior = self.warm_accel;
+            let up = nav.start_up(
+                gyro,
+                accel_ok.then_some(accel),
+                dt,
+                heading,
+                prior.as_ref(),
+                accel_prior.as_ref(),
+            );
+            if up {
+                self.warm_accel = None;
                 if self.warm.take().is_some() {
                     self.stats.warm_starts += 1;
                 } else if prior.is_some() {
@@ -50,7 +62,7 @@ impl Estimator {
                 }
                 // A bias the navigator did not learn itself is on probation: a copy started
                 // cold checks it.
-                self.nav_probation = prior.map(|_| {
+                self.nav_probation = (prior.is_some() || accel_prior.is_some()).then(|| {
                     let mut shadow = nav.clone();
                     shadow.forget_bias();
                     Probation::new(Box::new(shadow), t)
@@ -226,9 +238,16 @@ impl Estimator {
         ) else {
             return;
         };
+        // Kept only once the shadow also knows the accelerometer bias (a wrong one shows as a
+        // tilt only as far as the shadow's own tilt σ allows).
+        let accel_known =
+            (0..3).all(|k| sa.covariance[(6 + k, 6 + k)].sqrt() <= ACCEL_TEST_STD_MPS2);
         let verdict = match joint_contradiction(&wa, &sa) {
             Some(nis) => Verdict::Rejected { nis },
-            None => p.check(&wb, &sb, self.imu_time_s),
+            None => match p.check(&wb, &sb, self.imu_time_s) {
+                Verdict::Kept if !accel_known && !p.timed_out(self.imu_time_s) => Verdict::Pending,
+                v => v,
+            },
         };
         match verdict {
             Verdict::Pending => {}

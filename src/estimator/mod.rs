@@ -263,6 +263,8 @@ pub struct Estimator {
     memory: BiasMemory,
     /// A belief handed in by `warm_start`, used by the next start.
     warm: Option<BiasBelief>,
+    /// An accelerometer bias handed in by `warm_start_accel`, for the navigator's next start.
+    warm_accel: Option<bias_memory::AccelBelief>,
     /// The cold shadow that checks a warm or carried bias (see `probation`).
     probation: Option<Probation<Ekf>>,
     last_reinit: Option<ReinitRecord>,
@@ -328,6 +330,7 @@ impl Estimator {
             last_gyro_invalid_s: f64::NEG_INFINITY,
             memory: BiasMemory::default(),
             warm: None,
+            warm_accel: None,
             probation: None,
             last_reinit: None,
             nav: (cfg.filter == FilterKind::Ins).then(|| Navigator::new(&cfg)),
@@ -369,6 +372,21 @@ impl Estimator {
         if belief.is_usable() {
             self.warm = Some(belief);
         }
+    }
+
+    /// Starts the next navigator's accelerometer bias from `belief` (the state file's)
+    /// instead of zero with the prior σ. Ignored by the report's filter, which has none, and
+    /// when unusable.
+    pub fn warm_start_accel(&mut self, belief: bias_memory::AccelBelief) {
+        if self.nav.is_some() && belief.is_usable() {
+            self.warm_accel = Some(belief);
+        }
+    }
+
+    /// The navigator's accelerometer bias and σ once the data have taught it (None with the
+    /// report's filter).
+    pub fn accel_belief(&self) -> Option<bias_memory::AccelBelief> {
+        self.nav.as_ref()?.accel_belief()
     }
 
     /// The current bias and its σ, while the filter runs and is healthy.

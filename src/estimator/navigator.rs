@@ -8,14 +8,14 @@
 use nalgebra::Vector3;
 
 use super::EstimatorConfig;
-use super::bias_memory::BiasBelief;
+use super::bias_memory::{AccelBelief, BiasBelief};
 use super::deviation::{DeviationCurve, DeviationStd};
 use super::ins_config::InsConfig;
 use super::probation::{AttitudeEstimate, BiasEstimate};
 use crate::filter::earth::{EARTH_RATE_RPS, earth_rate_level};
 use crate::filter::init::TiltInitializer;
 use crate::filter::ins::measure::{heading, sea, velocity, yaw_and_row};
-use crate::filter::ins::state::{I_BG, I_DEVIATION, I_LAG, I_THETA, Nominal, quaternion_of};
+use crate::filter::ins::state::{I_BA, I_BG, I_DEVIATION, I_LAG, I_THETA, Nominal, quaternion_of};
 use crate::filter::ins::strapdown::ImuStep;
 use crate::filter::ins::{Ins, InsNoise, Outcome};
 use crate::filter::model::{Trig, euler_rate_matrix};
@@ -225,9 +225,9 @@ impl Navigator {
     }
 
     /// One sample before the start: the tilt window, then the first heading (rad, and its
-    /// age in s, already carried to now). The gyro bias starts from `prior` (a belief learnt
-    /// before) where one is given, else at zero with the configured σ. True when the
-    /// navigator started.
+    /// age in s, already carried to now). The gyro bias starts from `prior` and the
+    /// accelerometer's from `accel_prior` (beliefs learnt before) where given, else at zero
+    /// with the configured σ. True when the navigator started.
     pub fn start_up(
         &mut self,
         gyro: &Vector3<f64>,
@@ -235,6 +235,7 @@ impl Navigator {
         dt: f64,
         heading: Option<f64>,
         prior: Option<&BiasBelief>,
+        accel_prior: Option<&AccelBelief>,
     ) -> bool {
         self.gyro = *gyro;
         let Some((roll, pitch)) = self.init.push(gyro, accel, dt) else {
@@ -266,6 +267,12 @@ impl Navigator {
                 &Vector3::from(b.bias_dps).map(f64::to_radians),
                 &Vector3::from(b.std_dps).map(f64::to_radians),
             );
+        }
+        if let Some(a) = accel_prior {
+            for k in 0..3 {
+                let shift = a.bias_mps2[k] - ins.state().ba[k];
+                ins.restart_component(I_BA + k, shift, a.std_mps2[k]);
+            }
         }
         if let Some(c) = &self.deviation_prior {
             let x = ins.state().clone();
@@ -514,12 +521,29 @@ impl Navigator {
         Some(out)
     }
 
-    /// Starts the gyro bias again from zero with the configured σ: the cold shadow of a
-    /// navigator started warm.
+    /// Starts the gyro and accelerometer biases again from zero with the configured σ: the
+    /// cold shadow of a navigator started warm.
     pub fn forget_bias(&mut self) {
         if let Some(ins) = self.ins.as_mut() {
             ins.restart_bias(&Vector3::zeros(), &Vector3::repeat(self.noise.init_bg));
+            for k in 0..3 {
+                let shift = -ins.state().ba[k];
+                ins.restart_component(I_BA + k, shift, self.noise.init_ba);
+            }
         }
+    }
+
+    /// The accelerometer bias and its σ (m/s²) once the data have taught it (every axis's
+    /// σ under half its prior's), while the navigator runs and is healthy.
+    pub fn accel_belief(&self) -> Option<AccelBelief> {
+        let ins = self.ins.as_ref().filter(|i| i.is_healthy())?;
+        let std = ins.std3(I_BA);
+        std.iter()
+            .all(|s| *s < LEARNT_SHARE * self.noise.init_ba)
+            .then(|| AccelBelief {
+                bias_mps2: ins.state().ba.into(),
+                std_mps2: std.into(),
+            })
     }
 
     /// The gyro bias and its σ in deg/s, while the navigator runs and is healthy.
@@ -579,16 +603,21 @@ impl Navigator {
         })
     }
 
-    /// The attitude and the gyro bias with their joint covariance, for a probation (None
+    /// The attitude and both biases with their joint covariance, for a probation (None
     /// before the start).
     pub fn attitude_estimate(&self) -> Option<AttitudeEstimate> {
         let ins = self.ins.as_ref()?;
         let p = ins.covariance_lagged();
-        let at = |k: usize| if k < 3 { I_THETA + k } else { I_BG + k - 3 };
+        let at = |k: usize| match k {
+            0..3 => I_THETA + k,
+            3..6 => I_BG + k - 3,
+            _ => I_BA + k - 6,
+        };
         Some(AttitudeEstimate {
             rotation: ins.state().rotation(),
             bias: ins.state().bg,
-            covariance: nalgebra::Matrix6::from_fn(|r, c| p[(at(r), at(c))]),
+            accel_bias: ins.state().ba,
+            covariance: super::probation::Matrix9::from_fn(|r, c| p[(at(r), at(c))]),
         })
     }
 
@@ -679,7 +708,7 @@ mod tests {
         let accel = Vector3::new(0.0, 0.0, -g);
         let first = yaw + 1f64.to_radians();
         let mut k = 0;
-        while !nav.start_up(&gyro, Some(&accel), dt, Some(first), None) {
+        while !nav.start_up(&gyro, Some(&accel), dt, Some(first), None, None) {
             k += 1;
             assert!(k < 10_000, "the navigator did not start");
         }

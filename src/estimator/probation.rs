@@ -16,7 +16,7 @@
 //! also compared on every check, from the start: a wrong bias turns the warm attitude away
 //! from the cold one long before the shadow knows the bias.
 
-use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix3, Vector3};
 
 use crate::filter::Ekf;
 
@@ -24,8 +24,11 @@ use crate::filter::Ekf;
 pub const TEST_STD_DPS: f64 = 0.03;
 /// χ²(3) 99.9 % quantile.
 pub const GATE_CHI2: f64 = 16.27;
-/// χ²(6) 99.9 % quantile, for the attitude and bias together.
-pub const JOINT_GATE_CHI2: f64 = 22.46;
+/// χ²(9) 99.9 % quantile, for the attitude and both biases together.
+pub const JOINT_GATE_CHI2: f64 = 27.88;
+/// The shadow's largest accelerometer-bias σ at which the navigator's warm biases may be
+/// kept, m/s² (0.03° of tilt).
+pub const ACCEL_TEST_STD_MPS2: f64 = 0.005;
 /// Probation ends after this much IMU time whatever the shadow knows, s.
 pub const MAX_S: f64 = 300.0;
 
@@ -64,14 +67,19 @@ impl BiasEstimate {
     }
 }
 
-/// An attitude (body to NED) with the gyro bias (rad/s), and the joint covariance of the
-/// attitude's body-frame error (R = R̂ Exp(δθ)) and the bias's: δθ first, then δb.
+/// An attitude (body to NED) with the gyro bias (rad/s) and the accelerometer bias (m/s²),
+/// and their joint covariance: the attitude's body-frame error (R = R̂ Exp(δθ)) first, then
+/// the gyro bias's, then the accelerometer bias's.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AttitudeEstimate {
     pub rotation: Matrix3<f64>,
     pub bias: Vector3<f64>,
-    pub covariance: Matrix6<f64>,
+    pub accel_bias: Vector3<f64>,
+    pub covariance: Matrix9<f64>,
 }
+
+/// 9 × 9, for the attitude and both biases.
+pub type Matrix9<T> = nalgebra::SMatrix<T, 9, 9>;
 
 /// The cold shadow filter and when it started.
 #[derive(Clone, Debug)]
@@ -85,6 +93,11 @@ impl<S> Probation<S> {
         Self { shadow, started_s }
     }
 
+    /// Whether the probation has lasted `MAX_S` at IMU time `t_s`.
+    pub fn timed_out(&self, t_s: f64) -> bool {
+        t_s - self.started_s >= MAX_S
+    }
+
     /// Compares the warm filter's bias with the shadow's at IMU time `t_s`. A contradiction
     /// rejects the warm bias whenever it shows, however little the shadow knows yet; the
     /// warm bias is kept only once the shadow knows the bias to `TEST_STD_DPS`.
@@ -96,7 +109,7 @@ impl<S> Probation<S> {
         if !nis.is_finite() || nis > GATE_CHI2 {
             return Verdict::Rejected { nis };
         }
-        if shadow.max_std_dps() <= TEST_STD_DPS || t_s - self.started_s >= MAX_S {
+        if shadow.max_std_dps() <= TEST_STD_DPS || self.timed_out(t_s) {
             Verdict::Kept
         } else {
             Verdict::Pending
@@ -104,10 +117,10 @@ impl<S> Probation<S> {
     }
 }
 
-/// Whether the warm attitude and bias, together, are further from the shadow's than their
-/// summed covariance allows (χ²(6), `JOINT_GATE_CHI2`): the NIS when they are. The joint
-/// test is the sharper one early on: the shadow's attitude and bias errors are strongly
-/// correlated while it learns, so together they say more than either σ alone.
+/// Whether the warm attitude and biases, together, are further from the shadow's than their
+/// summed covariance allows (χ²(9), `JOINT_GATE_CHI2`): the NIS when they are. An
+/// accelerometer bias shows as a tilt, and a gyro bias as a drifting one: together they say
+/// more than either σ alone.
 pub fn joint_contradiction(warm: &AttitudeEstimate, shadow: &AttitudeEstimate) -> Option<f64> {
     let nis = joint_nis(warm, shadow);
     (!nis.is_finite() || nis > JOINT_GATE_CHI2).then_some(nis)
@@ -120,9 +133,11 @@ pub fn joint_nis(warm: &AttitudeEstimate, shadow: &AttitudeEstimate) -> f64 {
         nalgebra::Rotation3::from_matrix_unchecked(shadow.rotation.transpose() * warm.rotation);
     let d_theta = between.scaled_axis();
     let d_bias = warm.bias - shadow.bias;
-    let d = Vector6::new(
-        d_theta.x, d_theta.y, d_theta.z, d_bias.x, d_bias.y, d_bias.z,
-    );
+    let d_accel = warm.accel_bias - shadow.accel_bias;
+    let mut d = nalgebra::SVector::<f64, 9>::zeros();
+    d.fixed_rows_mut::<3>(0).copy_from(&d_theta);
+    d.fixed_rows_mut::<3>(3).copy_from(&d_bias);
+    d.fixed_rows_mut::<3>(6).copy_from(&d_accel);
     // The two body frames differ by d only: the warm covariance is taken in the shadow's
     // frame as it is.
     let s = warm.covariance + shadow.covariance;
@@ -205,13 +220,14 @@ mod tests {
     }
 
     #[test]
-    fn an_attitude_and_bias_beyond_their_summed_covariance_contradict() {
+    fn an_attitude_and_biases_beyond_their_summed_covariance_contradict() {
         use nalgebra::Rotation3;
         let sd = 0.01f64.to_radians();
-        let cov = Matrix6::from_diagonal_element(sd * sd);
+        let cov = Matrix9::from_diagonal_element(sd * sd);
         let shadow = AttitudeEstimate {
             rotation: Rotation3::from_euler_angles(0.1, -0.2, 1.0).into_inner(),
             bias: Vector3::new(0.01, 0.0, -0.01),
+            accel_bias: Vector3::new(0.001, 0.0, 0.0),
             covariance: cov * 4.0,
         };
         // Summed σ √5 × 0.01 per component: 0.05° of roll is NIS 5 (kept), 0.1° 20 and
@@ -225,6 +241,7 @@ mod tests {
             let warm = AttitudeEstimate {
                 rotation: shadow.rotation * turn.into_inner(),
                 bias: shadow.bias + Vector3::new(0.0, f64::to_radians(bias_dps), 0.0),
+                accel_bias: shadow.accel_bias,
                 covariance: cov,
             };
             let got = joint_contradiction(&warm, &shadow);
