@@ -62,14 +62,14 @@ impl BiasMemory {
     /// Snapshot interval, s of IMU time.
     pub const PERIOD_S: f64 = 1.0;
 
-    /// Offers the healthy filter's belief at IMU time `t_s`; kept once a period.
-    pub fn offer(&mut self, t_s: f64, belief: impl FnOnce() -> BiasBelief) {
+    /// Offers the healthy filter's belief at IMU time `t_s`; kept once a period (asked for
+    /// only then; None: the filter has none to give).
+    pub fn offer(&mut self, t_s: f64, belief: impl FnOnce() -> Option<BiasBelief>) {
         let due = self
             .newer
             .is_none_or(|(_, t)| t_s - t >= Self::PERIOD_S || t_s < t);
         if due {
-            let b = belief();
-            if b.is_usable() {
+            if let Some(b) = belief().filter(BiasBelief::is_usable) {
                 self.older = self.newer;
                 self.newer = Some((b, t_s));
             }
@@ -116,12 +116,12 @@ mod tests {
         assert!(m.carried(0.0, 0.0, 0.0).is_none());
         for k in 0..50 {
             let t = k as f64 * 0.1;
-            m.offer(t, || belief(t, 0.01));
+            m.offer(t, || Some(belief(t, 0.01)));
         }
         // Snapshots at 0, 1, 2, 3, 4 s: the older of the last two is 3 s.
         let c = m.carried(4.95, 0.0, 0.0).unwrap();
         assert_eq!(c.bias_dps, [3.0; 3]);
-        m.offer(5.0, || belief(99.0, f64::NAN));
+        m.offer(5.0, || Some(belief(99.0, f64::NAN)));
         assert_eq!(m.carried(5.0, 0.0, 0.0).unwrap().bias_dps, [3.0; 3]);
         m.clear();
         assert!(m.carried(5.0, 0.0, 0.0).is_none());

@@ -139,9 +139,7 @@ impl Estimator {
             return;
         };
         self.convergence.update(est.bias_std.amax().to_degrees());
-        if let Some(b) = nav.belief() {
-            self.memory.offer(t, || b);
-        }
+        self.memory.offer(t, || nav.belief());
         let rate = est.rate;
         let mut lever = Vector3::zeros();
         if let (Some(r), Some(prev)) = (&self.lever_arm, self.prev_rate) {

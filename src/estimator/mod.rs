@@ -727,7 +727,7 @@ impl Estimator {
             }
             let max_std = ekf.bias_std().amax().to_degrees();
             self.convergence.update(max_std);
-            self.memory.offer(self.imu_time_s, || belief_of(ekf));
+            self.memory.offer(self.imu_time_s, || Some(belief_of(ekf)));
             if self.heave.is_some() {
                 let trusted = matches!(
                     self.status(),
