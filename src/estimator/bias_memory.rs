@@ -18,8 +18,7 @@ pub struct BiasBelief {
 impl BiasBelief {
     /// True when every value is finite and every σ positive.
     pub fn is_usable(&self) -> bool {
-        self.bias_dps.iter().all(|v| v.is_finite())
-            && self.std_dps.iter().all(|v| v.is_finite() && *v > 0.0)
+        usable(&self.bias_dps, &self.std_dps)
     }
 
     /// The belief `elapsed_s` later: each variance grows by `rw_dps_rt_s`² × elapsed, plus
@@ -44,9 +43,13 @@ pub struct AccelBelief {
 impl AccelBelief {
     /// True when every value is finite and every σ positive.
     pub fn is_usable(&self) -> bool {
-        self.bias_mps2.iter().all(|v| v.is_finite())
-            && self.std_mps2.iter().all(|v| v.is_finite() && *v > 0.0)
+        usable(&self.bias_mps2, &self.std_mps2)
     }
+}
+
+/// Every value finite and every σ finite and positive.
+fn usable(values: &[f64; 3], std: &[f64; 3]) -> bool {
+    values.iter().all(|v| v.is_finite()) && std.iter().all(|v| v.is_finite() && *v > 0.0)
 }
 
 /// Snapshots of a healthy filter's bias, taken every `PERIOD_S` of IMU time. A restart uses

@@ -251,12 +251,10 @@ impl Estimator {
             Verdict::Pending => {}
             Verdict::Kept => self.nav_probation = None,
             Verdict::Rejected { .. } => {
-                self.stats.warm_start_rejected += 1;
                 if let Some(p) = self.nav_probation.take() {
                     self.nav = Some(*p.shadow);
                 }
-                self.convergence.reset();
-                self.memory.clear();
+                self.warm_bias_rejected();
             }
         }
     }

@@ -1070,14 +1070,21 @@ impl Estimator {
             Verdict::Pending => {}
             Verdict::Kept => self.probation = None,
             Verdict::Rejected { .. } => {
-                self.stats.warm_start_rejected += 1;
                 if let Some(p) = self.probation.take() {
                     self.ekf = Some(p.shadow);
                 }
-                self.convergence.reset();
-                self.memory.clear();
+                self.warm_bias_rejected();
             }
         }
+    }
+
+    /// After the shadow took over from a rejected warm or carried bias (either filter): counted,
+    /// convergence earned again, and the bias memory (which held snapshots of the rejected
+    /// filter) cleared.
+    fn warm_bias_rejected(&mut self) {
+        self.stats.warm_start_rejected += 1;
+        self.convergence.reset();
+        self.memory.clear();
     }
 
     /// True while a warm or carried bias is on probation.

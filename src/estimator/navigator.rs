@@ -269,31 +269,28 @@ impl Navigator {
             );
         }
         if let Some(a) = accel_prior {
-            for k in 0..3 {
-                let shift = a.bias_mps2[k] - ins.state().ba[k];
-                ins.restart_component(I_BA + k, shift, a.std_mps2[k]);
-            }
+            ins.restart_accel_bias(&a.bias_mps2.into(), &a.std_mps2.into());
         }
         if let Some(c) = &self.deviation_prior {
-            let x = ins.state().clone();
+            let (deviation, lag) = (ins.state().deviation, ins.state().lag);
             let a_std = c.std.a_deg.unwrap_or(self.cfg.deviation_a_std_deg);
             let priors = [
                 (
                     I_DEVIATION,
-                    c.a_deg.unwrap_or(0.0).to_radians() - x.deviation.x,
+                    c.a_deg.unwrap_or(0.0).to_radians() - deviation.x,
                     a_std.to_radians(),
                 ),
                 (
                     I_DEVIATION + 1,
-                    c.b_deg.to_radians() - x.deviation.y,
+                    c.b_deg.to_radians() - deviation.y,
                     c.std.b_deg.to_radians(),
                 ),
                 (
                     I_DEVIATION + 2,
-                    c.c_deg.to_radians() - x.deviation.z,
+                    c.c_deg.to_radians() - deviation.z,
                     c.std.c_deg.to_radians(),
                 ),
-                (I_LAG, c.lag_s - x.lag, c.std.lag_s),
+                (I_LAG, c.lag_s - lag, c.std.lag_s),
             ];
             for (i, shift, std) in priors {
                 ins.restart_component(i, shift, std);
@@ -526,10 +523,7 @@ impl Navigator {
     pub fn forget_bias(&mut self) {
         if let Some(ins) = self.ins.as_mut() {
             ins.restart_bias(&Vector3::zeros(), &Vector3::repeat(self.noise.init_bg));
-            for k in 0..3 {
-                let shift = -ins.state().ba[k];
-                ins.restart_component(I_BA + k, shift, self.noise.init_ba);
-            }
+            ins.restart_accel_bias(&Vector3::zeros(), &Vector3::repeat(self.noise.init_ba));
         }
     }
 

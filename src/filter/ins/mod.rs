@@ -225,8 +225,20 @@ impl Ins {
     /// the rest of the state: a bias learnt before (a warm start), or the cold prior of a
     /// probation's shadow.
     pub fn restart_bias(&mut self, bias: &Vector3<f64>, std: &Vector3<f64>) {
+        let shift = bias - self.x.bg;
+        self.restart_block(I_BG, &shift, std);
+    }
+
+    /// `restart_bias` for the accelerometer bias (m/s²).
+    pub fn restart_accel_bias(&mut self, bias: &Vector3<f64>, std: &Vector3<f64>) {
+        let shift = bias - self.x.ba;
+        self.restart_block(I_BA, &shift, std);
+    }
+
+    /// `restart_component` for the three components from `i0`.
+    fn restart_block(&mut self, i0: usize, shift: &Vector3<f64>, std: &Vector3<f64>) {
         for a in 0..3 {
-            self.restart_component(I_BG + a, bias[a] - self.x.bg[a], std[a]);
+            self.restart_component(i0 + a, shift[a], std[a]);
         }
     }
 
