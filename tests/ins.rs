@@ -4,7 +4,7 @@
 //! compass's error), and an installation described not at all (roll and pitch worse than
 //! the report's own method). Each case runs both filters on the same bytes.
 
-use attituded::estimator::{BiasBelief, EstimatorConfig, FilterKind};
+use attituded::estimator::{BiasBelief, Estimator, EstimatorConfig, FilterKind};
 use attituded::sim::{CompassSentence, SimConfig};
 
 use crate::common::{errors_from, matching_estimator};
@@ -34,6 +34,25 @@ fn replay_from(
     est: EstimatorConfig,
     warm: Option<BiasBelief>,
 ) -> (attituded::replay::ReplayRun, Vec<attituded::sim::TruthRow>) {
+    let (run, truth, _) = replay_prepared(sim, est, |e| {
+        if let Some(b) = warm {
+            e.warm_start(b);
+        }
+    });
+    (run, truth)
+}
+
+/// `replay`, `prepare` handed the estimator before the first frame (what a state file would
+/// give it): the run, the truth and the estimator at the end (what it learnt).
+fn replay_prepared(
+    sim: &SimConfig,
+    est: EstimatorConfig,
+    prepare: impl FnOnce(&mut Estimator),
+) -> (
+    attituded::replay::ReplayRun,
+    Vec<attituded::sim::TruthRow>,
+    Estimator,
+) {
     let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
         sim.clone(),
     ));
@@ -42,11 +61,9 @@ fn replay_from(
         ..attituded::settings::ReplaySettings::for_simulation(sim)
     };
     let mut pipeline = settings.pipeline();
-    if let Some(b) = warm {
-        pipeline.estimator.warm_start(b);
-    }
-    let run = attituded::replay::run(&capture, pipeline, 100.0);
-    (run, capture.truth)
+    prepare(&mut pipeline.estimator);
+    let run = attituded::replay::run_through(&capture, &mut pipeline, 100.0);
+    (run, capture.truth, pipeline.estimator)
 }
 
 fn score(sim: &SimConfig, est: EstimatorConfig) -> Scored {
@@ -298,6 +315,18 @@ fn window_errors(
     from: f64,
     to: f64,
 ) -> (f64, f64) {
+    let (rms, peak) = tilt_window(run, truth, from, to);
+    (rms[0].max(rms[1]), peak)
+}
+
+/// Roll and pitch RMS over [from, to) s (deg, per axis), and the largest |roll| or |pitch|
+/// error there.
+fn tilt_window(
+    run: &attituded::replay::ReplayRun,
+    truth: &[attituded::sim::TruthRow],
+    from: f64,
+    to: f64,
+) -> ([f64; 2], f64) {
     let (mut sum, mut n, mut peak) = ([0.0f64; 2], 0usize, 0.0f64);
     for (e, err) in errors_from(&run.estimates, truth, from) {
         if e.imu_time_s >= to {
@@ -309,8 +338,25 @@ fn window_errors(
         }
         n += 1;
     }
-    let rms = sum.map(|s| (s / n.max(1) as f64).sqrt());
-    (rms[0].max(rms[1]), peak)
+    (sum.map(|s| (s / n.max(1) as f64).sqrt()), peak)
+}
+
+/// Over a whole run: converged samples with an axis off by more than its 3σ (one count per
+/// axis), and the largest converged error per axis, deg.
+fn converged_beyond_3sigma(
+    run: &attituded::replay::ReplayRun,
+    truth: &[attituded::sim::TruthRow],
+) -> (usize, [f64; 3]) {
+    let (mut beyond, mut worst) = (0usize, [0.0f64; 3]);
+    for (e, err) in errors_from(&run.estimates, truth, 0.0) {
+        if e.converged {
+            for i in 0..3 {
+                worst[i] = worst[i].max(err[i].abs());
+                beyond += usize::from(err[i].abs() > 3.0 * e.std_deg[i]);
+            }
+        }
+    }
+    (beyond, worst)
 }
 
 /// The outage: the receiver silent for 60 s (120-180 s), nothing described. Roll and
@@ -393,17 +439,7 @@ fn a_right_warm_bias_starts_the_navigator_converged_and_is_kept() {
             c.is_some_and(|c| c > start + 10.0),
             "seed {seed}: {c:?} from {start}"
         );
-        let rms = |run: &attituded::replay::ReplayRun| {
-            let mut sum = [0.0f64; 2];
-            let mut n = 0usize;
-            for (_, err) in errors_from(&run.estimates, &truth_rows, 0.0) {
-                n += 1;
-                for axis in 0..2 {
-                    sum[axis] += err[axis] * err[axis];
-                }
-            }
-            sum.map(|v| (v / n.max(1) as f64).sqrt())
-        };
+        let rms = |run| tilt_window(run, &truth_rows, 0.0, f64::INFINITY).0;
         let (rw, rc) = (rms(&warm), rms(&cold));
         println!("seed {seed}: roll/pitch RMS from the start warm {rw:?} cold {rc:?}");
         for axis in 0..2 {
@@ -459,24 +495,8 @@ fn a_wrong_warm_bias_is_never_vouched_for_and_is_turned_down() {
         );
         // Converged samples off by more than 3σ: the σ published while on probation covers
         // the shadow's disagreement, so not one, from the first frame.
-        let mut worst = [0.0f64; 3];
-        let mut beyond = 0usize;
-        let (mut sum, mut n) = ([0.0f64; 2], 0usize);
-        for (e, err) in errors_from(&run.estimates, &truth_rows, 0.0) {
-            if e.converged {
-                for i in 0..3 {
-                    worst[i] = worst[i].max(err[i].abs());
-                    beyond += usize::from(err[i].abs() > 3.0 * e.std_deg[i]);
-                }
-            }
-            if e.imu_time_s >= 60.0 {
-                n += 1;
-                for i in 0..2 {
-                    sum[i] += err[i] * err[i];
-                }
-            }
-        }
-        let late = sum.map(|v| (v / n.max(1) as f64).sqrt());
+        let (beyond, worst) = converged_beyond_3sigma(&run, &truth_rows);
+        let late = tilt_window(&run, &truth_rows, 60.0, f64::INFINITY).0;
         println!(
             "{filter:?} axis {axis}: worst converged error {worst:?}, {beyond} beyond 3σ; RMS from 60 s {late:?}"
         );
@@ -513,19 +533,12 @@ fn replay_deviation(
     if as_seed {
         est.deviation_seed = curve;
     }
-    let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
-        sim.clone(),
-    ));
-    let settings = attituded::settings::ReplaySettings {
-        estimator: est,
-        ..attituded::settings::ReplaySettings::for_simulation(&sim)
-    };
-    let mut pipeline = settings.pipeline();
-    if let (Some(c), false) = (curve, as_seed) {
-        pipeline.estimator.warm_start_deviation(c);
-    }
-    let run = attituded::replay::run_through(&capture, &mut pipeline, 100.0);
-    (run, capture.truth, pipeline.estimator.deviation())
+    let (run, truth, est) = replay_prepared(&sim, est, |e| {
+        if let (Some(c), false) = (curve, as_seed) {
+            e.warm_start_deviation(c);
+        }
+    });
+    (run, truth, est.deviation())
 }
 
 /// The largest |yaw error| over [from, to) s, deg.
@@ -594,41 +607,15 @@ fn replay_accel(
     Option<attituded::estimator::bias_memory::AccelBelief>,
 ) {
     let est = with_filter(matching_estimator(sim), FilterKind::Ins);
-    let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
-        sim.clone(),
-    ));
-    let settings = attituded::settings::ReplaySettings {
-        estimator: est,
-        ..attituded::settings::ReplaySettings::for_simulation(sim)
-    };
-    let mut pipeline = settings.pipeline();
-    if let Some(b) = gyro {
-        pipeline.estimator.warm_start(b);
-    }
-    if let Some(a) = accel {
-        pipeline.estimator.warm_start_accel(a);
-    }
-    let run = attituded::replay::run_through(&capture, &mut pipeline, 100.0);
-    (run, capture.truth, pipeline.estimator.accel_belief())
-}
-
-/// Roll and pitch RMS over [from, to) s, deg.
-fn tilt_rms(
-    run: &attituded::replay::ReplayRun,
-    truth: &[attituded::sim::TruthRow],
-    from: f64,
-    to: f64,
-) -> [f64; 2] {
-    let (mut sum, mut n) = ([0.0f64; 2], 0usize);
-    for (e, err) in errors_from(&run.estimates, truth, from) {
-        if e.imu_time_s < to {
-            n += 1;
-            for i in 0..2 {
-                sum[i] += err[i] * err[i];
-            }
+    let (run, truth, est) = replay_prepared(sim, est, |e| {
+        if let Some(b) = gyro {
+            e.warm_start(b);
         }
-    }
-    sum.map(|v| (v / n.max(1) as f64).sqrt())
+        if let Some(a) = accel {
+            e.warm_start_accel(a);
+        }
+    });
+    (run, truth, est.accel_belief())
 }
 
 /// The navigator's accelerometer bias goes to the state file and comes back: learnt on one
@@ -658,8 +645,8 @@ fn the_navigator_starts_from_a_learnt_accelerometer_bias_and_checks_it() {
     let (gyro_only, truth, _) = replay_accel(&next, Some(gyro), None);
     let (both, _, _) = replay_accel(&next, Some(gyro), Some(accel));
     let (g, b) = (
-        tilt_rms(&gyro_only, &truth, 0.0, 60.0),
-        tilt_rms(&both, &truth, 0.0, 60.0),
+        tilt_window(&gyro_only, &truth, 0.0, 60.0).0,
+        tilt_window(&both, &truth, 0.0, 60.0).0,
     );
     println!(
         "roll/pitch RMS over the first minute: gyro bias only {g:?}, with the accelerometer's {b:?}"
@@ -675,14 +662,7 @@ fn the_navigator_starts_from_a_learnt_accelerometer_bias_and_checks_it() {
     wrong.bias_mps2[0] += 0.1;
     wrong.std_mps2 = [0.002; 3];
     let (run, truth, _) = replay_accel(&next, Some(gyro), Some(wrong));
-    let mut beyond = 0usize;
-    for (e, err) in errors_from(&run.estimates, &truth, 0.0) {
-        if e.converged {
-            beyond += (0..3)
-                .filter(|&i| err[i].abs() > 3.0 * e.std_deg[i])
-                .count();
-        }
-    }
+    let (beyond, _) = converged_beyond_3sigma(&run, &truth);
     println!(
         "wrong accelerometer bias: {:?}, {beyond} beyond 3σ",
         run.estimator

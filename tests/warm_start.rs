@@ -90,6 +90,21 @@ fn start(
     (daemon, sub)
 }
 
+/// A state file of `belief` learnt with `cfg`'s installation and written 5 s ago.
+fn written_5_s_ago(belief: BiasBelief, cfg: &attituded::daemon::config::Config) -> StateFile {
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64();
+    StateFile::new(
+        belief,
+        Installation::of(&cfg.vehicle, cfg.imu.format, &cfg.estimator),
+        now - 5.0,
+        60.0,
+        61.0,
+    )
+}
+
 fn last_status(sub: &Subscriber) -> Value {
     sub.of(Topic::Status).last().expect("a status").json.clone()
 }
@@ -301,19 +316,12 @@ fn state_file_of_another_installation_is_a_counted_cold_start() {
     let state = tempfile::tempdir().unwrap();
     // A good, fresh file learnt with the example's installation...
     let example = config_for(&sensors, 1);
-    let now = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .as_secs_f64();
-    let rec = StateFile::new(
+    let rec = written_5_s_ago(
         BiasBelief {
             bias_dps: [0.5, -0.7, 0.9],
             std_dps: [0.01; 3],
         },
-        Installation::of(&example.vehicle, example.imu.format, &example.estimator),
-        now - 5.0,
-        60.0,
-        61.0,
+        &example,
     );
     std::fs::write(path_in(state.path()), rec.to_text().unwrap()).unwrap();
     // ...read by a daemon whose IMU was moved.
@@ -360,19 +368,12 @@ fn a_warm_bias_on_probation_is_not_written_back() {
     };
     let mut wrong = sim.gyro_bias_dps;
     wrong[0] += 0.2;
-    let now = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .as_secs_f64();
-    let rec = StateFile::new(
+    let rec = written_5_s_ago(
         BiasBelief {
             bias_dps: wrong,
             std_dps: [0.003; 3],
         },
-        Installation::of(&example.vehicle, example.imu.format, &example.estimator),
-        now - 5.0,
-        60.0,
-        61.0,
+        &example,
     );
     let path = path_in(state.path());
     std::fs::write(&path, rec.to_text().unwrap()).unwrap();
