@@ -308,6 +308,23 @@ pub struct DeviationCurve {
     pub std: DeviationStd,
 }
 
+impl DeviationCurve {
+    /// Whether a learner can start from it: every value finite, the σ of B and C (and of A,
+    /// where given) finite and positive, the lag's finite and not negative.
+    pub fn is_usable_seed(&self) -> bool {
+        let finite_pos = |v: f64| v.is_finite() && v > 0.0;
+        self.b_deg.is_finite()
+            && self.c_deg.is_finite()
+            && self.lag_s.is_finite()
+            && self.a_deg.is_none_or(f64::is_finite)
+            && finite_pos(self.std.b_deg)
+            && finite_pos(self.std.c_deg)
+            && self.std.lag_s.is_finite()
+            && self.std.lag_s >= 0.0
+            && self.std.a_deg.is_none_or(finite_pos)
+    }
+}
+
 /// What the learner saw and did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 pub struct DeviationCounters {
@@ -364,19 +381,6 @@ pub struct DeviationLearner {
     counters: DeviationCounters,
 }
 
-fn seed_ok(s: &DeviationCurve) -> bool {
-    let finite_pos = |v: f64| v.is_finite() && v > 0.0;
-    s.b_deg.is_finite()
-        && s.c_deg.is_finite()
-        && s.lag_s.is_finite()
-        && s.a_deg.is_none_or(f64::is_finite)
-        && finite_pos(s.std.b_deg)
-        && finite_pos(s.std.c_deg)
-        && s.std.lag_s.is_finite()
-        && s.std.lag_s >= 0.0
-        && s.std.a_deg.is_none_or(finite_pos)
-}
-
 impl DeviationLearner {
     /// A learner with the configuration's priors, or a seed's curve and σ. A seed with a
     /// non-finite value, a σ of B or C not > 0 or a negative lag σ is not used (counted in
@@ -400,7 +404,7 @@ impl DeviationLearner {
         let mut cap = var;
         let mut counters = DeviationCounters::default();
         match seed {
-            Some(s) if seed_ok(&s) => {
+            Some(s) if s.is_usable_seed() => {
                 x[I_B] = rad(s.b_deg);
                 x[I_C] = rad(s.c_deg);
                 var[I_B] = rad(s.std.b_deg).powi(2);

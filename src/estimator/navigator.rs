@@ -635,19 +635,10 @@ impl Navigator {
     }
 }
 
-/// Whether every value of `c` is finite and every σ positive (A's only where given), and
-/// the lag not negative.
+/// Whether the navigator can start from `c`: a usable seed whose lag is not negative and
+/// whose lag σ is positive (a state's variance must be).
 fn curve_is_usable(c: &DeviationCurve) -> bool {
-    let values = [Some(c.b_deg), Some(c.c_deg), Some(c.lag_s), c.a_deg];
-    let stds = [
-        Some(c.std.b_deg),
-        Some(c.std.c_deg),
-        Some(c.std.lag_s),
-        c.std.a_deg,
-    ];
-    values.iter().flatten().all(|v| v.is_finite())
-        && stds.iter().flatten().all(|v| v.is_finite() && *v > 0.0)
-        && c.lag_s >= 0.0
+    c.is_usable_seed() && c.std.lag_s > 0.0 && c.lag_s >= 0.0
 }
 
 /// The history's velocity at IMU time `then` (linear between its entries) and its
