@@ -140,11 +140,7 @@ pub fn joint_nis(warm: &AttitudeEstimate, shadow: &AttitudeEstimate) -> f64 {
     d.fixed_rows_mut::<3>(6).copy_from(&d_accel);
     // The two body frames differ by d only: the warm covariance is taken in the shadow's
     // frame as it is.
-    let s = warm.covariance + shadow.covariance;
-    match s.cholesky() {
-        Some(c) => d.dot(&c.solve(&d)),
-        None => f64::INFINITY,
-    }
+    difference_nis(&d, &(warm.covariance + shadow.covariance))
 }
 
 /// The attitude σ (roll, pitch, yaw; rad) a filter on probation publishes: its own,
@@ -162,7 +158,10 @@ pub fn widened_by_disagreement(
 }
 
 /// dᵀ S⁻¹ d (∞ when S is singular).
-fn difference_nis(d: &Vector3<f64>, s: &Matrix3<f64>) -> f64 {
+fn difference_nis<const D: usize>(
+    d: &nalgebra::SVector<f64, D>,
+    s: &nalgebra::SMatrix<f64, D, D>,
+) -> f64 {
     match s.cholesky() {
         Some(c) => d.dot(&c.solve(d)),
         None => f64::INFINITY,
