@@ -11,7 +11,6 @@
 //! endpoints, key prefix and zenoh configuration file are checked with zenoh's own parsers
 //! here, so that nothing in the file can fail later when the session is opened.
 
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -755,21 +754,13 @@ impl Config {
         if self.gnss.source == GnssSource::Gpsd {
             validate_host_port(&self.gnss.gpsd).map_err(|reason| bad("gnss.gpsd", reason))?;
         }
-        let gnss_serial =
-            (self.gnss.source == GnssSource::Serial).then(|| ("gnss", self.gnss.serial()));
-        let gnss_timing = (self.gnss.source == GnssSource::Gpsd).then(|| SerialConfig {
-            port: PathBuf::from("gpsd"),
-            baud: 9600,
-            ..self.gnss.serial()
-        });
+        // The GNSS serial keys are checked whatever the source: a `baud = 0` beside
+        // `source = "gpsd"` is a slip to name, not a setting to ignore in silence.
         for (name, s) in [
             ("imu", self.imu.serial()),
             ("compass", self.compass.serial()),
-        ]
-        .into_iter()
-        .chain(gnss_serial)
-        .chain(gnss_timing.map(|s| ("gnss", s)))
-        {
+            ("gnss", self.gnss.serial()),
+        ] {
             if s.port.as_os_str().is_empty() {
                 return Err(bad(&format!("{name}.port"), "must not be empty".into()));
             }
@@ -947,17 +938,15 @@ fn read_capped(path: &Path) -> Result<String, ConfigError> {
         path: path.to_path_buf(),
         reason,
     };
-    let file = std::fs::File::open(path).map_err(read_err)?;
-    let mut bytes = Vec::new();
-    file.take(MAX_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(read_err)?;
-    if bytes.len() as u64 > MAX_BYTES {
-        return Err(ConfigError::TooLarge {
+    use super::files::CappedReadError;
+    let bytes = super::files::read_capped(path, MAX_BYTES).map_err(|e| match e {
+        CappedReadError::TooLarge { .. } => ConfigError::TooLarge {
             path: path.to_path_buf(),
             cap_mib: MAX_BYTES / (1024 * 1024),
-        });
-    }
+        },
+        CappedReadError::Io(e) => read_err(e),
+        other => read_err(std::io::Error::other(other.to_string())),
+    })?;
     String::from_utf8(bytes)
         .map_err(|e| read_err(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))
 }
@@ -1508,6 +1497,121 @@ mod tests {
         }
     }
 
+    /// Values no installation can have, which the file used to take and the filter then
+    /// trusted (a 400° constant deviation gave yaw 40° off while `converged`).
+    #[test]
+    fn absurd_seeds_and_unbounded_limits_are_refused_by_key() {
+        let std = "std = { b_deg = 0.5, c_deg = 0.5, lag_s = 0.05 }";
+        let seed = |fields: &str| format!("[estimator]\ndeviation_seed = {{ {fields} }}");
+        let table = [
+            (
+                seed(&format!("b_deg = nan, c_deg = 0, lag_s = 0.1, {std}")),
+                "estimator.deviation_seed.b_deg",
+                "[-20, 20] deg",
+            ),
+            (
+                seed(
+                    "b_deg = 0, c_deg = 0, lag_s = 0.1, std = { b_deg = inf, c_deg = 0.5, lag_s = 0.05 }",
+                ),
+                "estimator.deviation_seed.std.b_deg",
+                "(0, 20] deg",
+            ),
+            (
+                seed(
+                    "b_deg = 0, c_deg = 0, lag_s = 0.1, std = { b_deg = 0.5, c_deg = 0, lag_s = 0.05 }",
+                ),
+                "estimator.deviation_seed.std.c_deg",
+                "(0, 20] deg",
+            ),
+            (
+                seed(
+                    "b_deg = 0, c_deg = 0, lag_s = 0.1, std = { b_deg = 0.5, c_deg = 0.5, lag_s = 0 }",
+                ),
+                "estimator.deviation_seed.std.lag_s",
+                "(0, 1] s",
+            ),
+            (
+                seed(&format!("b_deg = 0, c_deg = 0, lag_s = -1, {std}")),
+                "estimator.deviation_seed.lag_s",
+                "[0, 1] s",
+            ),
+            (
+                seed(&format!("b_deg = 0, c_deg = 0, lag_s = 1e6, {std}")),
+                "estimator.deviation_seed.lag_s",
+                "[0, 1] s",
+            ),
+            (
+                seed(
+                    "a_deg = 400, b_deg = 0, c_deg = 0, lag_s = 0.1, std = { a_deg = 1, b_deg = 0.5, c_deg = 0.5, lag_s = 0.05 }",
+                ),
+                "estimator.deviation_seed.a_deg",
+                "[-20, 20] deg",
+            ),
+            (
+                seed(&format!(
+                    "a_deg = 2, b_deg = 0, c_deg = 0, lag_s = 0.1, {std}"
+                )),
+                "estimator.deviation_seed.std.a_deg",
+                "given with a_deg",
+            ),
+            (
+                seed(
+                    "b_deg = 0, c_deg = 0, lag_s = 0.1, std = { a_deg = 1, b_deg = 0.5, c_deg = 0.5, lag_s = 0.05 }",
+                ),
+                "estimator.deviation_seed.std.a_deg",
+                "given with a_deg",
+            ),
+            (
+                seed(&format!(
+                    "b_deg = 0, c_deg = 0, lag_s = 0.1, d_deg = 3, {std}"
+                )),
+                "estimator.deviation_seed.d_deg",
+                "unknown field `d_deg`",
+            ),
+            (
+                "[estimator.plausibility]\ngyro_range_dps = 1e300".to_string(),
+                "estimator.plausibility.gyro_range_dps",
+                "(0, 10000] deg/s",
+            ),
+            (
+                "[estimator.plausibility]\naccel_range_g = 1e300".to_string(),
+                "estimator.plausibility.accel_range_g",
+                "(0, 100] g",
+            ),
+            (
+                "[estimator.plausibility]\nstep_floor_dps = 1e300".to_string(),
+                "estimator.plausibility.step_floor_dps",
+                "(0, 1000] deg/s",
+            ),
+            (
+                "[estimator.plausibility]\nmax_angular_accel_dps2 = 1e300".to_string(),
+                "estimator.plausibility.max_angular_accel_dps2",
+                "(0, 1e6] deg/s²",
+            ),
+            (
+                "[estimator.plausibility]\nstep_accept_after_s = 1e300".to_string(),
+                "estimator.plausibility.step_accept_after_s",
+                "(0, 10] s",
+            ),
+            (
+                "[gnss]\nsource = \"gpsd\"\nbaud = 0".to_string(),
+                "gnss.baud",
+                "not a serial speed",
+            ),
+        ];
+        for (text, key, reason) in &table {
+            let err = Config::parse(text, "test.toml").unwrap_err();
+            let msg = err.to_string();
+            assert!(msg.contains(&format!("`{key}`")), "{text:?}: {msg}");
+            assert!(msg.contains(reason), "{text:?}: {msg}");
+        }
+        // The bounds themselves are taken.
+        let fine = seed(
+            "a_deg = -20, b_deg = 20, c_deg = 0, lag_s = 1, std = { a_deg = 20, b_deg = 20, c_deg = 0.01, lag_s = 1 }",
+        );
+        Config::parse(&fine, "test.toml").unwrap();
+    }
+
     #[test]
     fn state_dir_is_the_configured_one_else_systemds() {
         use std::ffi::OsStr;
@@ -1535,6 +1639,11 @@ mod tests {
         let msg = err.to_string();
         assert!(matches!(err, ConfigError::TooLarge { .. }), "{msg}");
         assert!(msg.contains("/dev/zero") && msg.contains("1 MiB"), "{msg}");
+        // The zenoh file named by the configuration goes through the same cap.
+        let err = Config::parse("[zenoh]\nconfig_file = \"/dev/zero\"", "t.toml").unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.contains("`zenoh.config_file`"), "{msg}");
+        assert!(msg.contains("/dev/zero: larger than 1 MiB"), "{msg}");
     }
 
     #[test]

@@ -22,6 +22,7 @@
 //! - `zenoh_links`: the session's routers and peers, looked at once a second, for `status`.
 
 pub mod config;
+pub mod files;
 pub mod filter_thread;
 pub mod gpsd;
 pub mod health;

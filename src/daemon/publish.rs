@@ -113,10 +113,17 @@ pub const ATTITUDE_QUEUE_BATCHES: usize = 16;
 /// Builds the zenoh configuration from `[zenoh]` (a JSON5 file first, the keys on top).
 pub fn zenoh_config(z: &ZenohSection) -> Result<ZConfig, ZenohError> {
     let mut c = match &z.config_file {
-        Some(p) => ZConfig::from_file(p).map_err(|e| ZenohError::Config {
-            key: "zenoh.config_file",
-            reason: format!("{}: {}", p.display(), first_line(&e.to_string())),
-        })?,
+        Some(p) => {
+            let refused = |reason: String| ZenohError::Config {
+                key: "zenoh.config_file",
+                reason: format!("{}: {reason}", p.display()),
+            };
+            let bytes = super::files::read_capped(p, super::config::MAX_BYTES)
+                .map_err(|e| refused(e.to_string()))?;
+            let text = String::from_utf8(bytes).map_err(|_| refused("not UTF-8 text".into()))?;
+            ZConfig::from_json5(&text)
+                .map_err(|e| refused(first_line(&e.to_string()).to_string()))?
+        }
         None => ZConfig::default(),
     };
     // Whether the file (if any) sets `listen` to anything but zenoh's own default.

@@ -9,9 +9,9 @@
 //! Write errors (read-only or full file system) are counted and logged rate-limited; they
 //! never stop the daemon.
 
-use std::fs::{self, File, OpenOptions};
+use std::fs::{self, File};
 use std::io::{self, Write};
-use std::os::unix::fs::{DirBuilderExt, OpenOptionsExt};
+use std::os::unix::fs::DirBuilderExt;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -32,6 +32,8 @@ use crate::state::{
 pub const FILE_NAME: &str = "bias-state.toml";
 /// The temporary file a write goes to before the rename.
 const TEMP_NAME: &str = ".bias-state.toml.tmp";
+/// The largest state file read, bytes: one is about 1 KiB; anything near this is not one.
+pub const MAX_STATE_BYTES: u64 = 64 * 1024;
 /// Mode of a state directory this daemon creates (systemd's `StateDirectory=` creates its own).
 const DIR_MODE: u32 = 0o750;
 
@@ -47,9 +49,9 @@ pub fn load(
     now_unix_s: f64,
     policy: &LoadPolicy,
 ) -> Result<Accepted, ColdReason> {
-    let bytes = match fs::read(path_in(dir)) {
+    let bytes = match super::files::read_regular_capped(&path_in(dir), MAX_STATE_BYTES) {
         Ok(b) => b,
-        Err(e) if e.kind() == io::ErrorKind::NotFound => return Err(ColdReason::NoFile),
+        Err(e) if e.is_not_found() => return Err(ColdReason::NoFile),
         Err(e) => return Err(ColdReason::Unreadable(e.to_string())),
     };
     let Ok(text) = String::from_utf8(bytes) else {
@@ -68,12 +70,7 @@ pub fn write_atomic(dir: &Path, text: &str) -> io::Result<()> {
         .mode(DIR_MODE)
         .create(dir)?;
     let temp = dir.join(TEMP_NAME);
-    let mut f = OpenOptions::new()
-        .write(true)
-        .create(true)
-        .truncate(true)
-        .mode(0o640)
-        .open(&temp)?;
+    let mut f = super::files::create_fresh(&temp, 0o640)?;
     f.write_all(text.as_bytes())?;
     f.sync_all()?;
     drop(f);
@@ -250,7 +247,15 @@ impl Persistence {
         let mut warm_accel = None;
         let warm = match outcome {
             Ok(a) => {
-                warm_deviation = a.file.deviation;
+                warm_deviation = a.file.deviation.filter(|c| match c.check() {
+                    Ok(()) => true,
+                    Err(e) => {
+                        tracing::warn!(
+                            "state file {shown}: its compass deviation is not used ({e}); the configured seed is"
+                        );
+                        false
+                    }
+                });
                 warm_accel = a.file.accel.filter(|b| b.is_usable());
                 if let Some(b) = &warm_accel {
                     tracing::info!(
@@ -464,6 +469,58 @@ mod tests {
         fs::write(path_in(&dir), b"\xff\xfe garbage").unwrap();
         let err = load(&dir, &inst, 1_700_000_000.0, &policy()).unwrap_err();
         assert_eq!(err.code(), "corrupt", "{err}");
+    }
+
+    /// A state file that never ends (a link to /dev/zero), a huge one, or a FIFO is refused
+    /// at once with what it is, never read into memory (1.1 GB RSS in a second, before).
+    #[test]
+    fn an_endless_huge_or_special_state_file_is_refused_unread() {
+        let tmp = tempfile::tempdir().unwrap();
+        let inst = Installation::of("umv1", ImuFormat::A, &EstimatorConfig::default());
+        let load_here = || load(tmp.path(), &inst, 1_700_000_000.0, &policy()).unwrap_err();
+        std::os::unix::fs::symlink("/dev/zero", path_in(tmp.path())).unwrap();
+        let err = load_here();
+        assert_eq!(err.code(), "unreadable", "{err}");
+        assert!(err.to_string().contains("not a regular file"), "{err}");
+        fs::remove_file(path_in(tmp.path())).unwrap();
+
+        let mut text = record(0.1).to_text().unwrap();
+        text.push_str(&format!("# {}\n", "x".repeat(MAX_STATE_BYTES as usize)));
+        fs::write(path_in(tmp.path()), &text).unwrap();
+        let err = load_here();
+        assert_eq!(err.code(), "unreadable", "{err}");
+        assert!(err.to_string().contains("larger than 64 KiB"), "{err}");
+        fs::remove_file(path_in(tmp.path())).unwrap();
+
+        let fifo =
+            std::ffi::CString::new(path_in(tmp.path()).into_os_string().into_encoded_bytes())
+                .unwrap();
+        assert_eq!(unsafe { libc::mkfifo(fifo.as_ptr(), 0o600) }, 0);
+        let err = load_here();
+        assert!(err.to_string().contains("not a regular file"), "{err}");
+    }
+
+    /// A link placed where the temporary file will be is replaced, never written through:
+    /// the file it points at keeps its text.
+    #[test]
+    fn a_planted_temp_link_is_not_followed() {
+        let tmp = tempfile::tempdir().unwrap();
+        let victim = tmp.path().join("victim");
+        fs::write(&victim, b"precious").unwrap();
+        let dir = tmp.path().join("state");
+        fs::create_dir(&dir).unwrap();
+        std::os::unix::fs::symlink(&victim, dir.join(TEMP_NAME)).unwrap();
+        write_atomic(&dir, &record(0.1).to_text().unwrap()).unwrap();
+        assert_eq!(fs::read(&victim).unwrap(), b"precious");
+        let inst = Installation::of("umv1", ImuFormat::A, &EstimatorConfig::default());
+        let a = load(&dir, &inst, 1_700_000_000.0, &policy()).unwrap();
+        assert_eq!(a.belief.bias_dps, [0.1; 3]);
+        assert!(fs::symlink_metadata(dir.join(TEMP_NAME)).is_err());
+        // A stale temporary file from a kill mid-write does not block the next write.
+        fs::write(dir.join(TEMP_NAME), b"half a fi").unwrap();
+        write_atomic(&dir, &record(0.2).to_text().unwrap()).unwrap();
+        let a = load(&dir, &inst, 1_700_000_000.0, &policy()).unwrap();
+        assert_eq!(a.belief.bias_dps, [0.2; 3]);
     }
 
     #[test]

@@ -252,6 +252,33 @@ impl EstimatorConfig {
         if let Some((k, v)) = crate::validate::first_not_positive(&limits) {
             return Err(bad(k, v, "must be finite and > 0"));
         }
+        // Upper bounds: a limit of 1e300 is no limit at all.
+        let upper = [
+            (limits[0], 10_000.0, "must be in (0, 10000] deg/s"),
+            (limits[1], 100.0, "must be in (0, 100] g"),
+            (limits[2], 1000.0, "must be in (0, 1000] deg/s"),
+            (limits[3], 1e6, "must be in (0, 1e6] deg/s²"),
+            (limits[4], 10.0, "must be in (0, 10] s"),
+        ];
+        if let Some(&((k, v), _, rule)) = upper.iter().find(|((_, v), max, _)| v > max) {
+            return Err(bad(k, v, rule));
+        }
+        if let Some(seed) = &self.deviation_seed {
+            seed.check().map_err(|e| ConfigError {
+                key: format!("deviation_seed.{}", e.key),
+                value: e.value,
+                rule: e.rule,
+            })?;
+            // A configured lag σ of 0 would fix the lag for good; the navigator's lag is a
+            // state, whose variance must be positive.
+            if seed.std.lag_s <= 0.0 {
+                return Err(bad(
+                    "deviation_seed.std.lag_s",
+                    seed.std.lag_s,
+                    "must be in (0, 1] s",
+                ));
+            }
+        }
         self.deviation.validate().map_err(|e| ConfigError {
             key: format!("deviation.{}", e.key),
             value: e.value,

@@ -284,6 +284,7 @@ impl DeviationConfig {
 
 /// σ of a deviation curve's terms.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DeviationStd {
     /// σ of A, deg; `None` when A is unknown.
     pub a_deg: Option<f64>,
@@ -298,6 +299,7 @@ pub struct DeviationStd {
 /// without A known that is the true heading plus A, and B, C are the true curve's turned by A,
 /// which the correction, evaluated at the same heading, does not notice.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DeviationCurve {
     /// Constant deviation, deg; `None` when unknown (no course over ground yet).
     pub a_deg: Option<f64>,
@@ -308,20 +310,57 @@ pub struct DeviationCurve {
     pub std: DeviationStd,
 }
 
+/// Largest deviation term a seed may hold, deg: a compass further off than this on any
+/// term is not a compass to steer by, and a value beyond it is a slip, not a curve.
+pub const MAX_SEED_TERM_DEG: f64 = 20.0;
+
 impl DeviationCurve {
-    /// Whether a learner can start from it: every value finite, the σ of B and C (and of A,
-    /// where given) finite and positive, the lag's finite and not negative.
+    /// Checks the curve against what a compass can have: every term finite and within
+    /// ±`MAX_SEED_TERM_DEG`, the lag in [0, `MAX_LAG_S`], the σ of B and C (and of A) in
+    /// (0, `MAX_SEED_TERM_DEG`], A and its σ given together, the lag's σ in [0, `MAX_LAG_S`]
+    /// (0: a lag the learner does not learn). The error names the field.
+    pub fn check(&self) -> Result<(), DeviationConfigError> {
+        let term = "must be in [-20, 20] deg";
+        let sigma = "must be in (0, 20] deg";
+        let bad = |key, value: f64, rule| DeviationConfigError {
+            key,
+            value: value.to_string(),
+            rule,
+        };
+        let in_range = |v: f64, lo: f64, hi: f64| v.is_finite() && lo <= v && v <= hi;
+        let mut terms = vec![("b_deg", self.b_deg), ("c_deg", self.c_deg)];
+        terms.extend(self.a_deg.map(|a| ("a_deg", a)));
+        for (key, v) in terms {
+            if !in_range(v, -MAX_SEED_TERM_DEG, MAX_SEED_TERM_DEG) {
+                return Err(bad(key, v, term));
+            }
+        }
+        if !in_range(self.lag_s, 0.0, MAX_LAG_S) {
+            return Err(bad("lag_s", self.lag_s, "must be in [0, 1] s"));
+        }
+        let mut sigmas = vec![("std.b_deg", self.std.b_deg), ("std.c_deg", self.std.c_deg)];
+        sigmas.extend(self.std.a_deg.map(|a| ("std.a_deg", a)));
+        for (key, v) in sigmas {
+            if !(in_range(v, 0.0, MAX_SEED_TERM_DEG) && v > 0.0) {
+                return Err(bad(key, v, sigma));
+            }
+        }
+        if self.a_deg.is_some() != self.std.a_deg.is_some() {
+            return Err(DeviationConfigError {
+                key: "std.a_deg",
+                value: format!("{:?}", self.std.a_deg),
+                rule: "must be given with a_deg, and only with it",
+            });
+        }
+        if !in_range(self.std.lag_s, 0.0, MAX_LAG_S) {
+            return Err(bad("std.lag_s", self.std.lag_s, "must be in [0, 1] s"));
+        }
+        Ok(())
+    }
+
+    /// Whether a learner can start from it (`check` passes).
     pub fn is_usable_seed(&self) -> bool {
-        let finite_pos = |v: f64| v.is_finite() && v > 0.0;
-        self.b_deg.is_finite()
-            && self.c_deg.is_finite()
-            && self.lag_s.is_finite()
-            && self.a_deg.is_none_or(f64::is_finite)
-            && finite_pos(self.std.b_deg)
-            && finite_pos(self.std.c_deg)
-            && self.std.lag_s.is_finite()
-            && self.std.lag_s >= 0.0
-            && self.std.a_deg.is_none_or(finite_pos)
+        self.check().is_ok()
     }
 }
 
@@ -382,9 +421,9 @@ pub struct DeviationLearner {
 }
 
 impl DeviationLearner {
-    /// A learner with the configuration's priors, or a seed's curve and σ. A seed with a
-    /// non-finite value, a σ of B or C not > 0 or a negative lag σ is not used (counted in
-    /// `seeds_rejected`); a lag σ of 0 (a curve saved with lag learning off) is taken as 1 ms.
+    /// A learner with the configuration's priors, or a seed's curve and σ. A seed that fails
+    /// `DeviationCurve::check` is not used (counted in `seeds_rejected`); a lag σ of 0 (a
+    /// curve saved with lag learning off) is taken as 1 ms.
     pub fn new(cfg: DeviationConfig, seed: Option<DeviationCurve>) -> Self {
         let rad = f64::to_radians;
         let mut x = Vec7::zeros();
@@ -1296,8 +1335,51 @@ mod tests {
         assert_eq!(l.counters().seeds_rejected, 1);
         assert!(l.curve().is_none());
         assert_eq!(l.correction_rad(0.3), 0.0);
+        // Values no compass has (a state file edited by hand, or from another boat): not
+        // used either, each for its own field.
+        let fine = DeviationCurve {
+            a_deg: Some(2.0),
+            ..bad
+        };
+        let absurd: [(DeviationCurve, &str); 4] = [
+            (
+                DeviationCurve {
+                    b_deg: 400.0,
+                    ..fine
+                },
+                "b_deg",
+            ),
+            (
+                DeviationCurve {
+                    a_deg: Some(-21.0),
+                    ..fine
+                },
+                "a_deg",
+            ),
+            (DeviationCurve { lag_s: 1e6, ..fine }, "lag_s"),
+            (
+                DeviationCurve {
+                    a_deg: None,
+                    ..fine
+                },
+                "std.a_deg",
+            ),
+        ];
+        assert_eq!(fine.check(), Ok(()));
+        for (curve, key) in absurd {
+            assert_eq!(curve.check().map_err(|e| e.key), Err(key));
+            let l = DeviationLearner::new(test_cfg(), Some(curve));
+            assert_eq!(l.counters().seeds_rejected, 1, "{key}");
+        }
         // A lag σ of 0 (saved with lag learning off) is fine: taken as 1 ms.
-        let saved = DeviationCurve { a_deg: None, ..bad };
+        let saved = DeviationCurve {
+            a_deg: None,
+            std: DeviationStd {
+                a_deg: None,
+                ..bad.std
+            },
+            ..bad
+        };
         let l = DeviationLearner::new(test_cfg(), Some(saved));
         assert_eq!(l.counters().seeds_rejected, 0);
         assert_eq!(l.p[(I_L, I_L)], 1e-6);

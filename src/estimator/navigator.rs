@@ -635,10 +635,10 @@ impl Navigator {
     }
 }
 
-/// Whether the navigator can start from `c`: a usable seed whose lag is not negative and
-/// whose lag σ is positive (a state's variance must be).
+/// Whether the navigator can start from `c`: a usable seed whose lag σ is positive (a
+/// state's variance must be).
 fn curve_is_usable(c: &DeviationCurve) -> bool {
-    c.is_usable_seed() && c.std.lag_s > 0.0 && c.lag_s >= 0.0
+    c.is_usable_seed() && c.std.lag_s > 0.0
 }
 
 /// The history's velocity at IMU time `then` (linear between its entries) and its
