@@ -391,6 +391,10 @@ pub struct FaultArgs {
     /// GNSS receiver without a fix (its sentences say so): START,LENGTH in s.
     #[arg(long, value_parser = parse_pair_f64)]
     pub gnss_no_fix: Option<(f64, f64)>,
+    /// GNSS receiver reporting a false speed over ground with a valid fix:
+    /// START,LENGTH,SPEED in s, s, m/s (e.g. 100,10,257 for 500 kn).
+    #[arg(long, value_parser = parse_triple_f64)]
+    pub gnss_false_speed: Option<(f64, f64, f64)>,
 }
 
 fn parse_spike(s: &str) -> Result<attituded::sim::GyroSpike, String> {
@@ -537,6 +541,15 @@ fn parse_pair_f64(s: &str) -> Result<(f64, f64), String> {
     let a = a.trim().parse::<f64>().map_err(|e| format!("{a:?}: {e}"))?;
     let b = b.trim().parse::<f64>().map_err(|e| format!("{b:?}: {e}"))?;
     Ok((a, b))
+}
+
+fn parse_triple_f64(s: &str) -> Result<(f64, f64, f64), String> {
+    let (a, rest) = s
+        .split_once(',')
+        .ok_or_else(|| format!("{s:?}: want A,B,C"))?;
+    let (b, c) = parse_pair_f64(rest)?;
+    let a = a.trim().parse::<f64>().map_err(|e| format!("{a:?}: {e}"))?;
+    Ok((a, b, c))
 }
 
 fn parse_outage(s: &str) -> Result<(f64, u32), String> {

@@ -896,12 +896,13 @@ pub fn render_view(state: &MonitorState, now: Instant, colour: bool, view: View)
         let aiding = if a.aiding.is_empty() { "-" } else { &a.aiding };
         let _ = writeln!(
             out,
-            "aiding    {:<10} fix {:<4} speed {} m/s  course {} deg  lapses {}",
+            "aiding    {:<10} fix {:<4} {} m/s  {} deg  lapses {}  bad speeds {}",
             aiding,
             a.fix.as_deref().unwrap_or("-"),
             opt(a.speed_mps, |v| format!("{v:.2}"), 5),
             opt(a.track_deg, |v| format!("{v:.1}"), 5),
-            a.lapses
+            a.lapses,
+            a.speeds_refused
         );
     }
     match status {
@@ -1067,6 +1068,7 @@ mod tests {
                 speeds_used: 1000,
                 no_fix: 0,
                 lapses: 1,
+                speeds_refused: 4,
                 fix_delay_s: Some(0.2),
                 ..crate::contract::messages::GnssStatus::default()
             },
@@ -1159,8 +1161,8 @@ mod tests {
         assert_eq!(
             cols,
             [
-                "aiding", "gnss", "fix", "3d", "speed", "1.52", "m/s", "course", "30.4", "deg",
-                "lapses", "1"
+                "aiding", "gnss", "fix", "3d", "1.52", "m/s", "30.4", "deg", "lapses", "1", "bad",
+                "speeds", "4"
             ],
             "{aiding}"
         );

@@ -7,6 +7,13 @@
 //! maximum age nor from the future, and describes the same installation (`Installation`);
 //! otherwise the start is cold, for a typed `ColdReason`. A used bias has its σ grown by the
 //! random walk over the time since it was written, plus a turn-on repeatability.
+//!
+//! The time since it was written comes from the monotonic clock when the file was written in
+//! this boot (its boot id and boot time), whatever the wall clock did meanwhile. Across a
+//! reboot it comes from the wall clock, unless the file says its clock was not synchronised
+//! when it was written, or it was and the clock is not now: then the date says nothing, and the
+//! file is taken as if as old as the policy allows (its σ grown accordingly) for the
+//! estimator's probation to judge by its content.
 
 use serde::{Deserialize, Serialize};
 
@@ -17,9 +24,56 @@ use crate::protocol::kvh::ImuFormat;
 /// The state file format's version; a file of another version gives a cold start.
 pub const VERSION: i64 = 1;
 
-/// A file written up to this far in the future (wall clock) is still accepted, s: a clock
-/// stepped back by NTP or GPS a little must not throw a good bias away.
-pub const FUTURE_TOLERANCE_S: f64 = 300.0;
+/// A file written up to this far in the future (wall clock) is still accepted, s: a
+/// synchronised clock slewed or stepped back a little must not throw a good bias away; more
+/// than this is a clock that was wrong at the write or is now.
+pub const FUTURE_TOLERANCE_S: f64 = 60.0;
+/// The longest boot id a file may hold (the kernel's is a 36-character UUID).
+const MAX_BOOT_ID_LEN: usize = 64;
+
+/// What the host's clocks say at a write or a load: read by the daemon, passed in here.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HostClock {
+    /// Wall-clock time, s since 1970.
+    pub unix_s: f64,
+    /// Whether the kernel holds the wall clock synchronised (NTP, chrony, gpsd); None when
+    /// it cannot tell.
+    pub synced: Option<bool>,
+    /// This boot's id and the time since it (counting suspend), s, when known.
+    pub boot: Option<(String, f64)>,
+}
+
+impl HostClock {
+    /// A wall-clock reading alone (no sync state, no boot clock).
+    pub fn wall(unix_s: f64) -> Self {
+        Self {
+            unix_s,
+            synced: None,
+            boot: None,
+        }
+    }
+}
+
+/// Which clock a loaded file's age came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AgeSource {
+    /// The monotonic boot clock: written in this boot.
+    Boot,
+    /// The wall clock.
+    WallClock,
+    /// Neither can be trusted: the age is taken as the policy's maximum.
+    Unknown,
+}
+
+impl AgeSource {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Boot => "boot",
+            Self::WallClock => "wall_clock",
+            Self::Unknown => "unknown",
+        }
+    }
+}
 
 /// Floats of the installation that differ by less than this are the same value (a file
 /// written and read back is exact; this only absorbs hand-edited last digits).
@@ -133,6 +187,15 @@ pub struct StateFile {
     /// The writer's IMU time and uptime at the write, s (for a reader; not checked).
     pub imu_time_s: f64,
     pub uptime_s: f64,
+    /// Whether the host's wall clock was synchronised at the write (absent: not known).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clock_synced: Option<bool>,
+    /// The boot the file was written in and the time since it then, s: within that boot
+    /// the age is counted on this monotonic clock. Absent from older files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boot_id: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boot_time_s: Option<f64>,
     /// Gyro bias, body axes, deg/s, and its σ.
     pub bias_dps: [f64; 3],
     pub std_dps: [f64; 3],
@@ -165,7 +228,7 @@ const HEADER: &str = "# attituded warm-start state: the gyro bias learnt by a co
 # Written by the daemon (atomically); delete it to force a cold start.\n";
 
 impl StateFile {
-    /// A record of `belief` written now.
+    /// A record of `belief` written now, by the wall clock alone.
     pub fn new(
         belief: BiasBelief,
         installation: Installation,
@@ -173,12 +236,32 @@ impl StateFile {
         imu_time_s: f64,
         uptime_s: f64,
     ) -> Self {
+        Self::at(
+            belief,
+            installation,
+            &HostClock::wall(written_unix_s),
+            imu_time_s,
+            uptime_s,
+        )
+    }
+
+    /// A record of `belief` written at `clock`.
+    pub fn at(
+        belief: BiasBelief,
+        installation: Installation,
+        clock: &HostClock,
+        imu_time_s: f64,
+        uptime_s: f64,
+    ) -> Self {
         Self {
             version: VERSION,
             written_by: format!("attituded {}", env!("CARGO_PKG_VERSION")),
-            written_unix_s,
+            written_unix_s: clock.unix_s,
             imu_time_s,
             uptime_s,
+            clock_synced: clock.synced,
+            boot_id: clock.boot.as_ref().map(|(id, _)| id.clone()),
+            boot_time_s: clock.boot.as_ref().map(|(_, t)| *t),
             bias_dps: belief.bias_dps,
             std_dps: belief.std_dps,
             deviation: None,
@@ -234,6 +317,21 @@ impl StateFile {
             return Err(StateFileError::Unusable(format!(
                 "written_unix_s = {}",
                 file.written_unix_s
+            )));
+        }
+        if file
+            .boot_id
+            .as_ref()
+            .is_some_and(|id| id.len() > MAX_BOOT_ID_LEN)
+            || file
+                .boot_time_s
+                .is_some_and(|t| !(t.is_finite() && t >= 0.0))
+            || file.boot_id.is_some() != file.boot_time_s.is_some()
+        {
+            return Err(StateFileError::Unusable(format!(
+                "boot_id {:?} with boot_time_s {:?} (both or neither; at most {MAX_BOOT_ID_LEN} characters, a time ≥ 0)",
+                file.boot_id.as_deref().map(crate::validate::abridged),
+                file.boot_time_s
             )));
         }
         Ok(file)
@@ -306,20 +404,41 @@ impl ColdReason {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Accepted {
     pub file: StateFile,
-    /// Wall-clock age of the file at the start, s (0 for a file slightly from the future).
+    /// Age of the file at the start, s (0 for a file slightly from the future; the policy's
+    /// maximum when no clock can tell).
     pub age_s: f64,
+    /// The clock the age came from.
+    pub age_from: AgeSource,
     /// The file's belief aged to now: what the filter starts from.
     pub belief: BiasBelief,
 }
 
-/// Judges a parsed file at wall-clock time `now_unix_s` for installation `now`.
+/// The file's age at `clock`, and which clock said it.
+fn age_of(file: &StateFile, clock: &HostClock, policy: &LoadPolicy) -> (f64, AgeSource) {
+    if let (Some(id), Some(then), Some((now_id, now_t))) =
+        (&file.boot_id, file.boot_time_s, &clock.boot)
+    {
+        if id == now_id && *now_t >= then {
+            return (now_t - then, AgeSource::Boot);
+        }
+    }
+    let undated = file.clock_synced == Some(false)
+        || (file.clock_synced == Some(true) && clock.synced == Some(false));
+    if undated {
+        (policy.max_age_s, AgeSource::Unknown)
+    } else {
+        (clock.unix_s - file.written_unix_s, AgeSource::WallClock)
+    }
+}
+
+/// Judges a parsed file at `clock` for installation `now`.
 pub fn accept(
     file: StateFile,
     now: &Installation,
-    now_unix_s: f64,
+    clock: &HostClock,
     policy: &LoadPolicy,
 ) -> Result<Accepted, ColdReason> {
-    let age_s = now_unix_s - file.written_unix_s;
+    let (age_s, age_from) = age_of(&file, clock, policy);
     if age_s < -FUTURE_TOLERANCE_S {
         return Err(ColdReason::FromFuture { ahead_s: -age_s });
     }
@@ -343,6 +462,7 @@ pub fn accept(
     Ok(Accepted {
         file,
         age_s,
+        age_from,
         belief,
     })
 }
@@ -351,11 +471,11 @@ pub fn accept(
 pub fn load(
     text: &str,
     now: &Installation,
-    now_unix_s: f64,
+    clock: &HostClock,
     policy: &LoadPolicy,
 ) -> Result<Accepted, ColdReason> {
     let file = StateFile::parse(text).map_err(ColdReason::Corrupt)?;
-    accept(file, now, now_unix_s, policy)
+    accept(file, now, clock, policy)
 }
 
 /// When the filter thread hands a belief to the writer: at the first converged frame, then
@@ -439,14 +559,20 @@ mod tests {
         let text = file(NOW - 100.0).to_text().unwrap();
         assert!(text.starts_with("# attituded"), "{text}");
         assert!(text.contains("[installation]"), "{text}");
-        let a = load(&text, &installation(), NOW, &policy()).unwrap();
+        let a = load(&text, &installation(), &HostClock::wall(NOW), &policy()).unwrap();
         assert_eq!(a.file, file(NOW - 100.0));
         assert_eq!(a.age_s, 100.0);
         assert_eq!(a.belief.bias_dps, [0.5, -0.7, 0.9]);
         // 0.004² + (4e-4)²·100 + 0.003² = 1.6e-5 + 1.6e-5 + 9e-6 = 4.1e-5
         assert!((a.belief.std_dps[0] - 4.1e-5f64.sqrt()).abs() < 1e-12);
         // A file a little from the future is aged by zero, never shrunk.
-        let b = load(&text, &installation(), NOW - 200.0, &policy()).unwrap();
+        let b = load(
+            &text,
+            &installation(),
+            &HostClock::wall(NOW - 130.0),
+            &policy(),
+        )
+        .unwrap();
         assert_eq!(b.age_s, 0.0);
         assert!((b.belief.std_dps[0] - 2.5e-5f64.sqrt()).abs() < 1e-12);
     }
@@ -457,7 +583,7 @@ mod tests {
         let plain = file(NOW).to_text().unwrap();
         assert!(!plain.contains("deviation"), "{plain}");
         assert_eq!(
-            load(&plain, &installation(), NOW, &policy())
+            load(&plain, &installation(), &HostClock::wall(NOW), &policy())
                 .unwrap()
                 .file
                 .deviation,
@@ -478,7 +604,7 @@ mod tests {
         let mut f = file(NOW);
         f.deviation = Some(curve);
         let text = f.to_text().unwrap();
-        let a = load(&text, &installation(), NOW, &policy()).unwrap();
+        let a = load(&text, &installation(), &HostClock::wall(NOW), &policy()).unwrap();
         assert_eq!(a.file.deviation, Some(curve), "{text}");
     }
 
@@ -487,7 +613,7 @@ mod tests {
         use crate::estimator::bias_memory::AccelBelief;
         let plain = file(NOW).to_text().unwrap();
         assert!(!plain.contains("accel"), "{plain}");
-        let older = load(&plain, &installation(), NOW, &policy()).unwrap();
+        let older = load(&plain, &installation(), &HostClock::wall(NOW), &policy()).unwrap();
         assert_eq!(older.file.accel, None);
         let accel = AccelBelief {
             bias_mps2: [0.059, -0.039, 0.029],
@@ -497,12 +623,12 @@ mod tests {
         f.accel = Some(accel);
         let text = f.to_text().unwrap();
         assert!(text.contains("[accel]"), "{text}");
-        let a = load(&text, &installation(), NOW, &policy()).unwrap();
+        let a = load(&text, &installation(), &HostClock::wall(NOW), &policy()).unwrap();
         assert_eq!(a.file.accel, Some(accel), "{text}");
         // A field the table does not know is refused like any other.
         let bad = text.replace("std_mps2", "sigma_mps2");
         assert!(
-            load(&bad, &installation(), NOW, &policy()).is_err(),
+            load(&bad, &installation(), &HostClock::wall(NOW), &policy()).is_err(),
             "{bad}"
         );
     }
@@ -519,18 +645,18 @@ mod tests {
             good.replace("[installation]", "[installation]\nserial = \"x\""),
         ];
         for text in cases {
-            let err = load(&text, &installation(), NOW, &policy()).unwrap_err();
+            let err = load(&text, &installation(), &HostClock::wall(NOW), &policy()).unwrap_err();
             assert_eq!(err.code(), "corrupt", "{text:?}: {err}");
             assert!(err.counts());
         }
         let nan = good.replace("0.005", "nan");
-        let err = load(&nan, &installation(), NOW, &policy()).unwrap_err();
+        let err = load(&nan, &installation(), &HostClock::wall(NOW), &policy()).unwrap_err();
         assert!(
             matches!(err, ColdReason::Corrupt(StateFileError::Unusable(_))),
             "{err}"
         );
         let zero = good.replace("0.012", "0.0");
-        assert!(load(&zero, &installation(), NOW, &policy()).is_err());
+        assert!(load(&zero, &installation(), &HostClock::wall(NOW), &policy()).is_err());
     }
 
     #[test]
@@ -539,7 +665,7 @@ mod tests {
             .to_text()
             .unwrap()
             .replace("version = 1", "version = 2");
-        let err = load(&text, &installation(), NOW, &policy()).unwrap_err();
+        let err = load(&text, &installation(), &HostClock::wall(NOW), &policy()).unwrap_err();
         assert_eq!(
             err,
             ColdReason::Corrupt(StateFileError::Version { found: 2 })
@@ -552,14 +678,91 @@ mod tests {
     fn stale_and_future_files_are_cold() {
         let p = policy();
         let old = file(NOW - p.max_age_s - 1.0).to_text().unwrap();
-        let err = load(&old, &installation(), NOW, &p).unwrap_err();
+        let err = load(&old, &installation(), &HostClock::wall(NOW), &p).unwrap_err();
         assert!(matches!(err, ColdReason::Stale { .. }), "{err}");
         assert!(err.to_string().contains("72.0 h ago"), "{err}");
         let just = file(NOW - p.max_age_s + 1.0).to_text().unwrap();
-        assert!(load(&just, &installation(), NOW, &p).is_ok());
+        assert!(load(&just, &installation(), &HostClock::wall(NOW), &p).is_ok());
         let future = file(NOW + FUTURE_TOLERANCE_S + 1.0).to_text().unwrap();
-        let err = load(&future, &installation(), NOW, &p).unwrap_err();
+        let err = load(&future, &installation(), &HostClock::wall(NOW), &p).unwrap_err();
         assert_eq!(err.code(), "future", "{err}");
+    }
+
+    /// A file written under a wrong clock (+1 h, a clock set by hand: not synchronised) is
+    /// taken by its content, as old as the policy allows, instead of a cold start from the
+    /// future; within one boot the monotonic clock gives the age whatever the wall clock
+    /// did; a synchronised file 4 min ahead of a synchronised clock is from the future.
+    #[test]
+    fn the_age_comes_from_the_boot_clock_or_is_unknown_when_the_date_cannot_be_trusted() {
+        let p = policy();
+        let at = |unix_s: f64, synced: Option<bool>, boot: Option<(&str, f64)>| HostClock {
+            unix_s,
+            synced,
+            boot: boot.map(|(id, t)| (id.to_string(), t)),
+        };
+        let written = |clock: &HostClock| {
+            let mut f = file(clock.unix_s);
+            f.clock_synced = clock.synced;
+            f.boot_id = clock.boot.as_ref().map(|b| b.0.clone());
+            f.boot_time_s = clock.boot.as_ref().map(|b| b.1);
+            f.to_text().unwrap()
+        };
+        let wrong_clock = written(&at(NOW + 3600.0, Some(false), Some(("boot-a", 500.0))));
+        // The next boot, with the clock right.
+        let a = load(
+            &wrong_clock,
+            &installation(),
+            &at(NOW, Some(true), Some(("boot-b", 30.0))),
+            &p,
+        )
+        .unwrap();
+        assert_eq!((a.age_from, a.age_s), (AgeSource::Unknown, p.max_age_s));
+        let aged = file(0.0)
+            .belief()
+            .aged(p.max_age_s, p.rw_dps_rt_s, p.turn_on_repeatability_dps);
+        assert_eq!(a.belief, aged);
+        // The same boot, the clock set right meanwhile: 60 s on the boot clock.
+        let a = load(
+            &wrong_clock,
+            &installation(),
+            &at(NOW, Some(true), Some(("boot-a", 560.0))),
+            &p,
+        )
+        .unwrap();
+        assert_eq!((a.age_from, a.age_s), (AgeSource::Boot, 60.0));
+        // Synchronised then and now, 4 min apart the wrong way: from the future.
+        let ahead = written(&at(NOW + 240.0, Some(true), Some(("boot-a", 500.0))));
+        let err = load(
+            &ahead,
+            &installation(),
+            &at(NOW, Some(true), Some(("boot-b", 30.0))),
+            &p,
+        )
+        .unwrap_err();
+        assert_eq!(err.code(), "future", "{err}");
+        // Synchronised then, not now (a reboot before NTP or GNSS set the clock): undated.
+        let a = load(
+            &ahead,
+            &installation(),
+            &at(NOW, Some(false), Some(("boot-b", 30.0))),
+            &p,
+        )
+        .unwrap();
+        assert_eq!(a.age_from, AgeSource::Unknown);
+        // A file that says nothing of its clock is judged by the wall clock, as before.
+        let plain = file(NOW - 100.0).to_text().unwrap();
+        assert!(
+            !plain.contains("boot_id") && !plain.contains("clock_synced"),
+            "{plain}"
+        );
+        let a = load(&plain, &installation(), &at(NOW, Some(false), None), &p).unwrap();
+        assert_eq!((a.age_from, a.age_s), (AgeSource::WallClock, 100.0));
+        // A boot id without its time, or an endless one, is not a state file.
+        let torn = wrong_clock.replace("boot_time_s = 500.0\n", "");
+        assert!(load(&torn, &installation(), &HostClock::wall(NOW), &p).is_err());
+        let long = wrong_clock.replace("boot-a", &"b".repeat(65));
+        let err = load(&long, &installation(), &HostClock::wall(NOW), &p).unwrap_err();
+        assert_eq!(err.code(), "corrupt", "{err}");
     }
 
     #[test]
@@ -580,7 +783,7 @@ mod tests {
             let mut f = file(NOW);
             change(&mut f.installation);
             let text = f.to_text().unwrap();
-            let err = load(&text, &now, NOW, &policy()).unwrap_err();
+            let err = load(&text, &now, &HostClock::wall(NOW), &policy()).unwrap_err();
             match &err {
                 ColdReason::Installation { key: k, .. } => assert_eq!(*k, key, "{err}"),
                 other => panic!("{key}: {other}"),

@@ -521,3 +521,147 @@ fn a_curve_kept_from_the_last_run_corrects_the_compass_from_the_start() {
     assert!(warm_rms <= 0.6, "{warm_rms}");
     assert!(warm_rms < 0.5 * cold_rms, "{warm_rms} vs {cold_rms}");
 }
+
+/// Whether any σ is beyond its limit (a NaN σ is).
+fn beyond_limits(std_deg: &[f64; 3], limit: &[f64; 3]) -> bool {
+    !std_deg.iter().zip(limit).all(|(s, l)| s <= l)
+}
+
+/// `worst` raised to `std_deg` where it is larger.
+fn widen(worst: &mut [f64; 3], std_deg: &[f64; 3]) {
+    for (w, s) in worst.iter_mut().zip(std_deg) {
+        *w = w.max(*s);
+    }
+}
+
+/// A receiver that reports 500 kn for 10 s in a turn, then a spoofed 15 m/s for 20 s (the
+/// boat makes 1.5), with valid fixes and checksums: the speeds are refused and counted, so the
+/// filter meets them as it meets an outage of the same stretch (before, the spoof left a roll
+/// bias 0.011 deg/s off at 300 s, and σ of 100° beside `converged`); and no sample is
+/// `converged` with a σ beyond the status's limits.
+#[test]
+fn a_false_gnss_speed_is_refused_and_the_status_never_contradicts_sigma() {
+    use attituded::estimator::FilterKind;
+    let clean = with_receiver(SimConfig {
+        duration_s: 300.0,
+        ..SimConfig::default()
+    });
+    let with_faults = |faults: Faults| SimConfig {
+        faults,
+        ..clean.clone()
+    };
+    let cases = [(150.0, 10.0, 257.2), (240.0, 20.0, 15.0)];
+    for filter in [FilterKind::Report, FilterKind::Ins] {
+        let est = EstimatorConfig {
+            filter,
+            ..untold(&clean)
+        };
+        for (start, len, speed) in cases {
+            let spoofed = with_faults(Faults {
+                gnss_false_speed: Some((start, len, speed)),
+                ..Faults::default()
+            });
+            let silent = with_faults(Faults {
+                gnss_outage: Some((start, len)),
+                ..Faults::default()
+            });
+            let capture = capture_of(&spoofed);
+            let settings = attituded::settings::ReplaySettings {
+                estimator: est.clone(),
+                ..attituded::settings::ReplaySettings::for_simulation(&spoofed)
+            };
+            let limit = [
+                est.converged_tilt_std_deg,
+                est.converged_tilt_std_deg,
+                est.converged_yaw_std_deg,
+            ];
+            let mut pipeline = settings.pipeline();
+            let (mut converged, mut beyond) = (0, 0);
+            let mut worst = [0.0f64; 3];
+            for (row, bytes) in capture.chunks() {
+                pipeline.push(row.port, bytes, row.t_s, |e| {
+                    if let attituded::pipeline::Event::Frame(f) = e {
+                        let Some(e) = f.estimate() else { return };
+                        if e.status == attituded::filter::FilterStatus::Converged {
+                            converged += 1;
+                            widen(&mut worst, &e.std_deg);
+                            if beyond_limits(&e.std_deg, &limit) {
+                                beyond += 1;
+                            }
+                        }
+                    }
+                });
+            }
+            let refused = pipeline.estimator.gnss().stats.gnss_speeds_refused;
+            let end = |sim: &SimConfig| {
+                let (run, _) = simulate_and_replay(sim, est.clone());
+                run.estimates.last().unwrap().bias_dps
+            };
+            let (b, b_silent) = (end(&spoofed), end(&silent));
+            let truth = capture.truth.last().unwrap().bias_dps;
+            println!(
+                "{filter:?} {speed} m/s from {start} s for {len} s: refused {refused}, \
+                 {converged} converged with σ up to {worst:.3?}; end bias error {:.4?}, \
+                 with an outage instead {:.4?}",
+                [0, 1, 2].map(|i| b[i] - truth[i]),
+                [0, 1, 2].map(|i| b_silent[i] - truth[i]),
+            );
+            // RMC and VTG each carry the speed, at 5 Hz.
+            assert!(refused as f64 >= 2.0 * 5.0 * len - 2.0, "{refused}");
+            assert!(converged > 10_000, "{converged}");
+            assert_eq!(beyond, 0, "converged with σ {worst:?}");
+            for i in 0..3 {
+                assert!(
+                    (b[i] - b_silent[i]).abs() < 1e-3 && (b[i] - truth[i]).abs() < 0.005,
+                    "axis {i}: {b:?} against {b_silent:?} (outage), truth {truth:?}"
+                );
+            }
+        }
+    }
+}
+
+/// The status rule alone: with the hull's limits opened so far that a 90 m/s spoof passes
+/// (`gnss_max_speed_mps` 100, `gnss_max_accel_mps2` 50), the turn term takes it and the
+/// accelerometer contradicts the attitude; σ grows, and while it is beyond the limits no
+/// sample says `converged` (before: σ of 92-122° under `converged`).
+#[test]
+fn an_attitude_sigma_beyond_the_limits_is_never_converged() {
+    use attituded::estimator::FilterKind;
+    let sim = with_receiver(SimConfig {
+        duration_s: 200.0,
+        faults: Faults {
+            gnss_false_speed: Some((150.0, 10.0, 90.0)),
+            ..Faults::default()
+        },
+        ..SimConfig::default()
+    });
+    for filter in [FilterKind::Report, FilterKind::Ins] {
+        let mut est = EstimatorConfig {
+            filter,
+            ..untold(&sim)
+        };
+        est.plausibility.gnss_max_speed_mps = 100.0;
+        est.plausibility.gnss_max_accel_mps2 = 50.0;
+        let limit = [
+            est.converged_tilt_std_deg,
+            est.converged_tilt_std_deg,
+            est.converged_yaw_std_deg,
+        ];
+        let (run, _) = simulate_and_replay(&sim, est);
+        let mut worst = [0.0f64; 3];
+        let (mut beyond, mut converged_beyond) = (0, 0);
+        for e in &run.estimates {
+            if beyond_limits(&e.std_deg, &limit) {
+                beyond += 1;
+                widen(&mut worst, &e.std_deg);
+                if e.status == attituded::filter::FilterStatus::Converged {
+                    converged_beyond += 1;
+                }
+            }
+        }
+        println!(
+            "{filter:?}: {beyond} samples beyond the σ limits (worst {worst:.2?}), {converged_beyond} of them converged"
+        );
+        assert_eq!(converged_beyond, 0, "{filter:?}");
+    }
+}

@@ -57,6 +57,9 @@ pub fn config_from_args(a: &SimulateArgs) -> Result<SimConfig> {
     if f.gnss_no_fix.is_some() {
         faults.gnss_no_fix = f.gnss_no_fix;
     }
+    if f.gnss_false_speed.is_some() {
+        faults.gnss_false_speed = f.gnss_false_speed;
+    }
     if let Some((start, length)) = f.host_stall {
         faults.host_stall = Some(attituded::sim::HostStall::new(start, length));
     }

@@ -339,8 +339,14 @@ pub struct StateStatus {
     pub dir: Option<String>,
     /// The filter was handed the file's bias at this start.
     pub loaded: bool,
-    /// Wall-clock age of the loaded file at the start, s.
+    /// Age of the loaded file at the start, s.
     pub loaded_age_s: Option<f64>,
+    /// The clock that age came from: "boot" (written in this boot: the monotonic clock),
+    /// "wall_clock", or "unknown" (the clock was not synchronised at the write, or is not
+    /// now: the file was taken as old as `state.max_age_h` allows). Absent from older daemons.
+    pub loaded_age_from: Option<String>,
+    /// Whether the kernel holds the host's wall clock synchronised (null: cannot tell).
+    pub clock_synced: Option<bool>,
     /// Why this start was cold (null after a warm start): "no_state_dir", "no_file",
     /// "unreadable", "corrupt", "version", "stale", "future", "installation", "rejected".
     pub cold_start_reason: Option<String>,
@@ -392,6 +398,10 @@ pub struct GnssStatus {
     pub speeds_used: u64,
     pub no_fix: u64,
     pub lapses: u64,
+    /// Reports whose speed no hull can have (beyond `gnss_max_speed_mps` or a jump beyond
+    /// `gnss_max_accel_mps2`): speed, course and climb not used. Absent from older daemons.
+    #[serde(default)]
+    pub speeds_refused: u64,
     /// Host UTC when the latest timed report arrived minus the UTC of its fix, s: the
     /// receiver's (and gpsd's) latency plus the host clock's error against GNSS time. Every
     /// `time_unix_s` the daemon publishes is host time; a second or more here says that clock
@@ -828,6 +838,7 @@ mod tests {
                 speeds_used: 590,
                 no_fix: 10,
                 lapses: 1,
+                speeds_refused: 2,
                 fix_delay_s: Some(0.25),
                 satellites: Some(12),
                 hdop: Some(0.9),
@@ -890,6 +901,8 @@ mod tests {
                 dir: Some("/var/lib/attituded".into()),
                 loaded: false,
                 loaded_age_s: None,
+                loaded_age_from: None,
+                clock_synced: Some(true),
                 cold_start_reason: Some("no_file".into()),
                 cold_start_detail: Some("no state file yet".into()),
                 cold_starts: 0,
@@ -915,7 +928,7 @@ mod tests {
         };
         assert_eq!(
             json(&m),
-            r#"{"time_unix_s":1700000000.123456,"imu_time_s":123.456789,"uptime_s":130.5,"health":"degraded","health_reasons":["imu_rate_low: 500.0 Hz of 1000 Hz"],"imu":{"port":"/dev/ttyUSB0","state":"open","frames":123456,"rate_hz":999.5,"checksum_errors":1,"bad_input":2,"seq_gaps":3,"frames_lost":4,"non_finite":5,"last_sample_age_s":0.001,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":1000.0,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":6,"time_unresolved":7},"compass":{"port":"/dev/ttyUSB1","state":"lost","frames":1234,"rate_hz":0.0,"checksum_errors":0,"bad_input":0,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":null,"opens":2,"losses":1,"last_error":"read: EOF","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"gnss":{"port":"gpsd://127.0.0.1:2947","state":"open","frames":600,"rate_hz":5.0,"checksum_errors":1,"bad_input":2,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":0.1,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"aiding":{"source":"gpsd","aiding":"gnss","fix":"3d","speed_mps":1.5,"track_deg":30.25,"speeds_used":590,"no_fix":10,"lapses":1,"fix_delay_s":0.25,"satellites":12,"hdop":0.9,"climb_mps":-0.1,"speed_err_mps":0.4},"filter":{"kind":"report","status":"converged","converged":true,"accel_updates":10,"accel_rejected":11,"compass_updates":12,"compass_rejected":13,"reinitializations":14,"numerical_reinitializations":15,"carried_bias_starts":16,"warm_starts":17,"warm_start_rejected":18,"gyro_out_of_range":19,"gyro_step_rejected":20,"gyro_step_accepted":21,"accel_out_of_range":22,"accel_contradictions":23,"compass_contradictions":24,"gyro_invalid_frames":25,"accel_invalid_frames":26,"long_gaps":27,"compass_untimed":28,"deviation":null,"navigator":{"sea_updates":29,"sea_rejected":30,"gnss_velocity_updates":31,"gnss_velocity_rejected":32,"track_resets":33}},"queue":{"capacity":4096,"drops":1,"max_depth":2,"wakeups":9},"publish":{"capacity":256,"drops":3,"max_depth":4,"put_failures":5,"queries":6,"queries_dropped":7},"zenoh":{"routers":1,"peers":2,"router_connects":3,"router_losses":2},"state":{"dir":"/var/lib/attituded","loaded":false,"loaded_age_s":null,"cold_start_reason":"no_file","cold_start_detail":"no state file yet","cold_starts":0,"writes":2,"write_errors":0,"last_write_age_s":12.5},"record":{"dir":null,"segments":0,"bytes":0,"write_errors":0,"episodes":0,"chunks_lost":0,"recording":false},"outputs":[{"profile":"nmea0183","sink":"udp 127.0.0.1:10110","open":true,"opens":1,"frames":30,"bytes":900,"dropped":1,"errors":0,"clients":0,"refused":0,"last_error":""}],"zid":"a1b2c3d4e5f60718"}"#
+            r#"{"time_unix_s":1700000000.123456,"imu_time_s":123.456789,"uptime_s":130.5,"health":"degraded","health_reasons":["imu_rate_low: 500.0 Hz of 1000 Hz"],"imu":{"port":"/dev/ttyUSB0","state":"open","frames":123456,"rate_hz":999.5,"checksum_errors":1,"bad_input":2,"seq_gaps":3,"frames_lost":4,"non_finite":5,"last_sample_age_s":0.001,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":1000.0,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":6,"time_unresolved":7},"compass":{"port":"/dev/ttyUSB1","state":"lost","frames":1234,"rate_hz":0.0,"checksum_errors":0,"bad_input":0,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":null,"opens":2,"losses":1,"last_error":"read: EOF","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"gnss":{"port":"gpsd://127.0.0.1:2947","state":"open","frames":600,"rate_hz":5.0,"checksum_errors":1,"bad_input":2,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":0.1,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"aiding":{"source":"gpsd","aiding":"gnss","fix":"3d","speed_mps":1.5,"track_deg":30.25,"speeds_used":590,"no_fix":10,"lapses":1,"speeds_refused":2,"fix_delay_s":0.25,"satellites":12,"hdop":0.9,"climb_mps":-0.1,"speed_err_mps":0.4},"filter":{"kind":"report","status":"converged","converged":true,"accel_updates":10,"accel_rejected":11,"compass_updates":12,"compass_rejected":13,"reinitializations":14,"numerical_reinitializations":15,"carried_bias_starts":16,"warm_starts":17,"warm_start_rejected":18,"gyro_out_of_range":19,"gyro_step_rejected":20,"gyro_step_accepted":21,"accel_out_of_range":22,"accel_contradictions":23,"compass_contradictions":24,"gyro_invalid_frames":25,"accel_invalid_frames":26,"long_gaps":27,"compass_untimed":28,"deviation":null,"navigator":{"sea_updates":29,"sea_rejected":30,"gnss_velocity_updates":31,"gnss_velocity_rejected":32,"track_resets":33}},"queue":{"capacity":4096,"drops":1,"max_depth":2,"wakeups":9},"publish":{"capacity":256,"drops":3,"max_depth":4,"put_failures":5,"queries":6,"queries_dropped":7},"zenoh":{"routers":1,"peers":2,"router_connects":3,"router_losses":2},"state":{"dir":"/var/lib/attituded","loaded":false,"loaded_age_s":null,"loaded_age_from":null,"clock_synced":true,"cold_start_reason":"no_file","cold_start_detail":"no state file yet","cold_starts":0,"writes":2,"write_errors":0,"last_write_age_s":12.5},"record":{"dir":null,"segments":0,"bytes":0,"write_errors":0,"episodes":0,"chunks_lost":0,"recording":false},"outputs":[{"profile":"nmea0183","sink":"udp 127.0.0.1:10110","open":true,"opens":1,"frames":30,"bytes":900,"dropped":1,"errors":0,"clients":0,"refused":0,"last_error":""}],"zid":"a1b2c3d4e5f60718"}"#
         );
         let opening = SensorStatus {
             state: PortState::Opening,

@@ -1594,6 +1594,16 @@ mod tests {
                 "(0, 10] s",
             ),
             (
+                "[estimator.plausibility]\ngnss_max_speed_mps = 1e300".to_string(),
+                "estimator.plausibility.gnss_max_speed_mps",
+                "(0, 100] m/s",
+            ),
+            (
+                "[estimator.plausibility]\ngnss_max_accel_mps2 = 0".to_string(),
+                "estimator.plausibility.gnss_max_accel_mps2",
+                "finite and > 0",
+            ),
+            (
                 "[gnss]\nsource = \"gpsd\"\nbaud = 0".to_string(),
                 "gnss.baud",
                 "not a serial speed",

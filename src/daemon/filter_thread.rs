@@ -399,6 +399,7 @@ impl FilterThread {
                     speeds_used: g.stats.gnss_speeds,
                     no_fix: g.stats.gnss_no_fix,
                     lapses: g.stats.gnss_lapses,
+                    speeds_refused: g.stats.gnss_speeds_refused,
                     fix_delay_s: c.gnss_fix_delay_s,
                     satellites: g.satellites,
                     hdop: g.hdop,

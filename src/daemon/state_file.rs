@@ -25,7 +25,8 @@ use super::serial::unix_now_s;
 use crate::contract::messages::StateStatus;
 use crate::estimator::{BiasBelief, Estimate, Estimator, EstimatorStats};
 use crate::state::{
-    self, Accepted, ColdReason, Installation, LoadPolicy, StateFile, WriteSchedule,
+    self, Accepted, AgeSource, ColdReason, HostClock, Installation, LoadPolicy, StateFile,
+    WriteSchedule,
 };
 
 /// The file's name inside the state directory.
@@ -42,11 +43,45 @@ pub fn path_in(dir: &Path) -> PathBuf {
     dir.join(FILE_NAME)
 }
 
+/// What the host's clocks say now: the wall clock, whether the kernel holds it synchronised
+/// (`adjtimex` without `STA_UNSYNC`), and this boot's id with the time since boot
+/// (`CLOCK_BOOTTIME`, which counts suspend). A reading that fails is None.
+pub fn host_clock() -> HostClock {
+    HostClock {
+        unix_s: unix_now_s(),
+        synced: clock_synced(),
+        boot: boot_id().zip(boot_time_s()),
+    }
+}
+
+fn clock_synced() -> Option<bool> {
+    // SAFETY: `tx` is a valid, zeroed `timex`; modes 0 only reads the kernel's state.
+    let mut tx: libc::timex = unsafe { std::mem::zeroed() };
+    let state = unsafe { libc::adjtimex(&mut tx) };
+    (state >= 0).then_some(tx.status & libc::STA_UNSYNC == 0 && state != libc::TIME_ERROR)
+}
+
+fn boot_id() -> Option<String> {
+    let bytes = super::files::read_capped(Path::new("/proc/sys/kernel/random/boot_id"), 64).ok()?;
+    let id = String::from_utf8(bytes).ok()?.trim().to_string();
+    (!id.is_empty()).then_some(id)
+}
+
+fn boot_time_s() -> Option<f64> {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid timespec for the kernel to fill.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_BOOTTIME, &mut ts) };
+    (rc == 0).then_some(ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9)
+}
+
 /// Reads and judges the state file in `dir` (a missing file is `ColdReason::NoFile`).
 pub fn load(
     dir: &Path,
     installation: &Installation,
-    now_unix_s: f64,
+    clock: &HostClock,
     policy: &LoadPolicy,
 ) -> Result<Accepted, ColdReason> {
     let bytes = match super::files::read_regular_capped(&path_in(dir), MAX_STATE_BYTES) {
@@ -59,7 +94,7 @@ pub fn load(
             "not UTF-8 text".into(),
         )));
     };
-    state::load(&text, installation, now_unix_s, policy)
+    state::load(&text, installation, clock, policy)
 }
 
 /// Replaces the state file in `dir` with `text`, atomically: a reader (or a power cut) sees
@@ -237,7 +272,7 @@ impl Persistence {
         };
         let outcome = match &dir {
             None => Err(ColdReason::NoStateDir),
-            Some(d) => load(d, &installation, unix_now_s(), &policy),
+            Some(d) => load(d, &installation, &host_clock(), &policy),
         };
         let file = dir.as_deref().map(path_in);
         let shown = file
@@ -279,8 +314,15 @@ impl Persistence {
                     a.age_s,
                     a.file.std_dps
                 );
+                if a.age_from == AgeSource::Unknown {
+                    tracing::warn!(
+                        "state file {shown}: its date cannot be trusted (the clock was not synchronised when it was written, or is not now): taken as {:.0} h old, for the data to judge",
+                        a.age_s / 3600.0
+                    );
+                }
                 status.loaded = true;
                 status.loaded_age_s = Some(a.age_s);
+                status.loaded_age_from = Some(a.age_from.as_str().to_string());
                 Some(a.belief)
             }
             Err(reason) => {
@@ -338,7 +380,11 @@ impl Persistence {
         if self.writer.is_none() || !self.schedule.due(e.imu_time_s, e.converged) {
             return;
         }
-        if let Some(rec) = self.record(est, utc_s) {
+        let clock = HostClock {
+            unix_s: utc_s,
+            ..host_clock()
+        };
+        if let Some(rec) = self.record(est, &clock) {
             if let Some(w) = &self.writer {
                 w.offer(rec);
             }
@@ -366,6 +412,7 @@ impl Persistence {
     /// The `state` part of the status message at monotonic time `now_s`.
     pub fn status(&self, now_s: f64) -> StateStatus {
         let mut s = self.status.clone();
+        s.clock_synced = clock_synced();
         if let Some(w) = &self.writer {
             s.writes = w.stats.writes.load(Ordering::Relaxed);
             s.write_errors = w.stats.write_errors.load(Ordering::Relaxed);
@@ -379,7 +426,7 @@ impl Persistence {
     pub fn finish(mut self, est: &Estimator) {
         let Some(w) = self.writer.take() else { return };
         let last = if self.schedule.write_at_shutdown() {
-            self.record(est, unix_now_s())
+            self.record(est, &host_clock())
         } else {
             None
         };
@@ -396,15 +443,15 @@ impl Persistence {
     /// What the file would say now: None while the bias is on probation (a warm or carried
     /// bias the data have not vouched for yet is not written back, so a wrong one cannot
     /// outlive its rejection in the file).
-    fn record(&self, est: &Estimator, utc_s: f64) -> Option<StateFile> {
+    fn record(&self, est: &Estimator, clock: &HostClock) -> Option<StateFile> {
         if est.on_probation() {
             return None;
         }
         let belief = est.bias_belief()?;
-        let mut rec = StateFile::new(
+        let mut rec = StateFile::at(
             belief,
             self.installation.clone(),
-            utc_s,
+            clock,
             est.imu_time_s(),
             self.epoch.elapsed().as_secs_f64(),
         );
@@ -455,19 +502,19 @@ mod tests {
         let dir = tmp.path().join("a/b");
         let inst = Installation::of("umv1", ImuFormat::A, &EstimatorConfig::default());
         assert_eq!(
-            load(&dir, &inst, 1_700_000_000.0, &policy()),
+            load(&dir, &inst, &HostClock::wall(1_700_000_000.0), &policy()),
             Err(ColdReason::NoFile)
         );
         write_atomic(&dir, &record(0.1).to_text().unwrap()).unwrap();
         write_atomic(&dir, &record(0.2).to_text().unwrap()).unwrap();
-        let a = load(&dir, &inst, 1_700_000_000.0, &policy()).unwrap();
+        let a = load(&dir, &inst, &HostClock::wall(1_700_000_000.0), &policy()).unwrap();
         assert_eq!(a.belief.bias_dps, [0.2; 3]);
         assert!(!dir.join(TEMP_NAME).exists());
         use std::os::unix::fs::PermissionsExt;
         let mode = fs::metadata(&dir).unwrap().permissions().mode() & 0o777;
         assert_eq!(mode & !DIR_MODE, 0, "{mode:o}");
         fs::write(path_in(&dir), b"\xff\xfe garbage").unwrap();
-        let err = load(&dir, &inst, 1_700_000_000.0, &policy()).unwrap_err();
+        let err = load(&dir, &inst, &HostClock::wall(1_700_000_000.0), &policy()).unwrap_err();
         assert_eq!(err.code(), "corrupt", "{err}");
     }
 
@@ -477,7 +524,15 @@ mod tests {
     fn an_endless_huge_or_special_state_file_is_refused_unread() {
         let tmp = tempfile::tempdir().unwrap();
         let inst = Installation::of("umv1", ImuFormat::A, &EstimatorConfig::default());
-        let load_here = || load(tmp.path(), &inst, 1_700_000_000.0, &policy()).unwrap_err();
+        let load_here = || {
+            load(
+                tmp.path(),
+                &inst,
+                &HostClock::wall(1_700_000_000.0),
+                &policy(),
+            )
+            .unwrap_err()
+        };
         std::os::unix::fs::symlink("/dev/zero", path_in(tmp.path())).unwrap();
         let err = load_here();
         assert_eq!(err.code(), "unreadable", "{err}");
@@ -513,13 +568,13 @@ mod tests {
         write_atomic(&dir, &record(0.1).to_text().unwrap()).unwrap();
         assert_eq!(fs::read(&victim).unwrap(), b"precious");
         let inst = Installation::of("umv1", ImuFormat::A, &EstimatorConfig::default());
-        let a = load(&dir, &inst, 1_700_000_000.0, &policy()).unwrap();
+        let a = load(&dir, &inst, &HostClock::wall(1_700_000_000.0), &policy()).unwrap();
         assert_eq!(a.belief.bias_dps, [0.1; 3]);
         assert!(fs::symlink_metadata(dir.join(TEMP_NAME)).is_err());
         // A stale temporary file from a kill mid-write does not block the next write.
         fs::write(dir.join(TEMP_NAME), b"half a fi").unwrap();
         write_atomic(&dir, &record(0.2).to_text().unwrap()).unwrap();
-        let a = load(&dir, &inst, 1_700_000_000.0, &policy()).unwrap();
+        let a = load(&dir, &inst, &HostClock::wall(1_700_000_000.0), &policy()).unwrap();
         assert_eq!(a.belief.bias_dps, [0.2; 3]);
     }
 

@@ -12,6 +12,7 @@
 use nalgebra::Vector3;
 
 use super::compensation::LowPass;
+use super::plausibility::{PlausibilityConfig, SpeedGuard};
 use crate::filter::model::Trig;
 use crate::protocol::gnss::{FixMode, GnssReport};
 
@@ -72,6 +73,9 @@ pub struct AidingStats {
     pub gnss_no_fix: u64,
     /// Times the aiding went from GNSS to the fallback (an outage, a lost fix).
     pub gnss_lapses: u64,
+    /// Reports whose speed no hull can have (beyond `plausibility.gnss_max_speed_mps`, or a
+    /// jump beyond `gnss_max_accel_mps2`): their speed, course and climb not used.
+    pub gnss_speeds_refused: u64,
 }
 
 /// The aiding as the status message shows it.
@@ -110,10 +114,32 @@ pub struct GnssAiding {
     speed_err_mps: Option<f64>,
     /// Whether the last frame used GNSS (for counting lapses).
     was_gnss: bool,
+    guard: SpeedGuard,
     stats: AidingStats,
 }
 
 impl GnssAiding {
+    /// The report as the estimator may use it, at IMU time `t_s`: its speed, course and climb
+    /// removed (and counted) when the speed is not one the hull can have (`SpeedGuard`). A
+    /// report saying the fix is lost makes the next speed start afresh.
+    pub fn screen(&mut self, r: &GnssReport, t_s: f64, cfg: &PlausibilityConfig) -> GnssReport {
+        if r.mode == Some(FixMode::None) {
+            self.guard.reset();
+        }
+        match r.speed_mps {
+            Some(v) if !self.guard.check(cfg, v, t_s) => {
+                self.stats.gnss_speeds_refused += 1;
+                GnssReport {
+                    speed_mps: None,
+                    track_deg: None,
+                    climb_mps: None,
+                    ..*r
+                }
+            }
+            _ => *r,
+        }
+    }
+
     /// One report from the receiver, at IMU time `t_s`.
     pub fn on_report(&mut self, r: &GnssReport, t_s: f64) {
         if let Some(mode) = r.mode {

@@ -52,6 +52,11 @@ pub struct EstimatorConfig {
     pub init_window_s: f64,
     /// Status `converged` once every bias σ is at most this, deg/s.
     pub converged_bias_std_dps: f64,
+    /// And only while the published roll and pitch σ are at most this, deg (beyond it the
+    /// status is `degraded`).
+    pub converged_tilt_std_deg: f64,
+    /// And the yaw σ at most this, deg.
+    pub converged_yaw_std_deg: f64,
     /// Status `degraded` when no compass heading was applied for this long (IMU time), s.
     pub compass_timeout_s: f64,
     /// Status `degraded` when accelerometer updates were rejected for this long, s.
@@ -94,6 +99,8 @@ impl Default for EstimatorConfig {
             compass_latency_s: 0.05,
             init_window_s: 2.0,
             converged_bias_std_dps: 0.02,
+            converged_tilt_std_deg: 1.0,
+            converged_yaw_std_deg: 5.0,
             compass_timeout_s: 5.0,
             accel_timeout_s: 5.0,
             max_pitch_deg: 80.0,
@@ -169,6 +176,20 @@ impl EstimatorConfig {
                 0.0,
                 10.0,
                 "must be in (0, 10] deg/s",
+            ),
+            (
+                "converged_tilt_std_deg",
+                self.converged_tilt_std_deg,
+                0.01,
+                10.0,
+                "must be in [0.01, 10] deg",
+            ),
+            (
+                "converged_yaw_std_deg",
+                self.converged_yaw_std_deg,
+                0.01,
+                30.0,
+                "must be in [0.01, 30] deg",
             ),
             (
                 "compass_timeout_s",
@@ -248,6 +269,8 @@ impl EstimatorConfig {
                 p.max_angular_accel_dps2,
             ),
             ("plausibility.step_accept_after_s", p.step_accept_after_s),
+            ("plausibility.gnss_max_speed_mps", p.gnss_max_speed_mps),
+            ("plausibility.gnss_max_accel_mps2", p.gnss_max_accel_mps2),
         ];
         if let Some((k, v)) = crate::validate::first_not_positive(&limits) {
             return Err(bad(k, v, "must be finite and > 0"));
@@ -259,6 +282,8 @@ impl EstimatorConfig {
             (limits[2], 1000.0, "must be in (0, 1000] deg/s"),
             (limits[3], 1e6, "must be in (0, 1e6] deg/s²"),
             (limits[4], 10.0, "must be in (0, 10] s"),
+            (limits[5], 100.0, "must be in (0, 100] m/s"),
+            (limits[6], 50.0, "must be in (0, 50] m/s²"),
         ];
         if let Some(&((k, v), _, rule)) = upper.iter().find(|((_, v), max, _)| v > max) {
             return Err(bad(k, v, rule));

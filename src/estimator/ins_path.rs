@@ -273,16 +273,17 @@ impl Estimator {
             Some(sh) => widened_by_disagreement(&e.attitude_std, &e.attitude, &sh.attitude),
             None => e.attitude_std,
         };
+        let std = deg(std);
         Some(Estimate {
             imu_time_s: self.imu_time_s,
             roll_deg: att[0],
             pitch_deg: att[1],
             yaw_deg: crate::filter::model::wrap_360_deg(att[2]),
             rate_dps: deg(e.rate),
-            std_deg: deg(std),
+            std_deg: std,
             bias_dps: deg(e.bias),
             bias_std_dps: deg(e.bias_std),
-            status: self.status(),
+            status: self.vouched_status(&std),
             converged: self.convergence.converged(),
         })
     }

@@ -857,8 +857,12 @@ impl Estimator {
     }
 
     /// One report of the GNSS receiver, arrived while the IMU was at the latest frame: its
-    /// speed over ground aids the turn term (see `aiding`).
+    /// speed over ground aids the turn term (see `aiding`), once it passes the hull's limits
+    /// (`GnssAiding::screen`).
     pub fn on_gnss(&mut self, report: &crate::protocol::gnss::GnssReport) {
+        let report = &self
+            .gnss
+            .screen(report, self.imu_time_s, &self.cfg.plausibility);
         self.gnss.on_report(report, self.imu_time_s);
         if let Some(nav) = self.nav.as_mut() {
             nav.gnss(report, self.imu_time_s);
@@ -933,7 +937,7 @@ impl Estimator {
         if let Some(p) = &self.probation {
             std = probation::widened_by_disagreement(&std, &ekf.attitude(), &p.shadow.attitude());
         }
-        let std = std.map(f64::to_degrees);
+        let std: [f64; 3] = std.map(f64::to_degrees).into();
         let bias = ekf.bias().map(f64::to_degrees);
         let bias_std = ekf.bias_std().map(f64::to_degrees);
         Some(Estimate {
@@ -942,10 +946,10 @@ impl Estimator {
             pitch_deg: att.y,
             yaw_deg: crate::filter::model::wrap_360_deg(att.z),
             rate_dps: rate.into(),
-            std_deg: std.into(),
+            std_deg: std,
             bias_dps: bias.into(),
             bias_std_dps: bias_std.into(),
-            status: self.status(),
+            status: self.vouched_status(&std),
             converged: self.convergence.converged(),
         })
     }
@@ -956,8 +960,35 @@ impl Estimator {
         self.heave.as_ref()?.estimate()
     }
 
-    /// The published status.
+    /// The published status: the sensors' and the biases' (`sensor_status`), and never
+    /// `converged` with an attitude σ beyond `converged_tilt_std_deg` (roll, pitch) or
+    /// `converged_yaw_std_deg`: such an estimate is `degraded`, whatever made its σ grow.
     pub fn status(&self) -> FilterStatus {
+        match self.estimate() {
+            Some(e) => e.status,
+            None => self.sensor_status(),
+        }
+    }
+
+    /// `sensor_status` held to the attitude σ `std_deg` the estimate publishes.
+    fn vouched_status(&self, std_deg: &[f64; 3]) -> FilterStatus {
+        let st = self.sensor_status();
+        let limits = [
+            self.cfg.converged_tilt_std_deg,
+            self.cfg.converged_tilt_std_deg,
+            self.cfg.converged_yaw_std_deg,
+        ];
+        // Not `<=`: a NaN σ is beyond any limit.
+        let within = (0..3).all(|i| std_deg[i] <= limits[i]);
+        if st == FilterStatus::Converged && !within {
+            FilterStatus::Degraded
+        } else {
+            st
+        }
+    }
+
+    /// The status from the sensors and the bias convergence alone.
+    fn sensor_status(&self) -> FilterStatus {
         let t = self.imu_time_s;
         let degraded = self.running()
             && (t - self.last_compass_applied_s > self.cfg.compass_timeout_s

@@ -10,6 +10,10 @@
 //! and vibration) plus `max_angular_accel_dps2` × the time since. A step that persists for
 //! `step_accept_after_s` is taken as real after all (a slam, or a sensor that changed), and
 //! reported as such so that the estimator widens σ for what it held back.
+//!
+//! A GNSS speed over ground is judged the same way: beyond the hull's top speed, or further
+//! from the last accepted speed than `gnss_max_accel_mps2` allows in the time since, it is
+//! not motion (a spoofer, a receiver's glitch) and no part of the report's motion is used.
 
 use serde::{Deserialize, Serialize};
 
@@ -28,6 +32,12 @@ pub struct PlausibilityConfig {
     pub max_angular_accel_dps2: f64,
     /// A step that persists this long is real, s.
     pub step_accept_after_s: f64,
+    /// The hull's top speed over ground, m/s: a GNSS speed beyond it is refused.
+    pub gnss_max_speed_mps: f64,
+    /// Largest change of speed over ground a hull makes, m/s²: a GNSS speed further from the
+    /// last accepted one than this allows (plus `SPEED_STEP_FLOOR_MPS` of receiver noise) is
+    /// refused.
+    pub gnss_max_accel_mps2: f64,
 }
 
 impl Default for PlausibilityConfig {
@@ -38,6 +48,8 @@ impl Default for PlausibilityConfig {
             step_floor_dps: 5.0,
             max_angular_accel_dps2: 3000.0,
             step_accept_after_s: 0.02,
+            gnss_max_speed_mps: 25.0,
+            gnss_max_accel_mps2: 3.0,
         }
     }
 }
@@ -99,6 +111,48 @@ impl GyroGuard {
     }
 }
 
+/// A speed change allowed between two reports whatever the time between, m/s: a receiver's
+/// speed noise (a few cm/s to a few dm/s) and the waves' orbital motion in it.
+pub const SPEED_STEP_FLOOR_MPS: f64 = 0.5;
+/// The acceleration allowance grows with the time since the last accepted speed for at most
+/// this long, s: a stream of refused speeds does not become believable by lasting.
+pub const SPEED_ALLOWANCE_MAX_S: f64 = 2.0;
+/// Without an accepted speed for this long (an outage, a lost fix, a receiver that insists),
+/// the next speed within the hull's top speed starts afresh, s.
+pub const SPEED_RESTART_AFTER_S: f64 = 30.0;
+
+/// Memory of the last accepted GNSS speed over ground.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SpeedGuard {
+    /// The last accepted speed, m/s, and its IMU time, s.
+    last: Option<(f64, f64)>,
+}
+
+impl SpeedGuard {
+    /// Whether `speed_mps`, reported at IMU time `t_s`, is a speed this hull can have.
+    pub fn check(&mut self, cfg: &PlausibilityConfig, speed_mps: f64, t_s: f64) -> bool {
+        if !(speed_mps.is_finite() && speed_mps >= 0.0 && speed_mps <= cfg.gnss_max_speed_mps) {
+            return false;
+        }
+        let plausible = match self.last {
+            Some((v0, t0)) if t_s - t0 < SPEED_RESTART_AFTER_S => {
+                let span = (t_s - t0).clamp(0.0, SPEED_ALLOWANCE_MAX_S);
+                (speed_mps - v0).abs() <= SPEED_STEP_FLOOR_MPS + cfg.gnss_max_accel_mps2 * span
+            }
+            _ => true,
+        };
+        if plausible {
+            self.last = Some((speed_mps, t_s));
+        }
+        plausible
+    }
+
+    /// Forgets the last speed (a report saying the fix is lost: the next fix starts afresh).
+    pub fn reset(&mut self) {
+        self.last = None;
+    }
+}
+
 /// True when an accelerometer reading (g) is within the unit's range.
 pub fn accel_plausible(cfg: &PlausibilityConfig, accel_g: f64) -> bool {
     accel_g.is_finite() && accel_g.abs() <= cfg.accel_range_g
@@ -147,6 +201,33 @@ mod tests {
             let rate = 60f64.to_radians() * (w * t).sin();
             assert_eq!(g.check(&cfg, 1, rate, 0.001), GyroVerdict::Accepted, "{t}");
         }
+    }
+
+    #[test]
+    fn gnss_speeds_beyond_the_hull_or_its_acceleration_are_refused() {
+        let cfg = PlausibilityConfig::default();
+        let mut g = SpeedGuard::default();
+        // 500 kn from the first report: never a start.
+        assert!(!g.check(&cfg, 257.2, 0.0));
+        assert!(!g.check(&cfg, f64::NAN, 0.0));
+        assert!(!g.check(&cfg, -0.1, 0.0));
+        // A boat at 2 m/s speeding up at 2.5 m/s² (5 Hz): every report taken.
+        for k in 0..20 {
+            let t = 1.0 + f64::from(k) * 0.2;
+            assert!(g.check(&cfg, 2.0 + 2.5 * (t - 1.0), t), "{t}");
+        }
+        let (v, t) = (2.0 + 2.5 * 3.8, 4.8);
+        // A spoofed jump of 13 m/s, held for 20 s: refused all along, however long it lasts.
+        for k in 1..=100 {
+            let tk = t + f64::from(k) * 0.2;
+            assert!(!g.check(&cfg, v + 13.0, tk), "{tk}");
+        }
+        // The true speed again (changed by 3 m/s meanwhile): taken.
+        assert!(g.check(&cfg, v + 3.0, t + 20.2));
+        // After 30 s without an accepted speed a new level starts afresh; a lost fix too.
+        assert!(g.check(&cfg, 20.0, t + 51.0));
+        g.reset();
+        assert!(g.check(&cfg, 1.0, t + 51.2));
     }
 
     #[test]

@@ -34,6 +34,9 @@ pub struct Faults {
     pub gnss_outage: Option<(f64, f64)>,
     /// GNSS receiver without a fix from `.0` s for `.1` s (sentences say so, no speed).
     pub gnss_no_fix: Option<(f64, f64)>,
+    /// GNSS receiver reporting a speed over ground of `.2` m/s from `.0` s for `.1` s, with a
+    /// valid fix and checksum (a spoofer, or a receiver's glitch).
+    pub gnss_false_speed: Option<(f64, f64, f64)>,
 }
 
 /// `frames` frames from `start_s` on report `rate_rps` on gyro axis `axis` (0-2).

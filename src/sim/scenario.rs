@@ -316,9 +316,14 @@ impl Simulator {
         let speed = self.cfg.speed_at(t).0;
         let (s, c) = m.course_rad.sin_cos();
         let (vn, ve) = (speed * c + orbital[0], speed * s + orbital[1]);
+        let false_speed = self
+            .cfg
+            .faults
+            .gnss_false_speed
+            .filter(|&(a, len, _)| t >= a && t < a + len);
         let track = Track {
             t_s: t,
-            speed_mps: vn.hypot(ve),
+            speed_mps: false_speed.map_or(vn.hypot(ve), |(_, _, v)| v),
             course_rad: ve.atan2(vn),
         };
         let bytes = self.gnss.epoch(track, fix, &mut self.gnss_rng);
