@@ -7,7 +7,12 @@
 //! 2. a slow querier (client, direct): a `get` on `umv/umv1/nav/**` every 100 ms whose replies
 //!    are handled at 50 ms each (on its own thread, behind a 64-reply buffer it drops from);
 //! 3. a stalled subscriber (client) on `umv/umv1/nav/**` through a TCP proxy that stops
-//!    reading what the daemon sends 10 s in (and on every reconnection after that).
+//!    reading what the daemon sends 10 s in (and on every reconnection after that);
+//! 4. a stalled querier (client, or `SOAK_QUERIER_MODE=peer`): a `get` on `umv/umv1/nav/**`
+//!    every millisecond through a second proxy, which stops reading what the daemon sends 20 s
+//!    after each connection opens: the replies to it wait on a link nobody reads until zenoh
+//!    gives up on it ("Unable to push non droppable network message … Closing transport!",
+//!    about every 10 s), and the querier connects again.
 //!
 //! Every 10 s it samples the daemon's VmRSS and CPU ticks and its last `{prefix}/status`; at
 //! the end it prints RSS start/end/peak and slope (least squares, kB/min, samples after the
@@ -36,7 +41,7 @@ use attituded::stream::pty::Pty;
 mod common;
 #[path = "../tests/stalling_proxy.rs"]
 mod stalling_proxy;
-use stalling_proxy::stalling_proxy;
+use stalling_proxy::{proxy_stalling_after, stalling_proxy};
 
 use common::{
     clk_tck, cpu_ticks, daemon_binary, daemon_log, fail_if_exited, free_port, holds_open,
@@ -56,6 +61,8 @@ struct Gaps {
     largest: Duration,
     largest_at_s: f64,
     over_100ms: u64,
+    /// The first gaps over 100 ms: (s since the feed started, ms).
+    long: Vec<(f64, f64)>,
     count: u64,
 }
 
@@ -163,6 +170,10 @@ fn main() -> Result<()> {
                         let d = now - last;
                         if d > Duration::from_millis(100) {
                             g.over_100ms += 1;
+                            if g.long.len() < 50 {
+                                let at = (now - *t0.lock().unwrap()).as_secs_f64();
+                                g.long.push((at, d.as_secs_f64() * 1e3));
+                            }
                         }
                         if d > g.largest {
                             g.largest = d;
@@ -235,6 +246,32 @@ fn main() -> Result<()> {
         }))
         .map_err(|e| anyhow!("declare stalled subscriber: {e}"))?
     };
+
+    // 4. The stalled querier behind its own proxy.
+    let q_proxy_port = free_port()?;
+    let q_proxy_conns = proxy_stalling_after(q_proxy_port, zport, Duration::from_secs(20));
+    let sq_mode = std::env::var("SOAK_QUERIER_MODE").unwrap_or_else(|_| "client".into());
+    let stalled_querier = open(peer_config(&sq_mode, q_proxy_port)?)?;
+    let (sq_sent, sq_replies) = (Arc::new(AtomicU64::new(0)), Arc::new(AtomicU64::new(0)));
+    {
+        let (sent, replies) = (sq_sent.clone(), sq_replies.clone());
+        let all = keys.all();
+        std::thread::spawn(move || {
+            loop {
+                let replies = replies.clone();
+                let _ = zenoh::Wait::wait(
+                    stalled_querier
+                        .get(&all)
+                        .timeout(Duration::from_secs(5))
+                        .callback(move |_| {
+                            replies.fetch_add(1, Ordering::Relaxed);
+                        }),
+                );
+                sent.fetch_add(1, Ordering::Relaxed);
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        });
+    }
 
     // Feed as the simulator goes (it is an iterator): bounded memory for any duration.
     let stop = Arc::new(AtomicBool::new(false));
@@ -346,6 +383,12 @@ fn main() -> Result<()> {
         stalled_at.unwrap_or(f64::NAN),
         proxy_conns.load(Ordering::Relaxed)
     );
+    println!(
+        "  stalled querier     {} gets, {} replies; {} proxy connection(s)",
+        sq_sent.load(Ordering::Relaxed),
+        sq_replies.load(Ordering::Relaxed),
+        q_proxy_conns.load(Ordering::Relaxed)
+    );
     let l = daemon_log(&log);
     if !l.trim().is_empty() {
         println!("  daemon log (warn and above, first 20 lines):");
@@ -418,6 +461,14 @@ fn report(
         g.count as f64 / (wall - WARMUP_S).max(1e-9),
         stalled_at.unwrap_or(f64::NAN)
     );
+    if !g.long.is_empty() {
+        let shown: Vec<String> = g
+            .long
+            .iter()
+            .map(|(at, ms)| format!("{ms:.0} ms at {at:.1} s"))
+            .collect();
+        println!("  gaps over 100 ms    {}", shown.join(", "));
+    }
     println!(
         "  IMU frames          sent {}, daemon frames {} (last status, up to 1 s old), \
          frames_lost {}, seq_gaps {}",

@@ -12,6 +12,23 @@ use std::time::Duration;
 /// set; then the proxy stops reading what the upstream (the daemon) sends, while still passing
 /// what the client sends. Returns the count of connections it has accepted.
 pub fn stalling_proxy(listen: u16, upstream: u16, stall: Arc<AtomicBool>) -> Arc<AtomicU64> {
+    proxy(listen, upstream, move |_| stall.load(Ordering::Relaxed))
+}
+
+/// The same, stalling each connection `after` it was accepted (a link that works long enough
+/// for the client to learn the daemon's keys and ask at full rate, then stops reading).
+#[allow(dead_code)]
+pub fn proxy_stalling_after(listen: u16, upstream: u16, after: Duration) -> Arc<AtomicU64> {
+    proxy(listen, upstream, move |opened: std::time::Instant| {
+        opened.elapsed() >= after
+    })
+}
+
+fn proxy(
+    listen: u16,
+    upstream: u16,
+    stalled: impl Fn(std::time::Instant) -> bool + Clone + Send + 'static,
+) -> Arc<AtomicU64> {
     let l = TcpListener::bind(("127.0.0.1", listen)).expect("proxy bind");
     let conns = Arc::new(AtomicU64::new(0));
     let counted = conns.clone();
@@ -46,11 +63,11 @@ pub fn stalling_proxy(listen: u16, upstream: u16, stall: Arc<AtomicBool>) -> Arc
                 }
             });
             let (mut s_r, mut c_w) = (server, client);
-            let stall = stall.clone();
+            let (stalled, opened) = (stalled.clone(), std::time::Instant::now());
             std::thread::spawn(move || {
                 let mut buf = [0u8; 1024];
                 loop {
-                    if stall.load(Ordering::Relaxed) {
+                    if stalled(opened) {
                         // Holds the socket open and never reads again.
                         std::thread::sleep(Duration::from_secs(3600));
                         continue;
