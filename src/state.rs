@@ -700,68 +700,44 @@ mod tests {
             synced,
             boot: boot.map(|(id, t)| (id.to_string(), t)),
         };
+        let plain = file(0.0);
         let written = |clock: &HostClock| {
-            let mut f = file(clock.unix_s);
-            f.clock_synced = clock.synced;
-            f.boot_id = clock.boot.as_ref().map(|b| b.0.clone());
-            f.boot_time_s = clock.boot.as_ref().map(|b| b.1);
-            f.to_text().unwrap()
+            StateFile::at(plain.belief(), installation(), clock, 123.0, 130.0)
+                .to_text()
+                .unwrap()
         };
+        let load_at = |text: &str, clock: &HostClock| load(text, &installation(), clock, &p);
         let wrong_clock = written(&at(NOW + 3600.0, Some(false), Some(("boot-a", 500.0))));
         // The next boot, with the clock right.
-        let a = load(
-            &wrong_clock,
-            &installation(),
-            &at(NOW, Some(true), Some(("boot-b", 30.0))),
-            &p,
-        )
-        .unwrap();
+        let a = load_at(&wrong_clock, &at(NOW, Some(true), Some(("boot-b", 30.0)))).unwrap();
         assert_eq!((a.age_from, a.age_s), (AgeSource::Unknown, p.max_age_s));
-        let aged = file(0.0)
+        let aged = plain
             .belief()
             .aged(p.max_age_s, p.rw_dps_rt_s, p.turn_on_repeatability_dps);
         assert_eq!(a.belief, aged);
         // The same boot, the clock set right meanwhile: 60 s on the boot clock.
-        let a = load(
-            &wrong_clock,
-            &installation(),
-            &at(NOW, Some(true), Some(("boot-a", 560.0))),
-            &p,
-        )
-        .unwrap();
+        let a = load_at(&wrong_clock, &at(NOW, Some(true), Some(("boot-a", 560.0)))).unwrap();
         assert_eq!((a.age_from, a.age_s), (AgeSource::Boot, 60.0));
         // Synchronised then and now, 4 min apart the wrong way: from the future.
         let ahead = written(&at(NOW + 240.0, Some(true), Some(("boot-a", 500.0))));
-        let err = load(
-            &ahead,
-            &installation(),
-            &at(NOW, Some(true), Some(("boot-b", 30.0))),
-            &p,
-        )
-        .unwrap_err();
+        let err = load_at(&ahead, &at(NOW, Some(true), Some(("boot-b", 30.0)))).unwrap_err();
         assert_eq!(err.code(), "future", "{err}");
         // Synchronised then, not now (a reboot before NTP or GNSS set the clock): undated.
-        let a = load(
-            &ahead,
-            &installation(),
-            &at(NOW, Some(false), Some(("boot-b", 30.0))),
-            &p,
-        )
-        .unwrap();
+        let a = load_at(&ahead, &at(NOW, Some(false), Some(("boot-b", 30.0)))).unwrap();
         assert_eq!(a.age_from, AgeSource::Unknown);
         // A file that says nothing of its clock is judged by the wall clock, as before.
-        let plain = file(NOW - 100.0).to_text().unwrap();
+        let older = file(NOW - 100.0).to_text().unwrap();
         assert!(
-            !plain.contains("boot_id") && !plain.contains("clock_synced"),
-            "{plain}"
+            !older.contains("boot_id") && !older.contains("clock_synced"),
+            "{older}"
         );
-        let a = load(&plain, &installation(), &at(NOW, Some(false), None), &p).unwrap();
+        let a = load_at(&older, &at(NOW, Some(false), None)).unwrap();
         assert_eq!((a.age_from, a.age_s), (AgeSource::WallClock, 100.0));
         // A boot id without its time, or an endless one, is not a state file.
         let torn = wrong_clock.replace("boot_time_s = 500.0\n", "");
-        assert!(load(&torn, &installation(), &HostClock::wall(NOW), &p).is_err());
+        assert!(load_at(&torn, &HostClock::wall(NOW)).is_err());
         let long = wrong_clock.replace("boot-a", &"b".repeat(65));
-        let err = load(&long, &installation(), &HostClock::wall(NOW), &p).unwrap_err();
+        let err = load_at(&long, &HostClock::wall(NOW)).unwrap_err();
         assert_eq!(err.code(), "corrupt", "{err}");
     }
 

@@ -570,11 +570,7 @@ fn a_false_gnss_speed_is_refused_and_the_status_never_contradicts_sigma() {
                 estimator: est.clone(),
                 ..attituded::settings::ReplaySettings::for_simulation(&spoofed)
             };
-            let limit = [
-                est.converged_tilt_std_deg,
-                est.converged_tilt_std_deg,
-                est.converged_yaw_std_deg,
-            ];
+            let limit = est.converged_std_limits_deg();
             let mut pipeline = settings.pipeline();
             let (mut converged, mut beyond) = (0, 0);
             let mut worst = [0.0f64; 3];
@@ -642,11 +638,7 @@ fn an_attitude_sigma_beyond_the_limits_is_never_converged() {
         };
         est.plausibility.gnss_max_speed_mps = 100.0;
         est.plausibility.gnss_max_accel_mps2 = 50.0;
-        let limit = [
-            est.converged_tilt_std_deg,
-            est.converged_tilt_std_deg,
-            est.converged_yaw_std_deg,
-        ];
+        let limit = est.converged_std_limits_deg();
         let (run, _) = simulate_and_replay(&sim, est);
         let mut worst = [0.0f64; 3];
         let (mut beyond, mut converged_beyond) = (0, 0);

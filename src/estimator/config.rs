@@ -326,6 +326,16 @@ impl EstimatorConfig {
         })
     }
 
+    /// The largest published roll, pitch and yaw σ under which the status may be
+    /// `converged`, deg.
+    pub fn converged_std_limits_deg(&self) -> [f64; 3] {
+        [
+            self.converged_tilt_std_deg,
+            self.converged_tilt_std_deg,
+            self.converged_yaw_std_deg,
+        ]
+    }
+
     /// body = mount · imu.
     pub fn mount(&self) -> Matrix3<f64> {
         let m = self.mount_rpy_deg.map(f64::to_radians);

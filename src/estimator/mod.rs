@@ -973,11 +973,7 @@ impl Estimator {
     /// `sensor_status` held to the attitude σ `std_deg` the estimate publishes.
     fn vouched_status(&self, std_deg: &[f64; 3]) -> FilterStatus {
         let st = self.sensor_status();
-        let limits = [
-            self.cfg.converged_tilt_std_deg,
-            self.cfg.converged_tilt_std_deg,
-            self.cfg.converged_yaw_std_deg,
-        ];
+        let limits = self.cfg.converged_std_limits_deg();
         // Not `<=`: a NaN σ is beyond any limit.
         let within = (0..3).all(|i| std_deg[i] <= limits[i]);
         if st == FilterStatus::Converged && !within {
