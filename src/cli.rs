@@ -358,6 +358,12 @@ pub struct SweepArgs {
     /// navigator).
     #[arg(long, default_value = "report", value_parser = parse_filter)]
     pub filter: attituded::estimator::FilterKind,
+    /// Warm-start trials instead: each trial replayed cold, from a right state file and from
+    /// files whose gyro bias is off by each of these errors (deg/s, comma-separated) on each
+    /// axis in turn; prints what a warm start cost and whether it ever vouched for a wrong
+    /// attitude.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub warm_file: Option<Vec<f64>>,
 }
 
 #[derive(Debug, Args)]

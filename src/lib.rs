@@ -11,7 +11,7 @@
 //!   [`outputs`] (the boat's other languages: NMEA 0183, TSS1, Signal K, Keelson, ROS 2;
 //!   pure encoders of the same messages);
 //! - tools behind subcommands: [`sim`] (the sea-trial simulator), [`sweep`] (the sea-state
-//!   sweep), [`report`] (the bias figure);
+//!   sweep) and [`warm_sweep`] (its warm-start trials), [`report`] (the bias figure);
 //! - the estimate path shared by the daemon and the offline replay: [`replay`],
 //!   [`settings`] (what a replay needs besides the bytes), [`pipeline`] (bytes in, estimates
 //!   out), [`estimator`] (time, gates, status around the filter), [`filter`] (the EKF);
@@ -39,6 +39,7 @@ pub mod report;
 pub mod report_heave;
 pub mod sim;
 pub mod sweep;
+pub mod warm_sweep;
 
 // The estimate path.
 pub mod estimator;

@@ -322,17 +322,26 @@ pub fn run_all_with(
     threads: usize,
     noise: Option<&NoiseOverlay>,
 ) -> Vec<TrialResult> {
+    par_map(trials, threads, |t| run_trial_with(t, noise))
+}
+
+/// `f` of every item on `threads` threads (at least one), the results in the items' order.
+pub fn par_map<T: Sync, R: Send>(
+    items: &[T],
+    threads: usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
     use std::sync::Mutex;
     use std::sync::atomic::{AtomicUsize, Ordering};
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<TrialResult>>> = Mutex::new(vec![None; trials.len()]);
+    let results: Mutex<Vec<Option<R>>> = Mutex::new((0..items.len()).map(|_| None).collect());
     std::thread::scope(|s| {
-        for _ in 0..threads.clamp(1, trials.len().max(1)) {
+        for _ in 0..threads.clamp(1, items.len().max(1)) {
             s.spawn(|| {
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(t) = trials.get(i) else { break };
-                    let r = run_trial_with(t, noise);
+                    let Some(item) = items.get(i) else { break };
+                    let r = f(item);
                     if let Ok(mut all) = results.lock() {
                         all[i] = Some(r);
                     }

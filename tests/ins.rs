@@ -341,15 +341,15 @@ fn tilt_window(
     (sum.map(|s| (s / n.max(1) as f64).sqrt()), peak)
 }
 
-/// Over a whole run: converged samples with an axis off by more than its 3σ (one count per
-/// axis), and the largest converged error per axis, deg.
+/// Over a whole run: samples whose attitude is `converged` with an axis off by more than its
+/// 3σ (one count per axis), and the largest such converged error per axis, deg.
 fn converged_beyond_3sigma(
     run: &attituded::replay::ReplayRun,
     truth: &[attituded::sim::TruthRow],
 ) -> (usize, [f64; 3]) {
     let (mut beyond, mut worst) = (0usize, [0.0f64; 3]);
     for (e, err) in errors_from(&run.estimates, truth, 0.0) {
-        if e.converged {
+        if e.status == attituded::filter::FilterStatus::Converged {
             for i in 0..3 {
                 worst[i] = worst[i].max(err[i].abs());
                 beyond += usize::from(err[i].abs() > 3.0 * e.std_deg[i]);
@@ -395,14 +395,19 @@ fn through_a_60_s_gnss_outage_the_navigator_stays_level_and_comes_back() {
     }
 }
 
-/// The first estimate `converged`, IMU time s (None: never).
+/// The first estimate whose attitude is `converged`, IMU time s (None: never).
 fn first_converged_s(estimates: &[attituded::estimator::Estimate]) -> Option<f64> {
-    estimates.iter().find(|e| e.converged).map(|e| e.imu_time_s)
+    estimates
+        .iter()
+        .find(|e| e.status == attituded::filter::FilterStatus::Converged)
+        .map(|e| e.imu_time_s)
 }
 
-/// Started from the state file's bias, right within its σ, the navigator is converged
-/// within seconds of its start instead of after the minute a cold start takes, keeps the
-/// bias, and is at least as level as the cold start over the first two minutes.
+/// Started from the state file's bias, right within its σ, the navigator's attitude is
+/// converged within 20 s of its start (its σ on probation covers the cold shadow's, so
+/// once the shadow is within the status's σ limits) instead of after the half minute and
+/// more a cold start takes, keeps the bias, and is at least as level as the cold start
+/// over the first two minutes.
 #[test]
 fn a_right_warm_bias_starts_the_navigator_converged_and_is_kept() {
     for seed in [1, 2] {
@@ -432,12 +437,12 @@ fn a_right_warm_bias_starts_the_navigator_converged_and_is_kept() {
         println!("seed {seed}: converged warm {w:?} cold {c:?}");
         let start = warm.estimates.first().map_or(f64::NAN, |e| e.imu_time_s);
         assert!(
-            w.is_some_and(|w| w <= start + 1.0),
+            w.is_some_and(|w| w <= start + 20.0),
             "seed {seed}: {w:?} from {start}"
         );
         assert!(
-            c.is_some_and(|c| c > start + 10.0),
-            "seed {seed}: {c:?} from {start}"
+            c.is_some_and(|c| w.is_some_and(|w| c > w + 5.0)),
+            "seed {seed}: cold {c:?}, warm {w:?}"
         );
         let rms = |run| tilt_window(run, &truth_rows, 0.0, f64::INFINITY).0;
         let (rw, rc) = (rms(&warm), rms(&cold));
@@ -461,10 +466,12 @@ fn a_right_warm_bias_starts_the_navigator_converged_and_is_kept() {
 
 /// A state file whose bias is 0.2 deg/s wrong on one axis, with a small σ (an edited file, a
 /// gyro changed): the attitude it spoils is never published with a σ that vouches for it
-/// (the σ on probation covers the cold shadow's disagreement), the shadow turns the bias
-/// down, on roll and on yaw alike, and from then on the filter is the one a cold start
-/// gives. Both filters: before the σ covered the disagreement, the report filter's roll was
-/// up to 2.7° off and beyond its 3σ for 28 s, and the navigator's 2.0° off with σ 0.3°.
+/// (the σ on probation covers the cold shadow's attitude and σ), nor the bias (its σ
+/// covers the shadow's bias and σ), the shadow turns the bias down, on roll and on yaw
+/// alike, and from then on the filter is the one a cold start gives. Both filters: before
+/// the σ covered the disagreement, the report filter's roll was up to 2.7° off and beyond
+/// its 3σ for 28 s, and the navigator's 2.0° off with σ 0.3°; before the bias σ covered
+/// the shadow, `gyro_bias` was `converged` 0.2 deg/s off until the rejection.
 #[test]
 fn a_wrong_warm_bias_is_never_vouched_for_and_is_turned_down() {
     for (filter, axis, seed) in [
@@ -501,6 +508,18 @@ fn a_wrong_warm_bias_is_never_vouched_for_and_is_turned_down() {
             "{filter:?} axis {axis}: worst converged error {worst:?}, {beyond} beyond 3σ; RMS from 60 s {late:?}"
         );
         assert_eq!(beyond, 0, "{filter:?} axis {axis}");
+        // Nor is the bias `converged` while beyond its 3σ (and 0.01 deg/s).
+        let bias_wrong = run
+            .estimates
+            .iter()
+            .filter(|e| {
+                e.converged
+                    && (0..3).any(|i| {
+                        (e.bias_dps[i] - truth[i]).abs() > (3.0 * e.bias_std_dps[i]).max(0.01)
+                    })
+            })
+            .count();
+        assert_eq!(bias_wrong, 0, "{filter:?} axis {axis}");
         assert!(
             late.iter().all(|v| *v <= 0.1),
             "{filter:?} axis {axis}: {late:?}"

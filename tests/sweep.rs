@@ -91,3 +91,90 @@ fn the_navigator_passes_the_short_grid_and_meets_its_targets() {
         }
     }
 }
+
+/// The warm-start trials (`attituded sweep --gnss --warm-file 0.2,0.03`) on every sea, the
+/// three installations and the FOG, with both filters: a state file right, or 0.2 or
+/// 0.03 deg/s off on each axis in turn, all with the σ 0.003 deg/s a real file carries.
+/// What a warm start must never do, it does not: no attitude `converged` beyond its 3σ
+/// while the file is on probation (with the navigator, files right or 0.03 deg/s off: no
+/// more often than the navigator's own cold start once converged, whose σ is too small on
+/// rougher seas), no bias `converged` beyond its 3σ on probation, and every file 0.2 deg/s
+/// off turned down. What it costs is bounded: the right file's attitude is
+/// `converged` sooner than the cold start's, and the bias of a file 0.2 deg/s off is within
+/// 0.05 deg/s for good by 45 s (report) or 30 s (navigator).
+#[test]
+fn warm_files_on_the_sweep_are_never_vouched_for_when_wrong() {
+    use attituded::estimator::FilterKind;
+    use attituded::sim::GyroClass;
+    use attituded::warm_sweep::{self, File, WarmRun};
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get().min(2));
+    for (filter, within_max_s) in [(FilterKind::Report, 45.0), (FilterKind::Ins, 30.0)] {
+        let mut trials = sweep::grid_of(&sweep::seas(), &sweep::AIDING_INSTALLATIONS, 1, 120.0);
+        trials.retain(|t| t.gyro == GyroClass::Fog);
+        for t in &mut trials {
+            t.filter = filter;
+        }
+        let results = warm_sweep::run_all(&trials, &[0.2, 0.03], threads);
+        println!("{filter:?}\n{}", warm_sweep::summary(&results));
+        let cold: Vec<&WarmRun> = results.iter().map(|r| &r.cold).collect();
+        let share = |runs: &[&WarmRun], wrong: fn(&WarmRun) -> usize, of: fn(&WarmRun) -> usize| {
+            runs.iter().map(|r| wrong(r)).sum::<usize>() as f64
+                / runs.iter().map(|r| of(r)).sum::<usize>().max(1) as f64
+        };
+        let cold_share = share(&cold, |r| r.wrong, |r| r.converged);
+        let small = |f: &File| !matches!(f, File::Off { error_dps, .. } if *error_dps >= 0.2);
+        let right: Vec<&WarmRun> = results
+            .iter()
+            .flat_map(|r| &r.runs)
+            .filter(|r| small(&r.file))
+            .collect();
+        let right_share = share(
+            &right,
+            |r| r.wrong_on_probation,
+            |r| r.converged_on_probation,
+        );
+        println!(
+            "{filter:?}: right and 0.03 files beyond 3σ on probation {right_share:.4}, cold {cold_share:.4}"
+        );
+        assert!(right_share <= cold_share, "{filter:?}");
+        let mut right_turned_down = 0;
+        for r in &results {
+            let t = &r.trial;
+            for run in &r.runs {
+                assert_eq!(run.bias_wrong_on_probation, 0, "{t:?} {run:?}");
+                if filter == FilterKind::Report || !small(&run.file) {
+                    assert_eq!(run.wrong_on_probation, 0, "{t:?} {run:?}");
+                }
+                match run.file {
+                    File::Right if run.rejected_s.is_some() => right_turned_down += 1,
+                    File::Right => {
+                        let (w, c) = (run.attitude_converged_s, r.cold.attitude_converged_s);
+                        assert!(
+                            w.is_some_and(|w| c.is_none_or(|c| w < c)),
+                            "{t:?}: converged warm {w:?}, cold {c:?}"
+                        );
+                    }
+                    File::Off { error_dps, .. } if error_dps >= 0.2 => {
+                        assert!(run.rejected_s.is_some(), "{t:?} {run:?}");
+                        assert!(
+                            run.within_s.is_some_and(|s| s <= within_max_s),
+                            "{t:?} {run:?}"
+                        );
+                    }
+                    File::Off { .. } => {}
+                }
+            }
+        }
+        // A right file turned down is a cold start: safe, only slower. The report's filter
+        // does it in the long swell without GNSS, where its cold shadow misjudges the bias.
+        let allowed = if filter == FilterKind::Report {
+            trials.len() / 10
+        } else {
+            0
+        };
+        assert!(
+            right_turned_down <= allowed,
+            "{filter:?}: {right_turned_down} right files turned down"
+        );
+    }
+}

@@ -197,13 +197,8 @@ fn kill_9_and_restart_starts_warm(filter: FilterKind) {
     sub.wait_for(Duration::from_secs(10), "gyro_bias at 8 s", |m| {
         m.iter().any(|m| m.is(Topic::GyroBias) && imu_t(m) >= 8.0)
     });
-    let to_converged = sub
-        .of(Topic::GyroBias)
-        .iter()
-        .find(|m| m.json["converged"] == true)
-        .map(|_| fed.elapsed());
     // On probation the loaded bias is not written back; once the cold shadow has vouched for
-    // it (it knows the bias to 0.03 deg/s), it is.
+    // it (it knows the bias to 0.02 deg/s), it is.
     let early = last_status(&sub);
     assert_eq!(early["state"]["writes"], 0, "{early}");
     let t_early = imu_t(sub.of(Topic::GyroBias).last().expect("gyro_bias"));
@@ -242,24 +237,34 @@ fn kill_9_and_restart_starts_warm(filter: FilterKind) {
             "axis {i}: first bias {b:?} vs truth {truth:?}"
         );
     }
-    // `converged` within 5 s of IMU time from the daemon's first frame (5 s of host time at
-    // 1×; here at 5× it is also well under 5 s of host time from the first byte).
-    let conv = biases
-        .iter()
-        .find(|m| m.json["converged"] == true)
-        .expect("converged after the restart");
-    println!(
-        "restart: converged at imu {:.3} s ({:?} host after the feed started)",
-        imu_t(conv),
-        to_converged
-    );
-    assert!(imu_t(conv) <= 5.0, "converged only at imu {}", imu_t(conv));
-    for m in biases.iter().filter(|m| imu_t(m) <= 8.0) {
+    // On probation the loaded bias is right but not yet vouched for: never `converged`, its
+    // σ covering the cold shadow (which cannot tell it from another yet), so at least its
+    // error.
+    for m in &biases {
         let b = arr3(&m.json["bias_dps"]);
+        let sd = arr3(&m.json["std_dps"]);
+        assert_eq!(m.json["converged"], false, "{}", m.json);
         for i in 0..3 {
             assert!((b[i] - truth[i]).abs() <= 0.05, "{}", m.json);
+            assert!(sd[i] >= (b[i] - truth[i]).abs(), "{}", m.json);
         }
     }
+    // The attitude is `converged` once the shadow's σ is within the status's limits: within
+    // 30 s of IMU time (19-23 s with the report's filter here, 16 s with the navigator),
+    // where the cold first run took until `converged_at` (41 s and 33 s).
+    let attitude_converged = sub
+        .of(Topic::Attitude)
+        .iter()
+        .find(|m| m.json["status"] == "converged")
+        .map(imu_t)
+        .expect("attitude converged after the restart");
+    println!(
+        "restart: attitude converged at imu {attitude_converged:.1} s, the cold run's bias at {converged_at:.1} s"
+    );
+    assert!(
+        attitude_converged <= 30.0 && attitude_converged + 5.0 < converged_at,
+        "attitude converged at imu {attitude_converged}, cold at {converged_at}"
+    );
 
     let st = last_status(&sub);
     assert_eq!(st["filter"]["warm_starts"], 1, "{st}");

@@ -52,6 +52,9 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         a.duration,
         threads
     );
+    if let Some(errors) = &a.warm_file {
+        return warm(&trials, errors, threads);
+    }
     let noise = match &a.noise {
         Some(path) => {
             let text = std::fs::read_to_string(path)
@@ -81,5 +84,23 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         std::fs::write(path, format!("{table}\n{classes}\n{summary}\n"))
             .with_context(|| format!("sweep: writing {}", path.display()))?;
     }
+    Ok(())
+}
+
+/// `--warm-file`: the warm-start trials, as a Markdown table and a JSON line.
+fn warm(trials: &[sweep::Trial], errors: &[f64], threads: usize) -> Result<()> {
+    if let Some(e) = errors.iter().find(|e| !e.is_finite()) {
+        anyhow::bail!("sweep: --warm-file {e}: each error must be finite (deg/s)");
+    }
+    let started = std::time::Instant::now();
+    let results = attituded::warm_sweep::run_all(trials, errors, threads);
+    print!("{}", attituded::warm_sweep::summary(&results));
+    println!(
+        "{} trials, {} runs each ({:.0} s wall)",
+        results.len(),
+        attituded::warm_sweep::files(errors).len() + 1,
+        started.elapsed().as_secs_f64()
+    );
+    println!("{}", serde_json::to_string(&results)?);
     Ok(())
 }

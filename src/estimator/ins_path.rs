@@ -7,7 +7,8 @@ use nalgebra::Vector3;
 use super::compensation::lever_arm_accel;
 use super::navigator::Navigator;
 use super::probation::{
-    ACCEL_TEST_STD_MPS2, Probation, Verdict, joint_contradiction, widened_by_disagreement,
+    ACCEL_TEST_STD_MPS2, Probation, Verdict, attitude_std_on_probation, bias_std_on_probation,
+    joint_contradiction, kept_bias_inflation,
 };
 use super::{
     COMPASS_CONTRADICTION_RUN, COMPASS_FORCE_AFTER, Estimate, Estimator, GAP_TILT_STD_MAX_RAD,
@@ -219,7 +220,8 @@ impl Estimator {
     /// Ends the probation of a warm or carried bias when it is decided: the attitude turned
     /// away from the cold shadow's, or, once the shadow knows the bias, the biases differ
     /// (`probation`). A rejected bias gives way to the shadow, and the bias memory (which
-    /// held snapshots of the rejected navigator) is cleared.
+    /// held snapshots of the rejected navigator) is cleared; a kept one keeps the σ it had
+    /// on probation (`probation::kept_bias_inflation`).
     fn judge_ins_probation(&mut self) {
         let (Some(p), Some(nav)) = (self.nav_probation.as_ref(), self.nav.as_ref()) else {
             return;
@@ -249,7 +251,12 @@ impl Estimator {
         };
         match verdict {
             Verdict::Pending => {}
-            Verdict::Kept => self.nav_probation = None,
+            Verdict::Kept => {
+                self.nav_probation = None;
+                if let Some(nav) = self.nav.as_mut() {
+                    nav.inflate_gyro_bias(&kept_bias_inflation(&wb, &sb));
+                }
+            }
             Verdict::Rejected { .. } => {
                 if let Some(p) = self.nav_probation.take() {
                     self.nav = Some(*p.shadow);
@@ -264,16 +271,26 @@ impl Estimator {
         let e = nav.estimate()?;
         let deg = |v: Vector3<f64>| -> [f64; 3] { v.map(f64::to_degrees).into() };
         let att = deg(e.attitude);
-        // On probation the σ also covers the cold shadow's disagreement (`probation`).
+        // On probation the σ also covers the cold shadow's attitude and σ (`probation`).
         let shadow = self
             .nav_probation
             .as_ref()
             .and_then(|p| p.shadow.estimate());
         let std = match shadow {
-            Some(sh) => widened_by_disagreement(&e.attitude_std, &e.attitude, &sh.attitude),
+            Some(sh) => attitude_std_on_probation(
+                &e.attitude_std,
+                &e.attitude,
+                &sh.attitude,
+                &sh.attitude_std,
+            ),
             None => e.attitude_std,
         };
         let std = deg(std);
+        let bias_std = match shadow {
+            Some(sh) => bias_std_on_probation(&e.bias_std, &e.bias, &sh.bias, &sh.bias_std),
+            None => e.bias_std,
+        }
+        .map(f64::to_degrees);
         Some(Estimate {
             imu_time_s: self.imu_time_s,
             roll_deg: att[0],
@@ -282,9 +299,9 @@ impl Estimator {
             rate_dps: deg(e.rate),
             std_deg: std,
             bias_dps: deg(e.bias),
-            bias_std_dps: deg(e.bias_std),
+            bias_std_dps: bias_std.into(),
             status: self.vouched_status(&std),
-            converged: self.convergence.converged(),
+            converged: self.bias_vouched(&bias_std),
         })
     }
 }

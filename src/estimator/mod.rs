@@ -933,13 +933,27 @@ impl Estimator {
         let att = ekf.attitude().map(f64::to_degrees);
         let rate = ekf.corrected_rate(&self.gyro).map(f64::to_degrees);
         let mut std = published_std_rad(ekf, &self.doubt);
-        // On probation the σ also covers the cold shadow's disagreement (`probation`).
+        // On probation the σ also covers the cold shadow's attitude and σ (`probation`).
         if let Some(p) = &self.probation {
-            std = probation::widened_by_disagreement(&std, &ekf.attitude(), &p.shadow.attitude());
+            std = probation::attitude_std_on_probation(
+                &std,
+                &ekf.attitude(),
+                &p.shadow.attitude(),
+                &p.shadow.attitude_std(),
+            );
         }
         let std: [f64; 3] = std.map(f64::to_degrees).into();
         let bias = ekf.bias().map(f64::to_degrees);
-        let bias_std = ekf.bias_std().map(f64::to_degrees);
+        let bias_std = match &self.probation {
+            Some(p) => probation::bias_std_on_probation(
+                &ekf.bias_std(),
+                &ekf.bias(),
+                &p.shadow.bias(),
+                &p.shadow.bias_std(),
+            ),
+            None => ekf.bias_std(),
+        }
+        .map(f64::to_degrees);
         Some(Estimate {
             imu_time_s: self.imu_time_s,
             roll_deg: att.x,
@@ -950,8 +964,20 @@ impl Estimator {
             bias_dps: bias.into(),
             bias_std_dps: bias_std.into(),
             status: self.vouched_status(&std),
-            converged: self.convergence.converged(),
+            converged: self.bias_vouched(&bias_std),
         })
+    }
+
+    /// Whether the published biases count as converged: the bias convergence, held to the
+    /// published σ `bias_std_dps` (on probation it covers the cold shadow, so a warm bias is
+    /// converged only once it is kept).
+    fn bias_vouched(&self, bias_std_dps: &Vector3<f64>) -> bool {
+        // `<=`: a NaN σ is never within the threshold.
+        self.convergence.converged()
+            && (!self.on_probation()
+                || bias_std_dps
+                    .iter()
+                    .all(|s| *s <= self.cfg.converged_bias_std_dps))
     }
 
     /// Heave, the sea's periods and amplitudes of the latest frame (None while heave is off,
@@ -1080,7 +1106,8 @@ impl Estimator {
 
     /// Ends the probation of a warm or carried bias when it is decided; a rejected bias
     /// gives way to the shadow that started cold, and the bias memory (which held snapshots
-    /// of the rejected filter) is cleared.
+    /// of the rejected filter) is cleared; a kept one keeps the σ it had on probation
+    /// (`probation::kept_bias_inflation`).
     fn judge_probation(&mut self) {
         let (Some(p), Some(ekf)) = (self.probation.as_ref(), self.ekf.as_ref()) else {
             return;
@@ -1089,13 +1116,18 @@ impl Estimator {
             self.probation = None;
             return;
         }
-        match p.check(
-            &BiasEstimate::of_ekf(ekf),
-            &BiasEstimate::of_ekf(&p.shadow),
-            self.imu_time_s,
-        ) {
+        let (warm, shadow) = (BiasEstimate::of_ekf(ekf), BiasEstimate::of_ekf(&p.shadow));
+        match p.check(&warm, &shadow, self.imu_time_s) {
             Verdict::Pending => {}
-            Verdict::Kept => self.probation = None,
+            Verdict::Kept => {
+                self.probation = None;
+                let add = probation::kept_bias_inflation(&warm, &shadow);
+                if let Some(ekf) = self.ekf.as_mut() {
+                    for (axis, var) in add.iter().enumerate() {
+                        ekf.inflate_bias_axis(axis, *var);
+                    }
+                }
+            }
             Verdict::Rejected { .. } => {
                 if let Some(p) = self.probation.take() {
                     self.ekf = Some(p.shadow);
@@ -1447,8 +1479,11 @@ mod tests {
         est
     }
 
+    /// A right warm bias is kept, but its published bias is `converged` only once the
+    /// probation has kept it: before that its σ also covers the cold shadow, which cannot
+    /// yet tell it from another.
     #[test]
-    fn a_right_warm_bias_is_kept_and_converged_at_once() {
+    fn a_right_warm_bias_is_kept_and_vouched_for_once_kept() {
         let truth = [0.004f32, -0.006, 0.008];
         let belief = BiasBelief {
             bias_dps: truth.map(|v| f64::from(v).to_degrees() + 0.003),
@@ -1456,10 +1491,18 @@ mod tests {
         };
         let est = warm_run(belief, truth, 5);
         assert_eq!(est.stats().warm_starts, 1);
-        assert!(est.estimate().expect("running").converged);
+        assert!(est.on_probation());
+        let e = est.estimate().expect("running");
+        assert!(!e.converged, "{e:?}");
+        assert!(e.bias_std_dps.iter().all(|s| *s > 0.1), "{e:?}");
         let est = warm_run(belief, truth, 120);
         assert_eq!(est.stats().warm_start_rejected, 0, "{:?}", est.stats());
         assert!(!est.on_probation());
+        let e = est.estimate().expect("running");
+        assert!(e.converged, "{e:?}");
+        for (b, t) in e.bias_dps.iter().zip(truth) {
+            assert!((b - f64::from(t).to_degrees()).abs() < 0.01, "{e:?}");
+        }
     }
 
     #[test]

@@ -518,6 +518,16 @@ impl Navigator {
         Some(out)
     }
 
+    /// Adds `var` ((rad/s)², per axis) to the gyro bias's variance: a kept warm bias known
+    /// only as well as its probation could check it.
+    pub fn inflate_gyro_bias(&mut self, var: &Vector3<f64>) {
+        if let Some(ins) = self.ins.as_mut() {
+            for (k, v) in var.iter().enumerate() {
+                ins.inflate(I_BG + k, *v);
+            }
+        }
+    }
+
     /// Starts the gyro and accelerometer biases again from zero with the configured σ: the
     /// cold shadow of a navigator started warm.
     pub fn forget_bias(&mut self) {

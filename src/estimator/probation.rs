@@ -21,7 +21,7 @@ use nalgebra::{Matrix3, Vector3};
 use crate::filter::Ekf;
 
 /// The shadow's largest bias σ at which the test is made, deg/s.
-pub const TEST_STD_DPS: f64 = 0.03;
+pub const TEST_STD_DPS: f64 = 0.02;
 /// χ²(3) 99.9 % quantile.
 pub const GATE_CHI2: f64 = 16.27;
 /// χ²(9) 99.9 % quantile, for the attitude and both biases together.
@@ -143,18 +143,53 @@ pub fn joint_nis(warm: &AttitudeEstimate, shadow: &AttitudeEstimate) -> f64 {
     difference_nis(&d, &(warm.covariance + shadow.covariance))
 }
 
-/// The attitude σ (roll, pitch, yaw; rad) a filter on probation publishes: its own,
-/// root-sum-squared per axis with how far its attitude (Euler, rad) is from the shadow's.
-/// Until the shadow can judge the warm bias, the two attitudes are the alternatives the
-/// data allow, and a wrong warm bias shows first as their disagreement.
-pub fn widened_by_disagreement(
+/// The attitude σ (roll, pitch, yaw; rad) a filter on probation publishes: `covering` its
+/// own σ `std` and the shadow's attitude (Euler, rad; yaw wrapped) and σ. Until the shadow
+/// can judge the warm bias, the two attitudes are the alternatives the data allow, and a
+/// wrong warm bias shows first as their disagreement.
+pub fn attitude_std_on_probation(
     std: &Vector3<f64>,
     warm: &Vector3<f64>,
     shadow: &Vector3<f64>,
+    shadow_std: &Vector3<f64>,
 ) -> Vector3<f64> {
     let mut d = warm - shadow;
     d.z = (d.z + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    std.zip_map(&d, f64::hypot)
+    covering(std, &d, shadow_std)
+}
+
+/// The gyro-bias σ (rad/s) a filter on probation publishes: `covering` its own σ `std` and
+/// the shadow's bias and σ. So a warm bias is `converged` (`Estimate::converged`) only once
+/// the shadow has learnt it too, or the probation has kept it.
+pub fn bias_std_on_probation(
+    std: &Vector3<f64>,
+    warm: &Vector3<f64>,
+    shadow: &Vector3<f64>,
+    shadow_std: &Vector3<f64>,
+) -> Vector3<f64> {
+    covering(std, &(warm - shadow), shadow_std)
+}
+
+/// The variance (rad/s)² to add to each axis of a kept warm bias: the shadow's variance and
+/// the two biases' squared distance, so that the kept filter's σ is the one published on
+/// probation (`bias_std_on_probation`). The test keeps a bias as soon as the shadow cannot
+/// contradict it, which bounds its error only to about the shadow's σ (`TEST_STD_DPS`), not
+/// to the warm σ: a file 0.03 deg/s off may pass it, and with its own σ (a few thousandths)
+/// the warm filter would hold on to that error for minutes while vouching for it. Widened,
+/// it goes on learning. `TEST_STD_DPS` is the convergence threshold, so the widened σ stays
+/// within the status's hysteresis and a kept bias stays `converged`.
+pub fn kept_bias_inflation(warm: &BiasEstimate, shadow: &BiasEstimate) -> Vector3<f64> {
+    Vector3::from_fn(|i, _| {
+        (warm.bias[i] - shadow.bias[i]).powi(2) + shadow.covariance[(i, i)].max(0.0)
+    })
+}
+
+/// A σ that holds whichever of the two filters is right: per axis, the root-sum-square of
+/// the warm filter's σ `std`, the distance `d` of its value from the shadow's and the
+/// shadow's σ `shadow_std`. If the warm filter is right its error is within its own σ; if
+/// the shadow is, the published value is `d` from it, give or take the shadow's σ.
+fn covering(std: &Vector3<f64>, d: &Vector3<f64>, shadow_std: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::from_fn(|i, _| std[i].hypot(d[i]).hypot(shadow_std[i]))
 }
 
 /// dᵀ S⁻¹ d (∞ when S is singular).
@@ -253,15 +288,62 @@ mod tests {
     }
 
     #[test]
+    fn a_kept_bias_is_widened_to_the_sigma_published_on_probation() {
+        let (warm, shadow) = (
+            filter([0.53, -0.7, 0.9], 0.003),
+            filter([0.5, -0.7, 0.9], 0.02),
+        );
+        let (w, s) = (BiasEstimate::of_ekf(&warm), BiasEstimate::of_ekf(&shadow));
+        let add = kept_bias_inflation(&w, &s);
+        let published = bias_std_on_probation(
+            &warm.bias_std(),
+            &warm.bias(),
+            &shadow.bias(),
+            &shadow.bias_std(),
+        );
+        for i in 0..3 {
+            let kept = (warm.bias_std()[i].powi(2) + add[i]).sqrt();
+            assert!(
+                (kept - published[i]).abs() < 1e-12,
+                "{i}: {kept} {published}"
+            );
+        }
+        // Roll: √(0.003² + 0.03² + 0.02²) = 0.0362 deg/s; pitch √(0.003² + 0.02²) = 0.0202.
+        assert!(
+            (published.x.to_degrees() - 0.036180).abs() < 1e-5,
+            "{published}"
+        );
+        assert!(
+            (published.y.to_degrees() - 0.020224).abs() < 1e-5,
+            "{published}"
+        );
+    }
+
+    #[test]
+    fn the_published_bias_sigma_covers_the_shadow_and_its_own_sigma() {
+        let std = Vector3::new(0.003, 0.003, 0.003);
+        // Roll 0.004 from the shadow, whose σ is 0.012: √(0.003² + 0.004² + 0.012²) = 0.013.
+        let warm = Vector3::new(0.104, -0.2, 0.0);
+        let shadow = Vector3::new(0.1, -0.2, 0.0);
+        let shadow_std = Vector3::new(0.012, 0.0, 0.004);
+        let w = bias_std_on_probation(&std, &warm, &shadow, &shadow_std);
+        assert!((w.x - 0.013).abs() < 1e-12, "{w}");
+        assert!((w.y - 0.003).abs() < 1e-12, "{w}");
+        assert!((w.z - 0.005).abs() < 1e-12, "{w}");
+    }
+
+    #[test]
     fn the_published_sigma_covers_the_disagreement_with_the_shadow() {
         let std = Vector3::new(0.003, 0.004, 0.01);
-        // 0.004 of roll apart: hypot(0.003, 0.004) = 0.005; yaw across ±π: 0.02 apart.
+        // 0.004 of roll apart: hypot(0.003, 0.004) = 0.005; pitch the shadow's σ 0.003 on
+        // top of its own: 0.005; yaw across ±π: 0.02 apart.
         let pi = std::f64::consts::PI;
         let warm = Vector3::new(0.104, 0.0, pi - 0.01);
         let shadow = Vector3::new(0.1, 0.0, -pi + 0.01);
-        let w = widened_by_disagreement(&std, &warm, &shadow);
+        let shadow_std = Vector3::new(0.0, 0.003, 0.0);
+        let w = attitude_std_on_probation(&std, &warm, &shadow, &shadow_std);
         assert!((w.x - 0.005).abs() < 1e-12, "{w}");
-        assert!((w.y - 0.004).abs() < 1e-12, "{w}");
+        assert!((w.y - 0.005).abs() < 1e-12, "{w}");
         assert!((w.z - 0.01f64.hypot(0.02)).abs() < 1e-9, "{w}");
     }
 }
