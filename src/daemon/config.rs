@@ -945,7 +945,6 @@ fn read_capped(path: &Path) -> Result<String, ConfigError> {
             cap_mib: MAX_BYTES / (1024 * 1024),
         },
         CappedReadError::Io(e) => read_err(e),
-        other => read_err(std::io::Error::other(other.to_string())),
     })?;
     String::from_utf8(bytes)
         .map_err(|e| read_err(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))

@@ -9,21 +9,41 @@ use std::io::{self, Read};
 use std::os::unix::fs::OpenOptionsExt;
 use std::path::Path;
 
-/// Why a capped read gave no text.
+/// Why a capped read gave no bytes.
 #[derive(Debug, thiserror::Error)]
 pub enum CappedReadError {
     #[error("{0}")]
     Io(#[from] io::Error),
     #[error("larger than {}", shown_size(*cap_bytes))]
     TooLarge { cap_bytes: u64 },
-    #[error("not a regular file ({kind})")]
-    NotRegular { kind: &'static str },
 }
 
 impl CappedReadError {
     /// True when nothing is at the path.
     pub fn is_not_found(&self) -> bool {
         matches!(self, Self::Io(e) if e.kind() == io::ErrorKind::NotFound)
+    }
+}
+
+/// Why a capped read of a regular file gave no bytes.
+#[derive(Debug, thiserror::Error)]
+pub enum RegularReadError {
+    #[error(transparent)]
+    Capped(#[from] CappedReadError),
+    #[error("not a regular file ({kind})")]
+    NotRegular { kind: &'static str },
+}
+
+impl From<io::Error> for RegularReadError {
+    fn from(e: io::Error) -> Self {
+        Self::Capped(CappedReadError::Io(e))
+    }
+}
+
+impl RegularReadError {
+    /// True when nothing is at the path.
+    pub fn is_not_found(&self) -> bool {
+        matches!(self, Self::Capped(e) if e.is_not_found())
     }
 }
 
@@ -45,7 +65,7 @@ pub fn read_capped(path: &Path, cap_bytes: u64) -> Result<Vec<u8>, CappedReadErr
 
 /// Reads a regular file of at most `cap_bytes`. It is opened without blocking (a FIFO at the
 /// path would otherwise wait for a writer) and its kind checked before any byte is read.
-pub fn read_regular_capped(path: &Path, cap_bytes: u64) -> Result<Vec<u8>, CappedReadError> {
+pub fn read_regular_capped(path: &Path, cap_bytes: u64) -> Result<Vec<u8>, RegularReadError> {
     let f = OpenOptions::new()
         .read(true)
         .custom_flags(libc::O_NONBLOCK)
@@ -61,9 +81,9 @@ pub fn read_regular_capped(path: &Path, cap_bytes: u64) -> Result<Vec<u8>, Cappe
             _ if kind.is_socket() => "a socket",
             _ => "a special file",
         };
-        return Err(CappedReadError::NotRegular { kind });
+        return Err(RegularReadError::NotRegular { kind });
     }
-    take_capped(f, cap_bytes)
+    Ok(take_capped(f, cap_bytes)?)
 }
 
 fn take_capped(f: File, cap_bytes: u64) -> Result<Vec<u8>, CappedReadError> {

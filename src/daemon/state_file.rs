@@ -61,10 +61,16 @@ fn clock_synced() -> Option<bool> {
     (state >= 0).then_some(tx.status & libc::STA_UNSYNC == 0 && state != libc::TIME_ERROR)
 }
 
+/// This boot's id, read once per process (it cannot change while the process runs).
 fn boot_id() -> Option<String> {
-    let bytes = super::files::read_capped(Path::new("/proc/sys/kernel/random/boot_id"), 64).ok()?;
-    let id = String::from_utf8(bytes).ok()?.trim().to_string();
-    (!id.is_empty()).then_some(id)
+    static ID: std::sync::OnceLock<Option<String>> = std::sync::OnceLock::new();
+    ID.get_or_init(|| {
+        let path = Path::new("/proc/sys/kernel/random/boot_id");
+        let bytes = super::files::read_capped(path, 64).ok()?;
+        let id = String::from_utf8(bytes).ok()?.trim().to_string();
+        (!id.is_empty()).then_some(id)
+    })
+    .clone()
 }
 
 fn boot_time_s() -> Option<f64> {
