@@ -157,6 +157,13 @@ fn five_times_real_time_trial_meets_the_contract_and_the_target() {
     }
     assert_eq!(last.json["converged"], true);
 
+    // The deviation learner (on by default) says what it did with the headings.
+    let learner = &status.last().unwrap().json["filter"]["deviation_learner"];
+    assert!(
+        learner["headings_used"].as_u64().is_some_and(|n| n > 0) && learner["seeds_rejected"] == 0,
+        "{learner}"
+    );
+
     // Attitude against truth (matched by IMU time).
     let mut worst = 0.0f64;
     for m in att

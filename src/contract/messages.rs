@@ -261,9 +261,37 @@ pub struct FilterStatusMsg {
     /// is identified; null before, and without `estimator.learn_deviation`.
     #[serde(default)]
     pub deviation: Option<crate::estimator::deviation::DeviationCurve>,
+    /// The deviation learner's counters (with `estimator.learn_deviation` and the report's
+    /// filter; absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deviation_learner: Option<DeviationLearnerStatusMsg>,
     /// The navigator's measurements (with `kind` "ins"; absent otherwise).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub navigator: Option<NavigatorStatusMsg>,
+}
+
+/// The compass deviation learner's counters in `{prefix}/status`
+/// (`filter.deviation_learner`; docs/model.md §14).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DeviationLearnerStatusMsg {
+    /// Headings that updated the curve, and gated out (χ²(1) 99.9 %).
+    pub headings_used: u64,
+    pub headings_rejected: u64,
+    /// Headings before enough gyro history (just after a start or a break).
+    pub headings_unreferenced: u64,
+    /// Courses over ground that updated A, and gated out.
+    pub courses_used: u64,
+    pub courses_rejected: u64,
+    /// Non-finite or impossible inputs, ignored.
+    pub nonfinite_inputs: u64,
+    /// Times the gyro heading was broken (a gyro step too long, a run of rejections).
+    pub reference_breaks: u64,
+    /// Times the covariance stopped being valid and the learner went back to its seed.
+    pub numerical_resets: u64,
+    /// Seeds handed to the learner and not used because a value or σ was out of its range (the
+    /// configured seed and the state file's curve are checked before they get there, so this
+    /// stays 0 unless one gets past those checks).
+    pub seeds_rejected: u64,
 }
 
 fn report_filter() -> String {
@@ -869,6 +897,17 @@ mod tests {
                 long_gaps: 27,
                 compass_untimed: 28,
                 deviation: None,
+                deviation_learner: Some(DeviationLearnerStatusMsg {
+                    headings_used: 34,
+                    headings_rejected: 35,
+                    headings_unreferenced: 36,
+                    courses_used: 37,
+                    courses_rejected: 38,
+                    nonfinite_inputs: 39,
+                    reference_breaks: 40,
+                    numerical_resets: 41,
+                    seeds_rejected: 42,
+                }),
                 navigator: Some(NavigatorStatusMsg {
                     sea_updates: 29,
                     sea_rejected: 30,
@@ -928,7 +967,7 @@ mod tests {
         };
         assert_eq!(
             json(&m),
-            r#"{"time_unix_s":1700000000.123456,"imu_time_s":123.456789,"uptime_s":130.5,"health":"degraded","health_reasons":["imu_rate_low: 500.0 Hz of 1000 Hz"],"imu":{"port":"/dev/ttyUSB0","state":"open","frames":123456,"rate_hz":999.5,"checksum_errors":1,"bad_input":2,"seq_gaps":3,"frames_lost":4,"non_finite":5,"last_sample_age_s":0.001,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":1000.0,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":6,"time_unresolved":7},"compass":{"port":"/dev/ttyUSB1","state":"lost","frames":1234,"rate_hz":0.0,"checksum_errors":0,"bad_input":0,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":null,"opens":2,"losses":1,"last_error":"read: EOF","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"gnss":{"port":"gpsd://127.0.0.1:2947","state":"open","frames":600,"rate_hz":5.0,"checksum_errors":1,"bad_input":2,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":0.1,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"aiding":{"source":"gpsd","aiding":"gnss","fix":"3d","speed_mps":1.5,"track_deg":30.25,"speeds_used":590,"no_fix":10,"lapses":1,"speeds_refused":2,"fix_delay_s":0.25,"satellites":12,"hdop":0.9,"climb_mps":-0.1,"speed_err_mps":0.4},"filter":{"kind":"report","status":"converged","converged":true,"accel_updates":10,"accel_rejected":11,"compass_updates":12,"compass_rejected":13,"reinitializations":14,"numerical_reinitializations":15,"carried_bias_starts":16,"warm_starts":17,"warm_start_rejected":18,"gyro_out_of_range":19,"gyro_step_rejected":20,"gyro_step_accepted":21,"accel_out_of_range":22,"accel_contradictions":23,"compass_contradictions":24,"gyro_invalid_frames":25,"accel_invalid_frames":26,"long_gaps":27,"compass_untimed":28,"deviation":null,"navigator":{"sea_updates":29,"sea_rejected":30,"gnss_velocity_updates":31,"gnss_velocity_rejected":32,"track_resets":33}},"queue":{"capacity":4096,"drops":1,"max_depth":2,"wakeups":9},"publish":{"capacity":256,"drops":3,"max_depth":4,"put_failures":5,"queries":6,"queries_dropped":7},"zenoh":{"routers":1,"peers":2,"router_connects":3,"router_losses":2},"state":{"dir":"/var/lib/attituded","loaded":false,"loaded_age_s":null,"loaded_age_from":null,"clock_synced":true,"cold_start_reason":"no_file","cold_start_detail":"no state file yet","cold_starts":0,"writes":2,"write_errors":0,"last_write_age_s":12.5},"record":{"dir":null,"segments":0,"bytes":0,"write_errors":0,"episodes":0,"chunks_lost":0,"recording":false},"outputs":[{"profile":"nmea0183","sink":"udp 127.0.0.1:10110","open":true,"opens":1,"frames":30,"bytes":900,"dropped":1,"errors":0,"clients":0,"refused":0,"last_error":""}],"zid":"a1b2c3d4e5f60718"}"#
+            r#"{"time_unix_s":1700000000.123456,"imu_time_s":123.456789,"uptime_s":130.5,"health":"degraded","health_reasons":["imu_rate_low: 500.0 Hz of 1000 Hz"],"imu":{"port":"/dev/ttyUSB0","state":"open","frames":123456,"rate_hz":999.5,"checksum_errors":1,"bad_input":2,"seq_gaps":3,"frames_lost":4,"non_finite":5,"last_sample_age_s":0.001,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":1000.0,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":6,"time_unresolved":7},"compass":{"port":"/dev/ttyUSB1","state":"lost","frames":1234,"rate_hz":0.0,"checksum_errors":0,"bad_input":0,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":null,"opens":2,"losses":1,"last_error":"read: EOF","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"gnss":{"port":"gpsd://127.0.0.1:2947","state":"open","frames":600,"rate_hz":5.0,"checksum_errors":1,"bad_input":2,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":0.1,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"aiding":{"source":"gpsd","aiding":"gnss","fix":"3d","speed_mps":1.5,"track_deg":30.25,"speeds_used":590,"no_fix":10,"lapses":1,"speeds_refused":2,"fix_delay_s":0.25,"satellites":12,"hdop":0.9,"climb_mps":-0.1,"speed_err_mps":0.4},"filter":{"kind":"report","status":"converged","converged":true,"accel_updates":10,"accel_rejected":11,"compass_updates":12,"compass_rejected":13,"reinitializations":14,"numerical_reinitializations":15,"carried_bias_starts":16,"warm_starts":17,"warm_start_rejected":18,"gyro_out_of_range":19,"gyro_step_rejected":20,"gyro_step_accepted":21,"accel_out_of_range":22,"accel_contradictions":23,"compass_contradictions":24,"gyro_invalid_frames":25,"accel_invalid_frames":26,"long_gaps":27,"compass_untimed":28,"deviation":null,"deviation_learner":{"headings_used":34,"headings_rejected":35,"headings_unreferenced":36,"courses_used":37,"courses_rejected":38,"nonfinite_inputs":39,"reference_breaks":40,"numerical_resets":41,"seeds_rejected":42},"navigator":{"sea_updates":29,"sea_rejected":30,"gnss_velocity_updates":31,"gnss_velocity_rejected":32,"track_resets":33}},"queue":{"capacity":4096,"drops":1,"max_depth":2,"wakeups":9},"publish":{"capacity":256,"drops":3,"max_depth":4,"put_failures":5,"queries":6,"queries_dropped":7},"zenoh":{"routers":1,"peers":2,"router_connects":3,"router_losses":2},"state":{"dir":"/var/lib/attituded","loaded":false,"loaded_age_s":null,"loaded_age_from":null,"clock_synced":true,"cold_start_reason":"no_file","cold_start_detail":"no state file yet","cold_starts":0,"writes":2,"write_errors":0,"last_write_age_s":12.5},"record":{"dir":null,"segments":0,"bytes":0,"write_errors":0,"episodes":0,"chunks_lost":0,"recording":false},"outputs":[{"profile":"nmea0183","sink":"udp 127.0.0.1:10110","open":true,"opens":1,"frames":30,"bytes":900,"dropped":1,"errors":0,"clients":0,"refused":0,"last_error":""}],"zid":"a1b2c3d4e5f60718"}"#
         );
         let opening = SensorStatus {
             state: PortState::Opening,

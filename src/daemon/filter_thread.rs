@@ -15,8 +15,8 @@ use super::ratelimit::RateLimit;
 use super::serial::{Input, unix_now_s};
 use crate::contract::Message;
 use crate::contract::messages::{
-    AttitudeMsg, FilterStatusMsg, GnssStatus, GyroBiasMsg, Health, MotionMsg, NavigatorStatusMsg,
-    QueueStatus, SensorStatus, StatusMsg, TelemetryMsg, ZenohStatus,
+    AttitudeMsg, DeviationLearnerStatusMsg, FilterStatusMsg, GnssStatus, GyroBiasMsg, Health,
+    MotionMsg, NavigatorStatusMsg, QueueStatus, SensorStatus, StatusMsg, TelemetryMsg, ZenohStatus,
 };
 use crate::estimator::Estimate;
 use crate::filter::FilterStatus;
@@ -431,6 +431,17 @@ impl FilterThread {
                 long_gaps: stats.long_gaps,
                 compass_untimed: stats.compass_untimed,
                 deviation: est.deviation(),
+                deviation_learner: est.deviation_counters().map(|c| DeviationLearnerStatusMsg {
+                    headings_used: c.headings_used,
+                    headings_rejected: c.headings_rejected,
+                    headings_unreferenced: c.headings_unreferenced,
+                    courses_used: c.courses_used,
+                    courses_rejected: c.courses_rejected,
+                    nonfinite_inputs: c.nonfinite_inputs,
+                    reference_breaks: c.reference_breaks,
+                    numerical_resets: c.numerical_resets,
+                    seeds_rejected: c.seeds_rejected,
+                }),
                 navigator: est.navigator_stats().map(|n| NavigatorStatusMsg {
                     sea_updates: n.sea_updates,
                     sea_rejected: n.sea_rejected,
