@@ -10,11 +10,17 @@
 //! towards keeping the warm bias). A failed test hands over to the shadow, which has been
 //! learning since the start, as soon as the shadow's σ is small enough for the difference
 //! to show. A passed test ends the probation once the shadow has learnt the bias to
-//! `TEST_STD_DPS` (or after `MAX_S` of IMU time).
+//! `TEST_STD_DPS` (or after `MAX_S` of IMU time), and the kept bias's σ is widened to what
+//! the test could check (`kept_bias_inflation`).
 //!
 //! Where the filter gives its attitude's covariance (the navigator), the two attitudes are
 //! also compared on every check, from the start: a wrong bias turns the warm attitude away
 //! from the cold one long before the shadow knows the bias.
+//!
+//! Until the probation ends, the attitude and bias σ published cover both alternatives, the
+//! warm filter and the shadow (`attitude_std_on_probation`, `bias_std_on_probation`): a
+//! wrong file is never published with a σ that vouches for it, and its bias is never
+//! `converged`.
 
 use nalgebra::{Matrix3, Vector3};
 
