@@ -7,10 +7,18 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use attituded::protocol::kvh::ImuFormat;
 use attituded::sim::{CompassSentence, GyroClass, SeaState};
 
+/// The version and the git commit the binary was built from (`build.rs`).
+pub const VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (",
+    env!("ATTITUDED_COMMIT"),
+    ")"
+);
+
 #[derive(Debug, Parser)]
 #[command(
     name = "attituded",
-    version,
+    version = VERSION,
     about = "Attitude and gyro-bias estimator for small unmanned marine vehicles"
 )]
 pub struct Cli {

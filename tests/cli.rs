@@ -279,3 +279,28 @@ fn replay_says_where_a_capture_was_cut() {
         "{stdout}"
     );
 }
+
+/// `--version` names the crate version and the commit the binary was built from: the
+/// checkout's HEAD where there is one, else "unknown" (or what `ATTITUDED_COMMIT` said at
+/// build time).
+#[test]
+fn version_names_the_commit_it_was_built_from() {
+    let out = bin().arg("--version").output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    let head = Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    let commit = std::env::var("ATTITUDED_COMMIT")
+        .ok()
+        .or(head)
+        .unwrap_or_else(|| "unknown".into());
+    assert_eq!(
+        text,
+        format!("attituded {} ({commit})", env!("CARGO_PKG_VERSION"))
+    );
+}

@@ -31,7 +31,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     rt.block_on(async move {
         tracing::info!(
             "attituded {} starting: imu {} ({:?}, {} Hz), compass {}, gnss {}",
-            env!("CARGO_PKG_VERSION"),
+            crate::cli::VERSION,
             cfg.imu.port.display(),
             cfg.imu.format,
             cfg.estimator.imu_rate_hz,
