@@ -121,6 +121,15 @@ impl Accuracy {
     }
 }
 
+/// Estimate minus truth of roll, pitch and yaw (yaw wrapped to [−180, 180)), deg.
+pub fn attitude_error(e: &Estimate, t: &TruthRow) -> [f64; 3] {
+    [
+        e.roll_deg - t.roll_deg,
+        e.pitch_deg - t.pitch_deg,
+        (e.yaw_deg - t.yaw_deg + 540.0).rem_euclid(360.0) - 180.0,
+    ]
+}
+
 /// Matches estimates to truth rows by IMU time and computes the figures.
 pub fn accuracy(estimates: &[Estimate], truth: &[TruthRow]) -> Accuracy {
     let mut acc = Accuracy::default();
@@ -172,11 +181,7 @@ pub fn accuracy(estimates: &[Estimate], truth: &[TruthRow]) -> Accuracy {
     let (mut bias_sq, mut att_sigma, mut bias_sigma) = ([0.0f64; 3], [0.0f64; 3], [0.0f64; 3]);
     let (mut att_ok, mut bias_ok) = (0usize, 0usize);
     for (e, t) in pairs.iter().filter(|(e, _)| e.imu_time_s >= RMS_FROM_S) {
-        let err = [
-            e.roll_deg - t.roll_deg,
-            e.pitch_deg - t.pitch_deg,
-            (e.yaw_deg - t.yaw_deg + 540.0).rem_euclid(360.0) - 180.0,
-        ];
+        let err = attitude_error(e, t);
         let b = bias_err(e, t);
         for i in 0..3 {
             sq[i] += err[i] * err[i];

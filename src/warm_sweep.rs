@@ -4,7 +4,7 @@
 //! a real file carries. What is scored is what a warm start must never do and how long it
 //! costs: attitude samples `converged` yet beyond 3σ while the file is on probation, bias
 //! samples `converged` yet beyond 3σ, whether and when the file is turned down, and when the
-//! published bias is within `WITHIN_DPS` of the truth for good, against the cold start's.
+//! published bias is within `replay::TARGET_DPS` (0.05 deg/s) of the truth for good, against the cold start's.
 //! Pure computation, like `sweep`.
 
 use serde::Serialize;
@@ -12,6 +12,7 @@ use serde::Serialize;
 use crate::estimator::{BiasBelief, Estimate, Estimator};
 use crate::filter::FilterStatus;
 use crate::pipeline::Event;
+use crate::replay::{TARGET_DPS, attitude_error};
 use crate::sim::Simulator;
 use crate::stream::TruthRow;
 use crate::stream::capture::Capture;
@@ -20,9 +21,6 @@ use crate::sweep::{Trial, par_map};
 /// The σ every file of the trials carries, deg/s (what a filter converged for minutes
 /// writes).
 pub const FILE_STD_DPS: f64 = 0.003;
-/// The bias is "learnt" once within this of the truth on every axis for the rest of the
-/// trial, deg/s.
-pub const WITHIN_DPS: f64 = 0.05;
 
 /// Which file a run starts from.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -59,7 +57,7 @@ pub struct WarmRun {
     /// When the attitude was first `converged`, and the bias first `converged`.
     pub attitude_converged_s: Option<f64>,
     pub bias_converged_s: Option<f64>,
-    /// When the bias was within `WITHIN_DPS` for good (None: not by the end).
+    /// When the bias was within `TARGET_DPS` for good (None: not by the end).
     pub within_s: Option<f64>,
 }
 
@@ -189,11 +187,7 @@ impl Log {
             if e.converged && run.bias_converged_s.is_none() {
                 run.bias_converged_s = Some(t);
             }
-            let err = [
-                e.roll_deg - tr.roll_deg,
-                e.pitch_deg - tr.pitch_deg,
-                (e.yaw_deg - tr.yaw_deg + 540.0).rem_euclid(360.0) - 180.0,
-            ];
+            let err = attitude_error(e, tr);
             if converged {
                 let beyond = (0..3).filter(|&i| err[i].abs() > 3.0 * e.std_deg[i]);
                 let worst = beyond.map(|i| err[i].abs()).reduce(f64::max);
@@ -217,7 +211,7 @@ impl Log {
                     run.worst_bias_wrong_dps = run.worst_bias_wrong_dps.max(worst);
                 }
             }
-            if bias_err.iter().any(|v| v.is_nan() || *v > WITHIN_DPS) {
+            if bias_err.iter().any(|v| v.is_nan() || *v > TARGET_DPS) {
                 run.within_s = None;
             } else if run.within_s.is_none() {
                 run.within_s = Some(t);
