@@ -484,7 +484,9 @@ pub struct MonitorArgs {
     /// A zenoh JSON5 configuration file (TLS, credentials); the flags above override it.
     #[arg(long)]
     pub zenoh_config: Option<PathBuf>,
-    /// Print one snapshot once attitude and status are in (or at --timeout) and exit.
+    /// Print one snapshot once attitude and status are in (or at --timeout) and exit: 0 when
+    /// the attitude is current, 3 when it is STALE (by its own stamp) or the daemon's token is
+    /// absent, 1 when nothing came.
     #[arg(long)]
     pub once: bool,
     /// With --once: how long to wait, s.

@@ -49,6 +49,9 @@ fn main() -> ExitCode {
                     .is_some_and(|d| d.is_config());
             if config_error {
                 ExitCode::from(2)
+            } else if e.downcast_ref::<commands::monitor::NotCurrent>().is_some() {
+                // `monitor --once` showed what it had, and it is not current.
+                ExitCode::from(3)
             } else {
                 ExitCode::from(1)
             }

@@ -77,6 +77,9 @@ pub struct KeyStats {
     pub rate_hz: Option<f64>,
     /// Reception time of the last message, live or queried.
     pub last_at: Option<Instant>,
+    /// How old the last message already was when it came, s: 0 for a live one; for a reply to
+    /// the query, the daemon's latest value, its lag (which may be minutes when the IMU died).
+    pub last_age_at_reception_s: f64,
     pub last_source: Option<Source>,
     pub last_lag_s: Option<f64>,
     /// The usual time between live messages, s (None before two): what a key sent less often
@@ -92,13 +95,24 @@ pub struct KeyStats {
 const STALE_INTERVALS: f64 = 2.5;
 
 impl KeyStats {
+    /// The last message's age at `now`, s: since it came, plus how old it was when it came.
+    pub fn age_s(&self, now: Instant) -> Option<f64> {
+        self.last_at.map(|at| {
+            now.saturating_duration_since(at).as_secs_f64() + self.last_age_at_reception_s
+        })
+    }
+
     fn record(&mut self, source: Source, at: Instant, lag_s: Option<f64>) {
         self.last_at = Some(at);
         self.last_source = Some(source);
         self.last_lag_s = lag_s;
         if source == Source::Query {
+            // The queryable answers with the latest value, however old: it is as old as its
+            // stamp says (a clock behind the daemon's counts as no age).
+            self.last_age_at_reception_s = lag_s.unwrap_or(0.0).clamp(0.0, 1e9);
             return;
         }
+        self.last_age_at_reception_s = 0.0;
         self.count += 1;
         // A running mean of the intervals, each taken within 1/4-4 × the mean so far: an
         // outage's gap (or a burst's) moves it a step, not all the way.
@@ -462,8 +476,8 @@ impl MonitorState {
                 (STALE_INTERVALS * i).clamp(0.0, 3600.0),
             ))
         });
-        match st.last_at {
-            Some(at) => now.saturating_duration_since(at) > limit,
+        match st.age_s(now) {
+            Some(age) => age > limit.as_secs_f64(),
             None => true,
         }
     }
@@ -586,10 +600,9 @@ fn cell(plain: &str, width: usize, p: Option<Paint>, colour: bool) -> String {
 /// "0.4 s ago" or "STALE 12.3 s" or "none yet", and whether it is stale.
 fn age_text(state: &MonitorState, topic: Topic, now: Instant) -> (String, bool) {
     let st = &state.stats[topic.index()];
-    match st.last_at {
+    match st.age_s(now) {
         None => ("none yet".into(), true),
-        Some(at) => {
-            let age = now.saturating_duration_since(at).as_secs_f64();
+        Some(age) => {
             let stale = state.stale(topic, now);
             let via = if st.last_source == Some(Source::Query) {
                 " (get)"
@@ -1314,6 +1327,37 @@ mod tests {
         let coloured = render(&s, t1, true);
         assert!(coloured.contains("\x1b[1;31mSTALE 2.0 s ago"), "{coloured}");
         assert!(s.stale(Topic::Attitude, t1) && !s.stale(Topic::Status, t1));
+    }
+
+    /// The daemon's queryable answers with its latest value however old it is: 12 s after the
+    /// IMU died that value is 12 s old on arrival, and marked so at once; a fresh reply is not.
+    #[test]
+    fn a_queried_value_is_as_old_as_its_stamp_says() {
+        let t0 = Instant::now();
+        let mut s = MonitorState::new(keys().prefix(), "test");
+        s.token(&keys().alive(), true);
+        s.token(&keys().alive_id(DAEMON), true);
+        let stamp = attitude().time_unix_s;
+        let p = serde_json::to_vec(&attitude()).unwrap();
+        let key = keys().topic(Topic::Attitude);
+        s.apply(&key, &p, Source::Query, t0, stamp + 12.0).unwrap();
+        assert!(s.stale(Topic::Attitude, t0));
+        let screen = render(&s, t0, false);
+        let line = screen.lines().find(|l| l.starts_with("ATTITUDE")).unwrap();
+        assert!(line.contains("STALE 12.0 s ago (get)"), "{screen}");
+        let later = t0 + Duration::from_millis(500);
+        assert!((s.stats[0].age_s(later).unwrap() - 12.5).abs() < 1e-9);
+        // A live message is as old as the time since it came.
+        s.apply(&key, &p, Source::Live, later, stamp + 12.5)
+            .unwrap();
+        assert!(!s.stale(Topic::Attitude, later));
+        // A reply 0.3 s old is fresh; one stamped ahead of this clock counts as no age.
+        let mut s2 = MonitorState::new(keys().prefix(), "test");
+        s2.apply(&key, &p, Source::Query, t0, stamp + 0.3).unwrap();
+        assert!(!s2.stale(Topic::Attitude, t0));
+        let mut s3 = MonitorState::new(keys().prefix(), "test");
+        s3.apply(&key, &p, Source::Query, t0, stamp - 5.0).unwrap();
+        assert_eq!(s3.stats[0].age_s(t0), Some(0.0));
     }
 
     /// Status once every 5 s (over the shore link) is not stale 6 s after the last; it is

@@ -296,8 +296,12 @@ fn live_screen_on_a_terminal_quits_on_q_and_restores_the_terminal() {
 
 #[test]
 fn once_prints_one_plain_snapshot_on_a_pipe() {
-    let (_sensors, _daemon, port, feeder) = rig(10.0, 5.0);
-    feeder.join().unwrap();
+    // Fed at real time for longer than the test lasts: the attitude is current.
+    let (_sensors, _daemon, port, _feeder) = rig(30.0, 1.0);
+    let sub = Subscriber::new(port, &keys().topic(attituded::contract::Topic::Attitude));
+    sub.wait_for(Duration::from_secs(10), "a live attitude", |m| {
+        !m.is_empty()
+    });
     let t0 = Instant::now();
     let out = monitor(port)
         .arg("--once")
@@ -316,6 +320,8 @@ fn once_prints_one_plain_snapshot_on_a_pipe() {
         t0.elapsed()
     );
     assert!(!text.contains('\x1b'), "escapes on a pipe:\n{text}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("ERROR"), "{err}");
     assert!(
         text.contains(keys().prefix()) && text.contains("daemon: alive"),
         "{text}"
@@ -332,7 +338,38 @@ fn once_prints_one_plain_snapshot_on_a_pipe() {
     let roll: Vec<&str> = line(&text, "roll").unwrap().split_whitespace().collect();
     num(roll.get(1).copied()).unwrap();
     let imu: Vec<&str> = line(&text, "imu ").unwrap().split_whitespace().collect();
-    assert!(num(imu.get(2).copied()).unwrap() >= 9000.0, "{imu:?}");
+    assert!(num(imu.get(2).copied()).unwrap() >= 1000.0, "{imu:?}");
+    // The attitude is current: no STALE mark.
+    assert!(
+        !line(&text, "ATTITUDE").unwrap().contains("STALE"),
+        "{text}"
+    );
+}
+
+/// 12 s after the IMU died the daemon's queryable still answers with its last attitude: the
+/// snapshot marks it STALE by its own stamp and the exit is 3, which a script can test.
+#[test]
+fn once_marks_an_attitude_from_before_the_imu_went_silent_stale_and_exits_3() {
+    let (_sensors, _daemon, port, feeder) = rig(10.0, 5.0);
+    feeder.join().unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    let out = monitor(port)
+        .arg("--once")
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}\n{text}");
+    assert!(text.contains("daemon: alive"), "{text}");
+    let att = line(&text, "ATTITUDE").unwrap();
+    let age: Vec<&str> = att.split("STALE ").collect();
+    assert_eq!(age.len(), 2, "{att}");
+    let age = num(age[1].split_whitespace().next()).unwrap();
+    assert!(age >= 3.0, "{att}");
+    assert!(err.contains("the attitude is STALE (the last is"), "{err}");
+    // The session is closed without zenoh's error about the daemon's key-expression ids.
+    assert!(!err.contains("ERROR"), "{err}");
 }
 
 #[test]

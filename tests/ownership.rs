@@ -417,7 +417,10 @@ impl Drop for Reap {
     }
 }
 
-/// `monitor --once`: its snapshot (the exit must be a success).
+/// `monitor --once`: its snapshot. The rig's feed has ended, so the daemon's attitude is
+/// current for a second and stale after: the exit must agree with the screen's STALE mark (0
+/// or 3), never be 1 (nothing came). What a forger sends while the daemon is silent must not
+/// make the attitude current.
 fn once(rig: &Rig) -> String {
     let out = rig
         .monitor()
@@ -425,11 +428,11 @@ fn once(rig: &Rig) -> String {
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(
-        out.status.success(),
-        "{}\n{text}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    let stale = line(&text, "ATTITUDE").contains("STALE");
+    let expected = if stale { 3 } else { 0 };
+    assert_eq!(out.status.code(), Some(expected), "{err}\n{text}");
+    assert_eq!(err.contains("the attitude is STALE"), stale, "{err}");
     text
 }
 

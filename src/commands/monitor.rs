@@ -15,10 +15,12 @@ use tokio::signal::unix::{SignalKind, signal};
 use tokio::sync::mpsc;
 use zenoh::sample::SampleKind;
 
-use attituded::contract::{Keys, keys};
+use attituded::contract::{Keys, Topic, keys};
 use attituded::daemon::config::{ZenohMode, ZenohSection};
 use attituded::daemon::publish::zenoh_config;
-use attituded::monitor::{MonitorState, Source, View, motion_lines, render, render_view};
+use attituded::monitor::{
+    ATTITUDE_STALE_AFTER, MonitorState, Source, View, motion_lines, render, render_view,
+};
 
 use crate::cli::{MonitorArgs, SessionMode};
 
@@ -119,8 +121,21 @@ pub fn run(args: &MonitorArgs) -> Result<()> {
 /// queries, all feeding `tx`. Dropping it undeclares everything.
 struct Watch {
     session: zenoh::Session,
-    _sub: zenoh::pubsub::Subscriber<()>,
-    _alive: zenoh::pubsub::Subscriber<()>,
+    sub: zenoh::pubsub::Subscriber<()>,
+    alive: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Watch {
+    /// Undeclares the subscribers before the session closes. Closing first empties the
+    /// session's table of the daemon's key-expression ids while its samples still arrive, and
+    /// zenoh logs each one that comes then as an ERROR ("Received Data for unknown key_expr:
+    /// Remote resource 1 not found"). Undeclared first, the daemon stops sending, and what
+    /// is already in flight finds its id and no subscriber.
+    async fn close(self) {
+        let _ = self.sub.undeclare().await;
+        let _ = self.alive.undeclare().await;
+        let _ = tokio::time::timeout(Duration::from_millis(500), self.session.close()).await;
+    }
 }
 
 /// Asks the daemon's queryable for the latest value of every key under `all`: every reply,
@@ -236,8 +251,8 @@ async fn open(zc: zenoh::Config, prefix: &str, tx: mpsc::UnboundedSender<Event>)
     });
     Ok(Watch {
         session,
-        _sub: sub,
-        _alive: alive,
+        sub,
+        alive,
     })
 }
 
@@ -278,9 +293,25 @@ fn colour_ok() -> bool {
     std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none()
 }
 
+/// `monitor --once` printed its snapshot, but the attitude on it is not current: a script
+/// must not take it for the boat's attitude now. The exit code is 3.
+#[derive(Debug)]
+pub struct NotCurrent(pub String);
+
+impl std::fmt::Display for NotCurrent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for NotCurrent {}
+
 /// `--once`: one snapshot when attitude and status are in, the start-up liveliness query has
 /// answered (so that the daemon's id is known) and the start-up query has too (or all four
-/// keys came), or at the timeout; an error if nothing came at all.
+/// keys came), or at the timeout; an error if nothing came at all. A queried attitude that is
+/// already stale by its own stamp gets `ATTITUDE_STALE_AFTER` more for a live one to replace
+/// it. The snapshot is printed in every case; the exit says whether it is current: an error
+/// if nothing came, `NotCurrent` if the attitude is stale or the daemon's token is absent.
 async fn once(zc: zenoh::Config, mut state: MonitorState, timeout: Duration) -> Result<()> {
     let (tx, mut rx) = mpsc::unbounded_channel();
     let mut sigint = signal(SignalKind::interrupt()).context("monitor: SIGINT handler")?;
@@ -296,10 +327,17 @@ async fn once(zc: zenoh::Config, mut state: MonitorState, timeout: Duration) -> 
         _ = sigterm.recv() => return Ok(()),
     };
     let mut start = StartUp::default();
+    let mut ready_at: Option<Instant> = None;
     loop {
         let all_keys = state.stats.iter().all(|s| s.last_at.is_some());
         if state.complete() && start.tokens_done && (start.query_done || all_keys) {
-            break;
+            let now = Instant::now();
+            let ready = *ready_at.get_or_insert(now);
+            if !state.stale(Topic::Attitude, now)
+                || now.saturating_duration_since(ready) >= ATTITUDE_STALE_AFTER
+            {
+                break;
+            }
         }
         tokio::select! {
             ev = rx.recv() => match ev {
@@ -307,6 +345,8 @@ async fn once(zc: zenoh::Config, mut state: MonitorState, timeout: Duration) -> 
                 None => break,
             },
             _ = tokio::time::sleep_until(deadline) => break,
+            // While waiting for a live attitude to replace a stale queried one.
+            _ = tokio::time::sleep(Duration::from_millis(50)), if ready_at.is_some() => {}
             _ = sigint.recv() => break,
             _ = sigterm.recv() => break,
         }
@@ -321,13 +361,29 @@ async fn once(zc: zenoh::Config, mut state: MonitorState, timeout: Duration) -> 
     out.write_all(text.as_bytes())
         .and_then(|()| out.flush())
         .context("monitor: stdout")?;
-    let _ = watch.session.close().await;
+    watch.close().await;
     anyhow::ensure!(
         state.any(),
         "monitor: nothing on {}/** within {:.1} s (daemon running? endpoint right?)",
         state.prefix,
         timeout.as_secs_f64()
     );
+    if state.alive != Some(true) {
+        return Err(NotCurrent(format!(
+            "monitor: the daemon's liveliness token {}/alive is absent: what is shown is not \
+             vouched for by a running daemon",
+            state.prefix
+        ))
+        .into());
+    }
+    if state.stale(Topic::Attitude, now) {
+        let age = state.stats[Topic::Attitude.index()]
+            .age_s(now)
+            .map_or("none came".to_string(), |a| {
+                format!("the last is {a:.1} s old")
+            });
+        return Err(NotCurrent(format!("monitor: the attitude is STALE ({age})")).into());
+    }
     Ok(())
 }
 
@@ -372,7 +428,7 @@ async fn live(zc: zenoh::Config, mut state: MonitorState) -> Result<()> {
     screen.draw(&render_view(&state, Instant::now(), screen.colour, view))?;
     drop(screen);
     if let Some(w) = watch {
-        let _ = tokio::time::timeout(Duration::from_millis(500), w.session.close()).await;
+        w.close().await;
     }
     Ok(())
 }
