@@ -10,7 +10,7 @@ shift || true
 cargo build --release --bin attituded
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
-./target/release/attituded sweep --out "$out" "$@" > "$log"
+./target/release/attituded sweep --json --out "$out" "$@" > "$log"
 grep -E "trials:" "$log"
 python3 scripts/sweep-summary.py < "$log"
 echo "per-trial table written to $out" >&2

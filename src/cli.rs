@@ -148,10 +148,15 @@ pub struct DemoArgs {
     #[arg(long, default_value = "/tmp/attituded-demo")]
     pub link_dir: PathBuf,
     /// Only feed the pseudo-terminals (run `attituded run --config config/attituded.toml
-    /// --imu-port DIR/imu --compass-port DIR/compass` against them yourself; it prints the
-    /// command).
+    /// --imu-port DIR/imu --compass-port DIR/compass --gnss-port DIR/gnss` against them
+    /// yourself; it prints the command). The feed ends after --duration / --speed s whether
+    /// or not anything reads; what no reader takes is dropped, as a UART drops it, and said.
     #[arg(long)]
     pub no_daemon: bool,
+    /// No simulated GNSS receiver: the filter runs unaided, on the configured speed alone
+    /// (by default a 5 Hz receiver on DIR/gnss aids it).
+    #[arg(long)]
+    pub no_gnss: bool,
     /// Zenoh endpoint for the daemon (default: tcp/127.0.0.1:7447, where `attituded monitor`
     /// looks, or a free port on 127.0.0.1 when that one is taken).
     #[arg(short = 'l', long = "listen")]
@@ -372,6 +377,9 @@ pub struct SweepArgs {
     /// attitude.
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     pub warm_file: Option<Vec<f64>>,
+    /// Also print every trial's results as one JSON line, last (for scripts; it is tens of kB).
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -443,14 +451,14 @@ pub struct ReplayArgs {
     /// Estimate sampling rate for the CSV and the accuracy figures, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub sample_rate: f64,
-    /// Instead of computing, feed the capture into two pseudo-terminals at its recorded
-    /// timing (like gpsfake), for `attituded run` to read.
+    /// Instead of computing, feed the capture into three pseudo-terminals (IMU, compass,
+    /// GNSS) at its recorded timing (like gpsfake), for `attituded run` to read.
     #[arg(long)]
     pub pty: bool,
     /// With --pty: playback speed (1 = recorded timing).
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
-    /// With --pty: also link the ptys as DIR/imu and DIR/compass.
+    /// With --pty: also link the ptys as DIR/imu, DIR/compass and DIR/gnss.
     #[arg(long)]
     pub link_dir: Option<PathBuf>,
     /// With --pty: seconds to wait before feeding, so the daemon can open the ports (an open

@@ -304,3 +304,103 @@ fn version_names_the_commit_it_was_built_from() {
         format!("attituded {} ({commit})", env!("CARGO_PKG_VERSION"))
     );
 }
+
+/// `demo --no-daemon` keeps a device's time whether or not anything reads its ports: it ends
+/// after --duration / --speed s and says which port nobody read (before, a full pty buffer
+/// blocked it for ever). The command it prints names the GNSS port it feeds.
+#[test]
+fn demo_without_a_daemon_ends_on_time_and_says_which_port_nobody_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |extra: &[&str]| {
+        let mut child = bin()
+            .args(["demo", "--no-daemon", "--duration", "4", "--speed", "2"])
+            .arg("--link-dir")
+            .arg(dir.path())
+            .args(extra)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let t0 = std::time::Instant::now();
+        let status = loop {
+            if let Some(st) = child.try_wait().unwrap() {
+                break st;
+            }
+            if t0.elapsed() > std::time::Duration::from_secs(30) {
+                let _ = child.kill();
+                panic!("demo --no-daemon --duration 4 --speed 2 still feeding after 30 s");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        };
+        let out = child.wait_with_output().unwrap();
+        assert!(status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        (
+            t0.elapsed(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+        )
+    };
+    let (took, text) = run(&[]);
+    assert!(took.as_secs_f64() >= 2.0, "ended early: {took:?}\n{text}");
+    let imu = dir.path().join("imu");
+    assert!(
+        text.contains(&format!("demo: nothing reads imu ({})", imu.display())),
+        "{text}"
+    );
+    let gnss = format!("--gnss-port {}", dir.path().join("gnss").display());
+    assert!(text.contains(&gnss), "{text}");
+    let done = text.lines().find(|l| l.starts_with("done: ")).unwrap();
+    assert!(
+        done.contains("imu: ") && done.contains("dropped (nothing read them)"),
+        "{done}"
+    );
+    let gnss_bytes: u64 = done
+        .split(" GNSS bytes")
+        .next()
+        .and_then(|head| head.rsplit(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap_or_else(|e| panic!("{done}: {e}"));
+    assert!(gnss_bytes > 1000, "{done}");
+    // Without GNSS: no GNSS bytes, and the printed command runs unaided.
+    let (_, text) = run(&["--no-gnss"]);
+    assert!(
+        text.contains("--no-gnss") && !text.contains("--gnss-port"),
+        "{text}"
+    );
+    let done = text.lines().find(|l| l.starts_with("done: ")).unwrap();
+    assert!(!done.contains("GNSS"), "{done}");
+}
+
+/// `sweep` prints its tables for a person; the JSON of every trial (tens of kB on one line)
+/// only with `--json`, last.
+#[test]
+fn sweep_prints_tables_and_the_json_line_only_when_asked() {
+    let run = |json: bool| {
+        let mut c = bin();
+        c.args(["sweep", "--short", "--duration", "20", "--threads", "2"]);
+        if json {
+            c.arg("--json");
+        }
+        let out = c.output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let plain = run(false);
+    assert!(plain.lines().any(|l| l.starts_with("| ")), "{plain}");
+    assert!(
+        !plain.lines().any(|l| l.starts_with('{')),
+        "a JSON line without --json"
+    );
+    let with = run(true);
+    let last = with.lines().last().unwrap();
+    let v: serde_json::Value = serde_json::from_str(last).unwrap();
+    assert_eq!(v["results"].as_array().unwrap().len(), 16, "{last:.200}");
+    // The same tables before it.
+    let tables = |t: &str| t.lines().filter(|l| l.starts_with("| ")).count();
+    assert_eq!(tables(&with), tables(&plain));
+}

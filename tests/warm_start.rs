@@ -275,6 +275,19 @@ fn kill_9_and_restart_starts_warm(filter: FilterKind) {
     let log = second.stderr();
     assert!(log.contains("warm start from"), "{log}");
     assert!(log.contains(FILE_NAME), "{log}");
+    // Its figures are rounded to what they mean (they came with 16 digits): at most 4 decimals.
+    let line = log
+        .lines()
+        .find(|l| l.contains("warm start from") && l.contains("gyro bias"))
+        .unwrap_or_else(|| panic!("{log}"));
+    // (After the log's own timestamp, which has its microseconds.)
+    let line = &line[line.find("gyro bias").unwrap()..];
+    let longest = line
+        .split(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .filter_map(|w| w.split_once('.').map(|(_, frac)| frac.len()))
+        .max()
+        .unwrap_or(0);
+    assert!(longest <= 4, "{line}");
 
     // SIGTERM: the shutdown write replaces the file.
     let writes_before = st["state"]["writes"].as_u64().unwrap();

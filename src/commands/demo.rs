@@ -1,7 +1,9 @@
-//! `attituded demo`: the embedded default. The simulator writes the default trial (the source report's sea trial, docs/source-report.md §3.7) into two
-//! pseudo-terminals in real time (× `--speed`), the full daemon reads them with zenoh in peer
-//! mode on loopback, a zenoh subscriber prints a live line, and at the end the estimate is
-//! compared with the simulator's truth.
+//! `attituded demo`: the embedded default. The simulator writes the default trial (the source
+//! report's sea trial, docs/source-report.md §3.7) with a 5 Hz GNSS receiver (unless
+//! `--no-gnss`) into three pseudo-terminals in real time (× `--speed`), the full daemon reads
+//! them with zenoh in peer mode on loopback, a zenoh subscriber prints a live line, and at the
+//! end the estimate is compared with the simulator's truth. `--no-daemon` only feeds the
+//! ports, for an `attituded run` of one's own.
 
 use std::io::{IsTerminal, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -117,6 +119,11 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let sim_cfg = SimConfig {
         duration_s: args.duration,
         seed: args.seed,
+        gnss_rate_hz: if args.no_gnss {
+            0.0
+        } else {
+            attituded::sweep::GNSS_RATE_HZ
+        },
         ..SimConfig::default()
     };
     // What a boat with the simulated installation would have in its [estimator].
@@ -124,9 +131,17 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let truth: Arc<Mutex<Vec<TruthRow>>> = Arc::default();
     let done = Arc::new(AtomicBool::new(false));
     let stop = Arc::new(AtomicBool::new(false));
+    // With the daemon, nothing is lost (a pty's writer waits for its reader). Alone, the feed
+    // keeps time whether or not anything reads, as a device does.
+    let overflow = if args.no_daemon {
+        feeder::Overflow::Drop
+    } else {
+        feeder::Overflow::Block
+    };
     let feeder = {
         let (truth, done, stop, speed) = (truth.clone(), done.clone(), stop.clone(), args.speed);
         let masters = PerPort::try_from_fn(|p| ptys[p].master().try_clone())?;
+        let links = links.clone();
         std::thread::spawn(move || {
             let sim = Simulator::new(sim_cfg);
             let chunks = sim.filter_map(|ev| match ev {
@@ -139,30 +154,40 @@ pub fn run(args: &DemoArgs) -> Result<()> {
                 }
             });
             let outs = masters.map(|_, m| m);
-            let r = feeder::feed(chunks, &outs, speed, &stop, |_, _| {});
+            // The first chunk that finds a port's buffer full: nothing is reading that port.
+            let mut said = PerPort::from_fn(|_| false);
+            let r = feeder::feed_with(chunks, &outs, speed, overflow, &stop, |c, _, whole| {
+                if !whole && !std::mem::replace(&mut said[c.port], true) {
+                    println!(
+                        "demo: nothing reads {} ({}): its buffer is full, and what does not fit is dropped, as a UART drops it",
+                        c.port,
+                        links[c.port].display()
+                    );
+                }
+            });
             done.store(true, Ordering::Relaxed);
             r
         })
     };
     if args.no_daemon {
+        let gnss = if args.no_gnss {
+            " --no-gnss".to_string()
+        } else {
+            format!(" --gnss-port {}", links[Port::Gnss].display())
+        };
         println!(
-            "feeding {:.0} s at {}x; run: {} run --config config/attituded.toml --imu-port {} --compass-port {} --gnss-port {}",
+            "feeding {:.0} s at {}x for {:.1} s; run: {} run --config config/attituded.toml --imu-port {} --compass-port {}{gnss}",
             args.duration,
             args.speed,
+            args.duration / args.speed,
             program(),
             links[Port::Imu].display(),
             links[Port::Compass].display(),
-            links[Port::Gnss].display()
         );
         let stats = feeder
             .join()
             .map_err(|_| anyhow::anyhow!("demo: feeder panicked"))??;
-        println!(
-            "done: {} IMU bytes, {} compass bytes, {} GNSS bytes",
-            stats.bytes[Port::Imu],
-            stats.bytes[Port::Compass],
-            stats.bytes[Port::Gnss]
-        );
+        println!("done: {}", feed_summary(&stats, !args.no_gnss));
         return Ok(());
     }
 
@@ -173,8 +198,12 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     cfg.compass.declination_deg = settings.compass_declination_deg;
     cfg.imu.port = ptys[Port::Imu].path().to_path_buf();
     cfg.compass.port = ptys[Port::Compass].path().to_path_buf();
-    cfg.gnss.source = attituded::daemon::config::GnssSource::Serial;
-    cfg.gnss.port = ptys[Port::Gnss].path().to_path_buf();
+    if args.no_gnss {
+        cfg.gnss.source = attituded::daemon::config::GnssSource::None;
+    } else {
+        cfg.gnss.source = attituded::daemon::config::GnssSource::Serial;
+        cfg.gnss.port = ptys[Port::Gnss].path().to_path_buf();
+    }
     cfg.zenoh.listen = vec![endpoint.clone()];
     cfg.zenoh.multicast_scouting = Some(false);
     let flags = attituded::daemon::config::Overrides {
@@ -186,7 +215,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         println!("daemon: NMEA 0183 (HDT, ROT, XDR) to udp {a}");
     }
     let prefix = cfg.key_prefix();
-    // The motion key carries heave, which is off unless configured.
+    // The motion key carries heave, on unless configured off.
     let names: Vec<&str> = Topic::ALL
         .into_iter()
         .filter(|&t| t != Topic::Motion || cfg.estimator.heave.enabled)
@@ -442,6 +471,28 @@ fn health_summary(counts: &std::collections::BTreeMap<String, u64>) -> String {
         }
     }
     out
+}
+
+/// "1234 IMU bytes, 56 compass bytes, 78 GNSS bytes", with what was dropped on each port
+/// that nothing read ("IMU 2.1 MB dropped: nothing read it").
+fn feed_summary(stats: &feeder::FeedStats, gnss: bool) -> String {
+    let mut parts = vec![
+        format!("{} IMU bytes", stats.bytes[Port::Imu]),
+        format!("{} compass bytes", stats.bytes[Port::Compass]),
+    ];
+    if gnss {
+        parts.push(format!("{} GNSS bytes", stats.bytes[Port::Gnss]));
+    }
+    let mut text = parts.join(", ");
+    for (p, &dropped) in stats.bytes_dropped.iter() {
+        if dropped > 0 {
+            text.push_str(&format!(
+                "; {p}: {dropped} bytes in {} chunks dropped (nothing read them)",
+                stats.chunks_dropped[p]
+            ));
+        }
+    }
+    text
 }
 
 fn free_port() -> Result<u16> {

@@ -135,6 +135,18 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
         run.compass.other_sentences,
         run.compass.malformed
     );
+    if run.gnss.lines() == 0 {
+        println!("gnss: no lines in the capture (the filter ran on its configured speed alone)");
+    } else {
+        println!(
+            "gnss: {} reports, {} checksum errors, {} bad fields, {} other sentences, {} malformed",
+            run.gnss.reports,
+            run.gnss.checksum_errors,
+            run.gnss.bad_fields,
+            run.gnss.other,
+            run.gnss.malformed
+        );
+    }
     println!(
         "filter: {} accel updates ({} rejected), {} compass updates ({} rejected, {} untimed), \
          {} long IMU gaps coasted, {} re-initialisations",
@@ -220,7 +232,8 @@ fn print_accuracy(a: &Accuracy) {
     );
 }
 
-/// `replay --pty`: the capture's chunks into two ptys at recorded timing × speed.
+/// `replay --pty`: the capture's chunks into three ptys (IMU, compass, GNSS) at recorded
+/// timing × speed.
 fn run_pty(args: &ReplayArgs, capture: &Capture) -> Result<()> {
     use attituded::stream::pty::{self, Pty};
     anyhow::ensure!(

@@ -1,5 +1,6 @@
 //! `attituded sweep`: the sea-state grid through the offline replay, printed as a Markdown
-//! table, a summary line and a JSON line (exit 0 whatever the results).
+//! table and a summary line, with `--json` a JSON line of every trial too (exit 0 whatever
+//! the results).
 
 use anyhow::{Context, Result};
 
@@ -53,7 +54,7 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         threads
     );
     if let Some(errors) = &a.warm_file {
-        return warm(&trials, errors, threads);
+        return warm(&trials, errors, threads, a.json);
     }
     let noise = match &a.noise {
         Some(path) => {
@@ -79,7 +80,9 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     print!("{classes}");
     println!();
     println!("{summary}");
-    println!("{}", sweep::json(&results));
+    if a.json {
+        println!("{}", sweep::json(&results));
+    }
     if let Some(path) = &a.out {
         std::fs::write(path, format!("{table}\n{classes}\n{summary}\n"))
             .with_context(|| format!("sweep: writing {}", path.display()))?;
@@ -87,8 +90,8 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     Ok(())
 }
 
-/// `--warm-file`: the warm-start trials, as a Markdown table and a JSON line.
-fn warm(trials: &[sweep::Trial], errors: &[f64], threads: usize) -> Result<()> {
+/// `--warm-file`: the warm-start trials, as a Markdown table (and with `json` a JSON line).
+fn warm(trials: &[sweep::Trial], errors: &[f64], threads: usize, json: bool) -> Result<()> {
     if let Some(e) = errors.iter().find(|e| !e.is_finite()) {
         anyhow::bail!("sweep: --warm-file {e}: each error must be finite (deg/s)");
     }
@@ -101,6 +104,8 @@ fn warm(trials: &[sweep::Trial], errors: &[f64], threads: usize) -> Result<()> {
         attituded::warm_sweep::files(errors).len() + 1,
         started.elapsed().as_secs_f64()
     );
-    println!("{}", serde_json::to_string(&results)?);
+    if json {
+        println!("{}", serde_json::to_string(&results)?);
+    }
     Ok(())
 }

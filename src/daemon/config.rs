@@ -601,7 +601,9 @@ impl Config {
             if key == "." || key.is_empty() {
                 ConfigError::Syntax {
                     origin: origin.to_string(),
-                    reason: inner.to_string().trim().replace('\n', " "),
+                    // The parser's own lines: the place, the line quoted, a caret under the
+                    // column, the reason (one line each, as a compiler says it).
+                    reason: inner.to_string().trim_end().to_string(),
                 }
             } else {
                 ConfigError::Key {
@@ -1682,6 +1684,26 @@ mod tests {
         let err = Config::parse("[imu\nbaud = 1", "x.toml").unwrap_err();
         assert!(matches!(err, ConfigError::Syntax { .. }), "{err}");
         assert!(err.to_string().starts_with("config x.toml: "));
+    }
+
+    /// The parser's diagnostic keeps its lines: the line quoted with a caret under the column
+    /// (it was flattened onto one line, the caret under nothing).
+    #[test]
+    fn a_syntax_error_quotes_the_line_with_a_caret_under_the_column() {
+        let err = Config::parse("[imu]\nport = \"/dev/x\nbaud = 5\n", "x.toml").unwrap_err();
+        let text = err.to_string();
+        let lines: Vec<&str> = text.lines().collect();
+        assert!(
+            lines[0].starts_with("config x.toml: TOML parse error at line 2, column 15"),
+            "{text}"
+        );
+        let quoted = lines
+            .iter()
+            .position(|l| l.starts_with("2 | port = \"/dev/x"))
+            .unwrap();
+        let caret = lines[quoted + 1];
+        assert_eq!(caret.find('^'), Some("2 | ".len() + 14), "{text}");
+        assert!(text.contains("invalid basic string"), "{text}");
     }
 
     #[test]

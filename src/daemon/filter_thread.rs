@@ -490,11 +490,15 @@ fn log_reinit(est: &crate::estimator::Estimator, c: &mut Counters) {
             crate::estimator::ReinitCause::Numerical => "numerical fault (a defect: please report)",
         };
         tracing::warn!(
-            "filter re-initialised at imu_time {:.3} s: {what}; attitude {:?} deg, bias {:?} deg/s, P diagonal {:?}",
+            "filter re-initialised at imu_time {:.3} s: {what}; attitude {:.3?} deg, bias {:.4?} deg/s, P diagonal [{}]",
             r.imu_time_s,
             r.attitude_deg,
             r.bias_dps,
             r.covariance_diagonal
+                .iter()
+                .map(|v| format!("{v:.3e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
         );
     }
 }

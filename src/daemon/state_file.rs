@@ -314,7 +314,7 @@ impl Persistence {
                     );
                 }
                 tracing::info!(
-                    "warm start from {shown}: gyro bias {:?} deg/s, σ {:?} deg/s (written {:.0} s ago with σ {:?})",
+                    "warm start from {shown}: gyro bias {:.4?} deg/s, σ {:.4?} deg/s (written {:.0} s ago with σ {:.4?})",
                     a.belief.bias_dps,
                     a.belief.std_dps,
                     a.age_s,
