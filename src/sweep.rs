@@ -155,6 +155,9 @@ impl Trial {
         }
         s.estimator.learn_deviation = self.learn_deviation;
         s.estimator.filter = self.filter;
+        // The sweep scores attitude and bias, which heave leaves as they are
+        // (`heave_leaves_the_attitude_and_the_bias_as_they_were`): not computed here.
+        s.estimator.heave.enabled = false;
         s
     }
 }

@@ -77,8 +77,15 @@ fn five_times_real_time_trial_meets_the_contract_and_the_target() {
     let bias = sub.of(Topic::GyroBias);
     let status = sub.of(Topic::Status);
     let telem = sub.of(Topic::Telemetry);
-    // Heave is off unless configured: nothing on the motion key.
-    assert!(sub.of(Topic::Motion).is_empty());
+    // Heave is on by default: a motion message on (nearly) every attitude's frame (the test's
+    // subscriber may lose a few of either).
+    let motion = sub.of(Topic::Motion);
+    assert!(
+        motion.len() * 10 >= att.len() * 9 && motion.len() <= att.len() + att.len() / 10,
+        "{} motion messages, {} attitudes",
+        motion.len(),
+        att.len()
+    );
     for (name, msgs, fields) in [
         (
             "attitude",
@@ -213,9 +220,8 @@ fn five_times_real_time_trial_meets_the_contract_and_the_target() {
     // A subscriber that comes late gets the latest values through the queryable.
     let got = sub.get(&keys().all());
     let got_keys: Vec<_> = got.iter().map(|(k, _, _)| k.as_str()).collect();
-    // Every key but motion, which carries heave (off here).
-    assert!(!got_keys.contains(&keys().topic(Topic::Motion).as_str()));
-    for t in Topic::ALL.into_iter().filter(|&t| t != Topic::Motion) {
+    // Every key, motion (heave, on by default) too.
+    for t in Topic::ALL {
         assert!(
             got_keys.contains(&keys().topic(t).as_str()),
             "{} missing from {got_keys:?}",
@@ -664,5 +670,41 @@ fn the_filter_thread_wakes_once_a_publication_unless_told_to_wake_at_every_read(
         per_frame[1] > 0.5,
         "at every read: {} wake-ups a frame",
         per_frame[1]
+    );
+}
+
+/// A user who only points `connect` at a shore router (`-e tcp/…`) gets the link without its
+/// settings, and samples tens of seconds old on a slow link: the daemon says so at start, and
+/// `status` names the endpoint. Loopback connects are not the link and are never named.
+#[test]
+fn a_remote_connect_without_the_link_settings_is_warned_of_and_named_in_status() {
+    let sensors = Sensors::new();
+    let port = free_port();
+    let mut cfg = config_for(&sensors, port);
+    // TEST-NET-1 (RFC 5737): off this host and never answering, so the peer keeps retrying.
+    let remote = "tcp/192.0.2.1:7447".to_string();
+    let local = format!("tcp/127.0.0.1:{}", free_port());
+    cfg.zenoh.connect = vec![remote.clone(), local];
+    let daemon = Daemon::start(&cfg, sensors.dir.path());
+    let sub = Subscriber::new(port, &keys().topic(Topic::Status));
+    sub.wait_for(Duration::from_secs(15), "a status", |m| !m.is_empty());
+    let st = &sub.of(Topic::Status)[0].json;
+    assert_eq!(
+        st["zenoh"]["connects_without_link_settings"],
+        serde_json::json!([remote]),
+        "{st}"
+    );
+    let log = daemon.stderr();
+    let warned = log
+        .lines()
+        .filter(|l| l.contains("without the telemetry link's settings"))
+        .collect::<Vec<_>>();
+    assert_eq!(warned.len(), 1, "{log}");
+    assert!(
+        warned[0].contains(&format!("zenoh.connect {remote}: off this host"))
+            && warned[0].contains("so_sndbuf")
+            && warned[0].contains("vehicle-link.json5"),
+        "{}",
+        warned[0]
     );
 }

@@ -193,12 +193,18 @@ fn in_a_faint_sea_the_heave_error_stays_within_5_cm() {
 /// attitude rate, each one on an attitude's IMU time, positive up (it follows the true heave,
 /// not its negative), valid once settled and within the target there, and its latest value
 /// answered by the queryable.
+/// Heave is on by default: the example configuration, as a user gets it, publishes it. While
+/// it is valid it reaches the real clients too: the Keelson SDK decodes `heave_m` as the JSON
+/// motion of the same instant, and a real `signalk-server` holds `environment.heave` as the
+/// last valid motion; neither carries it before it is valid.
 #[test]
 fn the_daemon_publishes_heave_positive_up_on_the_motion_key() {
     use crate::fixture::{
         Daemon, Sensors, Subscriber, config_for, feed_in_background, free_port, keys,
     };
     use attituded::contract::Topic;
+    use std::io::BufRead;
+    use std::process::Stdio;
     use std::time::Duration;
 
     let (period, amp) = (8.0, 1.5);
@@ -211,9 +217,50 @@ fn the_daemon_publishes_heave_positive_up_on_the_motion_key() {
     let sensors = Sensors::new();
     let port = free_port();
     let mut cfg = config_for(&sensors, port);
-    cfg.estimator.heave.enabled = true;
+    assert!(
+        cfg.estimator.heave.enabled,
+        "heave off in the example configuration"
+    );
+    let (http_port, udp_port) = (free_port(), free_port());
+    let signalk = crate::outputs::SignalKServer::start(http_port, udp_port);
+    cfg.outputs.signalk.udp = Some(format!("127.0.0.1:{udp_port}"));
+    cfg.outputs.keelson.enabled = true;
+    let mut python = crate::real_clients::python();
     let _daemon = Daemon::start(&cfg, sensors.dir.path());
     let sub = Subscriber::new(port, &keys().all());
+    // The Keelson SDK on the heave subject, for longer than the feed takes (60 s at 5x).
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/clients/keelson_sub.py");
+    let mut client = python
+        .arg(script)
+        .args(["--connect", &format!("tcp/127.0.0.1:{port}")])
+        .args(["--select", "rise/@v0/umv1/pubsub/heave_m/*"])
+        .args(["--seconds", "100"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("python3 with keelson (tests/clients/requirements.txt)");
+    let client_err = crate::fixture::collect(client.stderr.take().unwrap());
+    let keelson: std::sync::Arc<std::sync::Mutex<Vec<serde_json::Value>>> = Default::default();
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    {
+        let (keelson, stdout) = (keelson.clone(), client.stdout.take().unwrap());
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stdout)
+                .lines()
+                .map_while(Result::ok)
+            {
+                let v: serde_json::Value = serde_json::from_str(&line).unwrap_or_default();
+                if v["ready"] == true {
+                    let _ = ready_tx.send(());
+                }
+                keelson.lock().unwrap().push(v);
+            }
+        });
+    }
+    ready_rx
+        .recv_timeout(Duration::from_secs(30))
+        .unwrap_or_else(|_| panic!("the Keelson client: {}", client_err.lock().unwrap()));
     sub.wait_ports_open();
     feed_in_background(
         chunks,
@@ -298,6 +345,121 @@ fn the_daemon_publishes_heave_positive_up_on_the_motion_key() {
     let got = sub.get(&keys().topic(Topic::Motion));
     assert_eq!(got.len(), 1, "{got:?}");
     assert!(got[0].1["heave_m"].is_f64() && got[0].1["imu_time_s"].as_f64().unwrap() > 299.0);
+
+    // Every motion, the last frames' too (the snapshot above was taken when 299.9 s came).
+    std::thread::sleep(Duration::from_millis(500));
+    let motion = sub.of(Topic::Motion);
+    // The JSON motion by its UNIX time in ns, as Keelson stamps it.
+    let ns = |m: &serde_json::Value| {
+        let ts =
+            attituded::outputs::keelson::timestamp(m["time_unix_s"].as_f64().unwrap()).unwrap();
+        ts.seconds * 1_000_000_000 + i64::from(ts.nanos)
+    };
+    let mut by_ns: BTreeMap<i64, Vec<&serde_json::Value>> = BTreeMap::new();
+    for m in &motion {
+        by_ns.entry(ns(&m.json)).or_default().push(&m.json);
+    }
+    let first_valid_ns = motion
+        .iter()
+        .find(|m| m.json["status"] == "valid")
+        .map(|m| ns(&m.json))
+        .unwrap();
+    let _ = client.kill();
+    let _ = client.wait();
+    let samples: Vec<serde_json::Value> = keelson
+        .lock()
+        .unwrap()
+        .iter()
+        .filter(|v| v.get("key").is_some())
+        .cloned()
+        .collect();
+    let (mut matched, mut unmatched) = (0usize, 0usize);
+    for s in &samples {
+        assert!(s.get("error").is_none(), "the SDK failed on {s}");
+        assert_eq!(s["key"], "rise/@v0/umv1/pubsub/heave_m/attituded", "{s}");
+        assert_eq!(s["type"], "keelson.TimestampedFloat", "{s}");
+        let t = s["timestamp_ns"].as_i64().unwrap();
+        assert!(
+            t + 1000 >= first_valid_ns,
+            "a Keelson heave before the heave was valid: {s}"
+        );
+        let v = s["value"].as_f64().unwrap();
+        // f32 on the wire: 24 bits of mantissa.
+        let same = |m: &&serde_json::Value| {
+            m["status"] == "valid" && (m["heave_m"].as_f64().unwrap() - v).abs() <= 1e-6
+        };
+        // Within 1 us: serde_json reads a float to within an ulp, 238 ns at 1.8e9 s.
+        let near: Vec<&serde_json::Value> = by_ns
+            .range(t - 1000..=t + 1000)
+            .flat_map(|(_, v)| v.iter().copied())
+            .collect();
+        if near.is_empty() {
+            // The test's own subscriber lost those motions (its publisher drops, not blocks).
+            unmatched += 1;
+        } else {
+            assert!(
+                near.iter().any(same),
+                "a Keelson heave unlike the JSON motions of its time: {s} vs {near:?}"
+            );
+            matched += 1;
+        }
+    }
+    eprintln!(
+        "keelson heave_m: {matched} matched, {unmatched} without a JSON motion ({} JSON motions of 30 000)",
+        motion.len()
+    );
+    // 10 Hz of IMU time over the 135 s or so it is valid.
+    assert!(
+        matched >= 800,
+        "{matched} Keelson heave samples as the JSON ({unmatched} not)"
+    );
+    assert!(
+        unmatched * 20 <= matched,
+        "{unmatched} unmatched of {}",
+        samples.len()
+    );
+
+    // Signal K: the server holds the last delta's heave, a valid motion's, positive up.
+    let heave = signalk
+        .get("/signalk/v1/api/vessels/self/environment/heave")
+        .expect("no environment.heave on the signalk-server");
+    let stamp = heave["timestamp"].as_str().unwrap();
+    let value = heave["value"].as_f64().unwrap();
+    let iso = |m: &crate::fixture::Msg| {
+        attituded::outputs::signalk::iso8601(m.json["time_unix_s"].as_f64().unwrap())
+    };
+    let at_stamp: Vec<&crate::fixture::Msg> = motion.iter().filter(|m| iso(m) == stamp).collect();
+    if at_stamp.is_empty() {
+        // The test's own subscriber lost the motions of that millisecond (its publisher drops
+        // rather than blocks): the heave must lie between those it got either side.
+        let i = motion.partition_point(|m| iso(m).as_str() < stamp);
+        assert!(
+            i > 0 && i < motion.len(),
+            "{stamp} outside the motions: {heave}"
+        );
+        let (a, b) = (&motion[i - 1].json, &motion[i].json);
+        let (lo, hi) = {
+            let (x, y) = (
+                a["heave_m"].as_f64().unwrap(),
+                b["heave_m"].as_f64().unwrap(),
+            );
+            (x.min(y) - 1e-3, x.max(y) + 1e-3)
+        };
+        assert!(
+            a["status"] == "valid" && (lo..=hi).contains(&value),
+            "Signal K heave {value} at {stamp} between {a} and {b}"
+        );
+        assert!(a["imu_time_s"].as_f64().unwrap() > 290.0, "{heave}");
+    } else {
+        let m = at_stamp
+            .iter()
+            .find(|m| {
+                m.json["status"] == "valid"
+                    && (m.json["heave_m"].as_f64().unwrap() - value).abs() < 1e-9
+            })
+            .unwrap_or_else(|| panic!("no valid motion at {stamp} with heave {value}: {heave}"));
+        assert!(m.json["imu_time_s"].as_f64().unwrap() > 290.0, "{heave}");
+    }
 }
 
 /// `valid` is claimed only where it holds, from the start: scored from t = 0, the frames

@@ -400,13 +400,20 @@ fn nmea_over_udp_reads_right_in_signal_ks_parser_pynmea2_and_the_nmea_crate_and_
     for l in &lines {
         assert_eq!(l.len(), 27, "{l:?}");
         assert!(l.starts_with(":000000 ") && l.ends_with("\r\n"), "{l:?}");
+        // Heave is on (the default) and settling all through these 30 s: every string says
+        // so in lower case, whatever the filter.
         let q = &l[13..14];
-        assert!(["U", "u"].contains(&q), "{l:?}");
+        assert_eq!(q, "u", "{l:?}");
         let signed = |s: &str| {
             let v = num(s[1..].trim()) / 100.0;
             if s.starts_with('-') { -v } else { v }
         };
-        assert_eq!(&l[8..13], " 0000", "heave 0 until heave exists: {l:?}");
+        let heave_cm = &l[8..13];
+        assert!(
+            [" ", "-"].contains(&&heave_cm[..1])
+                && heave_cm[1..].bytes().all(|b| b.is_ascii_digit()),
+            "heave field: {l:?}"
+        );
         let (roll, pitch) = (signed(&l[14..19]), signed(&l[20..25]));
         let found = att.iter().any(|a| {
             (a.roll - roll).abs() < 0.0051
@@ -447,14 +454,14 @@ fn nmea_over_udp_reads_right_in_signal_ks_parser_pynmea2_and_the_nmea_crate_and_
 }
 
 /// A real `signalk-server` with one Signal K input: UDP on `udp_port`; REST on `http_port`.
-struct SignalKServer {
+pub(crate) struct SignalKServer {
     child: std::process::Child,
     _dir: tempfile::TempDir,
     http_port: u16,
 }
 
 impl SignalKServer {
-    fn start(http_port: u16, udp_port: u16) -> Self {
+    pub(crate) fn start(http_port: u16, udp_port: u16) -> Self {
         let dir = tempfile::tempdir().unwrap();
         let settings = serde_json::json!({
             "ssl": false,
@@ -505,7 +512,7 @@ impl SignalKServer {
     }
 
     /// GET `path` on the server's REST API: the JSON, or None (not there yet, not up).
-    fn get(&self, path: &str) -> Option<Value> {
+    pub(crate) fn get(&self, path: &str) -> Option<Value> {
         let mut c = TcpStream::connect(("127.0.0.1", self.http_port)).ok()?;
         c.set_read_timeout(Some(Duration::from_secs(5))).ok()?;
         write!(

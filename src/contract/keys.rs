@@ -71,7 +71,7 @@ pub enum Topic {
     GyroBias,
     Status,
     Telemetry,
-    /// Heave and the sea's periods (only with `[estimator.heave] enabled`).
+    /// Heave and the sea's periods (unless `[estimator.heave] enabled = false`).
     Motion,
 }
 

@@ -19,7 +19,8 @@
 //! - `notify`: systemd's READY=1 / WATCHDOG=1 / STOPPING=1;
 //! - `health`, `ratelimit`, `realtime`: port state, log rate limits, SCHED_FIFO and pinning;
 //! - `input_watch`: IMU bytes that never decode, and an IMU rate far from the configured one;
-//! - `zenoh_links`: the session's routers and peers, looked at once a second, for `status`.
+//! - `zenoh_links`: the session's routers and peers, looked at once a second, for `status`,
+//!   and the remote connects that run without the telemetry link's settings.
 
 pub mod config;
 pub mod files;
@@ -160,7 +161,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
     let prefix = cfg.key_prefix();
     let notifier = notify::Notifier::from_env();
     let (outbox, questions) = outbox::Outbox::new();
-    let z = publish::open(&cfg, &outbox).await?;
+    let mut z = publish::open(&cfg, &outbox).await?;
     tracing::info!(
         "zenoh session {} up; publishing under {prefix}/",
         z.session.zid()
@@ -210,7 +211,9 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
         thread: "outputs",
         source,
     })?;
-    let links = Arc::new(zenoh_links::LinkWatch::default());
+    let links = Arc::new(zenoh_links::LinkWatch::new(std::mem::take(
+        &mut z.connects_without_link_settings,
+    )));
     let publisher = {
         let (o, l, w) = (outbox.clone(), z.latest.clone(), links.clone());
         spawn(

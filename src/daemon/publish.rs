@@ -293,6 +293,8 @@ pub struct ZenohSide {
     /// The output formats' own tokens (ROS 2's node and publisher).
     pub format_tokens: Vec<LivelinessToken>,
     pub keys: Keys,
+    /// The remote `connect` endpoints without the telemetry link's settings (warned of).
+    pub connects_without_link_settings: Vec<String>,
 }
 
 /// The output formats `publish.formats` names (checked when the configuration was loaded, so
@@ -322,6 +324,16 @@ fn formats(cfg: &Config) -> Vec<Box<dyn Encoder>> {
 /// Opens the session and declares publishers, token and queryable.
 pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError> {
     let zc = zenoh_config(&cfg.zenoh)?;
+    let unshaped = super::zenoh_links::without_link_settings(&zc);
+    for u in &unshaped {
+        tracing::warn!(
+            "zenoh.connect {}: off this host without the telemetry link's settings ({}): over a \
+             slow link its samples queue for tens of seconds and stay late after an outage; \
+             config/zenoh/vehicle-link.json5 has them (docs/telemetry-link.md)",
+            u.endpoint,
+            u.missing.join(", ")
+        );
+    }
     let keys = Keys::new(&cfg.key_prefix());
     // Every key checked before the session opens: a refused key is a configuration error.
     let mut planned = Vec::new();
@@ -404,6 +416,7 @@ pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError
         queryable,
         format_tokens,
         keys,
+        connects_without_link_settings: unshaped.into_iter().map(|u| u.endpoint).collect(),
     })
 }
 

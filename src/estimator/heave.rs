@@ -31,8 +31,9 @@ const CORNER_TAU_S: f64 = 60.0;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HeaveConfig {
-    /// Compute heave and the periods at all (and publish them on `{prefix}/motion`). Off by
-    /// default: not yet within its targets in every sea (docs/model.md §15.3).
+    /// Compute heave and the periods at all (and publish them on `{prefix}/motion`). On by
+    /// default: where it cannot vouch for its heave (settling, a sea it cannot follow) its
+    /// status says so and no output carries it (docs/model.md §15.3).
     pub enabled: bool,
     /// The real-time filter: `wave_model` (a Kalman filter with a narrow-band sea,
     /// `wave_kf.rs`) or `complementary` (a double integrator with a sixth-order high-pass).
@@ -58,7 +59,7 @@ pub struct HeaveConfig {
 impl Default for HeaveConfig {
     fn default() -> Self {
         Self {
-            enabled: false,
+            enabled: true,
             filter: HeaveMethod::WaveModel,
             accel_noise_ug_rt_hz: 150.0,
             corner_factor: 4.5,

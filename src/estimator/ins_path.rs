@@ -147,22 +147,20 @@ impl Estimator {
             lever = lever_arm_accel(&rate, &((rate - prev) / dt), r);
         }
         self.prev_rate = Some(rate);
-        if self.heave.is_some() {
-            let trusted = matches!(
-                self.status(),
-                FilterStatus::Converging | FilterStatus::Converged
-            );
-            if let Some(h) = self.heave.as_mut() {
-                if long {
-                    h.restart();
-                }
-                if accel_ok {
-                    let sd = est.attitude_std;
-                    h.set_tilt_std(sd.x.hypot(sd.y));
-                    let y = f - lever;
-                    let att = est.attitude;
-                    h.push(t, dt, &[y.x, y.y, y.z], [att.x, att.y], g, trusted);
-                }
+        // The heave takes the attitude, its σ and its trust from the estimate as published (on
+        // probation its σ covers the shadow's too), built once for the frame.
+        let published = self.heave.is_some().then(|| self.estimate()).flatten();
+        if let (Some(e), Some(h)) = (published, self.heave.as_mut()) {
+            if long {
+                h.restart();
+            }
+            if accel_ok {
+                let trusted =
+                    matches!(e.status, FilterStatus::Converging | FilterStatus::Converged);
+                h.set_tilt_std(e.std_deg[0].to_radians().hypot(e.std_deg[1].to_radians()));
+                let y = f - lever;
+                let att = [e.roll_deg.to_radians(), e.pitch_deg.to_radians()];
+                h.push(t, dt, &[y.x, y.y, y.z], att, g, trusted);
             }
         }
     }

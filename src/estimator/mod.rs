@@ -728,22 +728,21 @@ impl Estimator {
             let max_std = ekf.bias_std().amax().to_degrees();
             self.convergence.update(max_std);
             self.memory.offer(self.imu_time_s, || Some(belief_of(ekf)));
-            if self.heave.is_some() {
-                let trusted = matches!(
-                    self.status(),
-                    FilterStatus::Converging | FilterStatus::Converged
-                );
-                if let (Some(h), Some(ekf)) = (self.heave.as_mut(), self.ekf.as_ref()) {
+            // The heave takes the attitude, its σ and its trust from the estimate as published
+            // (on probation its σ covers the shadow's too), built once for the frame.
+            let published = self.heave.is_some().then(|| self.estimate()).flatten();
+            if let Some(e) = published {
+                if let Some(h) = self.heave.as_mut() {
                     if long {
                         h.restart();
                     }
                     if accel_ok {
-                        let sd = published_std_rad(ekf, &self.doubt);
-                        h.set_tilt_std(sd.x.hypot(sd.y));
-                        let att = ekf.attitude();
-                        let t = self.imu_time_s;
+                        let trusted =
+                            matches!(e.status, FilterStatus::Converging | FilterStatus::Converged);
+                        h.set_tilt_std(e.std_deg[0].to_radians().hypot(e.std_deg[1].to_radians()));
+                        let att = [e.roll_deg.to_radians(), e.pitch_deg.to_radians()];
                         let f = y + heave_lever;
-                        h.push(t, dt, &[f.x, f.y, f.z], [att.x, att.y], g, trusted);
+                        h.push(self.imu_time_s, dt, &[f.x, f.y, f.z], att, g, trusted);
                     }
                 }
             }

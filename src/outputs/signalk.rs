@@ -8,7 +8,7 @@
 //! positive to starboard (the heading's rate, as `ROT`). Each delta is stamped with the
 //! estimate's host UTC time and labelled with the configured `$source`.
 //!
-//! With `[estimator.heave] enabled`, the delta also carries `environment.heave`, m, **positive
+//! With heave on (the default), the delta also carries `environment.heave`, m, **positive
 //! up** (Signal K states no sign for it), while the heave is `valid`.
 //!
 //! Signal K has no validity field on a value: nothing is sent while the filter is

@@ -5,7 +5,7 @@
 //!   acceleration, 16-bit two's complement hex, 0.0625 cm/s² per bit. Both are sent as 0:
 //!   the daemon does not estimate them yet (docs/outputs.md).
 //! - `MHHHH`: heave, cm, **positive up**, sign a space or `-`: the frame's heave with
-//!   `[estimator.heave] enabled` (docs/model.md §15), 0 without (heave off).
+//!   heave on (the default, docs/model.md §15), 0 with `[estimator.heave] enabled = false`.
 //! - `Q`: `U` unaided / `G` speed (GNSS) aided when the filter is converged (and, with heave
 //!   on, the heave valid); lower case (settling) while the filter converges or is degraded, or
 //!   the heave settles or is not vouched for.
