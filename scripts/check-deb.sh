@@ -5,7 +5,7 @@
 # when qemu-user is installed). Prints `dpkg-deb --contents`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-deb="${1:-$(ls -t target/debian/attituded_*.deb | head -1)}"
+deb="${1:-$(ls -t target/debian/attituded_*_"$(dpkg --print-architecture)".deb | head -1)}"
 echo "== $deb"
 dpkg-deb --info "$deb" | sed -n '/Package:/,$p'
 contents=$(dpkg-deb --contents "$deb")

@@ -253,7 +253,15 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         stopped?;
         watched
     });
-    let _ = feeder.join();
+    // A feed that has not ended is blocked on a port whose buffer nothing empties (the daemon
+    // never opened it): it is left behind, for the process's exit to end, and said.
+    if done.load(Ordering::Relaxed) || feeder.is_finished() {
+        let _ = feeder.join();
+    } else {
+        println!(
+            "demo: the feed did not end: a port's buffer is full and nothing reads it (did the daemon open the ports? its log says)"
+        );
+    }
     let seen = result?;
     let truth = truth.lock().map(|t| t.clone()).unwrap_or_default();
     report(&seen, &truth);
