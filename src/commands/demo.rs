@@ -329,7 +329,9 @@ async fn watch(
                 println!();
             }
         }
-        if done_at.is_some_and(|t| t.elapsed() > Duration::from_millis(1500))
+        // The last messages are in within a few ms; before the daemon's 1 s of IMU silence
+        // (which it would log as the IMU lost) the demo stops it.
+        if done_at.is_some_and(|t| t.elapsed() > Duration::from_millis(800))
             || Instant::now() > deadline
         {
             break;
@@ -396,8 +398,12 @@ async fn watch(
 
 fn report(seen: &Seen, truth: &[TruthRow]) {
     println!(
-        "received {} attitude, {} gyro_bias, {} status, {} telemetry messages",
-        seen.messages[0], seen.messages[1], seen.messages[2], seen.messages[3]
+        "received {} attitude, {} gyro_bias, {} status, {} telemetry, {} motion messages",
+        seen.messages[Topic::Attitude.index()],
+        seen.messages[Topic::GyroBias.index()],
+        seen.messages[Topic::Status.index()],
+        seen.messages[Topic::Telemetry.index()],
+        seen.messages[Topic::Motion.index()]
     );
     if let Some(s) = &seen.status_while_fed {
         let reasons: Vec<&str> = s["health_reasons"]

@@ -21,8 +21,9 @@ use crate::outputs::rate::Every;
 use crate::outputs::signalk::SignalK;
 use crate::outputs::tss1::Tss1;
 
-/// Messages waiting for the thread: a second of attitude at the default rate.
-const CAPACITY: usize = 128;
+/// Messages waiting for the thread: a second of attitude at the default rate (100 Hz) with
+/// its frames' motion (heave is on by default: a motion message precedes each attitude).
+const CAPACITY: usize = 256;
 /// How often sinks that are not open are retried and TCP clients accepted, at most.
 const SERVICE: Duration = Duration::from_millis(100);
 
