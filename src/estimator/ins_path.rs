@@ -14,7 +14,6 @@ use super::{
     COMPASS_CONTRADICTION_RUN, COMPASS_FORCE_AFTER, Estimate, Estimator, GAP_TILT_STD_MAX_RAD,
     LONG_GAP_S, OUTAGE_RATE_RPS, OUTAGE_S,
 };
-use crate::filter::FilterStatus;
 use crate::filter::ins::Outcome;
 
 impl Estimator {
@@ -147,22 +146,7 @@ impl Estimator {
             lever = lever_arm_accel(&rate, &((rate - prev) / dt), r);
         }
         self.prev_rate = Some(rate);
-        // The heave takes the attitude, its σ and its trust from the estimate as published (on
-        // probation its σ covers the shadow's too), built once for the frame.
-        let published = self.heave.is_some().then(|| self.estimate()).flatten();
-        if let (Some(e), Some(h)) = (published, self.heave.as_mut()) {
-            if long {
-                h.restart();
-            }
-            if accel_ok {
-                let trusted =
-                    matches!(e.status, FilterStatus::Converging | FilterStatus::Converged);
-                h.set_tilt_std(e.std_deg[0].to_radians().hypot(e.std_deg[1].to_radians()));
-                let y = f - lever;
-                let att = [e.roll_deg.to_radians(), e.pitch_deg.to_radians()];
-                h.push(t, dt, &[y.x, y.y, y.z], att, g, trusted);
-            }
-        }
+        self.feed_heave(&(f - lever), dt, long, accel_ok);
     }
 
     /// One true heading (rad) through the navigator, with the report filter's policy: a run

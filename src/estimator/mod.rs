@@ -728,26 +728,31 @@ impl Estimator {
             let max_std = ekf.bias_std().amax().to_degrees();
             self.convergence.update(max_std);
             self.memory.offer(self.imu_time_s, || Some(belief_of(ekf)));
-            // The heave takes the attitude, its σ and its trust from the estimate as published
-            // (on probation its σ covers the shadow's too), built once for the frame.
-            let published = self.heave.is_some().then(|| self.estimate()).flatten();
-            if let Some(e) = published {
-                if let Some(h) = self.heave.as_mut() {
-                    if long {
-                        h.restart();
-                    }
-                    if accel_ok {
-                        let trusted =
-                            matches!(e.status, FilterStatus::Converging | FilterStatus::Converged);
-                        h.set_tilt_std(e.std_deg[0].to_radians().hypot(e.std_deg[1].to_radians()));
-                        let att = [e.roll_deg.to_radians(), e.pitch_deg.to_radians()];
-                        let f = y + heave_lever;
-                        h.push(self.imu_time_s, dt, &[f.x, f.y, f.z], att, g, trusted);
-                    }
-                }
-            }
+            self.feed_heave(&(y + heave_lever), dt, long, accel_ok);
         }
         Some(self.imu_time_s)
+    }
+
+    /// Hands the heave (when on) this frame's specific force `f` (body axes, m/s², its lever-arm
+    /// terms applied), with the attitude, its σ and its trust from the estimate as published
+    /// (on probation its σ covers the shadow's too), built once for the frame. A long gap
+    /// restarts it; a frame whose accelerometer is not usable is not pushed.
+    fn feed_heave(&mut self, f: &Vector3<f64>, dt: f64, long: bool, accel_ok: bool) {
+        if self.heave.is_none() {
+            return;
+        }
+        let Some(e) = self.estimate() else { return };
+        let g = self.cfg.gravity_mps2;
+        let Some(h) = self.heave.as_mut() else { return };
+        if long {
+            h.restart();
+        }
+        if accel_ok {
+            let trusted = matches!(e.status, FilterStatus::Converging | FilterStatus::Converged);
+            h.set_tilt_std(e.std_deg[0].to_radians().hypot(e.std_deg[1].to_radians()));
+            let att = [e.roll_deg.to_radians(), e.pitch_deg.to_radians()];
+            h.push(e.imu_time_s, dt, &[f.x, f.y, f.z], att, g, trusted);
+        }
     }
 
     /// Feeds one compass heading (true, deg) that arrived while the IMU was at the latest frame.
