@@ -43,6 +43,9 @@ pub enum Command {
     Replay(ReplayArgs),
     /// A live terminal view of a running daemon, local or remote (q or Ctrl-C quits).
     Monitor(MonitorArgs),
+    /// Convert a capture (from `simulate` or a recording) to an MCAP file for Foxglove or
+    /// PlotJuggler: the estimates, the filter's counters and the raw sensor samples.
+    Export(ExportArgs),
     /// Plot a capture's (or an estimates CSV's) bias estimates with ±1σ bands, truth when
     /// known, and the attitude (with truth: its error against truth inside ±1σ) into one SVG
     /// or PNG.
@@ -165,6 +168,10 @@ pub struct DemoArgs {
     /// 127.0.0.1:10110 for OpenCPN.
     #[arg(long, value_name = "HOST:PORT")]
     pub nmea_udp: Option<String>,
+    /// The daemon records the run under DIR, as `run --record` does with `[record] mcap`
+    /// on: the raw capture and run.mcap (for Foxglove) per segment.
+    #[arg(long, value_name = "DIR", conflicts_with = "no_daemon")]
+    pub record: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -434,6 +441,28 @@ fn parse_spike(s: &str) -> Result<attituded::sim::GyroSpike, String> {
         return Err(format!("{s:?}: AXIS is 0, 1 or 2 and START_S finite"));
     }
     Ok(spike)
+}
+
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// Capture directory (from `simulate` or a recording).
+    pub dir: PathBuf,
+    /// The MCAP file to write.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: PathBuf,
+    /// As `replay --config`: a daemon's configuration or a capture's estimator.toml; default:
+    /// the capture's own estimator.toml, else built-in defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Rate of /attitude, /tf and /motion, Hz of IMU time.
+    #[arg(long, default_value_t = 100.0)]
+    pub attitude_rate: f64,
+    /// Rate of /gyro_bias and /status/filter, Hz of IMU time.
+    #[arg(long, default_value_t = 1.0)]
+    pub bias_rate: f64,
+    /// Keep one IMU frame in N on /raw/imu (1: every frame).
+    #[arg(long, value_name = "N", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
+    pub raw_imu_every: u64,
 }
 
 #[derive(Debug, Args)]

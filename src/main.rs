@@ -21,6 +21,7 @@ fn main() -> ExitCode {
             | cli::Command::Simulate(_)
             | cli::Command::Sweep(_)
             | cli::Command::Replay(_)
+            | cli::Command::Export(_)
             | cli::Command::Report(_)
     ) {
         // SAFETY: setting a signal's disposition to its default has no preconditions.
@@ -32,6 +33,7 @@ fn main() -> ExitCode {
         cli::Command::Simulate(a) => commands::simulate::run(a),
         cli::Command::Sweep(a) => commands::sweep::run(a),
         cli::Command::Replay(a) => commands::replay::run(a),
+        cli::Command::Export(a) => commands::export::run(a),
         cli::Command::Monitor(a) => commands::monitor::run(a),
         cli::Command::Report(a) => commands::report::run(a),
     };

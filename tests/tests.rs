@@ -18,6 +18,8 @@
 //!   read) moves the estimates, offline at 1× and 5×: the bounds the 1×-vs-5× daemon test uses;
 //! - `record`: a recorded run replayed offline (identical) and through ptys; a recording on a
 //!   full tmpfs that resumes when space returns;
+//! - `mcap`: a demo run's recorded MCAP and `attituded export`'s, read by Foxglove's `mcap`
+//!   package against the capture replayed offline;
 //! - `monitor`: `attituded monitor` against that daemon, on a pseudo-terminal and a pipe;
 //! - `link`: the TLS telemetry link (config/zenoh): ACL, credentials, downsampling;
 //! - `bad_link`: the TLS link through that emulator at 32 kbit/s, cut and back: what the shore
@@ -52,6 +54,7 @@ mod keelson;
 mod layers;
 mod link;
 mod link_emulator;
+mod mcap;
 mod monitor;
 mod notify;
 mod outputs;

@@ -208,11 +208,21 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     cfg.zenoh.multicast_scouting = Some(false);
     let flags = attituded::daemon::config::Overrides {
         nmea_udp: args.nmea_udp.clone(),
+        record_dir: args.record.clone(),
         ..Default::default()
     };
-    let cfg = cfg.with_overrides(&flags, "demo flags")?;
+    let mut cfg = cfg.with_overrides(&flags, "demo flags")?;
+    // A demo's recording is there to be looked at.
+    cfg.record.mcap = cfg.record.dir.is_some();
     if let Some(a) = &cfg.outputs.nmea0183.udp {
         println!("daemon: NMEA 0183 (HDT, ROT, XDR) to udp {a}");
+    }
+    if let Some(d) = &cfg.record.dir {
+        println!(
+            "daemon: recording under {} (per segment: the raw capture, and run.mcap to open in \
+             Foxglove)",
+            d.display()
+        );
     }
     let prefix = cfg.key_prefix();
     // The motion key carries heave, on unless configured off.

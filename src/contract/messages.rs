@@ -270,6 +270,57 @@ pub struct FilterStatusMsg {
     pub navigator: Option<NavigatorStatusMsg>,
 }
 
+impl FilterStatusMsg {
+    /// The filter part of `{prefix}/status` for `est`, whose status (as the caller judged it:
+    /// a silent IMU or a closed port makes it `degraded`) is `st`.
+    pub fn of(est: &crate::estimator::Estimator, st: FilterStatus) -> Self {
+        let stats = est.stats();
+        Self {
+            kind: est.filter_kind().as_str().into(),
+            status: st.into(),
+            converged: est.estimate().is_some_and(|e: Estimate| e.converged),
+            accel_updates: stats.accel_updates,
+            accel_rejected: stats.accel_rejected,
+            compass_updates: stats.compass_updates,
+            compass_rejected: stats.compass_rejected,
+            reinitializations: stats.reinitializations,
+            numerical_reinitializations: stats.numerical_reinitializations,
+            carried_bias_starts: stats.carried_bias_starts,
+            warm_starts: stats.warm_starts,
+            warm_start_rejected: stats.warm_start_rejected,
+            gyro_out_of_range: stats.gyro_out_of_range,
+            gyro_step_rejected: stats.gyro_step_rejected,
+            gyro_step_accepted: stats.gyro_step_accepted,
+            accel_out_of_range: stats.accel_out_of_range,
+            accel_contradictions: stats.accel_contradictions,
+            compass_contradictions: stats.compass_contradictions,
+            gyro_invalid_frames: stats.gyro_invalid_frames,
+            accel_invalid_frames: stats.accel_invalid_frames,
+            long_gaps: stats.long_gaps,
+            compass_untimed: stats.compass_untimed,
+            deviation: est.deviation(),
+            deviation_learner: est.deviation_counters().map(|c| DeviationLearnerStatusMsg {
+                headings_used: c.headings_used,
+                headings_rejected: c.headings_rejected,
+                headings_unreferenced: c.headings_unreferenced,
+                courses_used: c.courses_used,
+                courses_rejected: c.courses_rejected,
+                nonfinite_inputs: c.nonfinite_inputs,
+                reference_breaks: c.reference_breaks,
+                numerical_resets: c.numerical_resets,
+                seeds_rejected: c.seeds_rejected,
+            }),
+            navigator: est.navigator_stats().map(|n| NavigatorStatusMsg {
+                sea_updates: n.sea_updates,
+                sea_rejected: n.sea_rejected,
+                gnss_velocity_updates: n.gnss_velocity_updates,
+                gnss_velocity_rejected: n.gnss_velocity_rejected,
+                track_resets: n.track_resets,
+            }),
+        }
+    }
+}
+
 /// The compass deviation learner's counters in `{prefix}/status`
 /// (`filter.deviation_learner`; docs/model.md §14).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -409,6 +460,10 @@ pub struct RecordStatus {
     pub chunks_lost: u64,
     /// Writing now (false while failing, and without `[record]`).
     pub recording: bool,
+    /// Writing the open segment's `run.mcap` now (`[record] mcap`).
+    pub mcap: bool,
+    /// MCAP writes that failed; each ends that segment's MCAP (the raw capture goes on).
+    pub mcap_errors: u64,
 }
 
 /// The GNSS aiding in `{prefix}/status` (docs/interface.md §2.3).
@@ -971,7 +1026,7 @@ mod tests {
         };
         assert_eq!(
             json(&m),
-            r#"{"time_unix_s":1700000000.123456,"imu_time_s":123.456789,"uptime_s":130.5,"health":"degraded","health_reasons":["imu_rate_low: 500.0 Hz of 1000 Hz"],"imu":{"port":"/dev/ttyUSB0","state":"open","frames":123456,"rate_hz":999.5,"checksum_errors":1,"bad_input":2,"seq_gaps":3,"frames_lost":4,"non_finite":5,"last_sample_age_s":0.001,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":1000.0,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":6,"time_unresolved":7},"compass":{"port":"/dev/ttyUSB1","state":"lost","frames":1234,"rate_hz":0.0,"checksum_errors":0,"bad_input":0,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":null,"opens":2,"losses":1,"last_error":"read: EOF","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"gnss":{"port":"gpsd://127.0.0.1:2947","state":"open","frames":600,"rate_hz":5.0,"checksum_errors":1,"bad_input":2,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":0.1,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"aiding":{"source":"gpsd","aiding":"gnss","fix":"3d","speed_mps":1.5,"track_deg":30.25,"speeds_used":590,"no_fix":10,"lapses":1,"speeds_refused":2,"fix_delay_s":0.25,"satellites":12,"hdop":0.9,"climb_mps":-0.1,"speed_err_mps":0.4},"filter":{"kind":"report","status":"converged","converged":true,"accel_updates":10,"accel_rejected":11,"compass_updates":12,"compass_rejected":13,"reinitializations":14,"numerical_reinitializations":15,"carried_bias_starts":16,"warm_starts":17,"warm_start_rejected":18,"gyro_out_of_range":19,"gyro_step_rejected":20,"gyro_step_accepted":21,"accel_out_of_range":22,"accel_contradictions":23,"compass_contradictions":24,"gyro_invalid_frames":25,"accel_invalid_frames":26,"long_gaps":27,"compass_untimed":28,"deviation":null,"deviation_learner":{"headings_used":34,"headings_rejected":35,"headings_unreferenced":36,"courses_used":37,"courses_rejected":38,"nonfinite_inputs":39,"reference_breaks":40,"numerical_resets":41,"seeds_rejected":42},"navigator":{"sea_updates":29,"sea_rejected":30,"gnss_velocity_updates":31,"gnss_velocity_rejected":32,"track_resets":33}},"queue":{"capacity":4096,"drops":1,"max_depth":2,"wakeups":9},"publish":{"capacity":256,"drops":3,"max_depth":4,"put_failures":5,"queries":6,"queries_dropped":7},"zenoh":{"routers":1,"peers":2,"router_connects":3,"router_losses":2,"connects_without_link_settings":["tcp/10.0.0.2:7447"]},"state":{"dir":"/var/lib/attituded","loaded":false,"loaded_age_s":null,"loaded_age_from":null,"clock_synced":true,"cold_start_reason":"no_file","cold_start_detail":"no state file yet","cold_starts":0,"writes":2,"write_errors":0,"last_write_age_s":12.5},"record":{"dir":null,"segments":0,"bytes":0,"write_errors":0,"episodes":0,"chunks_lost":0,"recording":false},"outputs":[{"profile":"nmea0183","sink":"udp 127.0.0.1:10110","open":true,"opens":1,"frames":30,"bytes":900,"dropped":1,"errors":0,"clients":0,"refused":0,"last_error":""}],"zid":"a1b2c3d4e5f60718"}"#
+            r#"{"time_unix_s":1700000000.123456,"imu_time_s":123.456789,"uptime_s":130.5,"health":"degraded","health_reasons":["imu_rate_low: 500.0 Hz of 1000 Hz"],"imu":{"port":"/dev/ttyUSB0","state":"open","frames":123456,"rate_hz":999.5,"checksum_errors":1,"bad_input":2,"seq_gaps":3,"frames_lost":4,"non_finite":5,"last_sample_age_s":0.001,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":1000.0,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":6,"time_unresolved":7},"compass":{"port":"/dev/ttyUSB1","state":"lost","frames":1234,"rate_hz":0.0,"checksum_errors":0,"bad_input":0,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":null,"opens":2,"losses":1,"last_error":"read: EOF","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"gnss":{"port":"gpsd://127.0.0.1:2947","state":"open","frames":600,"rate_hz":5.0,"checksum_errors":1,"bad_input":2,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":0.1,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0},"aiding":{"source":"gpsd","aiding":"gnss","fix":"3d","speed_mps":1.5,"track_deg":30.25,"speeds_used":590,"no_fix":10,"lapses":1,"speeds_refused":2,"fix_delay_s":0.25,"satellites":12,"hdop":0.9,"climb_mps":-0.1,"speed_err_mps":0.4},"filter":{"kind":"report","status":"converged","converged":true,"accel_updates":10,"accel_rejected":11,"compass_updates":12,"compass_rejected":13,"reinitializations":14,"numerical_reinitializations":15,"carried_bias_starts":16,"warm_starts":17,"warm_start_rejected":18,"gyro_out_of_range":19,"gyro_step_rejected":20,"gyro_step_accepted":21,"accel_out_of_range":22,"accel_contradictions":23,"compass_contradictions":24,"gyro_invalid_frames":25,"accel_invalid_frames":26,"long_gaps":27,"compass_untimed":28,"deviation":null,"deviation_learner":{"headings_used":34,"headings_rejected":35,"headings_unreferenced":36,"courses_used":37,"courses_rejected":38,"nonfinite_inputs":39,"reference_breaks":40,"numerical_resets":41,"seeds_rejected":42},"navigator":{"sea_updates":29,"sea_rejected":30,"gnss_velocity_updates":31,"gnss_velocity_rejected":32,"track_resets":33}},"queue":{"capacity":4096,"drops":1,"max_depth":2,"wakeups":9},"publish":{"capacity":256,"drops":3,"max_depth":4,"put_failures":5,"queries":6,"queries_dropped":7},"zenoh":{"routers":1,"peers":2,"router_connects":3,"router_losses":2,"connects_without_link_settings":["tcp/10.0.0.2:7447"]},"state":{"dir":"/var/lib/attituded","loaded":false,"loaded_age_s":null,"loaded_age_from":null,"clock_synced":true,"cold_start_reason":"no_file","cold_start_detail":"no state file yet","cold_starts":0,"writes":2,"write_errors":0,"last_write_age_s":12.5},"record":{"dir":null,"segments":0,"bytes":0,"write_errors":0,"episodes":0,"chunks_lost":0,"recording":false,"mcap":false,"mcap_errors":0},"outputs":[{"profile":"nmea0183","sink":"udp 127.0.0.1:10110","open":true,"opens":1,"frames":30,"bytes":900,"dropped":1,"errors":0,"clients":0,"refused":0,"last_error":""}],"zid":"a1b2c3d4e5f60718"}"#
         );
         let opening = SensorStatus {
             state: PortState::Opening,

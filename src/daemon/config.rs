@@ -403,6 +403,11 @@ pub struct RecordSection {
     pub segment_mib: u64,
     /// The oldest segments are removed beyond this total, MiB.
     pub max_mib: u64,
+    /// Each segment also holds `run.mcap`: the published estimates, the filter's counters and
+    /// the raw samples, for Foxglove (`attituded::export`). It is complete when the segment
+    /// closes; the raw capture beside it is the crash-safe record. Off by default: it takes
+    /// about four times the raw capture's bytes out of the same `max_mib`.
+    pub mcap: bool,
 }
 
 impl Default for RecordSection {
@@ -411,6 +416,7 @@ impl Default for RecordSection {
             dir: None,
             segment_mib: 64,
             max_mib: 2048,
+            mcap: false,
         }
     }
 }
@@ -1785,6 +1791,7 @@ mod tests {
             segment_mib: u64::MAX,
             max_mib: u64::MAX,
             dir: None,
+            mcap: true,
         };
         assert_eq!(r.segment_bytes(), u64::MAX);
     }

@@ -15,11 +15,11 @@ use super::ratelimit::RateLimit;
 use super::serial::{Input, unix_now_s};
 use crate::contract::Message;
 use crate::contract::messages::{
-    AttitudeMsg, DeviationLearnerStatusMsg, FilterStatusMsg, GnssStatus, GyroBiasMsg, Health,
-    MotionMsg, NavigatorStatusMsg, QueueStatus, SensorStatus, StatusMsg, TelemetryMsg, ZenohStatus,
+    AttitudeMsg, FilterStatusMsg, GnssStatus, GyroBiasMsg, Health, MotionMsg, QueueStatus,
+    SensorStatus, StatusMsg, TelemetryMsg, ZenohStatus,
 };
-use crate::estimator::Estimate;
 use crate::filter::FilterStatus;
+use crate::outputs::rate::Grid;
 use crate::pipeline::{Event, Pipeline};
 use crate::stream::{Chunk, PerPort, Port};
 
@@ -27,30 +27,6 @@ use crate::stream::{Chunk, PerPort, Port};
 const POLL: Duration = Duration::from_millis(50);
 
 /// A periodic schedule in some clock: due once per period, skipping missed periods.
-#[derive(Clone, Copy, Debug)]
-struct Every {
-    period: f64,
-    next: f64,
-}
-
-impl Every {
-    fn new(rate_hz: f64) -> Self {
-        Self {
-            period: 1.0 / rate_hz,
-            next: f64::NEG_INFINITY,
-        }
-    }
-
-    /// True when `t` reached the next due time; the one after is the next multiple of the period.
-    fn due(&mut self, t: f64, slack: f64) -> bool {
-        if t + slack < self.next {
-            return false;
-        }
-        self.next = ((t + slack) / self.period).floor() * self.period + self.period;
-        true
-    }
-}
-
 /// When the filter thread must be awake: when the IMU read bringing the next frame due for
 /// publication (IMU time `due_s`) arrives, from half a frame before that frame's earliest
 /// arrival: its IMU time plus the stream's own host offset (`Estimator::host_offset_s`, the
@@ -139,10 +115,10 @@ impl FilterThread {
         let p = &self.cfg.publish;
         let slack = 0.5 / self.cfg.estimator.imu_rate_hz;
         let (mut att, mut bias, mut status, mut telem) = (
-            Every::new(p.attitude_rate_hz),
-            Every::new(p.gyro_bias_rate_hz),
-            Every::new(p.status_rate_hz),
-            Every::new(p.telemetry_rate_hz),
+            Grid::new(p.attitude_rate_hz),
+            Grid::new(p.gyro_bias_rate_hz),
+            Grid::new(p.status_rate_hz),
+            Grid::new(p.telemetry_rate_hz),
         );
         let status_period_s = 1.0 / p.status_rate_hz;
         let compass_silence_s = self.cfg.compass.silence_timeout_s;
@@ -163,7 +139,11 @@ impl FilterThread {
         let batch_reads = self.cfg.filter_thread.batch_reads;
         'run: loop {
             // Asleep until the IMU read that should bring the next frame anything is due at.
-            let due = att.next.min(bias.next).min(telem.next).min(status.next);
+            let due = att
+                .next()
+                .min(bias.next())
+                .min(telem.next())
+                .min(status.next());
             let wake_from = if batch_reads {
                 wake_from(due, pipeline.estimator.host_offset_s(), period_s)
             } else {
@@ -177,7 +157,7 @@ impl FilterThread {
                     Input::Bytes { chunk, utc_s } => (chunk, utc_s),
                 };
                 if let Some(r) = self.recorder.as_mut() {
-                    r.chunk(chunk.t_s, chunk.port, &chunk.bytes);
+                    r.chunk(chunk.t_s, utc_s, chunk.port, &chunk.bytes);
                 }
                 let mut due_status = false;
                 self.feed(&mut pipeline, &chunk, &mut c, |est, pubs, counters| {
@@ -230,7 +210,7 @@ impl FilterThread {
             }
         }
         if let Some(mut r) = self.recorder.take() {
-            if let Err(e) = r.flush() {
+            if let Err(e) = r.close() {
                 tracing::error!("recording: {e}");
             }
         }
@@ -245,9 +225,9 @@ impl FilterThread {
         pipeline: &mut Pipeline,
         chunk: &Chunk,
         c: &mut Counters,
-        mut on_frame: impl FnMut(&crate::estimator::Estimator, &Outbox, &mut Counters),
+        mut on_frame: impl FnMut(&crate::estimator::Estimator, &mut Vec<Message>, &mut Counters),
     ) {
-        let pubs = &self.outbox;
+        let mut pubs = Vec::new();
         let watchdog = &mut self.on_frame;
         let health = &self.health;
         let t_s = chunk.t_s;
@@ -267,12 +247,13 @@ impl FilterThread {
                 if let Some(w) = watchdog.as_mut() {
                     w(t_s);
                 }
-                on_frame(est, pubs, c);
+                on_frame(est, &mut pubs, c);
             }
             Event::ImuError(e) => warn(Port::Imu, &e, c),
             Event::CompassError(e) => warn(Port::Compass, &e, c),
             Event::GnssError(e) => warn(Port::Gnss, &e, c),
         });
+        self.publish(pubs);
         let decoded = pipeline.frames(chunk.port) - frames_before;
         if chunk.port != Port::Imu && decoded > 0 {
             c.last_sample_mono[chunk.port] = Some(t_s);
@@ -295,8 +276,22 @@ impl FilterThread {
         }
     }
 
+    /// `msgs` to the publishing thread, in order; and to the recording's MCAP when it takes
+    /// them (after the hand-over: publishing does not wait for the disk).
+    fn publish(&mut self, msgs: Vec<Message>) {
+        match self.recorder.as_mut().filter(|r| r.takes_messages()) {
+            Some(r) => {
+                for m in &msgs {
+                    self.outbox.push(m.clone());
+                }
+                r.messages(&msgs);
+            }
+            None => msgs.into_iter().for_each(|m| self.outbox.push(m)),
+        }
+    }
+
     fn publish_status(
-        &self,
+        &mut self,
         pipeline: &Pipeline,
         c: &mut Counters,
         period_s: f64,
@@ -407,49 +402,7 @@ impl FilterThread {
                     speed_err_mps: g.speed_err_mps,
                 }
             },
-            filter: FilterStatusMsg {
-                kind: est.filter_kind().as_str().into(),
-                status: st.into(),
-                converged: est.estimate().is_some_and(|e: Estimate| e.converged),
-                accel_updates: stats.accel_updates,
-                accel_rejected: stats.accel_rejected,
-                compass_updates: stats.compass_updates,
-                compass_rejected: stats.compass_rejected,
-                reinitializations: stats.reinitializations,
-                numerical_reinitializations: stats.numerical_reinitializations,
-                carried_bias_starts: stats.carried_bias_starts,
-                warm_starts: stats.warm_starts,
-                warm_start_rejected: stats.warm_start_rejected,
-                gyro_out_of_range: stats.gyro_out_of_range,
-                gyro_step_rejected: stats.gyro_step_rejected,
-                gyro_step_accepted: stats.gyro_step_accepted,
-                accel_out_of_range: stats.accel_out_of_range,
-                accel_contradictions: stats.accel_contradictions,
-                compass_contradictions: stats.compass_contradictions,
-                gyro_invalid_frames: stats.gyro_invalid_frames,
-                accel_invalid_frames: stats.accel_invalid_frames,
-                long_gaps: stats.long_gaps,
-                compass_untimed: stats.compass_untimed,
-                deviation: est.deviation(),
-                deviation_learner: est.deviation_counters().map(|c| DeviationLearnerStatusMsg {
-                    headings_used: c.headings_used,
-                    headings_rejected: c.headings_rejected,
-                    headings_unreferenced: c.headings_unreferenced,
-                    courses_used: c.courses_used,
-                    courses_rejected: c.courses_rejected,
-                    nonfinite_inputs: c.nonfinite_inputs,
-                    reference_breaks: c.reference_breaks,
-                    numerical_resets: c.numerical_resets,
-                    seeds_rejected: c.seeds_rejected,
-                }),
-                navigator: est.navigator_stats().map(|n| NavigatorStatusMsg {
-                    sea_updates: n.sea_updates,
-                    sea_rejected: n.sea_rejected,
-                    gnss_velocity_updates: n.gnss_velocity_updates,
-                    gnss_velocity_rejected: n.gnss_velocity_rejected,
-                    track_resets: n.track_resets,
-                }),
-            },
+            filter: FilterStatusMsg::of(est, st),
             queue: QueueStatus {
                 capacity: self.queue.capacity(),
                 drops: self.queue.dropped(),
@@ -473,7 +426,7 @@ impl FilterThread {
         c.headings_at_status = cs.sentences;
         c.gnss_reports_at_status = gs.reports;
         c.status_mono = now;
-        self.outbox.push(Message::Status(Box::new(msg)));
+        self.publish(vec![Message::Status(Box::new(msg))]);
     }
 }
 
@@ -505,7 +458,7 @@ fn log_reinit(est: &crate::estimator::Estimator, c: &mut Counters) {
 
 #[cfg(test)]
 mod tests {
-    use super::{Every, wake_from};
+    use super::wake_from;
 
     #[test]
     fn the_filter_waits_for_the_read_half_a_frame_before_the_due_frame_from_the_lowest_offset() {
@@ -519,15 +472,5 @@ mod tests {
         assert!(
             (wake_from(0.010, Some(10.0001), 0.001) - (10.0001 + 0.010 - 0.0005)).abs() < 1e-12
         );
-    }
-
-    #[test]
-    fn every_counts_in_the_given_clock() {
-        let mut e = Every::new(100.0);
-        let due: Vec<_> = (0..1000)
-            .filter(|k| e.due(*k as f64 * 0.001, 0.0005))
-            .collect();
-        assert_eq!(due.len(), 100);
-        assert_eq!(&due[..3], &[0, 10, 20]);
     }
 }

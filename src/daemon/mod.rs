@@ -174,6 +174,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
             cfg.replay_settings().to_toml(),
             cfg.record.segment_bytes(),
             cfg.record.max_bytes(),
+            cfg.record.mcap.then(|| cfg.replay_settings()),
         ) {
             Ok(r) => Some(r),
             Err(e) => {

@@ -9,13 +9,34 @@
 //! already in the directory. A write error (a full disk, say) does not end the recording:
 //! the chunks are counted as lost, and a new segment is tried every `RETRY_S` of host time
 //! until one can be written (`Resume`, pure, decides when and counts what was lost).
+//!
+//! With `[record] mcap`, each segment also holds `run.mcap` (`MCAP_FILE`): the messages the
+//! daemon published (attitude, biases, motion, the filter's counters) at their host UTC, and
+//! the raw samples decoded from the same chunks (`crate::export`). It is finished when the
+//! segment closes (rotation, shutdown); a crash leaves it without its index, and
+//! `attituded export SEGMENT --mcap FILE` makes it again from the raw capture. An MCAP write
+//! error ends that segment's MCAP and is counted; the raw capture goes on.
 
 use std::path::{Path, PathBuf};
 
 use crate::stream::Port;
 use crate::stream::capture::{CaptureError, CaptureWriter, ESTIMATOR_FILE, segments};
 
+use crate::contract::Message;
 use crate::contract::messages::RecordStatus;
+use crate::export::McapLog;
+use crate::settings::ReplaySettings;
+
+/// The MCAP file of a segment.
+pub const MCAP_FILE: &str = "run.mcap";
+
+/// Raw IMU frames kept on a recording's `/raw/imu`: one in this many (100 Hz of a 1 kHz unit).
+const MCAP_RAW_IMU_EVERY: u64 = 10;
+
+/// Bytes an MCAP message costs besides its payload (record header and message index).
+const MCAP_OVERHEAD: u64 = 40;
+
+type SegmentMcap = McapLog<std::io::BufWriter<std::fs::File>>;
 
 /// Segments are flushed to disk at least this often (s of host time).
 const FLUSH_EVERY_S: f64 = 1.0;
@@ -113,17 +134,26 @@ pub struct Recorder {
     segments_opened: u64,
     bytes: u64,
     resume: Resume,
+    /// `[record] mcap`: the settings the raw samples are decoded with.
+    mcap_settings: Option<ReplaySettings>,
+    /// The open segment's MCAP (None: off, or ended by an error).
+    mcap: Option<SegmentMcap>,
+    /// Payload bytes in the open segment's MCAP when last counted into `written`.
+    mcap_counted: u64,
+    mcap_errors: u64,
 }
 
 impl Recorder {
-    /// Starts recording under `root` (created). `settings_toml` goes into each segment. Only a
-    /// root that cannot be created or listed is an error; a first segment that cannot be
-    /// written is retried like any write error.
+    /// Starts recording under `root` (created). `settings_toml` goes into each segment, and
+    /// with `mcap` settings each segment has its MCAP file too. Only a root that cannot be
+    /// created or listed is an error; a first segment that cannot be written is retried like
+    /// any write error.
     pub fn create(
         root: &Path,
         settings_toml: String,
         segment_bytes: u64,
         max_bytes: u64,
+        mcap: Option<ReplaySettings>,
     ) -> Result<Self, CaptureError> {
         std::fs::create_dir_all(root).map_err(|reason| CaptureError::Io {
             path: root.to_path_buf(),
@@ -143,6 +173,10 @@ impl Recorder {
             segments_opened: 0,
             bytes: 0,
             resume: Resume::default(),
+            mcap_settings: mcap,
+            mcap: None,
+            mcap_counted: 0,
+            mcap_errors: 0,
         };
         if let Err(e) = r.open_segment() {
             r.failed(0.0, 0, &e);
@@ -171,7 +205,77 @@ impl Recorder {
         self.written = 0;
         self.unflushed = 0;
         self.segments_opened += 1;
+        self.open_mcap(&dir);
         self.prune()
+    }
+
+    /// The new segment's MCAP file, when asked for.
+    fn open_mcap(&mut self, dir: &Path) {
+        self.close_mcap();
+        let Some(settings) = &self.mcap_settings else {
+            return;
+        };
+        let path = dir.join(MCAP_FILE);
+        let opened = std::fs::File::create_new(&path)
+            .map_err(|e| e.to_string())
+            .and_then(|f| {
+                McapLog::new(std::io::BufWriter::new(f), settings, MCAP_RAW_IMU_EVERY)
+                    .map_err(|e| e.to_string())
+            });
+        match opened {
+            Ok(log) => self.mcap = Some(log),
+            Err(e) => self.mcap_failed(&format!("{}: {e}", path.display())),
+        }
+    }
+
+    /// Finishes the open MCAP file (its summary and footer).
+    fn close_mcap(&mut self) {
+        self.mcap_counted = 0;
+        if let Some(log) = self.mcap.take() {
+            if let Err(e) = log.finish() {
+                self.mcap_failed(&e.to_string());
+            }
+        }
+    }
+
+    fn mcap_failed(&mut self, e: &str) {
+        self.mcap = None;
+        self.mcap_errors += 1;
+        tracing::error!(
+            "recording: {MCAP_FILE}: {e}; this segment goes on without it (`attituded export` \
+             makes it from the segment)"
+        );
+    }
+
+    /// Applies an MCAP write's result, and counts what the file grew by into the segment.
+    fn mcap_wrote(&mut self, r: Result<(), crate::export::ExportError>) {
+        match r {
+            Ok(()) => {
+                if let Some(log) = &self.mcap {
+                    let w = log.written();
+                    let size = w.payload_bytes + w.total() * MCAP_OVERHEAD;
+                    self.written = self
+                        .written
+                        .saturating_add(size.saturating_sub(self.mcap_counted));
+                    self.mcap_counted = size;
+                }
+            }
+            Err(e) => self.mcap_failed(&e.to_string()),
+        }
+    }
+
+    /// Whether `messages` has a file to write them to.
+    pub fn takes_messages(&self) -> bool {
+        self.mcap.is_some()
+    }
+
+    /// Messages the daemon published, into the open segment's MCAP (with `[record] mcap`).
+    pub fn messages(&mut self, msgs: &[Message]) {
+        let Some(log) = self.mcap.as_mut() else {
+            return;
+        };
+        let r = msgs.iter().try_for_each(|m| log.message(m));
+        self.mcap_wrote(r);
     }
 
     /// Removes the oldest segments while the recording exceeds `max_bytes` (never the open one).
@@ -210,19 +314,25 @@ impl Recorder {
         Ok(())
     }
 
-    /// Appends one chunk that arrived at host time `mono_s`; rotates when the segment is full.
-    /// A write error is handled here (counted, logged once, retried), never returned.
-    pub fn chunk(&mut self, mono_s: f64, port: Port, bytes: &[u8]) {
+    /// Appends one chunk that arrived at host time `mono_s` (host UTC `utc_s`); rotates when
+    /// the segment is full. A write error is handled here (counted, logged once, retried),
+    /// never returned.
+    pub fn chunk(&mut self, mono_s: f64, utc_s: f64, port: Port, bytes: &[u8]) {
         match self.resume.before_chunk(mono_s) {
             Attempt::Skip => return,
             Attempt::Reopen => {
                 // The failed segment stays as it is, cut where the error left it.
                 self.writer = None;
+                self.close_mcap();
             }
             Attempt::Write => {}
         }
         match self.write(mono_s, port, bytes) {
             Ok(()) => {
+                if let Some(log) = self.mcap.as_mut() {
+                    let r = log.chunk(utc_s, mono_s, port, bytes);
+                    self.mcap_wrote(r);
+                }
                 if let Some(lost) = self.resume.on_success() {
                     tracing::warn!(
                         "recording resumed: {lost} chunks lost since the write error ({} in all)",
@@ -234,6 +344,7 @@ impl Recorder {
                 // This chunk and those not yet flushed are not known to be on disk.
                 let lost = self.unflushed.saturating_add(1);
                 self.writer = None;
+                self.close_mcap();
                 self.unflushed = 0;
                 self.failed(mono_s, lost, &e);
             }
@@ -253,6 +364,7 @@ impl Recorder {
     fn write(&mut self, mono_s: f64, port: Port, bytes: &[u8]) -> Result<(), CaptureError> {
         if self.writer.is_none() || self.written >= self.segment_bytes {
             if let Some(mut w) = self.writer.take() {
+                self.close_mcap();
                 w.flush()?;
                 self.unflushed = 0;
             }
@@ -272,6 +384,12 @@ impl Recorder {
             self.unflushed = 0;
         }
         Ok(())
+    }
+
+    /// At shutdown: the open segment's MCAP finished, the raw capture flushed.
+    pub fn close(&mut self) -> Result<(), CaptureError> {
+        self.close_mcap();
+        self.flush()
     }
 
     pub fn flush(&mut self) -> Result<(), CaptureError> {
@@ -295,6 +413,8 @@ impl Recorder {
             episodes: self.resume.episodes,
             chunks_lost: self.resume.chunks_lost,
             recording: self.writer.is_some() && self.resume.recording(),
+            mcap: self.mcap.is_some(),
+            mcap_errors: self.mcap_errors,
         }
     }
 }
@@ -348,10 +468,11 @@ mod tests {
             "imu_format = \"a\"\n".into(),
             4096,
             3 * 4096 + 2000,
+            None,
         )
         .unwrap();
         for k in 0..600 {
-            r.chunk(k as f64 * 0.001, Port::Imu, &[0u8; 36]);
+            r.chunk(k as f64 * 0.001, 0.0, Port::Imu, &[0u8; 36]);
         }
         r.flush().unwrap();
         let segs = segments(dir.path()).unwrap();
@@ -364,12 +485,58 @@ mod tests {
     }
 
     #[test]
+    fn each_segment_has_a_finished_mcap_of_its_own_samples_and_messages() {
+        let dir = tempfile::tempdir().unwrap();
+        let settings = ReplaySettings::default();
+        let mut r =
+            Recorder::create(dir.path(), String::new(), 8192, 1 << 30, Some(settings)).unwrap();
+        let line = b"$HCHDT,123.4,T*2D\r\n";
+        let n = 400;
+        for k in 0..n {
+            let t = k as f64 * 0.1;
+            r.chunk(t, 1.8e9 + t, Port::Compass, line);
+            r.messages(&[Message::GyroBias(crate::contract::messages::GyroBiasMsg {
+                imu_time_s: t,
+                time_unix_s: 1.8e9 + t,
+                bias_dps: [0.1, 0.2, 0.3],
+                std_dps: [0.01; 3],
+                converged: false,
+                zid: None,
+            })]);
+        }
+        assert!(r.status().mcap);
+        r.close().unwrap();
+        let segs = segments(dir.path()).unwrap();
+        // The MCAP's bytes count toward the segment size: 400 lines of 19 bytes alone would
+        // fit one segment.
+        assert!(segs.len() >= 3, "{segs:?}");
+        let (mut headings, mut biases) = (0, 0);
+        for s in &segs {
+            let bytes = std::fs::read(s.join(MCAP_FILE)).unwrap();
+            let summary = mcap::Summary::read(&bytes).unwrap();
+            assert!(summary.is_some(), "{}: not finished", s.display());
+            for m in mcap::MessageStream::new(&bytes).unwrap() {
+                let m = m.unwrap();
+                match m.channel.topic.as_str() {
+                    "/raw/compass" => headings += 1,
+                    "/gyro_bias" => biases += 1,
+                    t => panic!("{t}"),
+                }
+                assert!(m.log_time >= 1_800_000_000_000_000_000);
+            }
+        }
+        assert_eq!((headings, biases), (n, n));
+        assert_eq!(r.status().mcap_errors, 0);
+    }
+
+    #[test]
     fn a_restart_into_the_same_root_opens_a_new_segment() {
         let dir = tempfile::tempdir().unwrap();
         let run = |t0: f64, fill: u8| {
-            let mut r = Recorder::create(dir.path(), String::new(), 1 << 20, 1 << 30).unwrap();
+            let mut r =
+                Recorder::create(dir.path(), String::new(), 1 << 20, 1 << 30, None).unwrap();
             for k in 0..10 {
-                r.chunk(t0 + k as f64 * 0.001, Port::Imu, &[fill; 36]);
+                r.chunk(t0 + k as f64 * 0.001, 0.0, Port::Imu, &[fill; 36]);
             }
             r.flush().unwrap();
         };
@@ -421,11 +588,11 @@ mod tests {
         // root restored: the recording resumes in a new segment.
         let base = tempfile::tempdir().unwrap();
         let root = base.path().join("rec");
-        let mut r = Recorder::create(&root, String::new(), 4096, 1 << 30).unwrap();
+        let mut r = Recorder::create(&root, String::new(), 4096, 1 << 30, None).unwrap();
         let mut t = 0.0;
         let mut feed = |r: &mut Recorder, n: usize, fill: u8| {
             for _ in 0..n {
-                r.chunk(t, Port::Imu, &[fill; 36]);
+                r.chunk(t, 0.0, Port::Imu, &[fill; 36]);
                 t += 0.001;
             }
         };
