@@ -71,7 +71,7 @@ fn subscribe(port: u16, expect: usize) -> Result<()> {
             multicast_scouting: Some(false),
             config_file: None,
         };
-        let zc = publish::zenoh_config(&section)?;
+        let zc = attituded::daemon::config::zenoh_config(&section)?;
         let session = zenoh::open(zc).await.map_err(|e| anyhow::anyhow!("{e}"))?;
         let got = Arc::new(Mutex::new((0usize, Instant::now())));
         let g = got.clone();
@@ -144,7 +144,10 @@ fn main() -> Result<()> {
     let rt = tokio::runtime::Runtime::new()?;
     let (out, questions) = Outbox::new();
     let side = rt
-        .block_on(publish::open(&cfg, &out))
+        .block_on(publish::open(&cfg, {
+            let asked = out.clone();
+            move |q| asked.ask(q)
+        }))
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     // Wait for the subscriber's declaration to arrive before anything is put.
     std::thread::sleep(Duration::from_secs(2));

@@ -9,8 +9,10 @@
 //! - the wire contract: [`contract`] (key names, the typed messages, the output encoders;
 //!   no zenoh in it, so the monitor, the demo, the benches and the tests share it), and
 //!   [`outputs`] (the boat's other languages: NMEA 0183, TSS1, Signal K, Keelson, ROS 2;
-//!   pure encoders of the same messages), and [`export`] (the same messages and the raw
-//!   samples as an MCAP file for Foxglove, from a capture or by the daemon's recorder);
+//!   pure encoders of the same messages), [`export`] (the same messages and the raw
+//!   samples as an MCAP file for Foxglove, from a capture or by the daemon's recorder), and
+//!   [`to_wire`] (the estimator's values as the contract's messages: the contract itself
+//!   imports nothing of the estimator);
 //! - tools behind subcommands: [`sim`] (the sea-trial simulator), [`sweep`] (the sea-state
 //!   sweep) and [`warm_sweep`] (its warm-start trials), [`report`] (the bias figure);
 //! - the estimate path shared by the daemon and the offline replay: [`replay`],
@@ -35,6 +37,7 @@ pub mod monitor;
 pub mod contract;
 pub mod export;
 pub mod outputs;
+pub mod to_wire;
 
 // Tools behind subcommands.
 pub mod report;

@@ -16,8 +16,8 @@ use tokio::sync::mpsc;
 use zenoh::sample::SampleKind;
 
 use attituded::contract::{Keys, Topic, keys};
+use attituded::daemon::config::zenoh_config;
 use attituded::daemon::config::{ZenohMode, ZenohSection};
-use attituded::daemon::publish::zenoh_config;
 use attituded::monitor::{
     ATTITUDE_STALE_AFTER, MonitorState, Source, View, motion_lines, render, render_view,
 };

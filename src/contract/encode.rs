@@ -2,7 +2,7 @@
 //! format, which turns a message into the payload of a key. The filter thread builds the
 //! messages; the publishing thread encodes them with every configured format and puts the
 //! payloads. JSON (`json.rs`) is the native format; a new one (NMEA 0183, Signal K, a protobuf
-//! schema) is a file implementing `Encoder` and an arm in [`by_name`].
+//! schema) is a file implementing `Encoder` and an arm in `formats::by_name`.
 
 use super::keys::{Keys, Topic};
 use super::messages::{AttitudeMsg, GyroBiasMsg, MotionMsg, StatusMsg, TelemetryMsg};
@@ -124,29 +124,4 @@ pub trait Encoder: Send {
     /// Appends to `out` the payloads of `msg` (none when this format carries nothing for
     /// it, or not at this time: a format may put at its own rate).
     fn encode(&mut self, msg: &Message, out: &mut Vec<Put>) -> Result<(), EncodeError>;
-}
-
-/// The format called `name`, or None for a name no format has.
-pub fn by_name(name: &str) -> Option<Box<dyn Encoder>> {
-    match name {
-        super::json::NAME => Some(Box::new(super::json::Json)),
-        _ => None,
-    }
-}
-
-/// The names [`by_name`] knows, for an error message.
-pub const FORMATS: [&str; 1] = [super::json::NAME];
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn every_listed_format_is_found_by_its_name() {
-        for name in FORMATS {
-            let e = by_name(name).unwrap();
-            assert_eq!(e.name(), name);
-        }
-        assert!(by_name("nmea0183").is_none());
-    }
 }

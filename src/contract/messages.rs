@@ -5,10 +5,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::estimator::Estimate;
-use crate::estimator::heave::{MotionEstimate, MotionStatus};
-use crate::filter::FilterStatus;
-
 /// The filter's status word: `status` of attitude and of the filter counters, `st` of
 /// telemetry.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -36,17 +32,6 @@ impl FilterState {
     }
 }
 
-impl From<FilterStatus> for FilterState {
-    fn from(s: FilterStatus) -> Self {
-        match s {
-            FilterStatus::Initializing => Self::Initializing,
-            FilterStatus::Converging => Self::Converging,
-            FilterStatus::Converged => Self::Converged,
-            FilterStatus::Degraded => Self::Degraded,
-        }
-    }
-}
-
 /// The daemon's health in `status`: the filter's status with `converged` read as `ok`, and
 /// `degraded` also when a sensor is in trouble (`health_reasons`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -70,17 +55,6 @@ impl Health {
             Self::Converging => "converging",
             Self::Degraded => "degraded",
             Self::Unknown => "unknown",
-        }
-    }
-}
-
-impl From<FilterStatus> for Health {
-    fn from(s: FilterStatus) -> Self {
-        match s {
-            FilterStatus::Converged => Self::Ok,
-            FilterStatus::Initializing => Self::Initializing,
-            FilterStatus::Converging => Self::Converging,
-            FilterStatus::Degraded => Self::Degraded,
         }
     }
 }
@@ -131,22 +105,6 @@ pub struct AttitudeMsg {
     pub zid: Option<String>,
 }
 
-impl AttitudeMsg {
-    pub fn new(e: &Estimate, time_unix_s: f64) -> Self {
-        Self {
-            imu_time_s: e.imu_time_s,
-            time_unix_s,
-            roll_deg: e.roll_deg,
-            pitch_deg: e.pitch_deg,
-            yaw_deg: e.yaw_deg,
-            rate_dps: e.rate_dps,
-            std_deg: e.std_deg,
-            status: e.status.into(),
-            zid: None,
-        }
-    }
-}
-
 /// `{prefix}/gyro_bias`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GyroBiasMsg {
@@ -159,19 +117,6 @@ pub struct GyroBiasMsg {
     /// the id in the liveliness token `{prefix}/alive/<zid>`. Absent from older daemons.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub zid: Option<String>,
-}
-
-impl GyroBiasMsg {
-    pub fn new(e: &Estimate, time_unix_s: f64) -> Self {
-        Self {
-            imu_time_s: e.imu_time_s,
-            time_unix_s,
-            bias_dps: e.bias_dps,
-            std_dps: e.bias_std_dps,
-            converged: e.converged,
-            zid: None,
-        }
-    }
 }
 
 /// Per-sensor counters in `{prefix}/status`.
@@ -260,7 +205,7 @@ pub struct FilterStatusMsg {
     /// The compass deviation curve and lag learnt in flight (docs/model.md §14), once any part
     /// is identified; null before, and without `estimator.learn_deviation`.
     #[serde(default)]
-    pub deviation: Option<crate::estimator::deviation::DeviationCurve>,
+    pub deviation: Option<DeviationMsg>,
     /// The deviation learner's counters (with `estimator.learn_deviation` and the report's
     /// filter; absent otherwise).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -270,55 +215,27 @@ pub struct FilterStatusMsg {
     pub navigator: Option<NavigatorStatusMsg>,
 }
 
-impl FilterStatusMsg {
-    /// The filter part of `{prefix}/status` for `est`, whose status (as the caller judged it:
-    /// a silent IMU or a closed port makes it `degraded`) is `st`.
-    pub fn of(est: &crate::estimator::Estimator, st: FilterStatus) -> Self {
-        let stats = est.stats();
-        Self {
-            kind: est.filter_kind().as_str().into(),
-            status: st.into(),
-            converged: est.estimate().is_some_and(|e: Estimate| e.converged),
-            accel_updates: stats.accel_updates,
-            accel_rejected: stats.accel_rejected,
-            compass_updates: stats.compass_updates,
-            compass_rejected: stats.compass_rejected,
-            reinitializations: stats.reinitializations,
-            numerical_reinitializations: stats.numerical_reinitializations,
-            carried_bias_starts: stats.carried_bias_starts,
-            warm_starts: stats.warm_starts,
-            warm_start_rejected: stats.warm_start_rejected,
-            gyro_out_of_range: stats.gyro_out_of_range,
-            gyro_step_rejected: stats.gyro_step_rejected,
-            gyro_step_accepted: stats.gyro_step_accepted,
-            accel_out_of_range: stats.accel_out_of_range,
-            accel_contradictions: stats.accel_contradictions,
-            compass_contradictions: stats.compass_contradictions,
-            gyro_invalid_frames: stats.gyro_invalid_frames,
-            accel_invalid_frames: stats.accel_invalid_frames,
-            long_gaps: stats.long_gaps,
-            compass_untimed: stats.compass_untimed,
-            deviation: est.deviation(),
-            deviation_learner: est.deviation_counters().map(|c| DeviationLearnerStatusMsg {
-                headings_used: c.headings_used,
-                headings_rejected: c.headings_rejected,
-                headings_unreferenced: c.headings_unreferenced,
-                courses_used: c.courses_used,
-                courses_rejected: c.courses_rejected,
-                nonfinite_inputs: c.nonfinite_inputs,
-                reference_breaks: c.reference_breaks,
-                numerical_resets: c.numerical_resets,
-                seeds_rejected: c.seeds_rejected,
-            }),
-            navigator: est.navigator_stats().map(|n| NavigatorStatusMsg {
-                sea_updates: n.sea_updates,
-                sea_rejected: n.sea_rejected,
-                gnss_velocity_updates: n.gnss_velocity_updates,
-                gnss_velocity_rejected: n.gnss_velocity_rejected,
-                track_resets: n.track_resets,
-            }),
-        }
-    }
+/// A compass deviation curve A + B sin ψ + C cos ψ and lag, with σ (`filter.deviation`;
+/// docs/model.md §14).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DeviationMsg {
+    /// Constant deviation, deg; null when unknown (no course over ground yet).
+    pub a_deg: Option<f64>,
+    pub b_deg: f64,
+    pub c_deg: f64,
+    /// Compass lag: delay from the heading's instant to the line's arrival, s.
+    pub lag_s: f64,
+    pub std: DeviationStdMsg,
+}
+
+/// The 1σ of a [`DeviationMsg`]'s terms.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DeviationStdMsg {
+    /// σ of A, deg; null when A is unknown.
+    pub a_deg: Option<f64>,
+    pub b_deg: f64,
+    pub c_deg: f64,
+    pub lag_s: f64,
 }
 
 /// The compass deviation learner's counters in `{prefix}/status`
@@ -626,16 +543,6 @@ impl HeaveState {
     }
 }
 
-impl From<MotionStatus> for HeaveState {
-    fn from(s: MotionStatus) -> Self {
-        match s {
-            MotionStatus::Settling => Self::Settling,
-            MotionStatus::Valid => Self::Valid,
-            MotionStatus::Invalid => Self::Invalid,
-        }
-    }
-}
-
 /// `{prefix}/motion`: heave (**positive up**) at the reference point and the output points,
 /// and the sea's periods and amplitudes, at the attitude rate (docs/model.md §15).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -674,29 +581,6 @@ pub struct MotionMsg {
     pub zid: Option<String>,
 }
 
-impl MotionMsg {
-    pub fn new(imu_time_s: f64, m: &MotionEstimate, time_unix_s: f64) -> Self {
-        Self {
-            imu_time_s,
-            time_unix_s,
-            heave_m: m.heave_m,
-            heave_velocity_mps: m.heave_velocity_mps,
-            heave_period_s: m.heave_period_s,
-            roll_period_s: m.roll_period_s,
-            pitch_period_s: m.pitch_period_s,
-            significant_heave_m: m.significant_heave_m,
-            heel_deg: m.heel_deg,
-            roll_amplitude_port_deg: m.roll_amplitude_port_deg,
-            roll_amplitude_starboard_deg: m.roll_amplitude_starboard_deg,
-            points_heave_m: m.points_heave_m.clone(),
-            delayed_heave_m: m.delayed_heave_m,
-            delay_s: m.delay_s,
-            status: m.status.into(),
-            zid: None,
-        }
-    }
-}
-
 #[cfg(test)]
 impl MotionMsg {
     /// A motion message for the output profiles' tests: heave `heave_m` at `imu_time_s` with
@@ -723,53 +607,56 @@ impl MotionMsg {
     }
 }
 
-fn round(v: f64, step: f64) -> f64 {
-    (v / step).round() * step
-}
-
-impl TelemetryMsg {
-    pub fn new(e: &Estimate, time_unix_s: f64, imu_ok: bool, compass_ok: bool) -> Self {
-        Self {
-            t: round(e.imu_time_s, 0.01),
-            utc: round(time_unix_s, 0.01),
-            rpy: [
-                round(e.roll_deg, 0.01),
-                round(e.pitch_deg, 0.01),
-                round(e.yaw_deg, 0.01),
-            ],
-            sd: e.std_deg.map(|v| round(v, 0.001)),
-            b: e.bias_dps.map(|v| round(v, 1e-4)),
-            st: e.status.into(),
-            imu: imu_ok,
-            cmp: compass_ok,
-            zid: None,
-        }
-    }
-}
-
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     //! Today's JSON for fixed messages, byte for byte: a renamed field, a changed enum word or
     //! a changed rounding fails here.
 
     use super::*;
 
-    fn estimate() -> Estimate {
-        Estimate {
+    /// The attitude `crate::to_wire`'s tests make of their estimate, too.
+    pub(crate) fn attitude(status: FilterState) -> AttitudeMsg {
+        AttitudeMsg {
             imu_time_s: 123.456789,
+            time_unix_s: UTC,
             roll_deg: -1.2345678,
             pitch_deg: 2.3456789,
             yaw_deg: 359.987654,
             rate_dps: [0.1, -0.25, 3.0],
             std_deg: [0.0123456, 0.0234567, 0.3456789],
-            bias_dps: [0.00123456, -0.00234567, 0.0345678],
-            bias_std_dps: [0.0001, 0.0002, 0.0003],
-            status: FilterStatus::Converged,
-            converged: true,
+            status,
+            zid: None,
         }
     }
 
-    const UTC: f64 = 1_700_000_000.123456;
+    pub(crate) fn gyro_bias() -> GyroBiasMsg {
+        GyroBiasMsg {
+            imu_time_s: 123.456789,
+            time_unix_s: UTC,
+            bias_dps: [0.00123456, -0.00234567, 0.0345678],
+            std_dps: [0.0001, 0.0002, 0.0003],
+            converged: true,
+            zid: None,
+        }
+    }
+
+    /// Telemetry rounds what it carries (`TelemetryMsg::new`): these are the estimate's values
+    /// rounded, as f64 arithmetic gives them.
+    pub(crate) fn telemetry() -> TelemetryMsg {
+        TelemetryMsg {
+            t: 123.46000000000001,
+            utc: 1700000000.1200001,
+            rpy: [-1.23, 2.35, 359.99],
+            sd: [0.012, 0.023, 0.34600000000000003],
+            b: [0.0012000000000000001, -0.0023, 0.0346],
+            st: FilterState::Converging,
+            imu: true,
+            cmp: false,
+            zid: None,
+        }
+    }
+
+    pub(crate) const UTC: f64 = 1_700_000_000.123456;
     const ZID: &str = "a1b2c3d4e5f60718";
 
     fn json<T: Serialize>(m: &T) -> String {
@@ -778,31 +665,25 @@ mod tests {
 
     #[test]
     fn attitude_json_is_pinned() {
-        let e = estimate();
-        let degraded = Estimate {
-            status: FilterStatus::Degraded,
-            ..e
-        };
         let m = AttitudeMsg {
             zid: Some(ZID.into()),
-            ..AttitudeMsg::new(&e, UTC)
+            ..attitude(FilterState::Converged)
         };
         assert_eq!(
             json(&m),
             r#"{"imu_time_s":123.456789,"time_unix_s":1700000000.123456,"roll_deg":-1.2345678,"pitch_deg":2.3456789,"yaw_deg":359.987654,"rate_dps":[0.1,-0.25,3.0],"std_deg":[0.0123456,0.0234567,0.3456789],"status":"converged","zid":"a1b2c3d4e5f60718"}"#
         );
         assert_eq!(
-            json(&AttitudeMsg::new(&degraded, UTC)),
+            json(&attitude(FilterState::Degraded)),
             r#"{"imu_time_s":123.456789,"time_unix_s":1700000000.123456,"roll_deg":-1.2345678,"pitch_deg":2.3456789,"yaw_deg":359.987654,"rate_dps":[0.1,-0.25,3.0],"std_deg":[0.0123456,0.0234567,0.3456789],"status":"degraded"}"#
         );
     }
 
     #[test]
     fn gyro_bias_json_is_pinned() {
-        let e = estimate();
         let m = GyroBiasMsg {
             zid: Some(ZID.into()),
-            ..GyroBiasMsg::new(&e, UTC)
+            ..gyro_bias()
         };
         assert_eq!(
             json(&m),
@@ -812,13 +693,9 @@ mod tests {
 
     #[test]
     fn telemetry_json_is_pinned() {
-        let e = Estimate {
-            status: FilterStatus::Converging,
-            ..estimate()
-        };
         let m = TelemetryMsg {
             zid: Some(ZID.into()),
-            ..TelemetryMsg::new(&e, UTC, true, false)
+            ..telemetry()
         };
         assert_eq!(
             json(&m),
@@ -850,12 +727,11 @@ mod tests {
             json(&m),
             r#"{"imu_time_s":123.456789,"time_unix_s":1700000000.123456,"heave_m":-0.25,"heave_velocity_mps":0.125,"heave_period_s":8.5,"roll_period_s":6.25,"pitch_period_s":null,"significant_heave_m":1.5,"heel_deg":-1.75,"roll_amplitude_port_deg":3.5,"roll_amplitude_starboard_deg":null,"points_heave_m":[-0.375],"delayed_heave_m":0.0625,"delay_s":90.0,"status":"settling","zid":"a1b2c3d4e5f60718"}"#
         );
-        for (s, w) in [
-            (MotionStatus::Settling, "settling"),
-            (MotionStatus::Valid, "valid"),
-            (MotionStatus::Invalid, "invalid"),
+        for (h, w) in [
+            (HeaveState::Settling, "settling"),
+            (HeaveState::Valid, "valid"),
+            (HeaveState::Invalid, "invalid"),
         ] {
-            let h = HeaveState::from(s);
             assert_eq!((json(&h), h.as_str()), (format!("\"{w}\""), w));
             assert_eq!(serde_json::from_str::<HeaveState>(&json(&h)).unwrap(), h);
         }
@@ -1091,19 +967,5 @@ mod tests {
             serde_json::from_str::<PortState>(newer).unwrap(),
             PortState::Unknown
         );
-    }
-
-    #[test]
-    fn health_is_the_filter_status_with_converged_read_as_ok() {
-        let table = [
-            (FilterStatus::Initializing, Health::Initializing),
-            (FilterStatus::Converging, Health::Converging),
-            (FilterStatus::Converged, Health::Ok),
-            (FilterStatus::Degraded, Health::Degraded),
-        ];
-        for (f, h) in table {
-            assert_eq!(Health::from(f), h);
-            assert_eq!(FilterState::from(f).as_str(), f.as_str());
-        }
     }
 }

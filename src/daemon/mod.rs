@@ -29,6 +29,7 @@ pub mod gpsd;
 pub mod health;
 pub mod imu_reader;
 pub mod input_watch;
+pub mod latest;
 pub mod notify;
 pub mod outbox;
 pub mod publish;
@@ -161,7 +162,8 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
     let prefix = cfg.key_prefix();
     let notifier = notify::Notifier::from_env();
     let (outbox, questions) = outbox::Outbox::new();
-    let mut z = publish::open(&cfg, &outbox).await?;
+    let asked = outbox.clone();
+    let mut z = publish::open(&cfg, move |query| asked.ask(query)).await?;
     tracing::info!(
         "zenoh session {} up; publishing under {prefix}/",
         z.session.zid()
@@ -208,10 +210,11 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
             .spawn(f)
             .map_err(|source| DaemonError::Spawn { thread, source })
     };
-    let streams = stream_out::StreamOutputs::start(&cfg).map_err(|source| DaemonError::Spawn {
-        thread: "outputs",
-        source,
-    })?;
+    let streams = stream_out::StreamOutputs::start(&cfg.outputs, cfg.compass.declination_deg)
+        .map_err(|source| DaemonError::Spawn {
+            thread: "outputs",
+            source,
+        })?;
     let links = Arc::new(zenoh_links::LinkWatch::new(std::mem::take(
         &mut z.connects_without_link_settings,
     )));

@@ -5,6 +5,7 @@
 
 use std::sync::{Arc, Mutex};
 
+use zenoh::Session;
 use zenoh::Wait;
 use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::key_expr::KeyExpr;
@@ -12,10 +13,9 @@ use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::Queryable;
-use zenoh::{Config as ZConfig, Session};
 
-use super::config::{Config, ZenohSection};
-use super::outbox::{Latest, Outbox};
+use super::config::{Config, ZenohConfigError, zenoh_config};
+use super::latest::Latest;
 use crate::contract::encode::{Delivery, Put};
 use crate::contract::{EncodeError, Encoder, Keys, Message, Topic};
 
@@ -23,8 +23,8 @@ use crate::contract::{EncodeError, Encoder, Keys, Message, Topic};
 /// of the daemon's file.
 #[derive(Debug, thiserror::Error)]
 pub enum ZenohError {
-    #[error("config: key `{key}`: {reason}")]
-    Config { key: &'static str, reason: String },
+    #[error(transparent)]
+    Config(#[from] ZenohConfigError),
     #[error("config: key `publish.key_prefix`: zenoh refuses the key {key:?}: {reason}")]
     Key { key: String, reason: String },
     /// zenoh refused a step of opening the session or declaring on it (the reason is the
@@ -102,84 +102,6 @@ pub unsafe fn default_zenoh_runtime() {
         // SAFETY: the caller guarantees no other thread runs yet.
         unsafe { std::env::set_var("ZENOH_RUNTIME", ZENOH_RUNTIME_DEFAULT) };
     }
-}
-
-/// zenoh's key for the number of batches the attitude's priority may queue on a link.
-pub const ATTITUDE_QUEUE_KEY: &str = "transport/link/tx/queue/size/interactive_high";
-/// The daemon's value for it: zenoh's most (its default is 2). Batches are allocated when a
-/// burst first needs them, 64 KiB each.
-pub const ATTITUDE_QUEUE_BATCHES: usize = 16;
-
-/// Builds the zenoh configuration from `[zenoh]` (a JSON5 file first, the keys on top).
-pub fn zenoh_config(z: &ZenohSection) -> Result<ZConfig, ZenohError> {
-    let mut c = match &z.config_file {
-        Some(p) => {
-            let refused = |reason: String| ZenohError::Config {
-                key: "zenoh.config_file",
-                reason: format!("{}: {reason}", p.display()),
-            };
-            let bytes = super::files::read_capped(p, super::config::MAX_BYTES)
-                .map_err(|e| refused(e.to_string()))?;
-            let text = String::from_utf8(bytes).map_err(|_| refused("not UTF-8 text".into()))?;
-            ZConfig::from_json5(&text)
-                .map_err(|e| refused(first_line(&e.to_string()).to_string()))?
-        }
-        None => ZConfig::default(),
-    };
-    // Whether the file (if any) sets `listen` to anything but zenoh's own default.
-    let zenohs_listen = |c: &ZConfig| c.get_json("listen/endpoints").ok();
-    let file_listens = zenohs_listen(&c) != zenohs_listen(&ZConfig::default());
-    let queue = |c: &ZConfig| c.get_json(ATTITUDE_QUEUE_KEY).ok();
-    let file_sizes_queue = queue(&c) != queue(&ZConfig::default());
-    let mut set = |ours: &'static str, theirs: &str, json: String| {
-        c.insert_json5(theirs, &json)
-            .map_err(|e| ZenohError::Config {
-                key: ours,
-                reason: format!(
-                    "zenoh refuses {theirs} = {json}: {}",
-                    first_line(&e.to_string())
-                ),
-            })
-    };
-    let quote = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
-    // Without a zenoh file every key is set, so that none of zenoh's own defaults applies (a
-    // peer would listen on every interface and scout). With one, `mode` and `listen` left at
-    // their defaults are the file's, unless the file leaves `listen` at zenoh's default too;
-    // `multicast_scouting` always applies (off unless asked for).
-    let defaults = ZenohSection::default();
-    let ours = |differs: bool| z.config_file.is_none() || differs;
-    if ours(z.mode != defaults.mode) {
-        set("zenoh.mode", "mode", format!("\"{}\"", z.mode.as_str()))?;
-    }
-    // An empty list listens on nothing.
-    if ours(z.listen != defaults.listen) || !file_listens {
-        set("zenoh.listen", "listen/endpoints", quote(&z.listen))?;
-    }
-    if !z.connect.is_empty() {
-        set("zenoh.connect", "connect/endpoints", quote(&z.connect))?;
-    }
-    if let Some(m) = z.multicast_scouting {
-        set(
-            "zenoh.multicast_scouting",
-            "scouting/multicast/enabled",
-            m.to_string(),
-        )?;
-    }
-    // The attitude's queue (express: one batch a message) holds zenoh's 2 batches unless the
-    // file says otherwise: a burst of attitudes (a chunk of frames read at once, a replay)
-    // would otherwise lose all but two of them behind a 1 ms stall of zenoh's tx task.
-    if !file_sizes_queue {
-        set(
-            "zenoh.config_file",
-            ATTITUDE_QUEUE_KEY,
-            ATTITUDE_QUEUE_BATCHES.to_string(),
-        )?;
-    }
-    Ok(c)
-}
-
-fn first_line(s: &str) -> &str {
-    s.lines().next().unwrap_or(s).trim()
 }
 
 /// Where zenoh puts each key: the daemon's own attitude first and without batching (the
@@ -305,7 +227,7 @@ fn formats(cfg: &Config) -> Vec<Box<dyn Encoder>> {
         .publish
         .formats
         .iter()
-        .filter_map(|name| crate::contract::encode::by_name(name))
+        .filter_map(|name| crate::contract::formats::by_name(name))
         .collect();
     if cfg.outputs.keelson.enabled {
         f.push(Box::new(crate::outputs::keelson::Keelson::new(
@@ -322,7 +244,12 @@ fn formats(cfg: &Config) -> Vec<Box<dyn Encoder>> {
 }
 
 /// Opens the session and declares publishers, token and queryable.
-pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError> {
+/// Opens the session and declares everything on it; each query on the prefix goes to
+/// `on_query`, which must only queue it (it runs on zenoh's receive threads).
+pub async fn open(
+    cfg: &Config,
+    on_query: impl Fn(zenoh::query::Query) + Send + Sync + 'static,
+) -> Result<ZenohSide, ZenohError> {
     let zc = zenoh_config(&cfg.zenoh)?;
     let unshaped = super::zenoh_links::without_link_settings(&zc);
     for u in &unshaped {
@@ -385,10 +312,9 @@ pub async fn open(cfg: &Config, outbox: &Outbox) -> Result<ZenohSide, ZenohError
         .map_err(session_err(Step::DeclareIdToken))?;
     // The callback only queues the query: answering (which may block on the querier's link)
     // happens on the answering thread.
-    let asked = outbox.clone();
     let queryable = session
         .declare_queryable(all_key)
-        .callback(move |query| asked.ask(query))
+        .callback(on_query)
         .await
         .map_err(session_err(Step::DeclareQueryable))?;
     let mut format_tokens = Vec::new();

@@ -9,13 +9,12 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use super::config::Config;
 use super::queue::DropOldestQueue;
 use super::sinks::Sink;
 use crate::contract::Message;
 use crate::contract::messages::OutputStatus;
 use crate::outputs::StreamEncoder;
-use crate::outputs::config::Sinks;
+use crate::outputs::config::{OutputsConfig, Sinks};
 use crate::outputs::nmea0183::Nmea0183;
 use crate::outputs::rate::Every;
 use crate::outputs::signalk::SignalK;
@@ -49,9 +48,9 @@ pub struct StreamOutputs {
     thread: JoinHandle<()>,
 }
 
-/// The configured profiles with their sinks (none: no thread is started).
-fn outputs(cfg: &Config) -> Vec<Output> {
-    let o = &cfg.outputs;
+/// The configured profiles with their sinks (none: no thread is started); NMEA 0183 makes
+/// magnetic headings with the compass's `declination_deg`.
+fn outputs(o: &OutputsConfig, declination_deg: f64) -> Vec<Output> {
     let mut all = Vec::new();
     let mut add = |encoder: Box<dyn StreamEncoder>, sinks: Sinks| {
         let name = encoder.name();
@@ -73,7 +72,7 @@ fn outputs(cfg: &Config) -> Vec<Output> {
         }
     };
     add(
-        Box::new(Nmea0183::new(&o.nmea0183, cfg.compass.declination_deg)),
+        Box::new(Nmea0183::new(&o.nmea0183, declination_deg)),
         o.nmea0183.sinks(),
     );
     add(Box::new(Tss1::new(&o.tss1)), o.tss1.sinks());
@@ -83,8 +82,8 @@ fn outputs(cfg: &Config) -> Vec<Output> {
 
 impl StreamOutputs {
     /// Starts the thread when any byte-stream profile has a sink; None otherwise.
-    pub fn start(cfg: &Config) -> std::io::Result<Option<Self>> {
-        let mut outs = outputs(cfg);
+    pub fn start(o: &OutputsConfig, declination_deg: f64) -> std::io::Result<Option<Self>> {
+        let mut outs = outputs(o, declination_deg);
         if outs.is_empty() {
             return Ok(None);
         }

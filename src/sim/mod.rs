@@ -14,6 +14,7 @@ pub mod bias;
 pub mod config;
 pub mod gnss;
 pub mod motion;
+mod replay_settings;
 pub mod rng;
 pub mod scenario;
 pub mod sensors;

@@ -24,6 +24,12 @@ use crate::validate::abridged;
 /// Where the service looks for its configuration by default.
 pub const DEFAULT_PATH: &str = "/etc/attituded/attituded.toml";
 
+mod zenoh_section;
+pub use zenoh_section::{
+    ATTITUDE_QUEUE_BATCHES, ATTITUDE_QUEUE_KEY, ZenohConfigError, ZenohMode, ZenohSection,
+    zenoh_config,
+};
+
 /// The zenoh endpoint the daemon listens on by default, and the one `attituded monitor`
 /// connects to by default: loopback only, zenoh's usual port.
 pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
@@ -289,56 +295,6 @@ impl CompassSection {
     }
 }
 
-/// Zenoh session mode.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ZenohMode {
-    #[default]
-    Peer,
-    Client,
-    Router,
-}
-
-impl ZenohMode {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Peer => "peer",
-            Self::Client => "client",
-            Self::Router => "router",
-        }
-    }
-}
-
-/// `[zenoh]`. Without a `config_file`, these are what zenoh gets, so none of zenoh's own
-/// defaults (listen on every interface, multicast scouting on) applies. With one, `mode` and
-/// `listen` left at their defaults are the file's (`publish::zenoh_config`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ZenohSection {
-    pub mode: ZenohMode,
-    /// Endpoints to listen on, e.g. "tcp/0.0.0.0:7447" (every interface).
-    pub listen: Vec<String>,
-    /// Endpoints to connect to, e.g. "tcp/192.168.1.10:7447".
-    pub connect: Vec<String>,
-    /// Multicast scouting; applied over a `config_file` too (None: the file's, or zenoh's
-    /// default, on; only the monitor leaves it so, with a file).
-    pub multicast_scouting: Option<bool>,
-    /// A zenoh JSON5 configuration file (TLS, ACL, downsampling); the keys above override it.
-    pub config_file: Option<PathBuf>,
-}
-
-impl Default for ZenohSection {
-    fn default() -> Self {
-        Self {
-            mode: ZenohMode::Peer,
-            listen: vec![DEFAULT_LISTEN.to_string()],
-            connect: Vec::new(),
-            multicast_scouting: Some(false),
-            config_file: None,
-        }
-    }
-}
-
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PublishSection {
@@ -349,7 +305,7 @@ pub struct PublishSection {
     pub gyro_bias_rate_hz: f64,
     pub status_rate_hz: f64,
     pub telemetry_rate_hz: f64,
-    /// Output formats, each on its own keys (`crate::contract::encode::FORMATS` has the
+    /// Output formats, each on its own keys (`crate::contract::formats::FORMATS` has the
     /// names); at least one, each once.
     pub formats: Vec<String>,
 }
@@ -864,10 +820,7 @@ impl Config {
         }
         // The zenoh configuration as the session will get it: reads and parses the zenoh
         // file, and has zenoh check every value set on top of it.
-        super::publish::zenoh_config(&self.zenoh).map_err(|e| match e {
-            super::publish::ZenohError::Config { key, reason } => bad(key, reason),
-            other => bad("zenoh", other.to_string()),
-        })?;
+        zenoh_config(&self.zenoh).map_err(|e| bad(e.key, e.reason))?;
         let r = &self.record;
         if r.dir.as_ref().is_some_and(|d| d.as_os_str().is_empty()) {
             return Err(bad("record.dir", "must not be empty".into()));
@@ -1046,7 +999,7 @@ impl Config {
 
 /// `publish.formats`: at least one, each a format this build has, none twice.
 fn validate_formats(formats: &[String]) -> Result<(), String> {
-    use crate::contract::encode::{FORMATS, by_name};
+    use crate::contract::formats::{FORMATS, by_name};
     if formats.is_empty() {
         return Err(format!(
             "empty: at least one output format (known: {})",
@@ -1104,7 +1057,7 @@ mod tests {
     /// key whose default is "unset" is only a comment there), so the two cannot drift apart.
     #[test]
     fn the_shipped_deviation_seed_example_parses_as_a_seed() {
-        let text = include_str!("../../config/attituded.toml");
+        let text = include_str!("../../../config/attituded.toml");
         let line = text
             .lines()
             .find(|l| l.starts_with("# deviation_seed = "))
@@ -1118,7 +1071,7 @@ mod tests {
 
     #[test]
     fn shipped_file_says_the_built_in_defaults_key_by_key() {
-        let text = include_str!("../../config/attituded.toml");
+        let text = include_str!("../../../config/attituded.toml");
         let file: toml::Table = text.parse().unwrap();
         let defaults = toml::Table::try_from(Config::default()).unwrap();
         let (file, defaults) = (leaves_of(&file), leaves_of(&defaults));
@@ -1138,101 +1091,6 @@ mod tests {
             Config::parse(text, "config/attituded.toml").unwrap(),
             Config::default()
         );
-    }
-
-    /// With no configuration at all: loopback only, no multicast scouting, whatever zenoh's
-    /// own defaults are (a peer would listen on every interface and scout).
-    #[test]
-    fn the_defaults_are_loopback_only_without_scouting() {
-        let z = super::super::publish::zenoh_config(&Config::default().zenoh).unwrap();
-        let listen: Vec<String> =
-            serde_json::from_str(&z.get_json("listen/endpoints").unwrap()).unwrap();
-        assert_eq!(listen, vec![DEFAULT_LISTEN.to_string()]);
-        for e in &listen {
-            assert!(e.starts_with("tcp/127.0.0.1:"), "{e}");
-            assert!(!e.contains("0.0.0.0") && !e.contains("[::]"), "{e}");
-        }
-        assert_eq!(z.get_json("scouting/multicast/enabled").unwrap(), "false");
-        assert_eq!(z.get_json("mode").unwrap(), "\"peer\"");
-        let connect: Vec<String> =
-            serde_json::from_str(&z.get_json("connect/endpoints").unwrap()).unwrap();
-        assert!(connect.is_empty(), "{connect:?}");
-        assert_eq!(
-            z.get_json(super::super::publish::ATTITUDE_QUEUE_KEY)
-                .unwrap(),
-            super::super::publish::ATTITUDE_QUEUE_BATCHES.to_string()
-        );
-    }
-
-    /// With a zenoh file, `mode` and `listen` left at their defaults are the file's (unless
-    /// the file leaves `listen` to zenoh's every-interface default); scouting stays off unless
-    /// `[zenoh]` turns it on.
-    #[test]
-    fn a_zenoh_file_keeps_what_the_section_leaves_at_its_default() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("zenoh.json5");
-        std::fs::write(
-            &path,
-            r#"{ mode: "client", listen: { endpoints: ["tcp/127.0.0.1:9999"] },
-                 scouting: { multicast: { enabled: true } } }"#,
-        )
-        .unwrap();
-        let mut section = ZenohSection {
-            config_file: Some(path),
-            ..ZenohSection::default()
-        };
-        let z = super::super::publish::zenoh_config(&section).unwrap();
-        assert_eq!(z.get_json("mode").unwrap(), "\"client\"");
-        assert!(z.get_json("listen/endpoints").unwrap().contains("9999"));
-        assert_eq!(z.get_json("scouting/multicast/enabled").unwrap(), "false");
-        assert_eq!(
-            z.get_json(super::super::publish::ATTITUDE_QUEUE_KEY)
-                .unwrap(),
-            "16",
-            "a file silent on the queue gets ours"
-        );
-        let sized = dir.path().join("sized.json5");
-        std::fs::write(
-            &sized,
-            "{ transport: { link: { tx: { queue: { size: { interactive_high: 4 } } } } } }",
-        )
-        .unwrap();
-        let z = super::super::publish::zenoh_config(&ZenohSection {
-            config_file: Some(sized),
-            ..ZenohSection::default()
-        })
-        .unwrap();
-        assert_eq!(
-            z.get_json(super::super::publish::ATTITUDE_QUEUE_KEY)
-                .unwrap(),
-            "4",
-            "the file's own size is kept"
-        );
-        section.listen = vec!["tcp/127.0.0.1:8888".into()];
-        section.multicast_scouting = Some(true);
-        section.mode = ZenohMode::Router;
-        let z = super::super::publish::zenoh_config(&section).unwrap();
-        assert_eq!(z.get_json("mode").unwrap(), "\"router\"");
-        assert!(z.get_json("listen/endpoints").unwrap().contains("8888"));
-        assert_eq!(z.get_json("scouting/multicast/enabled").unwrap(), "true");
-        // A file that says nothing of listen gets ours, never zenoh's every-interface default.
-        let bare = dir.path().join("bare.json5");
-        std::fs::write(&bare, "{ }").unwrap();
-        let z = super::super::publish::zenoh_config(&ZenohSection {
-            config_file: Some(bare),
-            ..ZenohSection::default()
-        })
-        .unwrap();
-        let listen: Vec<String> =
-            serde_json::from_str(&z.get_json("listen/endpoints").unwrap()).unwrap();
-        assert_eq!(listen, [DEFAULT_LISTEN]);
-        // No file: an empty list listens on nothing (never zenoh's every-interface default).
-        let none = ZenohSection {
-            listen: Vec::new(),
-            ..ZenohSection::default()
-        };
-        let z = super::super::publish::zenoh_config(&none).unwrap();
-        assert_eq!(z.get_json("listen/endpoints").unwrap(), "[]");
     }
 
     #[test]
