@@ -28,7 +28,7 @@
 //! default, and then only the published frames are measured). LATENCY_QUERIERS=N adds N
 //! concurrent queriers on the bench's session, each a `get` of `{prefix}/**` every 100 ms.
 //!
-//! Targets (the project's budget, README "Latency, CPU and memory of the daemon"): p99 ≤ 1 ms, CPU ≤ 10 %, RSS ≤ 50 MB; aim p99 ≤ 300 µs, CPU ≤ 5 %, RSS ≤ 30 MB.
+//! Targets (the project's budget, docs/benchmarks.md §2): p99 ≤ 1 ms, CPU ≤ 10 %, RSS ≤ 50 MB; aim p99 ≤ 300 µs, CPU ≤ 5 %, RSS ≤ 30 MB.
 
 use std::collections::HashMap;
 use std::io::Write;

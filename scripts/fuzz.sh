@@ -2,7 +2,7 @@
 # Fuzzing: writes the seed corpora of the cargo-fuzz targets in fuzz/ (kvh_framer,
 # compass_framer, pipeline from the simulator; gnss_reader from the GNSS encoders), builds the
 # targets, and runs each for SECONDS (default 60). Fails on the first crash, leaving the input
-# in fuzz/artifacts/TARGET/. CI runs `scripts/fuzz.sh 60`; README (Fuzzing) has the longer run.
+# in fuzz/artifacts/TARGET/. CI runs `scripts/fuzz.sh 60`; docs/developing.md §2 has the longer run.
 #
 # Usage: scripts/fuzz.sh [SECONDS] [TARGET...]
 #

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The full sea-state sweep with the release binary: the per-trial Markdown table and its
 # summary go to the file given (default: sweep-table.md), then the per-sea summary table of
-# the README is printed (scripts/sweep-summary.py, python3).
+# docs/accuracy.md §2 is printed (scripts/sweep-summary.py, python3).
 # Usage: scripts/sweep.sh [OUT.md] [extra sweep flags, e.g. --seeds 5 --duration 600]
 set -euo pipefail
 cd "$(dirname "$0")/.."

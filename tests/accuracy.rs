@@ -1,7 +1,7 @@
 //! The default trial (docs/source-report.md §3.7: Table 1 motion, survey track with turns, heave, lever arm, Earth
 //! rate at 34.7° N, biases +0.5/−0.7/+0.9 deg/s) for 300 s on several seeds: the bias error
 //! at 300 s must meet the source report's 0.05 deg/s target on every axis, attitude must stay within
-//! the project's attitude RMS aims (roll/pitch ≤ 0.2°, yaw ≤ 0.5°; README "Accuracy"), and the errors within the filter's own 3σ.
+//! the project's attitude RMS aims (roll/pitch ≤ 0.2°, yaw ≤ 0.5°; docs/accuracy.md §1), and the errors within the filter's own 3σ.
 
 use attituded::sim::SimConfig;
 

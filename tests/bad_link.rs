@@ -707,7 +707,7 @@ fn a_slow_dropping_link_keeps_the_shore_fresh_and_the_boat_unaffected() {
     check(&run(&plan), &plan, ASKED);
 }
 
-/// The README's "Telemetry link" table, long runs (about 27 min in all): `cargo test
+/// The table of docs/telemetry-link.md §6, long runs (about 27 min in all): `cargo test
 /// --release --test tests bad_link::long -- --ignored --nocapture --test-threads 1`; each
 /// prints its figures and is asserted as the short one.
 #[test]

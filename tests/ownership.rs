@@ -175,7 +175,7 @@ impl Rig {
             &reader_file,
         );
 
-        // The daemon as the README deploys it: [zenoh] names the file and nothing else.
+        // The daemon as docs/deployment.md §3 deploys it: [zenoh] names the file and nothing else.
         let sensors = Sensors::new();
         let mut cfg = config_for(&sensors, 0);
         // The IMU stays open until it is fed, however late the "ports open" status reaches the

@@ -8,8 +8,8 @@
 //! error as white, but on a boat it is dominated by wave-correlated motion (heave, orbital
 //! acceleration) and heading-dependent compass deviation, correlated over hundreds of IMU
 //! samples. A per-sample σ of the sensor's own noise (a few mg) would make the filter claim
-//! a precision it does not have; the defaults were chosen on the simulator (README,
-//! "Accuracy") so that the errors stay inside the filter's own 3σ while the estimates keep
+//! a precision it does not have; the defaults were chosen on the simulator
+//! (docs/accuracy.md §1-§2) so that the errors stay inside the filter's own 3σ while the estimates keep
 //! their accuracy. The bias random walk is likewise a small allowance for in-run drift.
 
 use serde::{Deserialize, Serialize};

@@ -613,7 +613,7 @@ mod tests {
     #[test]
     fn default_trial_is_the_stream_it_always_was() {
         // Computed on the simulator before sea-state options existed: the default trial
-        // (and so the README's accuracy table) must not move.
+        // (and so the accuracy table of docs/accuracy.md §1) must not move.
         let (h, n) = stream_hash(SimConfig::default());
         println!("default: {h:#018x} {n}");
         let (h2, n2) = stream_hash(SimConfig {
