@@ -942,7 +942,10 @@ fn run(rig: &mut Rig, plan: Plan) -> Result<()> {
     let up_s = rig.spawned_at.elapsed().as_secs_f64();
     eprintln!("latency: daemon pid {pid} up after {up_s:.2} s; feeding");
 
-    let anchor: Anchor = (Instant::now(), attituded::daemon::serial::unix_now_s());
+    let anchor: Anchor = (
+        Instant::now(),
+        attituded::daemon::input::serial::unix_now_s(),
+    );
     // 3. Feed in real time; meanwhile watch the machine (it is shared) and the jitter probe.
     let stop = Arc::new(AtomicBool::new(false));
     let feeder = start_feeder(plan, rig, stop)?;

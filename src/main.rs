@@ -9,7 +9,7 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     // SAFETY: first thing in main, before any thread exists.
-    unsafe { attituded::daemon::publish::default_zenoh_runtime() };
+    unsafe { attituded::daemon::bus::publish::default_zenoh_runtime() };
     let cli = cli::Cli::parse();
     // A command that only prints ends quietly when its reader goes (`replay DIR | head -1`),
     // by SIGPIPE's default action, as a Unix filter does. Not `run`, a service, nor

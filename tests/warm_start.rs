@@ -8,7 +8,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use attituded::daemon::state_file::{FILE_NAME, path_in};
+use attituded::daemon::persist::state_file::{FILE_NAME, path_in};
 use attituded::estimator::{BiasBelief, FilterKind};
 use attituded::sim::{Chunk, SimConfig};
 use attituded::state::{Installation, StateFile};

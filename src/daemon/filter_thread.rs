@@ -7,17 +7,17 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use super::config::Config;
-use super::health::{PortHealth, PortState};
-use super::input_watch::{UndecodableWatch, rate_reason};
-use super::outbox::Outbox;
-use super::queue::DropOldestQueue;
-use super::ratelimit::RateLimit;
-use super::serial::{Input, unix_now_s};
 use crate::contract::Message;
 use crate::contract::messages::{
     AttitudeMsg, FilterStatusMsg, GnssStatus, GyroBiasMsg, Health, MotionMsg, QueueStatus,
     SensorStatus, StatusMsg, TelemetryMsg, ZenohStatus,
 };
+use crate::daemon::bus::outbox::Outbox;
+use crate::daemon::input::health::{PortHealth, PortState};
+use crate::daemon::input::input_watch::{UndecodableWatch, rate_reason};
+use crate::daemon::input::serial::{Input, unix_now_s};
+use crate::daemon::plumbing::queue::DropOldestQueue;
+use crate::daemon::plumbing::ratelimit::RateLimit;
 use crate::filter::FilterStatus;
 use crate::outputs::rate::Grid;
 use crate::pipeline::{Event, Pipeline};
@@ -56,9 +56,9 @@ pub struct FilterThread {
     /// Called after each frame with the latest frame time (monotonic s); the watchdog uses it.
     pub on_frame: Option<Box<dyn FnMut(f64) + Send>>,
     /// Every chunk, in the order the filter takes them, is also written here.
-    pub recorder: Option<super::recorder::Recorder>,
+    pub recorder: Option<crate::daemon::persist::recorder::Recorder>,
     /// The warm-start state file (None: not kept, and no `state` status beyond defaults).
-    pub state: Option<super::state_file::Persistence>,
+    pub state: Option<crate::daemon::persist::state_file::Persistence>,
 }
 
 struct Counters {
@@ -84,7 +84,7 @@ impl FilterThread {
     pub fn run(mut self) {
         let ft = &self.cfg.filter_thread;
         if let Some(p) = ft.realtime_priority {
-            match super::realtime::set_fifo_priority(p) {
+            match crate::daemon::plumbing::realtime::set_fifo_priority(p) {
                 Ok(()) => tracing::info!("filter thread: SCHED_FIFO priority {p}"),
                 Err(e) => tracing::warn!(
                     "filter thread: SCHED_FIFO priority {p} not permitted ({e}); running with normal scheduling"
@@ -92,7 +92,7 @@ impl FilterThread {
             }
         }
         if let Some(cpu) = ft.cpu {
-            match super::realtime::pin_to_cpu(cpu) {
+            match crate::daemon::plumbing::realtime::pin_to_cpu(cpu) {
                 Ok(()) => tracing::info!("filter thread: pinned to CPU {cpu}"),
                 Err(e) => tracing::warn!("filter thread: cannot pin to CPU {cpu} ({e})"),
             }
@@ -295,7 +295,7 @@ impl FilterThread {
         pipeline: &Pipeline,
         c: &mut Counters,
         period_s: f64,
-        keeper: Option<&mut super::state_file::Persistence>,
+        keeper: Option<&mut crate::daemon::persist::state_file::Persistence>,
     ) {
         let now = self.epoch.elapsed().as_secs_f64();
         let est = &pipeline.estimator;

@@ -1,47 +1,32 @@
 //! `attituded run`: the service. Serial tasks (tokio), one per stream of `Port::ALL`, read
-//! the ports and queue stamped chunks; a dedicated filter thread runs the estimator and hands its messages to a publishing
-//! thread, which puts them over one zenoh session.
+//! the ports and queue stamped chunks; a dedicated filter thread runs the estimator and hands
+//! its messages to a publishing thread, which puts them over one zenoh session. Grouped by
+//! concern, in the order `run` starts them:
 //!
-//! - `config`: the TOML file and the command-line overrides;
-//! - `serial`: one task per port, with reopen on loss;
-//! - `gpsd`: the GNSS stream read from gpsd's socket, reconnected on loss;
-//! - `queue`: the bounded drop-oldest queue to the filter thread;
+//! - `config/`: the TOML file and the command-line overrides, one file per section split out
+//!   (`zenoh_section`);
+//! - `input/`: one task per serial port with reopen on loss (`serial`, and `imu_reader` for the
+//!   IMU), gpsd's socket (`gpsd`), each port's state (`health`), and the watch on IMU bytes that
+//!   never decode (`input_watch`);
 //! - `filter_thread`: pipeline, decimation in IMU time, status;
-//! - `outbox`: the filter thread's non-blocking hand-over to the publishing thread, and the
-//!   answering thread for late joiners' queries;
-//! - `publish`: zenoh session, publishers (one per output format and key), liveliness
-//!   tokens, queryable; the keys and messages are `crate::contract`'s;
-//! - `stream_out`, `sinks`: the byte-stream outputs (NMEA 0183, TSS1, Signal K) on their own
-//!   thread, fed by the publishing thread, written to UDP, TCP clients or a serial port
-//!   without ever blocking;
-//! - `state_file`: the warm-start state file (load at start, atomic writes off the filter
-//!   thread);
-//! - `notify`: systemd's READY=1 / WATCHDOG=1 / STOPPING=1;
-//! - `health`, `ratelimit`, `realtime`: port state, log rate limits, SCHED_FIFO and pinning;
-//! - `input_watch`: IMU bytes that never decode, and an IMU rate far from the configured one;
-//! - `zenoh_links`: the session's routers and peers, looked at once a second, for `status`,
-//!   and the remote connects that run without the telemetry link's settings.
+//! - `bus/`: the hand-over to the publishing thread and the answers to late joiners (`outbox`,
+//!   `latest`), the zenoh session, publishers, tokens and queryable (`publish`), and the
+//!   session's routers and peers (`zenoh_links`); the keys and messages are
+//!   `crate::contract`'s;
+//! - `outputs/`: the byte-stream outputs (NMEA 0183, TSS1, Signal K) on their own thread
+//!   (`stream_out`), written to UDP, TCP clients or a serial port without ever blocking
+//!   (`sinks`);
+//! - `persist/`: the recording (`recorder`) and the warm-start state file (`state_file`);
+//! - `plumbing/`: systemd's READY=1 / WATCHDOG=1 / STOPPING=1 (`notify`), log rate limits,
+//!   SCHED_FIFO and pinning, capped file reads, and the bounded drop-oldest queue.
 
+pub mod bus;
 pub mod config;
-pub mod files;
 pub mod filter_thread;
-pub mod gpsd;
-pub mod health;
-pub mod imu_reader;
-pub mod input_watch;
-pub mod latest;
-pub mod notify;
-pub mod outbox;
-pub mod publish;
-pub mod queue;
-pub mod ratelimit;
-pub mod realtime;
-pub mod recorder;
-pub mod serial;
-pub mod sinks;
-pub mod state_file;
-pub mod stream_out;
-pub mod zenoh_links;
+pub mod input;
+pub mod outputs;
+pub mod persist;
+pub mod plumbing;
 
 use std::any::Any;
 use std::future::Future;
@@ -53,9 +38,9 @@ use tokio::task::{JoinError, JoinSet};
 
 use config::{Config, SerialConfig};
 use filter_thread::FilterThread;
-use health::PortHealth;
-use queue::DropOldestQueue;
-use serial::Input;
+use input::health::PortHealth;
+use input::serial::Input;
+use plumbing::queue::DropOldestQueue;
 
 use crate::stream::{PerPort, Port};
 
@@ -63,7 +48,7 @@ use crate::stream::{PerPort, Port};
 #[derive(Debug, thiserror::Error)]
 pub enum DaemonError {
     #[error(transparent)]
-    Zenoh(#[from] publish::ZenohError),
+    Zenoh(#[from] bus::publish::ZenohError),
     #[error("cannot start the {thread} thread: {source}")]
     Spawn {
         thread: &'static str,
@@ -121,10 +106,10 @@ fn port_task(
 ) -> Option<tokio::task::JoinHandle<()>> {
     use config::GnssSource;
     let serial =
-        |sc| serial::port_task(port, sc, epoch, queue.clone(), health.clone(), stop.clone());
+        |sc| input::serial::port_task(port, sc, epoch, queue.clone(), health.clone(), stop.clone());
     Some(match (port, cfg.gnss.source) {
         (Port::Gnss, GnssSource::None) => return None,
-        (Port::Gnss, GnssSource::Gpsd) => tokio::spawn(gpsd::gpsd_task(
+        (Port::Gnss, GnssSource::Gpsd) => tokio::spawn(input::gpsd::gpsd_task(
             cfg.gnss.clone(),
             epoch,
             queue.clone(),
@@ -134,7 +119,9 @@ fn port_task(
         // The IMU on a thread of its own that paces its reads (see `imu_reader`).
         (Port::Imu, _) => {
             let (sc, queue, health, stop) = (cfg.imu.serial(), queue, health, stop);
-            tokio::task::spawn_blocking(move || imu_reader::run(sc, epoch, queue, health, stop))
+            tokio::task::spawn_blocking(move || {
+                input::imu_reader::run(sc, epoch, queue, health, stop)
+            })
         }
         _ => tokio::spawn(serial(serial_config(cfg, port))),
     })
@@ -160,10 +147,10 @@ fn serial_end(port: Port, ended: Result<(), JoinError>) -> Option<DaemonError> {
 pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), DaemonError> {
     let epoch = Instant::now();
     let prefix = cfg.key_prefix();
-    let notifier = notify::Notifier::from_env();
-    let (outbox, questions) = outbox::Outbox::new();
+    let notifier = plumbing::notify::Notifier::from_env();
+    let (outbox, questions) = bus::outbox::Outbox::new();
     let asked = outbox.clone();
-    let mut z = publish::open(&cfg, move |query| asked.ask(query)).await?;
+    let mut z = bus::publish::open(&cfg, move |query| asked.ask(query)).await?;
     tracing::info!(
         "zenoh session {} up; publishing under {prefix}/",
         z.session.zid()
@@ -171,7 +158,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
 
     let queue = Arc::new(DropOldestQueue::new(cfg.filter_thread.queue_capacity));
     let recorder = match &cfg.record.dir {
-        Some(dir) => match recorder::Recorder::create(
+        Some(dir) => match persist::recorder::Recorder::create(
             dir,
             cfg.replay_settings().to_toml(),
             cfg.record.segment_bytes(),
@@ -191,7 +178,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
         Arc::new(PortHealth::new(port.as_str(), path))
     });
     let (stop_tx, stop_rx) = watch::channel(false);
-    let state = state_file::Persistence::start(cfg.state.dir.clone(), &cfg, epoch);
+    let state = persist::state_file::Persistence::start(cfg.state.dir.clone(), &cfg, epoch);
 
     let publishers = z.publishers;
     let thread = FilterThread {
@@ -210,26 +197,27 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
             .spawn(f)
             .map_err(|source| DaemonError::Spawn { thread, source })
     };
-    let streams = stream_out::StreamOutputs::start(&cfg.outputs, cfg.compass.declination_deg)
-        .map_err(|source| DaemonError::Spawn {
-            thread: "outputs",
-            source,
-        })?;
-    let links = Arc::new(zenoh_links::LinkWatch::new(std::mem::take(
+    let streams =
+        outputs::stream_out::StreamOutputs::start(&cfg.outputs, cfg.compass.declination_deg)
+            .map_err(|source| DaemonError::Spawn {
+                thread: "outputs",
+                source,
+            })?;
+    let links = Arc::new(bus::zenoh_links::LinkWatch::new(std::mem::take(
         &mut z.connects_without_link_settings,
     )));
     let publisher = {
         let (o, l, w) = (outbox.clone(), z.latest.clone(), links.clone());
         spawn(
             "publish",
-            Box::new(move || outbox::run_publisher(o, publishers, l, streams, w)),
+            Box::new(move || bus::outbox::run_publisher(o, publishers, l, streams, w)),
         )?
     };
     let answers = {
         let (o, l) = (outbox.clone(), z.latest.clone());
         spawn(
             "answers",
-            Box::new(move || outbox::run_answers(o, questions, l)),
+            Box::new(move || bus::outbox::run_answers(o, questions, l)),
         )?
     };
     let filter = spawn("filter", Box::new(move || thread.run()))?;
@@ -250,7 +238,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
         // The wrapper only awaits: it never panics, and says which port's task ended.
         tasks.spawn(async move { (port, task.await) });
     }
-    let link_watch = tokio::spawn(zenoh_links::watch(z.session.clone(), links));
+    let link_watch = tokio::spawn(bus::zenoh_links::watch(z.session.clone(), links));
     drop(stop_rx);
     let readiness = tokio::spawn(announce_ready(notifier.try_clone(), health.clone()));
     // A serial task ends only when told to: one that ends first has panicked.
@@ -321,8 +309,8 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
 
 /// Tells systemd that the service is up, once every required port is open (an optional one,
 /// GNSS, aids the filter when it comes); zenoh is already up when this runs.
-async fn announce_ready(notifier: notify::Notifier, health: PerPort<Arc<PortHealth>>) {
-    use health::PortState::Open;
+async fn announce_ready(notifier: plumbing::notify::Notifier, health: PerPort<Arc<PortHealth>>) {
+    use input::health::PortState::Open;
     let required = || health.iter().filter(|(port, _)| port.required());
     while required().any(|(_, h)| h.state() != Open) {
         tokio::time::sleep(std::time::Duration::from_millis(20)).await;
@@ -340,8 +328,8 @@ async fn announce_ready(notifier: notify::Notifier, health: PerPort<Arc<PortHeal
 
 /// The per-frame hook of the filter thread: the systemd watchdog ping, when systemd asks for
 /// one.
-fn with_watchdog(notifier: &notify::Notifier) -> Option<Box<dyn FnMut(f64) + Send>> {
-    let mut pinger = notify::WatchdogPinger::new(notifier.try_clone())?;
+fn with_watchdog(notifier: &plumbing::notify::Notifier) -> Option<Box<dyn FnMut(f64) + Send>> {
+    let mut pinger = plumbing::notify::WatchdogPinger::new(notifier.try_clone())?;
     tracing::info!(
         "systemd watchdog: pinging every {:.1} s while IMU frames flow",
         notifier.watchdog().map_or(0.0, |d| d.as_secs_f64() / 2.0)

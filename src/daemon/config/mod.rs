@@ -899,14 +899,15 @@ fn read_capped(path: &Path) -> Result<String, ConfigError> {
         path: path.to_path_buf(),
         reason,
     };
-    use super::files::CappedReadError;
-    let bytes = super::files::read_capped(path, MAX_BYTES).map_err(|e| match e {
-        CappedReadError::TooLarge { .. } => ConfigError::TooLarge {
-            path: path.to_path_buf(),
-            cap_mib: MAX_BYTES / (1024 * 1024),
-        },
-        CappedReadError::Io(e) => read_err(e),
-    })?;
+    use crate::daemon::plumbing::files::CappedReadError;
+    let bytes =
+        crate::daemon::plumbing::files::read_capped(path, MAX_BYTES).map_err(|e| match e {
+            CappedReadError::TooLarge { .. } => ConfigError::TooLarge {
+                path: path.to_path_buf(),
+                cap_mib: MAX_BYTES / (1024 * 1024),
+            },
+            CappedReadError::Io(e) => read_err(e),
+        })?;
     String::from_utf8(bytes)
         .map_err(|e| read_err(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))
 }

@@ -81,7 +81,7 @@ pub fn zenoh_config(z: &ZenohSection) -> Result<ZConfig, ZenohConfigError> {
                 key: "zenoh.config_file",
                 reason: format!("{}: {reason}", p.display()),
             };
-            let bytes = crate::daemon::files::read_capped(p, super::MAX_BYTES)
+            let bytes = crate::daemon::plumbing::files::read_capped(p, super::MAX_BYTES)
                 .map_err(|e| refused(e.to_string()))?;
             let text = String::from_utf8(bytes).map_err(|_| refused("not UTF-8 text".into()))?;
             ZConfig::from_json5(&text)

@@ -12,10 +12,10 @@ use tokio::io::AsyncWriteExt;
 use tokio::net::TcpStream;
 use tokio::sync::watch;
 
-use super::config::GnssSection;
-use super::health::PortHealth;
-use super::queue::DropOldestQueue;
-use super::serial::{Input, Line, PortError, Source, read_task};
+use crate::daemon::config::GnssSection;
+use crate::daemon::input::health::PortHealth;
+use crate::daemon::input::serial::{Input, Line, PortError, Source, read_task};
+use crate::daemon::plumbing::queue::DropOldestQueue;
 use crate::stream::Port;
 
 /// What the daemon asks gpsd for: every device's reports, as JSON, one per line.

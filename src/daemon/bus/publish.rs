@@ -14,10 +14,10 @@ use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::Queryable;
 
-use super::config::{Config, ZenohConfigError, zenoh_config};
-use super::latest::Latest;
 use crate::contract::encode::{Delivery, Put};
 use crate::contract::{EncodeError, Encoder, Keys, Message, Topic};
+use crate::daemon::bus::latest::Latest;
+use crate::daemon::config::{Config, ZenohConfigError, zenoh_config};
 
 /// Failures setting up zenoh; each says which step, and a configuration error the dotted key
 /// of the daemon's file.
@@ -251,7 +251,7 @@ pub async fn open(
     on_query: impl Fn(zenoh::query::Query) + Send + Sync + 'static,
 ) -> Result<ZenohSide, ZenohError> {
     let zc = zenoh_config(&cfg.zenoh)?;
-    let unshaped = super::zenoh_links::without_link_settings(&zc);
+    let unshaped = crate::daemon::bus::zenoh_links::without_link_settings(&zc);
     for u in &unshaped {
         tracing::warn!(
             "zenoh.connect {}: off this host without the telemetry link's settings ({}): over a \

@@ -16,10 +16,10 @@ use std::time::{Duration, Instant};
 
 use tokio::sync::watch;
 
-use super::config::SerialConfig;
-use super::health::PortHealth;
-use super::queue::DropOldestQueue;
-use super::serial::{Input, Line, LineLife, PortError, READ_BUF, builder};
+use crate::daemon::config::SerialConfig;
+use crate::daemon::input::health::PortHealth;
+use crate::daemon::input::serial::{Input, Line, LineLife, PortError, READ_BUF, builder};
+use crate::daemon::plumbing::queue::DropOldestQueue;
 use crate::pipeline::BACKLOG_S;
 use crate::stream::Port;
 

@@ -17,10 +17,10 @@ use tokio::io::AsyncReadExt;
 use tokio::sync::watch;
 use tokio_serial::{DataBits, SerialPortBuilderExt, StopBits};
 
-use super::config::{Parity, SerialConfig};
-use super::health::PortHealth;
-use super::queue::{DropOldestQueue, Urgency};
-use super::ratelimit::RateLimit;
+use crate::daemon::config::{Parity, SerialConfig};
+use crate::daemon::input::health::PortHealth;
+use crate::daemon::plumbing::queue::{DropOldestQueue, Urgency};
+use crate::daemon::plumbing::ratelimit::RateLimit;
 use crate::stream::{Chunk, Port};
 
 /// What the filter thread receives.

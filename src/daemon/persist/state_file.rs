@@ -19,10 +19,10 @@ use std::sync::mpsc::{self, SyncSender, TrySendError};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
-use super::config::Config;
-use super::ratelimit::RateLimit;
-use super::serial::unix_now_s;
 use crate::contract::messages::StateStatus;
+use crate::daemon::config::Config;
+use crate::daemon::input::serial::unix_now_s;
+use crate::daemon::plumbing::ratelimit::RateLimit;
 use crate::estimator::{BiasBelief, Estimate, Estimator, EstimatorStats};
 use crate::state::{
     self, Accepted, AgeSource, ColdReason, HostClock, Installation, LoadPolicy, StateFile,
@@ -66,7 +66,7 @@ fn boot_id() -> Option<String> {
     static ID: std::sync::OnceLock<Option<String>> = std::sync::OnceLock::new();
     ID.get_or_init(|| {
         let path = Path::new("/proc/sys/kernel/random/boot_id");
-        let bytes = super::files::read_capped(path, 64).ok()?;
+        let bytes = crate::daemon::plumbing::files::read_capped(path, 64).ok()?;
         let id = String::from_utf8(bytes).ok()?.trim().to_string();
         (!id.is_empty()).then_some(id)
     })
@@ -90,11 +90,12 @@ pub fn load(
     clock: &HostClock,
     policy: &LoadPolicy,
 ) -> Result<Accepted, ColdReason> {
-    let bytes = match super::files::read_regular_capped(&path_in(dir), MAX_STATE_BYTES) {
-        Ok(b) => b,
-        Err(e) if e.is_not_found() => return Err(ColdReason::NoFile),
-        Err(e) => return Err(ColdReason::Unreadable(e.to_string())),
-    };
+    let bytes =
+        match crate::daemon::plumbing::files::read_regular_capped(&path_in(dir), MAX_STATE_BYTES) {
+            Ok(b) => b,
+            Err(e) if e.is_not_found() => return Err(ColdReason::NoFile),
+            Err(e) => return Err(ColdReason::Unreadable(e.to_string())),
+        };
     let Ok(text) = String::from_utf8(bytes) else {
         return Err(ColdReason::Corrupt(state::StateFileError::Syntax(
             "not UTF-8 text".into(),
@@ -111,7 +112,7 @@ pub fn write_atomic(dir: &Path, text: &str) -> io::Result<()> {
         .mode(DIR_MODE)
         .create(dir)?;
     let temp = dir.join(TEMP_NAME);
-    let mut f = super::files::create_fresh(&temp, 0o640)?;
+    let mut f = crate::daemon::plumbing::files::create_fresh(&temp, 0o640)?;
     f.write_all(text.as_bytes())?;
     f.sync_all()?;
     drop(f);

@@ -20,14 +20,14 @@ use std::time::{Duration, Instant};
 use zenoh::Wait;
 use zenoh::query::Query;
 
-use super::latest::Latest;
-use super::publish::Publishers;
-use super::queue::DropOldestQueue;
-use super::ratelimit::RateLimit;
-use super::stream_out::StreamOutputs;
-use super::zenoh_links::LinkWatch;
 use crate::contract::Message;
 use crate::contract::messages::PublishStatus;
+use crate::daemon::bus::latest::Latest;
+use crate::daemon::bus::publish::Publishers;
+use crate::daemon::bus::zenoh_links::LinkWatch;
+use crate::daemon::outputs::stream_out::StreamOutputs;
+use crate::daemon::plumbing::queue::DropOldestQueue;
+use crate::daemon::plumbing::ratelimit::RateLimit;
 
 /// Messages waiting for the publishing thread: a second of output at the default rates.
 pub const OUTBOX_CAPACITY: usize = 256;

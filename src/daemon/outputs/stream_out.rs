@@ -9,10 +9,10 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use super::queue::DropOldestQueue;
-use super::sinks::Sink;
 use crate::contract::Message;
 use crate::contract::messages::OutputStatus;
+use crate::daemon::outputs::sinks::Sink;
+use crate::daemon::plumbing::queue::DropOldestQueue;
 use crate::outputs::StreamEncoder;
 use crate::outputs::config::{OutputsConfig, Sinks};
 use crate::outputs::nmea0183::Nmea0183;
