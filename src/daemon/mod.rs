@@ -3,8 +3,8 @@
 //! its messages to a publishing thread, which puts them over one zenoh session. Grouped by
 //! concern, in the order `run` starts them:
 //!
-//! - `config/`: the TOML file and the command-line overrides, one file per section split out
-//!   (`zenoh_section`);
+//! - `config/`: the TOML file and the command-line overrides, each section with its checks
+//!   in its own file;
 //! - `input/`: one task per serial port with reopen on loss (`serial`, and `imu_reader` for the
 //!   IMU), gpsd's socket (`gpsd`), each port's state (`health`), and the watch on IMU bytes that
 //!   never decode (`input_watch`);

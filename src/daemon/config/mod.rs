@@ -17,14 +17,29 @@ use serde::{Deserialize, Serialize};
 
 use crate::contract::{Keys, Topic, keys};
 use crate::estimator::EstimatorConfig;
-use crate::protocol::compass::CompassCorrection;
 use crate::protocol::kvh::ImuFormat;
 use crate::validate::abridged;
+
+/// A section's refusal: the dotted key and why (`Config::validate` adds the file's name).
+type Refusal = (String, String);
 
 /// Where the service looks for its configuration by default.
 pub const DEFAULT_PATH: &str = "/etc/attituded/attituded.toml";
 
+mod filter_thread_section;
+mod publish_section;
+mod record_section;
+mod serial_sections;
+mod state_section;
 mod zenoh_section;
+pub use filter_thread_section::FilterThreadSection;
+pub use publish_section::PublishSection;
+pub use record_section::{RECORD_MAX_MIB, RecordSection};
+use serial_sections::check_ports;
+pub use serial_sections::{
+    CompassSection, DEFAULT_GPSD, GnssSection, GnssSource, ImuSection, Parity, SerialConfig,
+};
+pub use state_section::StateSection;
 pub use zenoh_section::{
     ATTITUDE_QUEUE_BATCHES, ATTITUDE_QUEUE_KEY, ZenohConfigError, ZenohMode, ZenohSection,
     zenoh_config,
@@ -72,9 +87,6 @@ fn validate_host_port(addr: &str) -> Result<(), String> {
     }
 }
 
-/// Endpoint protocols this build of zenoh carries.
-const ENDPOINT_PROTOCOLS: [&str; 2] = ["tcp", "tls"];
-
 /// A configuration that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -95,340 +107,6 @@ pub enum ConfigError {
     },
     #[error("config {origin}: {reason}")]
     Syntax { origin: String, reason: String },
-}
-
-/// Serial line parity.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Parity {
-    #[default]
-    None,
-    Odd,
-    Even,
-}
-
-/// Serial line settings of one port, as the serial task uses them.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SerialConfig {
-    /// Device path (a udev symlink such as /dev/umv-imu, or a pseudo-terminal).
-    pub port: PathBuf,
-    pub baud: u32,
-    pub parity: Parity,
-    pub data_bits: u8,
-    pub stop_bits: u8,
-    /// No bytes for this long marks the port lost and reopens it, s.
-    pub silence_timeout_s: f64,
-    /// Wait between reopen attempts, s (gpsd reopens every 2 s).
-    pub reopen_interval_s: f64,
-}
-
-/// `[imu]`: the gyro/accelerometer unit's port and frame format.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ImuSection {
-    pub port: PathBuf,
-    pub baud: u32,
-    pub parity: Parity,
-    pub data_bits: u8,
-    pub stop_bits: u8,
-    pub silence_timeout_s: f64,
-    pub reopen_interval_s: f64,
-    pub format: ImuFormat,
-}
-
-impl Default for ImuSection {
-    fn default() -> Self {
-        Self {
-            port: PathBuf::from("/dev/umv-imu"),
-            baud: 921_600,
-            parity: Parity::None,
-            data_bits: 8,
-            stop_bits: 1,
-            silence_timeout_s: 1.0,
-            reopen_interval_s: 2.0,
-            format: ImuFormat::A,
-        }
-    }
-}
-
-/// `[compass]`: the NMEA compass's port and the corrections for empty sentence fields.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct CompassSection {
-    pub port: PathBuf,
-    pub baud: u32,
-    pub parity: Parity,
-    pub data_bits: u8,
-    pub stop_bits: u8,
-    pub silence_timeout_s: f64,
-    pub reopen_interval_s: f64,
-    /// Deviation used when a sentence gives none, deg (E positive).
-    pub deviation_deg: f64,
-    /// Declination used when a sentence gives no variation, deg (E positive).
-    pub declination_deg: f64,
-}
-
-impl Default for CompassSection {
-    fn default() -> Self {
-        Self {
-            port: PathBuf::from("/dev/umv-compass"),
-            baud: 4800,
-            parity: Parity::None,
-            data_bits: 8,
-            stop_bits: 1,
-            silence_timeout_s: 5.0,
-            reopen_interval_s: 2.0,
-            deviation_deg: 0.0,
-            declination_deg: 0.0,
-        }
-    }
-}
-
-/// Where the GNSS receiver's reports come from.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum GnssSource {
-    /// gpsd's JSON reports over TCP (`gnss.gpsd`): what a Linux boat already runs.
-    #[default]
-    Gpsd,
-    /// NMEA 0183 sentences on a serial port (`gnss.port`).
-    Serial,
-    /// No GNSS: the filter runs unaided (the configured speed, if any).
-    None,
-}
-
-impl GnssSource {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Gpsd => "gpsd",
-            Self::Serial => "serial",
-            Self::None => "none",
-        }
-    }
-}
-
-/// gpsd's usual address: the local daemon, its registered port.
-pub const DEFAULT_GPSD: &str = "127.0.0.1:2947";
-
-/// `[gnss]`: the GNSS receiver, read through gpsd (the default) or on its own serial port.
-/// Optional: the daemon is ready without it, and the filter is aided while it reports a fix.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct GnssSection {
-    pub source: GnssSource,
-    /// gpsd's address, `HOST:PORT` (source `gpsd`).
-    pub gpsd: String,
-    /// The receiver's serial port and line settings (source `serial`).
-    pub port: PathBuf,
-    pub baud: u32,
-    pub parity: Parity,
-    pub data_bits: u8,
-    pub stop_bits: u8,
-    /// No bytes for this long marks the source lost and reconnects it, s (gpsd sends a TPV
-    /// every epoch, 1-10 Hz).
-    pub silence_timeout_s: f64,
-    pub reopen_interval_s: f64,
-}
-
-impl Default for GnssSection {
-    fn default() -> Self {
-        Self {
-            source: GnssSource::Gpsd,
-            gpsd: DEFAULT_GPSD.into(),
-            port: PathBuf::from("/dev/umv-gnss"),
-            baud: 9600,
-            parity: Parity::None,
-            data_bits: 8,
-            stop_bits: 1,
-            silence_timeout_s: 5.0,
-            reopen_interval_s: 2.0,
-        }
-    }
-}
-
-/// The serial line settings of a section that has the seven serial keys (`[imu]`,
-/// `[compass]`: serde cannot flatten a shared struct and still reject unknown keys).
-macro_rules! serial_config {
-    ($s:expr) => {
-        SerialConfig {
-            port: $s.port.clone(),
-            baud: $s.baud,
-            parity: $s.parity,
-            data_bits: $s.data_bits,
-            stop_bits: $s.stop_bits,
-            silence_timeout_s: $s.silence_timeout_s,
-            reopen_interval_s: $s.reopen_interval_s,
-        }
-    };
-}
-
-impl GnssSection {
-    /// The serial settings (source `serial`; for `gpsd`, the timeouts apply to the socket and
-    /// the port is the address, as the status names it).
-    pub fn serial(&self) -> SerialConfig {
-        let mut s = serial_config!(self);
-        match self.source {
-            GnssSource::Gpsd => s.port = PathBuf::from(format!("gpsd://{}", self.gpsd)),
-            GnssSource::None => s.port = PathBuf::from("none"),
-            GnssSource::Serial => {}
-        }
-        s
-    }
-}
-
-impl ImuSection {
-    pub fn serial(&self) -> SerialConfig {
-        serial_config!(self)
-    }
-}
-
-impl CompassSection {
-    pub fn serial(&self) -> SerialConfig {
-        serial_config!(self)
-    }
-
-    pub fn correction(&self) -> CompassCorrection {
-        CompassCorrection {
-            deviation_deg: self.deviation_deg,
-            declination_deg: self.declination_deg,
-        }
-    }
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PublishSection {
-    /// Key prefix; `{vehicle}` is replaced by the vehicle id (docs/interface.md §1.1).
-    pub key_prefix: String,
-    /// Attitude samples per second of IMU time (at most one per IMU frame).
-    pub attitude_rate_hz: f64,
-    pub gyro_bias_rate_hz: f64,
-    pub status_rate_hz: f64,
-    pub telemetry_rate_hz: f64,
-    /// Output formats, each on its own keys (`crate::contract::formats::FORMATS` has the
-    /// names); at least one, each once.
-    pub formats: Vec<String>,
-}
-
-impl Default for PublishSection {
-    fn default() -> Self {
-        Self {
-            key_prefix: keys::DEFAULT_PREFIX.into(),
-            attitude_rate_hz: 100.0,
-            gyro_bias_rate_hz: 1.0,
-            status_rate_hz: 1.0,
-            telemetry_rate_hz: 1.0,
-            formats: vec![crate::contract::json::NAME.to_string()],
-        }
-    }
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct FilterThreadSection {
-    /// Capacity of the queue from the serial tasks to the filter thread (oldest dropped when full).
-    pub queue_capacity: usize,
-    /// SCHED_FIFO priority for the filter thread alone (1-99); None: normal scheduling.
-    pub realtime_priority: Option<i32>,
-    /// Pin the filter thread to this CPU.
-    pub cpu: Option<usize>,
-    /// true: the filter thread and the IMU reader sleep between the frames due for
-    /// publication and take the reads meanwhile at once (docs/architecture.md, "The daemon's
-    /// threads and their wake-ups"); false: both wake at every IMU read.
-    pub batch_reads: bool,
-}
-
-impl Default for FilterThreadSection {
-    fn default() -> Self {
-        Self {
-            queue_capacity: 4096,
-            realtime_priority: None,
-            cpu: None,
-            batch_reads: true,
-        }
-    }
-}
-
-/// `[record]`: raw recording of both ports (for replay of a sea trial).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RecordSection {
-    /// Recording root (None: no recording). `run --record DIR` sets it.
-    pub dir: Option<PathBuf>,
-    /// A segment is closed at this size, MiB.
-    pub segment_mib: u64,
-    /// The oldest segments are removed beyond this total, MiB.
-    pub max_mib: u64,
-    /// Each segment also holds `run.mcap`: the published estimates, the filter's counters and
-    /// the raw samples, for Foxglove (`attituded::export`). It is complete when the segment
-    /// closes; the raw capture beside it is the crash-safe record. Off by default: it takes
-    /// about four times the raw capture's bytes out of the same `max_mib`.
-    pub mcap: bool,
-}
-
-impl Default for RecordSection {
-    fn default() -> Self {
-        Self {
-            dir: None,
-            segment_mib: 64,
-            max_mib: 2048,
-            mcap: false,
-        }
-    }
-}
-
-/// The largest `segment_mib` and `max_mib` accepted (1 TiB).
-pub const RECORD_MAX_MIB: u64 = 1_048_576;
-
-impl RecordSection {
-    /// `segment_mib` in bytes (saturating: never wraps).
-    pub fn segment_bytes(&self) -> u64 {
-        self.segment_mib.saturating_mul(1 << 20)
-    }
-
-    /// `max_mib` in bytes (saturating: never wraps).
-    pub fn max_bytes(&self) -> u64 {
-        self.max_mib.saturating_mul(1 << 20)
-    }
-}
-
-/// `[state]`: the warm-start state file (the learnt gyro bias kept across restarts).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct StateSection {
-    /// State directory. None: `$STATE_DIRECTORY` when systemd set it (`StateDirectory=`),
-    /// else no state is kept. `run --state-dir DIR` overrides both.
-    pub dir: Option<PathBuf>,
-    /// While converged, the bias is written every this many seconds of IMU time, s.
-    pub write_interval_s: f64,
-    /// A file older than this (wall clock) gives a cold start, h.
-    pub max_age_h: f64,
-    /// σ added root-sum-square to a loaded bias for the gyro's turn-on bias repeatability,
-    /// deg/s (a FOG: a few thousandths; a MEMS gyro: 0.05 or more).
-    pub turn_on_repeatability_dps: f64,
-}
-
-impl Default for StateSection {
-    fn default() -> Self {
-        Self {
-            dir: None,
-            write_interval_s: 10.0,
-            max_age_h: 72.0,
-            turn_on_repeatability_dps: 0.005,
-        }
-    }
-}
-
-impl StateSection {
-    /// The state directory in use: the configured one (file or flag), else systemd's
-    /// `$STATE_DIRECTORY` (its first entry: systemd separates several with ':'), else none.
-    pub fn resolve_dir(&self, state_directory_env: Option<&std::ffi::OsStr>) -> Option<PathBuf> {
-        if let Some(d) = &self.dir {
-            return Some(d.clone());
-        }
-        let env = state_directory_env?.to_str()?;
-        env.split(':').find(|d| !d.is_empty()).map(PathBuf::from)
-    }
 }
 
 /// The whole file.
@@ -715,57 +393,7 @@ impl Config {
                 format!("{:?} is not a tracing filter", self.log_level),
             ));
         }
-        if self.gnss.source == GnssSource::Gpsd {
-            validate_host_port(&self.gnss.gpsd).map_err(|reason| bad("gnss.gpsd", reason))?;
-        }
-        // The GNSS serial keys are checked whatever the source: a `baud = 0` beside
-        // `source = "gpsd"` is a slip to name, not a setting to ignore in silence.
-        for (name, s) in [
-            ("imu", self.imu.serial()),
-            ("compass", self.compass.serial()),
-            ("gnss", self.gnss.serial()),
-        ] {
-            if s.port.as_os_str().is_empty() {
-                return Err(bad(&format!("{name}.port"), "must not be empty".into()));
-            }
-            if s.port.as_os_str().len() > 4095 {
-                return Err(bad(
-                    &format!("{name}.port"),
-                    "longer than a path may be (4095 bytes)".into(),
-                ));
-            }
-            if !(50..=4_000_000).contains(&s.baud) {
-                return Err(bad(
-                    &format!("{name}.baud"),
-                    format!("{} is not a serial speed (50-4000000)", s.baud),
-                ));
-            }
-            if !(5..=8).contains(&s.data_bits) {
-                return Err(bad(
-                    &format!("{name}.data_bits"),
-                    format!("{}: must be 5-8", s.data_bits),
-                ));
-            }
-            if !(1..=2).contains(&s.stop_bits) {
-                return Err(bad(
-                    &format!("{name}.stop_bits"),
-                    format!("{}: must be 1 or 2", s.stop_bits),
-                ));
-            }
-            // The silence timeout must span a few frames; a reopen interval under 0.1 s
-            // would spin on a missing device.
-            for (k, v, lo) in [
-                ("silence_timeout_s", s.silence_timeout_s, 0.05),
-                ("reopen_interval_s", s.reopen_interval_s, 0.1),
-            ] {
-                if !(v.is_finite() && (lo..=3600.0).contains(&v)) {
-                    return Err(bad(
-                        &format!("{name}.{k}"),
-                        format!("{v}: must be in [{lo}, 3600] s"),
-                    ));
-                }
-            }
-        }
+        check_ports(&self.imu, &self.compass, &self.gnss).map_err(|(k, r)| bad(&k, r))?;
         let frame_bits = self.imu.format.frame_len() as f64 * 10.0;
         if self.estimator.imu_rate_hz * frame_bits > self.imu.baud as f64 {
             return Err(bad(
@@ -780,115 +408,12 @@ impl Config {
             ));
         }
         self.validate_estimation(origin)?;
-        let p = &self.publish;
-        for (k, v) in [
-            ("publish.attitude_rate_hz", p.attitude_rate_hz),
-            ("publish.gyro_bias_rate_hz", p.gyro_bias_rate_hz),
-            ("publish.status_rate_hz", p.status_rate_hz),
-            ("publish.telemetry_rate_hz", p.telemetry_rate_hz),
-        ] {
-            if !(v.is_finite() && (0.01..=10_000.0).contains(&v)) {
-                return Err(bad(k, format!("{v}: must be in [0.01, 10000] Hz")));
-            }
-        }
-        if p.gyro_bias_rate_hz < 1.0 {
-            return Err(bad(
-                "publish.gyro_bias_rate_hz",
-                format!(
-                    "{}: must be at least 1 Hz (docs/interface.md §1.2)",
-                    p.gyro_bias_rate_hz
-                ),
-            ));
-        }
-        validate_formats(&p.formats).map_err(|reason| bad("publish.formats", reason))?;
+        self.publish.check().map_err(|(k, r)| bad(&k, r))?;
         self.validate_outputs(origin)?;
-        for (k, list) in [
-            ("zenoh.listen", &self.zenoh.listen),
-            ("zenoh.connect", &self.zenoh.connect),
-        ] {
-            if list.len() > 32 {
-                return Err(bad(k, format!("{} endpoints: at most 32", list.len())));
-            }
-            for e in list.iter() {
-                validate_endpoint(e).map_err(|reason| bad(k, reason))?;
-            }
-        }
-        if let Some(p) = &self.zenoh.config_file {
-            if p.as_os_str().is_empty() {
-                return Err(bad("zenoh.config_file", "must not be empty".into()));
-            }
-        }
-        // The zenoh configuration as the session will get it: reads and parses the zenoh
-        // file, and has zenoh check every value set on top of it.
-        zenoh_config(&self.zenoh).map_err(|e| bad(e.key, e.reason))?;
-        let r = &self.record;
-        if r.dir.as_ref().is_some_and(|d| d.as_os_str().is_empty()) {
-            return Err(bad("record.dir", "must not be empty".into()));
-        }
-        for (k, v) in [
-            ("record.segment_mib", r.segment_mib),
-            ("record.max_mib", r.max_mib),
-        ] {
-            if !(1..=RECORD_MAX_MIB).contains(&v) {
-                return Err(bad(k, format!("{v} MiB: must be 1-{RECORD_MAX_MIB}")));
-            }
-        }
-        if r.max_mib < r.segment_mib {
-            return Err(bad(
-                "record.max_mib",
-                format!(
-                    "{} MiB: must be >= segment_mib ({})",
-                    r.max_mib, r.segment_mib
-                ),
-            ));
-        }
-        let st = &self.state;
-        if st.dir.as_ref().is_some_and(|d| d.as_os_str().is_empty()) {
-            return Err(bad("state.dir", "must not be empty".into()));
-        }
-        let wi = st.write_interval_s;
-        if !(wi.is_finite() && (1.0..=3600.0).contains(&wi)) {
-            return Err(bad(
-                "state.write_interval_s",
-                format!("{wi}: must be in [1, 3600] s"),
-            ));
-        }
-        if !(st.max_age_h.is_finite() && st.max_age_h > 0.0 && st.max_age_h <= 8760.0) {
-            return Err(bad(
-                "state.max_age_h",
-                format!("{}: must be in (0, 8760] h", st.max_age_h),
-            ));
-        }
-        let rep = st.turn_on_repeatability_dps;
-        if !(rep.is_finite() && (0.0..=10.0).contains(&rep)) {
-            return Err(bad(
-                "state.turn_on_repeatability_dps",
-                format!("{rep}: must be in [0, 10] deg/s"),
-            ));
-        }
-        let ft = &self.filter_thread;
-        if !(16..=1_000_000).contains(&ft.queue_capacity) {
-            return Err(bad(
-                "filter_thread.queue_capacity",
-                format!("{}: must be 16-1000000", ft.queue_capacity),
-            ));
-        }
-        if let Some(cpu) = ft.cpu {
-            if cpu >= 1024 {
-                return Err(bad(
-                    "filter_thread.cpu",
-                    format!("{cpu}: must be 0-1023 (the kernel's CPU set size)"),
-                ));
-            }
-        }
-        if let Some(p) = ft.realtime_priority {
-            if !(1..=99).contains(&p) {
-                return Err(bad(
-                    "filter_thread.realtime_priority",
-                    format!("{p}: SCHED_FIFO priorities are 1-99"),
-                ));
-            }
-        }
+        self.zenoh.check().map_err(|(k, r)| bad(&k, r))?;
+        self.record.check().map_err(|(k, r)| bad(&k, r))?;
+        self.state.check().map_err(|(k, r)| bad(&k, r))?;
+        self.filter_thread.check().map_err(|(k, r)| bad(&k, r))?;
         Ok(())
     }
 }
@@ -925,36 +450,6 @@ fn validate_key_prefix(prefix: &str) -> Result<(), String> {
                 abridged(prefix)
             ));
         }
-    }
-    Ok(())
-}
-
-/// An endpoint zenoh can use: its own syntax, a protocol of this build, and for the IP
-/// protocols a `host:port` with a port in 0-65535 (zenoh parses the address only when the
-/// session opens).
-fn validate_endpoint(e: &str) -> Result<(), String> {
-    let shown = abridged(e);
-    let ep: zenoh::config::EndPoint = e.parse().map_err(|err| {
-        format!("{shown} is not a zenoh endpoint (like \"tcp/127.0.0.1:7447\"): {err}")
-    })?;
-    let proto = ep.protocol();
-    if !ENDPOINT_PROTOCOLS.contains(&proto.as_str()) {
-        return Err(format!(
-            "{shown}: protocol {:?} is not built in (use {})",
-            proto.as_str(),
-            ENDPOINT_PROTOCOLS.join(" or ")
-        ));
-    }
-    let addr = ep.address();
-    let (host, port) = addr
-        .as_str()
-        .rsplit_once(':')
-        .ok_or_else(|| format!("{shown}: the address must be host:port"))?;
-    if host.is_empty() || host == "[]" {
-        return Err(format!("{shown}: the address must be host:port (no host)"));
-    }
-    if port.parse::<u16>().is_err() {
-        return Err(format!("{shown}: port {port} is not 0-65535"));
     }
     Ok(())
 }
@@ -996,29 +491,6 @@ impl Config {
         }
         Ok(())
     }
-}
-
-/// `publish.formats`: at least one, each a format this build has, none twice.
-fn validate_formats(formats: &[String]) -> Result<(), String> {
-    use crate::contract::formats::{FORMATS, by_name};
-    if formats.is_empty() {
-        return Err(format!(
-            "empty: at least one output format (known: {})",
-            FORMATS.join(", ")
-        ));
-    }
-    for (i, f) in formats.iter().enumerate() {
-        if by_name(f).is_none() {
-            return Err(format!(
-                "`{f}`: no such output format (known: {})",
-                FORMATS.join(", ")
-            ));
-        }
-        if formats[..i].contains(f) {
-            return Err(format!("`{f}` is listed twice"));
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]

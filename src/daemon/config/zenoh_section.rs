@@ -7,7 +7,8 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 use zenoh::Config as ZConfig;
 
-use super::DEFAULT_LISTEN;
+use super::{DEFAULT_LISTEN, Refusal};
+use crate::validate::abridged;
 
 /// A `[zenoh]` value zenoh refuses, named by the daemon's dotted key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -142,6 +143,66 @@ pub fn zenoh_config(z: &ZenohSection) -> Result<ZConfig, ZenohConfigError> {
 
 fn first_line(s: &str) -> &str {
     s.lines().next().unwrap_or(s).trim()
+}
+
+impl ZenohSection {
+    /// At most 32 endpoints each way, each one zenoh parses over TCP or TLS; a non-empty config file; and the configuration zenoh itself accepts.
+    pub(super) fn check(&self) -> Result<(), Refusal> {
+        let bad = |key: &str, reason: String| (key.to_string(), reason);
+        for (k, list) in [
+            ("zenoh.listen", &self.listen),
+            ("zenoh.connect", &self.connect),
+        ] {
+            if list.len() > 32 {
+                return Err(bad(k, format!("{} endpoints: at most 32", list.len())));
+            }
+            for e in list.iter() {
+                validate_endpoint(e).map_err(|reason| bad(k, reason))?;
+            }
+        }
+        if let Some(p) = &self.config_file {
+            if p.as_os_str().is_empty() {
+                return Err(bad("zenoh.config_file", "must not be empty".into()));
+            }
+        }
+        // The zenoh configuration as the session will get it: reads and parses the zenoh
+        // file, and has zenoh check every value set on top of it.
+        zenoh_config(self).map_err(|e| bad(e.key, e.reason))?;
+        Ok(())
+    }
+}
+
+/// Endpoint protocols this build of zenoh carries.
+const ENDPOINT_PROTOCOLS: [&str; 2] = ["tcp", "tls"];
+
+/// An endpoint zenoh can use: its own syntax, a protocol of this build, and for the IP
+/// protocols a `host:port` with a port in 0-65535 (zenoh parses the address only when the
+/// session opens).
+fn validate_endpoint(e: &str) -> Result<(), String> {
+    let shown = abridged(e);
+    let ep: zenoh::config::EndPoint = e.parse().map_err(|err| {
+        format!("{shown} is not a zenoh endpoint (like \"tcp/127.0.0.1:7447\"): {err}")
+    })?;
+    let proto = ep.protocol();
+    if !ENDPOINT_PROTOCOLS.contains(&proto.as_str()) {
+        return Err(format!(
+            "{shown}: protocol {:?} is not built in (use {})",
+            proto.as_str(),
+            ENDPOINT_PROTOCOLS.join(" or ")
+        ));
+    }
+    let addr = ep.address();
+    let (host, port) = addr
+        .as_str()
+        .rsplit_once(':')
+        .ok_or_else(|| format!("{shown}: the address must be host:port"))?;
+    if host.is_empty() || host == "[]" {
+        return Err(format!("{shown}: the address must be host:port (no host)"));
+    }
+    if port.parse::<u16>().is_err() {
+        return Err(format!("{shown}: port {port} is not 0-65535"));
+    }
+    Ok(())
 }
 
 #[cfg(test)]
