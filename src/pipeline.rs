@@ -4,7 +4,8 @@
 //! input. This is where a stream (`crate::stream::Port`) meets its framer: `push` sends each
 //! stream's bytes to the framer that reads it.
 //!
-//! The IMU framer is any [`ImuFramer`]; [`Pipeline::new`] builds the KVH one.
+//! The IMU framer is any [`ImuFramer`]; [`Pipeline::new`] builds the KVH one. [`Grid`] is
+//! the schedule, in IMU time, at which estimates are taken from it.
 
 use crate::estimator::{Estimator, EstimatorConfig};
 use crate::protocol::compass::{CompassCorrection, CompassError, CompassReader};
@@ -197,5 +198,53 @@ impl<F: ImuFramer> Pipeline<F> {
             }
             Err(e) => on(Event::GnssError(e)),
         });
+    }
+}
+
+/// Due at the first time on or after each multiple of the period (with `slack`): when an
+/// estimate is taken from the pipeline, in IMU time. The daemon's publications, the offline
+/// replay's samples and `attituded export`'s messages all keep this one schedule, so that a
+/// replay of a recording samples the instants the daemon published.
+#[derive(Clone, Copy, Debug)]
+pub struct Grid {
+    period: f64,
+    next: f64,
+}
+
+impl Grid {
+    pub fn new(rate_hz: f64) -> Self {
+        Self {
+            period: 1.0 / rate_hz,
+            next: f64::NEG_INFINITY,
+        }
+    }
+
+    /// The next due time (−∞ before the first).
+    pub fn next(&self) -> f64 {
+        self.next
+    }
+
+    /// True when `t` reached the next due time; the one after is the next multiple of the period.
+    pub fn due(&mut self, t: f64, slack: f64) -> bool {
+        if t + slack < self.next {
+            return false;
+        }
+        self.next = ((t + slack) / self.period).floor() * self.period + self.period;
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_grid_counts_in_the_given_clock() {
+        let mut e = Grid::new(100.0);
+        let due: Vec<_> = (0..1000)
+            .filter(|k| e.due(*k as f64 * 0.001, 0.0005))
+            .collect();
+        assert_eq!(due.len(), 100);
+        assert_eq!(&due[..3], &[0, 10, 20]);
     }
 }

@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use crate::estimator::{Estimate, EstimatorStats};
 use crate::filter::status::FilterStatus;
-use crate::pipeline::{Event, Pipeline};
+use crate::pipeline::{Event, Grid, Pipeline};
 use crate::protocol::compass::CompassStats;
 use crate::protocol::gnss::GnssStats;
 use crate::protocol::kvh::KvhStats;
@@ -47,20 +47,18 @@ pub fn run(capture: &Capture, mut pipeline: Pipeline, sample_rate_hz: f64) -> Re
 /// curve, a bias for the state file).
 pub fn run_through(capture: &Capture, pipeline: &mut Pipeline, sample_rate_hz: f64) -> ReplayRun {
     let mut out = ReplayRun::default();
-    let period = 1.0 / sample_rate_hz;
-    // Sample k is taken at the first frame at or after k·period (half a frame of slack).
+    // Sample k is taken at the first frame at or after k·period (half a frame of slack), as
+    // the daemon publishes.
     let slack = 0.5 / pipeline.estimator.config().imu_rate_hz;
-    let mut next_sample = 0.0f64;
+    let mut grid = Grid::new(sample_rate_hz);
     let (mut imu_errors, mut compass_errors, mut gnss_errors) = (0u64, 0u64, 0u64);
     for (row, bytes) in capture.chunks() {
         pipeline.push(row.port, bytes, row.t_s, |e| match e {
             Event::Frame(est) => {
-                let t = est.imu_time_s();
-                if t + slack >= next_sample {
+                if grid.due(est.imu_time_s(), slack) {
                     if let Some(e) = est.estimate() {
                         out.estimates.push(e);
                     }
-                    next_sample = ((t + slack) / period).floor() * period + period;
                 }
             }
             Event::ImuError(_) => imu_errors += 1,

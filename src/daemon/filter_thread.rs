@@ -19,14 +19,12 @@ use crate::daemon::input::serial::{Input, unix_now_s};
 use crate::daemon::plumbing::queue::DropOldestQueue;
 use crate::daemon::plumbing::ratelimit::RateLimit;
 use crate::filter::FilterStatus;
-use crate::outputs::rate::Grid;
-use crate::pipeline::{Event, Pipeline};
+use crate::pipeline::{Event, Grid, Pipeline};
 use crate::stream::{Chunk, PerPort, Port};
 
 /// How long the thread waits for input before doing its housekeeping.
 const POLL: Duration = Duration::from_millis(50);
 
-/// A periodic schedule in some clock: due once per period, skipping missed periods.
 /// When the filter thread must be awake: when the IMU read bringing the next frame due for
 /// publication (IMU time `due_s`) arrives, from half a frame before that frame's earliest
 /// arrival: its IMU time plus the stream's own host offset (`Estimator::host_offset_s`, the

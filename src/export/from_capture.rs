@@ -1,7 +1,7 @@
 //! `attituded export CAPTURE --mcap FILE`: a capture (simulated, or recorded by the daemon)
 //! through the replay's framers and estimator, in arrival order, into an MCAP file: the
 //! messages the daemon would have published at the given rates (on its schedule,
-//! `outputs::rate::Grid`), the filter's counters, and the raw samples.
+//! `pipeline::Grid`), the filter's counters, and the raw samples.
 //!
 //! A capture keeps host monotonic seconds, not UTC, so the file's times are the capture's
 //! own seconds (Foxglove shows them as seconds after 1970-01-01); a recording by the daemon
@@ -12,8 +12,7 @@ use std::io::{Seek, Write};
 use super::log::{ExportError, FilterStatusRecord, McapLog, Written};
 use crate::contract::Message;
 use crate::contract::messages::{AttitudeMsg, FilterStatusMsg, GyroBiasMsg, MotionMsg};
-use crate::outputs::rate::Grid;
-use crate::pipeline::Event;
+use crate::pipeline::{Event, Grid};
 use crate::settings::ReplaySettings;
 use crate::stream::capture::Capture;
 

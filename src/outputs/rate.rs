@@ -1,7 +1,5 @@
-//! Rates in IMU time: `Every`, a per-output rate that lets through one message per period
-//! whatever rate the messages come at; and `Grid`, the daemon's publication schedule (and the
-//! offline replay's and the MCAP export's), due at the first frame on or after each multiple
-//! of the period.
+//! A per-output rate: lets through one message per period of IMU time, whatever rate the
+//! messages come at. (The daemon's own publication schedule is `crate::pipeline::Grid`.)
 
 /// Due once per `period_s` of IMU time. A rate of 0 Hz is never due (the output is off).
 #[derive(Clone, Debug)]
@@ -62,37 +60,6 @@ impl Every {
     }
 }
 
-/// Due at the first time on or after each multiple of the period (with `slack`): the
-/// daemon's schedule of its messages, which the offline replay and `attituded export` keep too.
-#[derive(Clone, Copy, Debug)]
-pub struct Grid {
-    period: f64,
-    next: f64,
-}
-
-impl Grid {
-    pub fn new(rate_hz: f64) -> Self {
-        Self {
-            period: 1.0 / rate_hz,
-            next: f64::NEG_INFINITY,
-        }
-    }
-
-    /// The next due time (−∞ before the first).
-    pub fn next(&self) -> f64 {
-        self.next
-    }
-
-    /// True when `t` reached the next due time; the one after is the next multiple of the period.
-    pub fn due(&mut self, t: f64, slack: f64) -> bool {
-        if t + slack < self.next {
-            return false;
-        }
-        self.next = ((t + slack) / self.period).floor() * self.period + self.period;
-        true
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -125,15 +92,5 @@ mod tests {
         assert!(e.due(6.0));
         assert!(e.due(1.0e6), "far ahead: due, grid restarted");
         assert!(!e.due(f64::NAN));
-    }
-
-    #[test]
-    fn the_grid_counts_in_the_given_clock() {
-        let mut e = Grid::new(100.0);
-        let due: Vec<_> = (0..1000)
-            .filter(|k| e.due(*k as f64 * 0.001, 0.0005))
-            .collect();
-        assert_eq!(due.len(), 100);
-        assert_eq!(&due[..3], &[0, 10, 20]);
     }
 }
