@@ -61,57 +61,58 @@ impl Topic {
 
     /// The JSON Schema text.
     pub fn schema(self) -> String {
-        let (desc, fields): (&str, &[Field]) = match self {
-            Topic::Transform => return FRAME_TRANSFORM.to_string(),
-            Topic::Attitude => (
-                "The published attitude (key {prefix}/attitude, docs/interface.md): roll, pitch, \
-                 yaw of the body (x forward, y starboard, z down) against local NED, ZYX.",
-                ATTITUDE,
-            ),
-            Topic::GyroBias => (
-                "The learnt gyro biases (key {prefix}/gyro_bias).",
-                GYRO_BIAS,
-            ),
-            Topic::Motion => (
-                "Heave, positive up, and the sea's periods (key {prefix}/motion, docs/model.md §15).",
-                MOTION,
-            ),
-            Topic::RawImu => (
-                "One IMU frame as decoded from the IMU port's bytes, in the IMU's own axes.",
-                RAW_IMU,
-            ),
-            Topic::RawHeading => (
-                "One compass heading as decoded from the compass port's bytes.",
-                RAW_HEADING,
-            ),
-            Topic::RawGnss => (
-                "One GNSS report (an NMEA sentence or a gpsd report) as decoded.",
-                RAW_GNSS,
-            ),
-            Topic::FilterStatus => {
-                return open_object(
-                    self.schema_name(),
-                    "The filter's counters, as `filter` in {prefix}/status (docs/interface.md), \
-                     with imu_time_s and time_unix_s.",
-                );
+        match self {
+            Topic::Transform => FRAME_TRANSFORM.to_string(),
+            Topic::FilterStatus => open_object(self.schema_name(), self.description()),
+            _ => {
+                let props: serde_json::Map<String, Value> = self
+                    .table()
+                    .iter()
+                    .map(|f| (f.name.to_string(), f.ty.schema(f.desc)))
+                    .collect();
+                json!({
+                    "title": self.schema_name(),
+                    "description": self.description(),
+                    "type": "object",
+                    "properties": props,
+                })
+                .to_string()
             }
-        };
-        let props: serde_json::Map<String, Value> = fields
-            .iter()
-            .map(|f| (f.name.to_string(), f.ty.schema(f.desc)))
-            .collect();
-        json!({
-            "title": self.schema_name(),
-            "description": desc,
-            "type": "object",
-            "properties": props,
-        })
-        .to_string()
+        }
     }
 
     /// The names of the fields the schema lists (empty: an open object).
     pub fn fields(self) -> Vec<&'static str> {
-        let fields: &[Field] = match self {
+        self.table().iter().map(|f| f.name).collect()
+    }
+
+    /// What the topic carries (Foxglove's schema for `/tf` has its own).
+    fn description(self) -> &'static str {
+        match self {
+            Topic::Attitude => {
+                "The published attitude (key {prefix}/attitude, docs/interface.md): roll, pitch, \
+                 yaw of the body (x forward, y starboard, z down) against local NED, ZYX."
+            }
+            Topic::GyroBias => "The learnt gyro biases (key {prefix}/gyro_bias).",
+            Topic::Motion => {
+                "Heave, positive up, and the sea's periods (key {prefix}/motion, docs/model.md §15)."
+            }
+            Topic::RawImu => {
+                "One IMU frame as decoded from the IMU port's bytes, in the IMU's own axes."
+            }
+            Topic::RawHeading => "One compass heading as decoded from the compass port's bytes.",
+            Topic::RawGnss => "One GNSS report (an NMEA sentence or a gpsd report) as decoded.",
+            Topic::FilterStatus => {
+                "The filter's counters, as `filter` in {prefix}/status (docs/interface.md), \
+                 with imu_time_s and time_unix_s."
+            }
+            Topic::Transform => "",
+        }
+    }
+
+    /// The fields the schema lists, with their types and units (none: an open object).
+    fn table(self) -> &'static [Field] {
+        match self {
             Topic::Attitude => ATTITUDE,
             Topic::GyroBias => GYRO_BIAS,
             Topic::Motion => MOTION,
@@ -119,8 +120,7 @@ impl Topic {
             Topic::RawHeading => RAW_HEADING,
             Topic::RawGnss => RAW_GNSS,
             Topic::FilterStatus | Topic::Transform => &[],
-        };
-        fields.iter().map(|f| f.name).collect()
+        }
     }
 }
 
