@@ -12,8 +12,8 @@ use attituded::pipeline::Pipeline;
 use attituded::protocol::compass::CompassCorrection;
 use attituded::protocol::kvh::{ImuFormat, ImuFrame, STATUS_ALL_VALID};
 use attituded::replay;
-use attituded::sim::{SimConfig, Simulator};
 use attituded::stream::capture::Capture;
+use attituded::tools::sim::{SimConfig, Simulator};
 
 const G: f64 = 9.80665;
 

@@ -40,9 +40,9 @@ use attituded::daemon::config::{Config, ZenohMode, ZenohSection};
 use attituded::daemon::input::serial::Input;
 use attituded::daemon::plumbing::queue::DropOldestQueue;
 use attituded::pipeline::{Event, Pipeline};
-use attituded::sim::{SimConfig, Simulator};
 use attituded::stream::capture::Capture;
 use attituded::stream::{Chunk, Port};
+use attituded::tools::sim::{SimConfig, Simulator};
 
 /// Frames before the counted ones, so that the filter has converged (the same in every run).
 const WARM_FRAMES: usize = 5_000;

@@ -43,9 +43,9 @@ use anyhow::{Context, Result, anyhow, bail};
 
 use attituded::contract::keys::default_prefix;
 use attituded::contract::{Keys, Message, Topic, json};
-use attituded::sim::{Chunk, Port, SimConfig, SimEvent, Simulator};
 use attituded::stream::feeder;
 use attituded::stream::pty::Pty;
+use attituded::tools::sim::{Chunk, Port, SimConfig, SimEvent, Simulator};
 
 mod common;
 use common::{

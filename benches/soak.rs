@@ -34,9 +34,9 @@ use serde_json::Value;
 
 use attituded::contract::keys::default_prefix;
 use attituded::contract::{Keys, Topic};
-use attituded::sim::{Port, SimConfig, SimEvent, Simulator};
 use attituded::stream::feeder;
 use attituded::stream::pty::Pty;
+use attituded::tools::sim::{Port, SimConfig, SimEvent, Simulator};
 
 mod common;
 #[path = "../tests/stalling_proxy.rs"]

@@ -14,7 +14,7 @@ use anyhow::{Context, Result};
 
 use attituded::pipeline::{Event, Pipeline};
 use attituded::protocol::kvh::ImuFormat;
-use attituded::sim::{
+use attituded::tools::sim::{
     CompassSentence, GyroClass, GyroSpike, SeaState, SimConfig, SimEvent, Simulator,
 };
 
@@ -139,9 +139,9 @@ fn simulate(cfg: SimConfig) -> Vec<(f64, Port, Vec<u8>)> {
             SimEvent::Chunk(c) => {
                 // The pipeline fuzz input has no GNSS port (its own fuzz target reads it).
                 let port = match c.port {
-                    attituded::sim::Port::Imu => Port::Imu,
-                    attituded::sim::Port::Compass => Port::Compass,
-                    attituded::sim::Port::Gnss => return None,
+                    attituded::tools::sim::Port::Imu => Port::Imu,
+                    attituded::tools::sim::Port::Compass => Port::Compass,
+                    attituded::tools::sim::Port::Gnss => return None,
                 };
                 Some((c.t_s, port, c.bytes))
             }

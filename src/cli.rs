@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use attituded::protocol::kvh::ImuFormat;
-use attituded::sim::{CompassSentence, GyroClass, SeaState};
+use attituded::tools::sim::{CompassSentence, GyroClass, SeaState};
 
 /// The version and the git commit the binary was built from (`build.rs`).
 pub const VERSION: &str = concat!(
@@ -325,7 +325,7 @@ pub enum Period {
 impl Period {
     pub fn range(self, spread: f64) -> (f64, f64) {
         match self {
-            Self::Peak(p) => attituded::sim::config::period_range(p, spread),
+            Self::Peak(p) => attituded::tools::sim::config::period_range(p, spread),
             Self::Range(lo, hi) => (lo, hi),
         }
     }
@@ -409,7 +409,7 @@ pub struct FaultArgs {
     /// Absurd gyro readings in otherwise valid frames: START_S,FRAMES,AXIS,RATE_RPS
     /// (AXIS 0-2; e.g. 100,1,0,1e38).
     #[arg(long, value_parser = parse_spike)]
-    pub gyro_spike: Option<attituded::sim::GyroSpike>,
+    pub gyro_spike: Option<attituded::tools::sim::GyroSpike>,
     /// The reader stopped (a host stall): START,LENGTH in s; each port's buffer (20,672 bytes,
     /// a pty's) keeps what fits and loses the rest, and the reader resumes on the backlog.
     #[arg(long, value_parser = parse_pair_f64)]
@@ -426,12 +426,12 @@ pub struct FaultArgs {
     pub gnss_false_speed: Option<(f64, f64, f64)>,
 }
 
-fn parse_spike(s: &str) -> Result<attituded::sim::GyroSpike, String> {
+fn parse_spike(s: &str) -> Result<attituded::tools::sim::GyroSpike, String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     let [start, frames, axis, rate] = parts[..] else {
         return Err(format!("{s:?}: want START_S,FRAMES,AXIS,RATE_RPS"));
     };
-    let spike = attituded::sim::GyroSpike {
+    let spike = attituded::tools::sim::GyroSpike {
         start_s: start.parse().map_err(|e| format!("{start:?}: {e}"))?,
         frames: frames.parse().map_err(|e| format!("{frames:?}: {e}"))?,
         axis: axis.parse().map_err(|e| format!("{axis:?}: {e}"))?,

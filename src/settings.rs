@@ -1,7 +1,7 @@
 //! What the offline replay needs to know about a capture besides its bytes: the IMU format,
 //! the compass corrections and the estimator settings, and the one place a replay pipeline is
 //! built from them. They come from a simulated trial (`ReplaySettings::for_simulation`, in
-//! the simulator's `sim/replay_settings.rs`, written into the capture as `estimator.toml`), from a daemon's configuration (`Config::replay_settings` in
+//! the simulator's `tools/sim/replay_settings.rs`, written into the capture as `estimator.toml`), from a daemon's configuration (`Config::replay_settings` in
 //! the daemon, written into each recording), or from `replay --config`.
 
 use serde::{Deserialize, Serialize};

@@ -3,7 +3,7 @@
 //! at 300 s must meet the source report's 0.05 deg/s target on every axis, attitude must stay within
 //! the project's attitude RMS aims (roll/pitch ≤ 0.2°, yaw ≤ 0.5°; docs/accuracy.md §1), and the errors within the filter's own 3σ.
 
-use attituded::sim::SimConfig;
+use attituded::tools::sim::SimConfig;
 
 use crate::common::{matching_estimator, simulate_and_replay};
 

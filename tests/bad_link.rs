@@ -16,7 +16,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use attituded::contract::Topic;
-use attituded::sim::SimConfig;
+use attituded::tools::sim::SimConfig;
 use zenoh::Wait;
 use zenoh::sample::SampleKind;
 

@@ -3,8 +3,8 @@
 use attituded::estimator::{Estimate, EstimatorConfig};
 use attituded::replay::{self, Accuracy, ReplayRun};
 use attituded::settings::ReplaySettings;
-use attituded::sim::{SimConfig, Simulator, TruthRow};
 use attituded::stream::capture::Capture;
+use attituded::tools::sim::{SimConfig, Simulator, TruthRow};
 
 /// The estimator settings a boat with the simulated installation would have: the ones
 /// `simulate` writes into a capture.

@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use attituded::sim::{Faults, SimConfig};
+use attituded::tools::sim::{Faults, SimConfig};
 use serde_json::Value;
 
 use crate::fixture::{

@@ -3,7 +3,7 @@
 //! harmed beyond what the missing data explains.
 
 use attituded::filter::FilterStatus;
-use attituded::sim::{Faults, SimConfig};
+use attituded::tools::sim::{Faults, SimConfig};
 
 use crate::common::{matching_estimator, simulate_and_replay};
 
@@ -92,7 +92,7 @@ fn silent_compass_degrades_then_recovers() {
 /// the biases stay on target, and the rejections are counted.
 #[test]
 fn absurd_gyro_frames_never_leave_a_trusted_wrong_attitude() {
-    use attituded::sim::GyroSpike;
+    use attituded::tools::sim::GyroSpike;
     let mut cases = Vec::new();
     for rate in [1e38f32, 100.0, 5.0, -2.0, 1.0] {
         for frames in [1u32, 10, 100] {
@@ -125,7 +125,7 @@ fn absurd_gyro_frames_never_leave_a_trusted_wrong_attitude() {
                                 ..SimConfig::default()
                             };
                             let capture = attituded::stream::capture::Capture::from_events(
-                                attituded::sim::Simulator::new(sim.clone()),
+                                attituded::tools::sim::Simulator::new(sim.clone()),
                             );
                             let pipeline = attituded::pipeline::Pipeline::new(
                                 sim.imu_format,

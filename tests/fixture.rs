@@ -89,9 +89,10 @@ impl Sensors {
 /// simulated installation (`SimConfig::default()`'s) in `[estimator]`.
 pub fn config_for(sensors: &Sensors, port: u16) -> Config {
     let mut c = Config::parse(include_str!("../config/attituded.toml"), "example").unwrap();
-    c.estimator =
-        attituded::settings::ReplaySettings::for_simulation(&attituded::sim::SimConfig::default())
-            .estimator;
+    c.estimator = attituded::settings::ReplaySettings::for_simulation(
+        &attituded::tools::sim::SimConfig::default(),
+    )
+    .estimator;
     c.imu.port = sensors.imu_link();
     c.compass.port = sensors.compass_link();
     // The GNSS pty is there, off unless a test turns it on (`with_gnss`): a daemon reading an
@@ -406,7 +407,7 @@ impl Subscriber {
 
 /// Feeds simulated chunks into the sensors in a thread.
 pub fn feed_in_background(
-    chunks: Vec<attituded::sim::Chunk>,
+    chunks: Vec<attituded::tools::sim::Chunk>,
     imu: &Pty,
     compass: &Pty,
     gnss: &Pty,
@@ -439,13 +440,16 @@ pub fn outs<'a>(
 
 /// Splits a simulation into its chunks and truth rows.
 pub fn simulate(
-    cfg: attituded::sim::SimConfig,
-) -> (Vec<attituded::sim::Chunk>, Vec<attituded::sim::TruthRow>) {
+    cfg: attituded::tools::sim::SimConfig,
+) -> (
+    Vec<attituded::tools::sim::Chunk>,
+    Vec<attituded::tools::sim::TruthRow>,
+) {
     let (mut chunks, mut truth) = (Vec::new(), Vec::new());
-    for ev in attituded::sim::Simulator::new(cfg) {
+    for ev in attituded::tools::sim::Simulator::new(cfg) {
         match ev {
-            attituded::sim::SimEvent::Chunk(c) => chunks.push(c),
-            attituded::sim::SimEvent::Truth(t) => truth.push(t),
+            attituded::tools::sim::SimEvent::Chunk(c) => chunks.push(c),
+            attituded::tools::sim::SimEvent::Truth(t) => truth.push(t),
         }
     }
     (chunks, truth)

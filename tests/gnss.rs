@@ -12,8 +12,8 @@ use std::time::{Duration, Instant};
 
 use attituded::contract::Topic;
 use attituded::estimator::{Aiding, EstimatorConfig};
-use attituded::sim::{Faults, SimConfig};
 use attituded::stream::Port;
+use attituded::tools::sim::{Faults, SimConfig};
 use serde_json::Value;
 
 use crate::common::{errors_from, matching_estimator, simulate_and_replay};
@@ -24,7 +24,9 @@ use crate::fixture::{
 
 /// The simulated trial `sim` in memory, as a capture.
 fn capture_of(sim: &SimConfig) -> attituded::stream::capture::Capture {
-    attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(sim.clone()))
+    attituded::stream::capture::Capture::from_events(attituded::tools::sim::Simulator::new(
+        sim.clone(),
+    ))
 }
 
 /// The estimator of a boat whose installation was not described.
@@ -250,7 +252,7 @@ fn wait_gpsd_reports(sub: &Subscriber) {
 /// of the truth's last.
 fn assert_roll_pitch_bias_at_300_s(
     sub: &Subscriber,
-    truth: &[attituded::sim::TruthRow],
+    truth: &[attituded::tools::sim::TruthRow],
     tol: f64,
     st: &Value,
 ) {
@@ -430,7 +432,7 @@ fn a_real_gpsd_fed_by_gpsfake_aids_the_inertial_navigator() {
 /// Yaw RMS error against truth from IMU time `from_s` on, deg.
 fn yaw_rms_from(
     run: &attituded::replay::ReplayRun,
-    truth: &[attituded::sim::TruthRow],
+    truth: &[attituded::tools::sim::TruthRow],
     from_s: f64,
 ) -> f64 {
     let errs: Vec<f64> = errors_from(&run.estimates, truth, from_s)

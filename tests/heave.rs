@@ -7,8 +7,8 @@ use std::collections::BTreeMap;
 use attituded::estimator::heave::MotionStatus;
 use attituded::pipeline::{Event, Pipeline};
 use attituded::settings::ReplaySettings;
-use attituded::sim::SimConfig;
-use attituded::sim::stats::up_crossing_period_s;
+use attituded::tools::sim::SimConfig;
+use attituded::tools::sim::stats::up_crossing_period_s;
 
 use crate::fixture::simulate;
 
@@ -663,7 +663,7 @@ fn output_points_heave_as_the_truth_there() {
     settings.estimator.heave.points_m = points.to_vec();
     let mut pipeline: Pipeline = settings.pipeline();
     let (chunks, truth) = simulate(sim);
-    let truth: BTreeMap<i64, attituded::sim::TruthRow> = truth
+    let truth: BTreeMap<i64, attituded::tools::sim::TruthRow> = truth
         .into_iter()
         .map(|r| ((r.t_s * 1000.0).round() as i64, r))
         .collect();

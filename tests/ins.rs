@@ -5,7 +5,7 @@
 //! the report's own method). Each case runs both filters on the same bytes.
 
 use attituded::estimator::{BiasBelief, Estimator, EstimatorConfig, FilterKind};
-use attituded::sim::{CompassSentence, SimConfig};
+use attituded::tools::sim::{CompassSentence, SimConfig};
 
 use crate::common::{errors_from, matching_estimator};
 
@@ -24,7 +24,10 @@ struct Scored {
 fn replay(
     sim: &SimConfig,
     est: EstimatorConfig,
-) -> (attituded::replay::ReplayRun, Vec<attituded::sim::TruthRow>) {
+) -> (
+    attituded::replay::ReplayRun,
+    Vec<attituded::tools::sim::TruthRow>,
+) {
     replay_from(sim, est, None)
 }
 
@@ -33,7 +36,10 @@ fn replay_from(
     sim: &SimConfig,
     est: EstimatorConfig,
     warm: Option<BiasBelief>,
-) -> (attituded::replay::ReplayRun, Vec<attituded::sim::TruthRow>) {
+) -> (
+    attituded::replay::ReplayRun,
+    Vec<attituded::tools::sim::TruthRow>,
+) {
     let (run, truth, _) = replay_prepared(sim, est, |e| {
         if let Some(b) = warm {
             e.warm_start(b);
@@ -50,12 +56,12 @@ fn replay_prepared(
     prepare: impl FnOnce(&mut Estimator),
 ) -> (
     attituded::replay::ReplayRun,
-    Vec<attituded::sim::TruthRow>,
+    Vec<attituded::tools::sim::TruthRow>,
     Estimator,
 ) {
-    let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
-        sim.clone(),
-    ));
+    let capture = attituded::stream::capture::Capture::from_events(
+        attituded::tools::sim::Simulator::new(sim.clone()),
+    );
     let settings = attituded::settings::ReplaySettings {
         estimator: est,
         ..attituded::settings::ReplaySettings::for_simulation(sim)
@@ -105,7 +111,7 @@ fn nothing_described(mut est: EstimatorConfig) -> EstimatorConfig {
 
 /// The sweep's long swell (8 s waves, the hull following 70 % of the slope) on `seed`.
 fn swell(seed: u64) -> SimConfig {
-    let sea = attituded::sweep::seas()
+    let sea = attituded::tools::sweep::seas()
         .into_iter()
         .find(|p| p.label == "swell")
         .and_then(|p| p.sea)
@@ -241,9 +247,9 @@ fn the_navigator_says_gnss_aids_it_and_uses_the_velocities() {
     };
     let mut est = matching_estimator(&sim);
     est.filter = FilterKind::Ins;
-    let capture = attituded::stream::capture::Capture::from_events(attituded::sim::Simulator::new(
-        sim.clone(),
-    ));
+    let capture = attituded::stream::capture::Capture::from_events(
+        attituded::tools::sim::Simulator::new(sim.clone()),
+    );
     let settings = attituded::settings::ReplaySettings {
         estimator: est,
         ..attituded::settings::ReplaySettings::for_simulation(&sim)
@@ -276,7 +282,7 @@ fn the_navigator_says_gnss_aids_it_and_uses_the_velocities() {
 fn with_gnss_and_nothing_described_the_navigator_learns_antenna_and_age() {
     let mut yaw = [0.0; 2];
     for seed in [1, 2] {
-        let mut sim = attituded::sim::SeaState::Moderate.config();
+        let mut sim = attituded::tools::sim::SeaState::Moderate.config();
         sim.seed = seed;
         sim.gnss_rate_hz = 5.0;
         sim.gnss_latency_s = 0.15;
@@ -311,7 +317,7 @@ fn with_gnss_and_nothing_described_the_navigator_learns_antenna_and_age() {
 /// time.
 fn window_errors(
     run: &attituded::replay::ReplayRun,
-    truth: &[attituded::sim::TruthRow],
+    truth: &[attituded::tools::sim::TruthRow],
     from: f64,
     to: f64,
 ) -> (f64, f64) {
@@ -323,7 +329,7 @@ fn window_errors(
 /// error there.
 fn tilt_window(
     run: &attituded::replay::ReplayRun,
-    truth: &[attituded::sim::TruthRow],
+    truth: &[attituded::tools::sim::TruthRow],
     from: f64,
     to: f64,
 ) -> ([f64; 2], f64) {
@@ -345,7 +351,7 @@ fn tilt_window(
 /// 3σ (one count per axis), and the largest such converged error per axis, deg.
 fn converged_beyond_3sigma(
     run: &attituded::replay::ReplayRun,
-    truth: &[attituded::sim::TruthRow],
+    truth: &[attituded::tools::sim::TruthRow],
 ) -> (usize, [f64; 3]) {
     let (mut beyond, mut worst) = (0usize, [0.0f64; 3]);
     for (e, err) in errors_from(&run.estimates, truth, 0.0) {
@@ -369,7 +375,7 @@ fn through_a_60_s_gnss_outage_the_navigator_stays_level_and_comes_back() {
         let mut sim = if name == "swell" {
             swell(seed)
         } else {
-            attituded::sim::SeaState::Moderate.config()
+            attituded::tools::sim::SeaState::Moderate.config()
         };
         sim.seed = seed;
         sim.gnss_rate_hz = 5.0;
@@ -544,7 +550,7 @@ fn replay_deviation(
     as_seed: bool,
 ) -> (
     attituded::replay::ReplayRun,
-    Vec<attituded::sim::TruthRow>,
+    Vec<attituded::tools::sim::TruthRow>,
     Option<attituded::estimator::deviation::DeviationCurve>,
 ) {
     let sim = magnetic_compass(seed);
@@ -563,7 +569,7 @@ fn replay_deviation(
 /// The largest |yaw error| over [from, to) s, deg.
 fn yaw_worst(
     run: &attituded::replay::ReplayRun,
-    truth: &[attituded::sim::TruthRow],
+    truth: &[attituded::tools::sim::TruthRow],
     from: f64,
     to: f64,
 ) -> f64 {
@@ -622,7 +628,7 @@ fn replay_accel(
     accel: Option<attituded::estimator::bias_memory::AccelBelief>,
 ) -> (
     attituded::replay::ReplayRun,
-    Vec<attituded::sim::TruthRow>,
+    Vec<attituded::tools::sim::TruthRow>,
     Option<attituded::estimator::bias_memory::AccelBelief>,
 ) {
     let est = with_filter(matching_estimator(sim), FilterKind::Ins);

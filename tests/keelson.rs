@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use attituded::contract::Topic;
 use attituded::outputs::keelson::{Subject, timestamp};
-use attituded::sim::{Faults, SimConfig};
+use attituded::tools::sim::{Faults, SimConfig};
 use serde_json::Value;
 
 use crate::fixture::{

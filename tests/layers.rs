@@ -1,6 +1,8 @@
 //! The layering rules, checked on the source (docs/architecture.md, "Layers"):
 //!
-//! - nothing in the service, the replay and the layers below the simulator imports `sim`;
+//! - a module imports only from its own group of `src/lib.rs` or from groups below it: the
+//!   groups and their order are read from `lib.rs` itself (its `// N. ...` comments), so the
+//!   tools (the simulator among them) are imported by nothing of the core;
 //! - the wire contract and the outputs import nothing of the estimator (`estimator`,
 //!   `filter`, `pipeline`): the messages are plain data, `to_wire.rs` makes them;
 //! - no two files of the library import each other, directly or round a loop.
@@ -10,21 +12,6 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-
-/// The directories and files under `src/` that must not import the simulator.
-const BELOW_SIM: [&str; 11] = [
-    "daemon",
-    "stream",
-    "estimator",
-    "filter",
-    "protocol",
-    "pipeline.rs",
-    "settings.rs",
-    "replay.rs",
-    "contract",
-    "export",
-    "to_wire.rs",
-];
 
 /// The parts that must not import the estimator, and what counts as the estimator.
 const BELOW_ESTIMATOR: [&str; 2] = ["contract", "outputs"];
@@ -38,55 +25,6 @@ fn rust_files(p: &Path, out: &mut Vec<PathBuf>) {
     } else if p.extension().is_some_and(|x| x == "rs") {
         out.push(p.to_path_buf());
     }
-}
-
-/// Lines of `text` before its first `#[cfg(test)]` that name the simulator module.
-fn sim_imports(text: &str) -> Vec<(usize, String)> {
-    text.lines()
-        .enumerate()
-        .take_while(|(_, l)| l.trim() != "#[cfg(test)]")
-        .filter(|(_, l)| {
-            let code = l.split("//").next().unwrap_or("");
-            code.contains("crate::sim")
-                || code.contains("super::sim")
-                || code.contains("attituded::sim")
-        })
-        .map(|(i, l)| (i + 1, l.trim().to_string()))
-        .collect()
-}
-
-#[test]
-fn nothing_below_the_simulator_imports_it() {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let mut files = Vec::new();
-    for part in BELOW_SIM {
-        let p = src.join(part);
-        assert!(p.exists(), "{} is gone: update BELOW_SIM", p.display());
-        rust_files(&p, &mut files);
-    }
-    assert!(files.len() > 20, "only {} files found", files.len());
-    let mut found = Vec::new();
-    for f in &files {
-        let text = std::fs::read_to_string(f).unwrap();
-        for (line, what) in sim_imports(&text) {
-            found.push(format!("{}:{line}: {what}", f.display()));
-        }
-    }
-    assert!(found.is_empty(), "imports of sim:\n{}", found.join("\n"));
-}
-
-#[test]
-fn the_check_sees_an_import_and_skips_unit_tests() {
-    let old = "use super::queue::DropOldestQueue;\nuse crate::sim::Port;\n";
-    assert_eq!(
-        sim_imports(old),
-        vec![(2, "use crate::sim::Port;".to_string())]
-    );
-    let inline = "    let x = crate::sim::rng::Rng::new(1);\n";
-    assert_eq!(sim_imports(inline).len(), 1);
-    let in_tests = "fn f() {}\n#[cfg(test)]\nmod tests {\n    use crate::sim::rng::Rng;\n}\n";
-    assert!(sim_imports(in_tests).is_empty());
-    assert!(sim_imports("// not crate::sim here\n").is_empty());
 }
 
 /// The shipped part of a file: lines before its first `#[cfg(test)]`, comments cut.
@@ -288,4 +226,80 @@ fn the_reference_finder_resolves_paths_as_rust_does() {
     assert!(references(&m, "let supercrate = 1; foo::crate_like").is_empty());
     assert_eq!(module_of(Path::new("daemon/mod.rs")), vec!["daemon"]);
     assert_eq!(module_of(Path::new("lib.rs")), Vec::<String>::new());
+}
+
+/// The groups `src/lib.rs` declares, top (1) to bottom: each `pub mod x;` belongs to the
+/// `// N. ...` comment above it.
+fn lib_groups(lib: &str) -> BTreeMap<String, u32> {
+    let mut group = 0;
+    let mut out = BTreeMap::new();
+    for line in lib.lines() {
+        let l = line.trim();
+        if let Some(rest) = l.strip_prefix("// ") {
+            if let Some((n, _)) = rest.split_once(". ") {
+                if let Ok(n) = n.parse() {
+                    group = n;
+                }
+            }
+        } else if let Some(name) = l.strip_prefix("pub mod ").and_then(|r| r.strip_suffix(';')) {
+            assert!(
+                group > 0,
+                "`pub mod {name};` comes before any `// N.` group in lib.rs"
+            );
+            out.insert(name.to_string(), group);
+        }
+    }
+    out
+}
+
+#[test]
+fn each_module_imports_only_from_its_group_of_lib_rs_or_below() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let groups = lib_groups(&std::fs::read_to_string(src.join("lib.rs")).unwrap());
+    assert!(groups.len() >= 15, "lib.rs groups only {groups:?}");
+    assert_eq!(groups.get("tools"), Some(&1), "the tools are the top group");
+    let mut found = Vec::new();
+    let mut checked = 0;
+    for f in library_files() {
+        let rel = f.strip_prefix(&src).unwrap();
+        let me = module_of(rel);
+        let Some(mine) = me.first().and_then(|m| groups.get(m)) else {
+            continue;
+        };
+        checked += 1;
+        let text = std::fs::read_to_string(&f).unwrap();
+        for (line, code) in shipped(&text) {
+            for target in references(&me, &code) {
+                if let Some(theirs) = target.first().and_then(|m| groups.get(m)) {
+                    if theirs < mine {
+                        found.push(format!(
+                            "{}:{line} (group {mine}) imports `{}` (group {theirs}): {}",
+                            rel.display(),
+                            target.join("::"),
+                            code.trim()
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    assert!(checked > 100, "only {checked} files checked");
+    assert!(found.is_empty(), "imports upwards:\n{}", found.join("\n"));
+}
+
+#[test]
+fn the_group_check_reads_lib_rs_and_sees_an_upward_import() {
+    let lib = "//! doc\n// 1. Tools.\npub mod tools;\n\n// 2. Core.\n#[cfg(x)]\npub mod core;\n";
+    let g = lib_groups(lib);
+    assert_eq!(g.get("tools"), Some(&1));
+    assert_eq!(g.get("core"), Some(&2));
+    // A file of group 2 naming the tools is what the check reports.
+    let me = module_of(Path::new("core/a.rs"));
+    let refs = references(&me, "use crate::tools::sim::Port;");
+    assert_eq!(refs, vec![vec!["tools", "sim", "Port"]]);
+    assert!(g[&refs[0][0]] < g[&me[0]]);
+    // The unit tests of a file are not its shipped part.
+    let text = "fn f() {}\n#[cfg(test)]\nmod tests {\n    use crate::tools::sim::rng::Rng;\n}\n";
+    assert!(shipped(text).iter().all(|(_, c)| !c.contains("tools")));
+    assert!(shipped("// not crate::tools::sim here\n")[0].1.is_empty());
 }

@@ -9,7 +9,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use attituded::sim::SimConfig;
+use attituded::tools::sim::SimConfig;
 use zenoh::Wait;
 use zenoh::sample::SampleKind;
 

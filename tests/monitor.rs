@@ -11,8 +11,8 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use attituded::sim::SimConfig;
 use attituded::stream::pty::Pty;
+use attituded::tools::sim::SimConfig;
 use nix::sys::termios::{self, InputFlags, LocalFlags, OutputFlags, SetArg};
 
 use crate::fixture::{

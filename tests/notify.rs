@@ -6,7 +6,7 @@
 use std::os::unix::net::UnixDatagram;
 use std::time::{Duration, Instant};
 
-use attituded::sim::SimConfig;
+use attituded::tools::sim::SimConfig;
 
 use crate::fixture::{Daemon, Sensors, config_for, feed_in_background, free_port, simulate};
 

@@ -12,7 +12,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use attituded::contract::Topic;
-use attituded::sim::SimConfig;
+use attituded::tools::sim::SimConfig;
 use serde_json::Value;
 
 use crate::fixture::{

@@ -16,7 +16,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use attituded::daemon::config::ZenohSection;
-use attituded::sim::SimConfig;
+use attituded::tools::sim::SimConfig;
 use serde_json::{Value, json};
 use zenoh::Wait;
 use zenoh::sample::SampleKind;

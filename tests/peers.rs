@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use attituded::sim::SimConfig;
+use attituded::tools::sim::SimConfig;
 
 use crate::fixture::{
     Daemon, Sensors, Subscriber, config_for, feed_in_background, free_port, simulate,

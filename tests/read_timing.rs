@@ -10,8 +10,8 @@ use std::collections::BTreeMap;
 
 use attituded::pipeline::{Event, Pipeline};
 use attituded::settings::ReplaySettings;
-use attituded::sim::SimConfig;
 use attituded::stream::Port;
+use attituded::tools::sim::SimConfig;
 
 use crate::fixture::simulate;
 

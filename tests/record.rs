@@ -8,8 +8,8 @@ use std::time::Duration;
 use attituded::pipeline::Pipeline;
 use attituded::replay;
 use attituded::settings::ReplaySettings;
-use attituded::sim::SimConfig;
 use attituded::stream::capture::Capture;
+use attituded::tools::sim::SimConfig;
 
 use crate::fixture::{
     Daemon, Sensors, Subscriber, config_for, feed_in_background, free_port, simulate,

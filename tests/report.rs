@@ -7,9 +7,9 @@ use std::process::{Command, Output};
 
 use attituded::pipeline::Pipeline;
 use attituded::replay;
-use attituded::report::{DASH_PX, Figure, Sample};
 use attituded::settings::ReplaySettings;
 use attituded::stream::capture::Capture;
+use attituded::tools::report::{DASH_PX, Figure, Sample};
 
 /// The biases the source report injected and the simulator's default trial reproduces, deg/s
 /// (docs/source-report.md).

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use attituded::contract::Topic;
 use attituded::outputs::ros2;
-use attituded::sim::SimConfig;
+use attituded::tools::sim::SimConfig;
 use serde_json::Value;
 
 use crate::fixture::{

@@ -1,8 +1,8 @@
 //! Seas beyond the source report's (docs/source-report.md §3.7): the estimator must hold its bias on a rough beam sea.
 
 use attituded::protocol::kvh::ImuFormat;
-use attituded::sim::SimConfig;
-use attituded::sim::stats::motion_stats;
+use attituded::tools::sim::SimConfig;
+use attituded::tools::sim::stats::motion_stats;
 
 use crate::common::{matching_estimator, simulate_and_replay};
 
@@ -36,7 +36,7 @@ fn rough_beam_sea_keeps_the_filter_and_its_bias() {
     for (seed, rate) in [(1, 100.0), (2, 200.0), (3, 1000.0)] {
         let sim = rough_beam_sea(seed, rate);
         let stats = motion_stats(
-            attituded::sim::Simulator::new(sim.clone()).motion(),
+            attituded::tools::sim::Simulator::new(sim.clone()).motion(),
             sim.duration_s,
             200.0,
         );
@@ -64,8 +64,8 @@ fn an_hour_at_sea_keeps_the_filter_and_an_honest_sigma() {
     use attituded::pipeline::Pipeline;
     use attituded::replay;
     use attituded::settings::ReplaySettings;
-    use attituded::sim::{SeaState, Simulator};
     use attituded::stream::capture::Capture;
+    use attituded::tools::sim::{SeaState, Simulator};
 
     let sim = SimConfig {
         duration_s: 3600.0,

@@ -9,8 +9,8 @@ use std::sync::atomic::AtomicBool;
 use std::sync::mpsc;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
-use attituded::sim::{Port, SimConfig, TruthRow};
 use attituded::stream::feeder::{FeedStats, Overflow};
+use attituded::tools::sim::{Port, SimConfig, TruthRow};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use serde_json::Value;
@@ -357,8 +357,8 @@ fn daemon_matrix_of_stalls() {
 fn stalls_of_one_to_ten_seconds_at_100_hz_and_1_khz_straight_and_turning() {
     use attituded::pipeline::Pipeline;
     use attituded::protocol::compass::CompassCorrection;
-    use attituded::sim::{Faults, HostStall, Simulator};
     use attituded::stream::capture::Capture;
+    use attituded::tools::sim::{Faults, HostStall, Simulator};
 
     use crate::common::matching_estimator;
 

@@ -4,7 +4,7 @@
 //! the end, 95 % of samples within 3σ, `converged` never with the bias off target, and σ never
 //! more than 2× optimistic (RMS error / σ ≤ 2 on every axis).
 
-use attituded::sweep;
+use attituded::tools::sweep;
 
 #[test]
 fn short_sweep_gives_a_finite_row_per_grid_point() {
@@ -73,7 +73,7 @@ fn the_navigator_passes_the_short_grid_and_meets_its_targets() {
         for ratio in a.att_err_over_sigma.iter().chain(&a.bias_err_over_sigma) {
             assert!(*ratio <= 1.5, "{t:?}: σ optimistic: {a:?}");
         }
-        let fog = t.gyro == attituded::sim::GyroClass::Fog;
+        let fog = t.gyro == attituded::tools::sim::GyroClass::Fog;
         let target = match (t.told || t.gnss, fog) {
             (true, true) => Some(0.03),
             (_, false) if t.gnss => Some(0.05),
@@ -105,8 +105,8 @@ fn the_navigator_passes_the_short_grid_and_meets_its_targets() {
 #[test]
 fn warm_files_on_the_sweep_are_never_vouched_for_when_wrong() {
     use attituded::estimator::FilterKind;
-    use attituded::sim::GyroClass;
-    use attituded::warm_sweep::{self, File, WarmRun};
+    use attituded::tools::sim::GyroClass;
+    use attituded::tools::warm_sweep::{self, File, WarmRun};
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get().min(2));
     for (filter, within_max_s) in [(FilterKind::Report, 45.0), (FilterKind::Ins, 30.0)] {
         let mut trials = sweep::grid_of(&sweep::seas(), &sweep::AIDING_INSTALLATIONS, 1, 120.0);

@@ -10,8 +10,8 @@ use std::time::{Duration, Instant};
 
 use attituded::daemon::persist::state_file::{FILE_NAME, path_in};
 use attituded::estimator::{BiasBelief, FilterKind};
-use attituded::sim::{Chunk, SimConfig};
 use attituded::state::{Installation, StateFile};
+use attituded::tools::sim::{Chunk, SimConfig};
 use serde_json::Value;
 
 use crate::fixture::{Daemon, Msg, Sensors, Subscriber, config_for, free_port, outs, simulate};

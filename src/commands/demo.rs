@@ -17,9 +17,9 @@ use attituded::contract::{Keys, Topic};
 use attituded::daemon;
 use attituded::daemon::config::{Config, DEFAULT_LISTEN};
 use attituded::settings::ReplaySettings;
-use attituded::sim::{SimConfig, SimEvent, Simulator, TruthRow};
 use attituded::stream::pty::{self, Pty};
 use attituded::stream::{PerPort, Port, feeder};
+use attituded::tools::sim::{SimConfig, SimEvent, Simulator, TruthRow};
 
 use crate::cli::DemoArgs;
 
@@ -122,7 +122,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         gnss_rate_hz: if args.no_gnss {
             0.0
         } else {
-            attituded::sweep::GNSS_RATE_HZ
+            attituded::tools::sweep::GNSS_RATE_HZ
         },
         ..SimConfig::default()
     };

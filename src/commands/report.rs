@@ -10,9 +10,9 @@ use std::path::Path;
 use anyhow::{Context, Result};
 
 use attituded::replay;
-use attituded::report::{self, Figure, Format, Sample};
-use attituded::sim::TruthRow;
 use attituded::stream::capture::Capture;
+use attituded::tools::report::{self, Figure, Format, Sample};
+use attituded::tools::sim::TruthRow;
 
 use crate::cli::ReportArgs;
 
@@ -82,7 +82,7 @@ const HEAVE_SPAN_S: f64 = 60.0;
 fn heave(args: &ReportArgs, format: Format) -> Result<()> {
     use attituded::estimator::heave::MotionStatus;
     use attituded::pipeline::Event;
-    use attituded::report_heave::{self, HeavePoint};
+    use attituded::tools::report_heave::{self, HeavePoint};
 
     let dir: &Path = &args.log;
     anyhow::ensure!(

@@ -4,10 +4,10 @@
 use anyhow::{Context, Result};
 
 use attituded::settings::ReplaySettings;
-use attituded::sim::config::MEAN_ABS_OVER_RMS;
-use attituded::sim::stats::{asked, format_table, motion_stats};
-use attituded::sim::{SimConfig, SimEvent, Simulator};
 use attituded::stream::capture::{CaptureWriter, ESTIMATOR_FILE};
+use attituded::tools::sim::config::MEAN_ABS_OVER_RMS;
+use attituded::tools::sim::stats::{asked, format_table, motion_stats};
+use attituded::tools::sim::{SimConfig, SimEvent, Simulator};
 
 use crate::cli::{SeaArgs, SimulateArgs};
 
@@ -61,7 +61,7 @@ pub fn config_from_args(a: &SimulateArgs) -> Result<SimConfig> {
         faults.gnss_false_speed = f.gnss_false_speed;
     }
     if let Some((start, length)) = f.host_stall {
-        faults.host_stall = Some(attituded::sim::HostStall::new(start, length));
+        faults.host_stall = Some(attituded::tools::sim::HostStall::new(start, length));
     }
     Ok(cfg)
 }
@@ -203,9 +203,9 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         cfg.duration_s,
         cfg.seed,
         cfg.compass_sentence.as_str(),
-        bytes[attituded::sim::Port::Imu],
-        bytes[attituded::sim::Port::Compass],
-        bytes[attituded::sim::Port::Gnss],
+        bytes[attituded::tools::sim::Port::Imu],
+        bytes[attituded::tools::sim::Port::Compass],
+        bytes[attituded::tools::sim::Port::Gnss],
         args.out.display()
     );
     print!("{}", format_table(&stats, &asked(&cfg)));

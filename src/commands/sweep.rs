@@ -4,7 +4,7 @@
 
 use anyhow::{Context, Result};
 
-use attituded::sweep;
+use attituded::tools::sweep;
 
 use crate::cli::SweepArgs;
 
@@ -96,12 +96,12 @@ fn warm(trials: &[sweep::Trial], errors: &[f64], threads: usize, json: bool) -> 
         anyhow::bail!("sweep: --warm-file {e}: each error must be finite (deg/s)");
     }
     let started = std::time::Instant::now();
-    let results = attituded::warm_sweep::run_all(trials, errors, threads);
-    print!("{}", attituded::warm_sweep::summary(&results));
+    let results = attituded::tools::warm_sweep::run_all(trials, errors, threads);
+    print!("{}", attituded::tools::warm_sweep::summary(&results));
     println!(
         "{} trials, {} runs each ({:.0} s wall)",
         results.len(),
-        attituded::warm_sweep::files(errors).len() + 1,
+        attituded::tools::warm_sweep::files(errors).len() + 1,
         started.elapsed().as_secs_f64()
     );
     if json {

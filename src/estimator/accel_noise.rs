@@ -123,7 +123,7 @@ impl AccelNoise {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::rng::Rng;
+    use crate::tools::sim::rng::Rng;
 
     fn feed(noise: &mut AccelNoise, seconds: f64, mut f: impl FnMut(f64) -> Vector3<f64>) {
         let dt = 0.001;

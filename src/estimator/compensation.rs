@@ -57,8 +57,8 @@ impl LowPass {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::motion::MotionState;
-    use crate::sim::sensors::specific_force;
+    use crate::tools::sim::motion::MotionState;
+    use crate::tools::sim::sensors::specific_force;
 
     #[test]
     fn removing_both_terms_leaves_gravity() {

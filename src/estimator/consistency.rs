@@ -72,7 +72,7 @@ mod tests {
 
     #[test]
     fn a_steady_offset_contradicts_noise_does_not() {
-        let mut rng = crate::sim::rng::Rng::new(2);
+        let mut rng = crate::tools::sim::rng::Rng::new(2);
         let mut m = InnovationMean::default();
         let dt = 0.001;
         // White noise of σ 0.05 rad with a filter σ of 0.005 rad: never a contradiction.

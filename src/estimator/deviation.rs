@@ -890,9 +890,9 @@ impl DeviationLearner {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::motion::Motion;
-    use crate::sim::rng::Rng;
-    use crate::sim::{SimConfig, Simulator};
+    use crate::tools::sim::motion::Motion;
+    use crate::tools::sim::rng::Rng;
+    use crate::tools::sim::{SimConfig, Simulator};
 
     /// Gyro rate of the synthetic runs, Hz (the daemon's is 1000; the learner does not care).
     const GYRO_HZ: f64 = 500.0;

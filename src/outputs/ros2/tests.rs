@@ -202,7 +202,7 @@ fn the_quaternion_is_t_times_r_ned_frd_times_b_and_converts_back() {
     use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
     let t = Matrix3::new(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0);
     let b = Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, -1.0, -1.0));
-    let mut rng = crate::sim::rng::Rng::new(7);
+    let mut rng = crate::tools::sim::rng::Rng::new(7);
     for _ in 0..500 {
         let roll = -179.0 + 358.0 * rng.uniform();
         let pitch = -89.0 + 178.0 * rng.uniform();

@@ -5,7 +5,7 @@
 
 use plotters::prelude::*;
 
-use crate::report::{FONT, Format, ReportError, draw_err, png_bytes, register_font};
+use crate::tools::report::{FONT, Format, ReportError, draw_err, png_bytes, register_font};
 
 /// The image's size, px.
 pub const SIZE: (u32, u32) = (1200, 500);

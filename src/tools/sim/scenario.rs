@@ -583,7 +583,7 @@ mod tests {
                 duration_s: 300.0,
                 ..SimConfig::default()
             };
-            crate::sim::Sea::new((5.0, 8.0), (3.0, 7.0), (0.5, 8.0), (0.5, 8.0))
+            crate::tools::sim::Sea::new((5.0, 8.0), (3.0, 7.0), (0.5, 8.0), (0.5, 8.0))
                 .following(0.7)
                 .apply(&mut cfg);
             let sim = Simulator::new(cfg.clone());
@@ -710,7 +710,7 @@ mod tests {
             imu_rate_hz: 50.0,
             ..SimConfig::default()
         };
-        crate::sim::GyroClass::Mems.apply(&mut cfg);
+        crate::tools::sim::GyroClass::Mems.apply(&mut cfg);
         let sim = Simulator::new(cfg.clone());
         let first = sim.truth_at(0.0).bias_dps;
         assert_eq!(first, cfg.gyro_bias_dps);

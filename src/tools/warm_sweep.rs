@@ -13,10 +13,10 @@ use crate::estimator::{BiasBelief, Estimate, Estimator};
 use crate::filter::FilterStatus;
 use crate::pipeline::Event;
 use crate::replay::{TARGET_DPS, attitude_error};
-use crate::sim::Simulator;
 use crate::stream::TruthRow;
 use crate::stream::capture::Capture;
-use crate::sweep::{Trial, par_map};
+use crate::tools::sim::Simulator;
+use crate::tools::sweep::{Trial, par_map};
 
 /// The σ every file of the trials carries, deg/s (what a filter converged for minutes
 /// writes).

@@ -11,8 +11,8 @@ use crate::filter::NoiseParams;
 use crate::pipeline::Pipeline;
 use crate::replay::{self, Accuracy, TARGET_DPS};
 use crate::settings::ReplaySettings;
-use crate::sim::{GyroClass, Sea, SeaState, SimConfig, Simulator};
 use crate::stream::capture::Capture;
+use crate::tools::sim::{GyroClass, Sea, SeaState, SimConfig, Simulator};
 
 /// Share of samples that must lie within 3σ for a trial to pass.
 pub const WITHIN_3SIGMA_MIN: f64 = 0.95;
@@ -490,7 +490,7 @@ mod tests {
         }
         let means: Vec<f64> = cfgs
             .iter()
-            .map(|c| c.roll_rate_rms_dps * crate::sim::config::MEAN_ABS_OVER_RMS)
+            .map(|c| c.roll_rate_rms_dps * crate::tools::sim::config::MEAN_ABS_OVER_RMS)
             .collect();
         let (lo, hi) = means
             .iter()

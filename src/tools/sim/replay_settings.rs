@@ -67,7 +67,7 @@ mod tests {
             compass_sentence: CompassSentence::Hdm,
             ..SimConfig::default()
         };
-        crate::sim::GyroClass::Mems.apply(&mut hdm);
+        crate::tools::sim::GyroClass::Mems.apply(&mut hdm);
         let s = ReplaySettings::for_simulation(&hdm);
         assert_eq!(s.compass_declination_deg, hdm.compass_variation_deg);
         assert_eq!(s.estimator.noise.gyro_arw_deg_rt_h, hdm.gyro_arw_deg_rt_h);

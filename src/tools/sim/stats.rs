@@ -246,7 +246,7 @@ pub fn format_table(s: &MotionStats, asked: &MotionStats) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::{SeaState, Simulator};
+    use crate::tools::sim::{SeaState, Simulator};
 
     #[test]
     fn achieved_motion_is_what_was_asked() {
