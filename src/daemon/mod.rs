@@ -18,281 +18,95 @@
 //!   (`sinks`);
 //! - `persist/`: the recording (`recorder`) and the warm-start state file (`state_file`);
 //! - `plumbing/`: systemd's READY=1 / WATCHDOG=1 / STOPPING=1 (`notify`), log rate limits,
-//!   SCHED_FIFO and pinning, capped file reads, and the bounded drop-oldest queue.
+//!   SCHED_FIFO and pinning, capped file reads, and the bounded drop-oldest queue;
+//! - `threads`: the filter, outputs, publishing and answering threads started and stopped as
+//!   one group, and `input::ports` the port tasks likewise; `error` is why the service
+//!   stopped.
 
 pub mod bus;
 pub mod config;
+pub mod error;
 pub mod filter_thread;
 pub mod input;
 pub mod outputs;
 pub mod persist;
 pub mod plumbing;
+pub mod threads;
 
-use std::any::Any;
 use std::future::Future;
 use std::sync::Arc;
 use std::time::Instant;
 
-use tokio::sync::watch;
-use tokio::task::{JoinError, JoinSet};
-
-use config::{Config, SerialConfig};
-use filter_thread::FilterThread;
+use config::Config;
 use input::health::PortHealth;
+use input::ports::Ports;
 use input::serial::Input;
+use plumbing::notify::Notifier;
 use plumbing::queue::DropOldestQueue;
+use threads::{Threads, Wiring};
 
-use crate::stream::{PerPort, Port};
+use crate::stream::PerPort;
 
-/// Why the service stopped with an error.
-#[derive(Debug, thiserror::Error)]
-pub enum DaemonError {
-    #[error(transparent)]
-    Zenoh(#[from] bus::publish::ZenohError),
-    #[error("cannot start the {thread} thread: {source}")]
-    Spawn {
-        thread: &'static str,
-        #[source]
-        source: std::io::Error,
-    },
-    /// A thread of the service panicked; `payload` is what it panicked with.
-    #[error("{thread} thread panicked: {payload}")]
-    Panicked {
-        thread: &'static str,
-        payload: String,
-    },
-    /// A serial task panicked (`why` has the payload), or ended before the service was told
-    /// to stop: its stream was not read from then on.
-    #[error("{port} serial task {why}")]
-    SerialTask { port: Port, why: String },
-}
+pub use error::{DaemonError, panic_text};
 
-impl DaemonError {
-    /// A configuration error found while applying the configuration (exit code 2).
-    pub fn is_config(&self) -> bool {
-        matches!(self, Self::Zenoh(z) if z.is_config())
-    }
-}
-
-/// The text of a panic's payload (`panic!` gives a `&str` or a `String`).
-pub fn panic_text(payload: &(dyn Any + Send)) -> String {
-    if let Some(s) = payload.downcast_ref::<&str>() {
-        (*s).to_string()
-    } else if let Some(s) = payload.downcast_ref::<String>() {
-        s.clone()
-    } else {
-        "(a payload that is not text)".to_string()
-    }
-}
-
-/// The serial line settings of stream `port`: its config section.
-fn serial_config(cfg: &Config, port: Port) -> SerialConfig {
-    match port {
-        Port::Imu => cfg.imu.serial(),
-        Port::Compass => cfg.compass.serial(),
-        Port::Gnss => cfg.gnss.serial(),
-    }
-}
-
-/// The task that reads stream `port`, or None for a stream that is off (`gnss.source =
-/// "none"`).
-fn port_task(
-    cfg: &Config,
-    port: Port,
-    epoch: Instant,
-    queue: Arc<DropOldestQueue<Input>>,
-    health: Arc<PortHealth>,
-    stop: watch::Receiver<bool>,
-) -> Option<tokio::task::JoinHandle<()>> {
-    use config::GnssSource;
-    let serial =
-        |sc| input::serial::port_task(port, sc, epoch, queue.clone(), health.clone(), stop.clone());
-    Some(match (port, cfg.gnss.source) {
-        (Port::Gnss, GnssSource::None) => return None,
-        (Port::Gnss, GnssSource::Gpsd) => tokio::spawn(input::gpsd::gpsd_task(
-            cfg.gnss.clone(),
-            epoch,
-            queue.clone(),
-            health.clone(),
-            stop.clone(),
-        )),
-        // The IMU on a thread of its own that paces its reads (see `imu_reader`).
-        (Port::Imu, _) => {
-            let (sc, queue, health, stop) = (cfg.imu.serial(), queue, health, stop);
-            tokio::task::spawn_blocking(move || {
-                input::imu_reader::run(sc, epoch, queue, health, stop)
-            })
-        }
-        _ => tokio::spawn(serial(serial_config(cfg, port))),
-    })
-}
-
-/// What a serial task's end says: None when it ended as asked, else the error.
-fn serial_end(port: Port, ended: Result<(), JoinError>) -> Option<DaemonError> {
-    let payload = match ended {
-        Ok(()) => return None,
-        Err(e) if e.is_panic() => panic_text(&*e.into_panic()),
-        Err(e) => e.to_string(),
-    };
-    let err = DaemonError::SerialTask {
-        port,
-        why: format!("panicked: {payload}"),
-    };
-    tracing::error!("{err}");
-    Some(err)
-}
-
-/// Runs the service until `shutdown` completes, or until a serial task panics (then it stops
-/// in order and returns the error, so a supervisor restarts it).
+/// Runs the service until `shutdown` completes, or until a serial task ends first (then it
+/// stops in order and returns the error, so a supervisor restarts it). What starts, in order:
 pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), DaemonError> {
     let epoch = Instant::now();
-    let prefix = cfg.key_prefix();
-    let notifier = plumbing::notify::Notifier::from_env();
+    let notifier = Notifier::from_env();
+    // 1. zenoh: the session, its publishers, tokens and queryable; queries go to the outbox.
     let (outbox, questions) = bus::outbox::Outbox::new();
     let asked = outbox.clone();
-    let mut z = bus::publish::open(&cfg, move |query| asked.ask(query)).await?;
+    let z = bus::publish::open(&cfg, move |query| asked.ask(query)).await?;
     tracing::info!(
-        "zenoh session {} up; publishing under {prefix}/",
-        z.session.zid()
+        "zenoh session {} up; publishing under {}/",
+        z.session.zid(),
+        cfg.key_prefix()
     );
-
+    // 2. What the ports feed: the queue to the filter thread, and each port's state.
     let queue = Arc::new(DropOldestQueue::new(cfg.filter_thread.queue_capacity));
-    let recorder = match &cfg.record.dir {
-        Some(dir) => match persist::recorder::Recorder::create(
-            dir,
-            cfg.replay_settings().to_toml(),
-            cfg.record.segment_bytes(),
-            cfg.record.max_bytes(),
-            cfg.record.mcap.then(|| cfg.replay_settings()),
-        ) {
-            Ok(r) => Some(r),
-            Err(e) => {
-                tracing::error!("recording disabled: {e}");
-                None
-            }
-        },
-        None => None,
-    };
     let health = PerPort::from_fn(|port| {
-        let path = serial_config(&cfg, port).port.display().to_string();
+        let path = cfg.serial(port).port.display().to_string();
         Arc::new(PortHealth::new(port.as_str(), path))
     });
-    let (stop_tx, stop_rx) = watch::channel(false);
-    let state = persist::state_file::Persistence::start(cfg.state.dir.clone(), &cfg, epoch);
-
-    let publishers = z.publishers;
-    let thread = FilterThread {
-        cfg: cfg.clone(),
-        queue: queue.clone(),
-        outbox: outbox.clone(),
-        health: health.clone(),
+    // 3. The threads: filter (with the recording and the state file), outputs, publishing,
+    //    answering.
+    let threads = Threads::start(
+        &cfg,
+        Wiring {
+            publishers: z.publishers,
+            latest: z.latest.clone(),
+            connects_without_link_settings: z.connects_without_link_settings,
+            outbox,
+            questions,
+            queue: queue.clone(),
+            health: health.clone(),
+        },
         epoch,
-        on_frame: with_watchdog(&notifier),
-        recorder,
-        state: Some(state),
-    };
-    let spawn = |thread: &'static str, f: Box<dyn FnOnce() + Send>| {
-        std::thread::Builder::new()
-            .name(thread.into())
-            .spawn(f)
-            .map_err(|source| DaemonError::Spawn { thread, source })
-    };
-    let streams =
-        outputs::stream_out::StreamOutputs::start(&cfg.outputs, cfg.compass.declination_deg)
-            .map_err(|source| DaemonError::Spawn {
-                thread: "outputs",
-                source,
-            })?;
-    let links = Arc::new(bus::zenoh_links::LinkWatch::new(std::mem::take(
-        &mut z.connects_without_link_settings,
-    )));
-    let publisher = {
-        let (o, l, w) = (outbox.clone(), z.latest.clone(), links.clone());
-        spawn(
-            "publish",
-            Box::new(move || bus::outbox::run_publisher(o, publishers, l, streams, w)),
-        )?
-    };
-    let answers = {
-        let (o, l) = (outbox.clone(), z.latest.clone());
-        spawn(
-            "answers",
-            Box::new(move || bus::outbox::run_answers(o, questions, l)),
-        )?
-    };
-    let filter = spawn("filter", Box::new(move || thread.run()))?;
-
-    let mut tasks = JoinSet::new();
-    for port in Port::ALL {
-        let Some(task) = port_task(
-            &cfg,
-            port,
-            epoch,
-            queue.clone(),
-            health[port].clone(),
-            stop_rx.clone(),
-        ) else {
-            health[port].set_off();
-            continue;
-        };
-        // The wrapper only awaits: it never panics, and says which port's task ended.
-        tasks.spawn(async move { (port, task.await) });
-    }
-    let link_watch = tokio::spawn(bus::zenoh_links::watch(z.session.clone(), links));
-    drop(stop_rx);
+        &notifier,
+    )?;
+    // 4. The port tasks.
+    let mut ports = Ports::start(&cfg, epoch, &queue, &health);
+    // 5. The watchers: the zenoh links, and READY=1 once the required ports are open.
+    let link_watch = tokio::spawn(bus::zenoh_links::watch(
+        z.session.clone(),
+        threads.links.clone(),
+    ));
     let readiness = tokio::spawn(announce_ready(notifier.try_clone(), health.clone()));
-    // A serial task ends only when told to: one that ends first has panicked.
-    let mut failed = None;
-    tokio::pin!(shutdown);
-    tokio::select! {
-        _ = &mut shutdown => {}
-        Some(Ok((port, ended))) = tasks.join_next() => {
-            let early = DaemonError::SerialTask { port, why: "ended before the stop".into() };
-            failed = Some(serial_end(port, ended).unwrap_or_else(|| {
-                tracing::error!("{early}");
-                early
-            }));
-        }
-    }
+
+    let failed = ports.until(shutdown).await;
+
+    // The stop, in the order that loses nothing: the ports, the filter (which drains the
+    // queue), the publishing of its last messages, then zenoh.
     tracing::info!("stopping");
     readiness.abort();
     link_watch.abort();
     if let Err(e) = notifier.notify("STOPPING=1") {
         tracing::warn!("sd_notify STOPPING=1: {e}");
     }
-    let _ = stop_tx.send(true);
-    while let Some(done) = tasks.join_next().await {
-        if let Ok((port, ended)) = done {
-            let err = serial_end(port, ended);
-            failed = failed.or(err);
-        }
-    }
+    let failed = failed.or(ports.stop().await);
     queue.push(Input::Shutdown);
-    let joined = tokio::task::spawn_blocking(move || filter.join()).await;
-    // The filter's last status is in the outbox: the publishing thread puts it, then stops.
-    drop(z.queryable);
-    outbox.stop();
-    let rest = tokio::task::spawn_blocking(move || (publisher.join(), answers.join())).await;
-    let panicked = |thread: &'static str, p: Box<dyn Any + Send>| {
-        let payload = panic_text(&*p);
-        tracing::error!("{thread} thread panicked: {payload}");
-        DaemonError::Panicked { thread, payload }
-    };
-    let joined_err = |thread: &'static str, e: JoinError| DaemonError::Panicked {
-        thread,
-        payload: e.to_string(),
-    };
-    match joined {
-        Ok(Ok(())) => {}
-        Ok(Err(p)) => return Err(panicked("filter", p)),
-        Err(e) => return Err(joined_err("filter", e)),
-    }
-    match rest {
-        Ok((Ok(()), Ok(()))) => {}
-        Ok((Err(p), _)) => return Err(panicked("publish", p)),
-        Ok((_, Err(p))) => return Err(panicked("answers", p)),
-        Err(e) => return Err(joined_err("publish", e)),
-    }
+    threads.stop(z.queryable).await?;
     drop(z.token);
     drop(z.id_token);
     if let Err(e) = z.session.close().await {
@@ -309,7 +123,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()>) -> Result<(), 
 
 /// Tells systemd that the service is up, once every required port is open (an optional one,
 /// GNSS, aids the filter when it comes); zenoh is already up when this runs.
-async fn announce_ready(notifier: plumbing::notify::Notifier, health: PerPort<Arc<PortHealth>>) {
+async fn announce_ready(notifier: Notifier, health: PerPort<Arc<PortHealth>>) {
     use input::health::PortState::Open;
     let required = || health.iter().filter(|(port, _)| port.required());
     while required().any(|(_, h)| h.state() != Open) {
@@ -324,17 +138,6 @@ async fn announce_ready(notifier: plumbing::notify::Notifier, health: PerPort<Ar
         Ok(()) => {}
         Err(e) => tracing::warn!("sd_notify READY=1: {e}"),
     }
-}
-
-/// The per-frame hook of the filter thread: the systemd watchdog ping, when systemd asks for
-/// one.
-fn with_watchdog(notifier: &plumbing::notify::Notifier) -> Option<Box<dyn FnMut(f64) + Send>> {
-    let mut pinger = plumbing::notify::WatchdogPinger::new(notifier.try_clone())?;
-    tracing::info!(
-        "systemd watchdog: pinging every {:.1} s while IMU frames flow",
-        notifier.watchdog().map_or(0.0, |d| d.as_secs_f64() / 2.0)
-    );
-    Some(Box::new(move |t| pinger.on_frame(t)))
 }
 
 /// Completes on SIGINT or SIGTERM.
@@ -353,46 +156,5 @@ pub async fn termination_signal() {
         _ => {
             let _ = tokio::signal::ctrl_c().await;
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_panic_payload_is_kept_as_text() {
-        let s = std::panic::catch_unwind(|| panic!("static text")).unwrap_err();
-        assert_eq!(panic_text(&*s), "static text");
-        let n = 7;
-        let f = std::panic::catch_unwind(|| panic!("formatted {n}")).unwrap_err();
-        assert_eq!(panic_text(&*f), "formatted 7");
-        let other = std::panic::catch_unwind(|| std::panic::panic_any(42u8)).unwrap_err();
-        assert_eq!(panic_text(&*other), "(a payload that is not text)");
-    }
-
-    #[test]
-    fn a_panicked_serial_task_is_an_error_naming_its_port_and_payload() {
-        let rt = tokio::runtime::Builder::new_current_thread()
-            .build()
-            .unwrap();
-        let ended = rt.block_on(async { tokio::spawn(async { panic!("port on fire") }).await });
-        let err = serial_end(Port::Compass, ended).unwrap();
-        assert!(
-            matches!(
-                &err,
-                DaemonError::SerialTask {
-                    port: Port::Compass,
-                    ..
-                }
-            ),
-            "{err:?}"
-        );
-        assert_eq!(
-            err.to_string(),
-            "compass serial task panicked: port on fire"
-        );
-        let fine = rt.block_on(async { tokio::spawn(async {}).await });
-        assert!(serial_end(Port::Imu, fine).is_none());
     }
 }

@@ -329,6 +329,16 @@ impl Config {
         keys::prefix(&self.publish.key_prefix, &self.vehicle)
     }
 
+    /// The serial line settings of stream `port`: its section's.
+    pub fn serial(&self, port: crate::stream::Port) -> SerialConfig {
+        use crate::stream::Port;
+        match port {
+            Port::Imu => self.imu.serial(),
+            Port::Compass => self.compass.serial(),
+            Port::Gnss => self.gnss.serial(),
+        }
+    }
+
     /// The keys the estimate depends on (what a replay takes): the compass corrections and
     /// `[estimator]`.
     fn validate_estimation(&self, origin: &str) -> Result<(), ConfigError> {
