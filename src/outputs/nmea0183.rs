@@ -23,14 +23,14 @@ use super::config::Nmea0183Config;
 use super::rate::Every;
 use crate::contract::Message;
 use crate::contract::messages::{AttitudeMsg, FilterState};
+use crate::protocol::sentence::encode;
 
 /// The profile's configured name.
 pub const NAME: &str = "nmea0183";
 
-/// `$<body>*hh\r\n`: the checksum is the XOR of every byte between `$` and `*`.
+/// `$<body>*hh\r\n`, written by the sentence layer.
 pub fn sentence(body: &str) -> Vec<u8> {
-    let sum = crate::protocol::xor_checksum(body.as_bytes());
-    format!("${body}*{sum:02X}\r\n").into_bytes()
+    encode(body).into_bytes()
 }
 
 /// Whether an estimate in this state may be sent without a status field to say otherwise.

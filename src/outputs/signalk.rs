@@ -30,7 +30,7 @@ pub const NAME: &str = "signalk";
 pub fn iso8601(unix_s: f64) -> String {
     let ms = (unix_s * 1000.0).round() as i64;
     let (days, ms_of_day) = (ms.div_euclid(86_400_000), ms.rem_euclid(86_400_000));
-    let (y, mo, d) = crate::protocol::gnss::civil_from_days(days);
+    let (y, mo, d) = crate::protocol::utc::civil_from_days(days);
     let s = ms_of_day / 1000;
     format!(
         "{y:04}-{mo:02}-{d:02}T{:02}:{:02}:{:02}.{:03}Z",

@@ -4,14 +4,8 @@
 //! stateful step that assembles lines from serial bytes, counts what it skips and turns
 //! sentences into true headings. The encoders serve the simulator. No I/O here.
 
-use std::fmt::Write as _;
-
-use super::xor_checksum;
-use nmea::SentenceType;
-
-/// Longest accepted sentence, without CR LF: `nmea::SENTENCE_MAX_LEN` (102, gpsd's
-/// limit; NMEA 3.01 §5.3 says 82 including `$` and CR LF, but receivers exceed it).
-pub const SENTENCE_MAX_LEN: usize = nmea::SENTENCE_MAX_LEN;
+pub use super::sentence::SENTENCE_MAX_LEN;
+use super::sentence::{EnvelopeError, Sentence, encode};
 
 /// Which heading sentence a value came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -93,29 +87,6 @@ fn malformed(reason: impl Into<String>) -> CompassError {
     CompassError::Malformed {
         reason: reason.into(),
     }
-}
-
-/// Checks the envelope `$<address>,<data>*hh` that `nmea` does not fully check: one
-/// `*`, followed by exactly two hex digits and nothing else. Returns the body between
-/// `$` and `*` and the checksum found.
-fn envelope(line: &str) -> Result<(&str, u8), CompassError> {
-    if line.len() > SENTENCE_MAX_LEN {
-        return Err(CompassError::TooLong { len: line.len() });
-    }
-    if !line.is_ascii() {
-        return Err(malformed("non-ascii bytes"));
-    }
-    let Some(rest) = line.strip_prefix('$') else {
-        return Err(malformed("no '$' at start"));
-    };
-    let Some((body, hex)) = rest.split_once('*') else {
-        return Err(malformed("no '*' checksum"));
-    };
-    if hex.len() != 2 || !hex.bytes().all(|b| b.is_ascii_hexdigit()) {
-        return Err(malformed(format!("checksum {hex:?} is not two hex digits")));
-    }
-    let found = u8::from_str_radix(hex, 16).map_err(|e| malformed(e.to_string()))?;
-    Ok((body, found))
 }
 
 /// Checks a heading in degrees: finite, in [0, 360]; 360 becomes 0 (and -0 becomes 0).
@@ -203,44 +174,27 @@ fn decode_hdm(data: &str, sentence: &str) -> Result<HeadingSentence, CompassErro
 
 /// Decodes one sentence (without CR LF), any talker id.
 ///
-/// HDT goes through the `nmea` crate's own decoder; HDG and HDM, which `nmea` 0.6 does
-/// not decode, are split by `nmea` and their data fields decoded here.
+/// The envelope is the sentence layer's ([`Sentence::parse`]); HDT's fields go through the
+/// `nmea` crate's own decoder; HDG and HDM, which `nmea` 0.6 does not decode, are decoded
+/// here.
 pub fn decode_sentence(line: &str) -> Result<HeadingSentence, CompassError> {
-    let (body, found) = envelope(line)?;
-    let calculated = xor_checksum(body.as_bytes());
-    let sentence = match nmea::parse_nmea_sentence(line) {
-        Ok(sentence) => sentence,
-        Err(err) => {
-            // `nmea` rejects sentence types it does not know; with a good checksum
-            // those are well-formed, just not for us.
-            let address = body.split(',').next().unwrap_or_default();
-            return Err(if calculated != found {
-                CompassError::Checksum { calculated, found }
-            } else if address.len() >= 5 && address.bytes().all(|b| b.is_ascii_alphanumeric()) {
-                CompassError::Unsupported {
-                    sentence: address.to_owned(),
-                }
-            } else {
-                malformed(err.to_string())
-            });
+    let sentence = Sentence::parse(line).map_err(|e| match e {
+        EnvelopeError::TooLong { len } => CompassError::TooLong { len },
+        EnvelopeError::Checksum { calculated, found } => {
+            CompassError::Checksum { calculated, found }
         }
-    };
-    let calculated = sentence.calc_checksum();
-    if calculated != sentence.checksum {
-        return Err(CompassError::Checksum {
-            calculated,
-            found: sentence.checksum,
-        });
-    }
-    // Talker and type, e.g. "HCHDG": `nmea` took them as the first 2 + 3 characters.
-    let name = body.get(..5).unwrap_or(body);
-    match sentence.message_id {
-        SentenceType::HDG => decode_hdg(sentence.data, name),
-        SentenceType::HDM => decode_hdm(sentence.data, name),
-        SentenceType::HDT => {
-            let data = nmea::sentences::parse_hdt(sentence)
+        other => malformed(other.to_string()),
+    })?;
+    let name = sentence.address();
+    let data = sentence.data().unwrap_or_default();
+    match sentence.id() {
+        Some("HDG") => decode_hdg(data, name),
+        Some("HDM") => decode_hdm(data, name),
+        Some("HDT") => {
+            let parsed = nmea::parse_nmea_sentence(line)
+                .and_then(nmea::sentences::parse_hdt)
                 .map_err(|e| malformed(format!("{name}: {e}")))?;
-            let heading = data.heading.ok_or_else(|| CompassError::EmptyHeading {
+            let heading = parsed.heading.ok_or_else(|| CompassError::EmptyHeading {
                 sentence: name.to_owned(),
             })?;
             Ok(HeadingSentence {
@@ -399,21 +353,14 @@ impl CompassReader {
     }
 
     fn decode_line(&self) -> Result<Heading, CompassError> {
-        let line = std::str::from_utf8(&self.line).map_err(|_| malformed("non-ascii bytes"))?;
+        let line = std::str::from_utf8(&self.line)
+            .map_err(|_| malformed(EnvelopeError::NonAscii.to_string()))?;
         let sentence = decode_sentence(line)?;
         Ok(Heading {
             true_deg: true_heading_deg(&sentence, &self.cfg),
             kind: sentence.kind,
         })
     }
-}
-
-/// Appends `*hh\r\n` to the sentence in `line` (which starts with `$`).
-fn finish(mut line: String) -> String {
-    let checksum = xor_checksum(&line.as_bytes()[1..]);
-    // Writing to a String cannot fail.
-    let _ = write!(line, "*{checksum:02X}\r\n");
-    line
 }
 
 /// Formats an optional E-positive angle as `abs,E|W`, or `,` when `None`.
@@ -432,8 +379,8 @@ pub fn encode_hdg(
     deviation_deg: Option<f64>,
     variation_deg: Option<f64>,
 ) -> String {
-    finish(format!(
-        "${talker}HDG,{magnetic_deg:.1},{},{}",
+    encode(&format!(
+        "{talker}HDG,{magnetic_deg:.1},{},{}",
         angle_fields(deviation_deg),
         angle_fields(variation_deg)
     ))
@@ -441,18 +388,23 @@ pub fn encode_hdg(
 
 /// `$<talker>HDM,<magnetic>,M*hh\r\n`, heading with one decimal.
 pub fn encode_hdm(talker: &str, magnetic_deg: f64) -> String {
-    finish(format!("${talker}HDM,{magnetic_deg:.1},M"))
+    encode(&format!("{talker}HDM,{magnetic_deg:.1},M"))
 }
 
 /// `$<talker>HDT,<true>,T*hh\r\n`, heading with one decimal.
 pub fn encode_hdt(talker: &str, true_deg: f64) -> String {
-    finish(format!("${talker}HDT,{true_deg:.1},T"))
+    encode(&format!("{talker}HDT,{true_deg:.1},T"))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// `line` (from its `$`) with its checksum and CR LF.
+    fn finish(line: String) -> String {
+        encode(&line[1..])
+    }
 
     const NO_CORRECTION: CompassCorrection = CompassCorrection {
         deviation_deg: 0.0,
@@ -669,6 +621,13 @@ mod tests {
                     sentence: "PSTIX".into(),
                 },
             ),
+            // `P` starts a proprietary address (NMEA 0183 §5.3), whatever follows.
+            (
+                finish("$PAHDG,0.0,,,,".into()),
+                CompassError::Unsupported {
+                    sentence: "PAHDG".into(),
+                },
+            ),
             ("HCHDT,116.3,T*2C".into(), malformed("no '$' at start")),
             ("$HCHDT,116.3,T".into(), malformed("no '*' checksum")),
             (
@@ -685,7 +644,7 @@ mod tests {
             ),
             (
                 "$HCHDT,116.3,T\u{b0}*2C".into(),
-                malformed("non-ascii bytes"),
+                malformed("non-ascii bytes in a sentence"),
             ),
             (long.clone(), CompassError::TooLong { len: long.len() }),
         ];
@@ -889,7 +848,7 @@ mod tests {
         #[test]
         fn encoded_headings_are_recovered(
             cases in prop::collection::vec(
-                (0u8..3, "[A-Z]{2}", 0.0f64..360.0,
+                (0u8..3, "[A-OQ-Z0-9][A-Z0-9]", 0.0f64..360.0,
                  prop::option::of(-30.0f64..30.0), prop::option::of(-30.0f64..30.0)),
                 1..20,
             ),

@@ -1,18 +1,17 @@
 //! Pure wire-format framers for the serial streams: no I/O, no clocks.
 //!
-//! `kvh` frames the IMU's binary output, `compass` the NMEA 0183 heading sentences. An IMU
-//! framer yields the neutral [`ImuSample`] the estimator consumes and implements
-//! [`ImuFramer`], so another IMU protocol is one more file here (see `docs/architecture.md`).
+//! `kvh` frames the IMU's binary output. `sentence` is the NMEA 0183 sentence layer (envelope,
+//! checksum, address, fields; read and written) that `compass` (the heading sentences),
+//! `gnss` (the receiver's sentences and gpsd's JSON) and the NMEA 0183 output stand on;
+//! `utc` reads and writes their dates and times. An IMU framer yields the neutral
+//! [`ImuSample`] the estimator consumes and implements [`ImuFramer`], so another IMU protocol
+//! is one more file here (see `docs/architecture.md`).
 
 pub mod compass;
 pub mod gnss;
 pub mod kvh;
-
-/// XOR checksum of the bytes between `$` and `*` (NMEA 0183): what the compass and GNSS
-/// readers check and the NMEA 0183 output writes.
-pub fn xor_checksum(bytes: &[u8]) -> u8 {
-    bytes.iter().fold(0, |c, b| c ^ b)
-}
+pub mod sentence;
+pub mod utc;
 
 /// A wrapping sample counter, as an IMU numbers its frames: `value` in `0..modulus`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
