@@ -20,7 +20,8 @@
 //!    estimates out), [`estimator`] (time, gates, status around the filter), [`state`] (the
 //!    warm-start file's format: what the estimator believed).
 //! 5. **the filter and the framers**: [`filter`] (the EKF, which owns no clock),
-//!    [`protocol`] (pure wire-format framers and sentence parsers).
+//!    [`protocol`] (pure wire-format framers and sentence parsers) and [`geomag`] (the World
+//!    Magnetic Model: declination from position and date).
 //! 6. **shared vocabulary**: [`stream`] (ports, chunks, captures on disk, the
 //!    pseudo-terminal stand-ins for serial ports), [`validate`] (config value checks),
 //!    [`logging`].
@@ -52,6 +53,7 @@ pub mod state;
 
 // 5. The filter and the framers.
 pub mod filter;
+pub mod geomag;
 pub mod protocol;
 
 // 6. Shared vocabulary.
