@@ -677,6 +677,32 @@ fn sensor_row(out: &mut String, name: &str, s: Option<&SensorStatus>, imu: bool,
     );
 }
 
+/// The compass port's instruments when it carries more than one: `*` marks the one in use;
+/// the others show what they gave and how far they are from it, and whether they disagree.
+fn sources_line(s: &SensorStatus) -> Option<(String, bool)> {
+    if s.sources.len() < 2 {
+        return None;
+    }
+    let mut line = String::from("compass sources");
+    for src in &s.sources {
+        if src.selected {
+            let _ = write!(line, "  {}* {}", src.name, src.used);
+        } else {
+            let _ = write!(line, "  {} {}", src.name, src.ignored);
+            if let Some(d) = src.mean_difference_deg {
+                let _ = write!(line, " {d:+.1} deg");
+            }
+            if src.disagrees {
+                line.push_str(" DISAGREES");
+            }
+        }
+    }
+    if s.source_switches > 0 {
+        let _ = write!(line, "  switches {}", s.source_switches);
+    }
+    Some((line, s.sources.iter().any(|x| x.disagrees)))
+}
+
 /// What the middle of the screen shows.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum View {
@@ -970,13 +996,19 @@ pub fn render_view(state: &MonitorState, now: Instant, colour: bool, view: View)
         );
     }
 
-    // One line of trouble, if any: a sensor's last error, or a payload we could not read.
-    let trouble = status
-        .and_then(|s| {
-            [("imu", &s.imu), ("compass", &s.compass), ("gnss", &s.gnss)]
-                .into_iter()
-                .find(|(_, p)| !p.last_error.is_empty())
-                .map(|(n, p)| format!("{n} {} last error: {}", p.port, p.last_error))
+    // One line of trouble, if any: instruments on the compass port that disagree, a sensor's
+    // last error, or a payload we could not read; else the compass port's instruments, if
+    // several.
+    let sources = status.and_then(|s| sources_line(&s.compass));
+    let disagree = sources.clone().filter(|(_, d)| *d).map(|(l, _)| l);
+    let trouble = disagree
+        .or_else(|| {
+            status.and_then(|s| {
+                [("imu", &s.imu), ("compass", &s.compass), ("gnss", &s.gnss)]
+                    .into_iter()
+                    .find(|(_, p)| !p.last_error.is_empty())
+                    .map(|(n, p)| format!("{n} {} last error: {}", p.port, p.last_error))
+            })
         })
         .or_else(|| {
             state
@@ -984,12 +1016,19 @@ pub fn render_view(state: &MonitorState, now: Instant, colour: bool, view: View)
                 .as_ref()
                 .map(|e| format!("{} bad payloads; last: {e}", state.bad_payloads))
         });
+    let info = sources.map(|(l, _)| l).filter(|_| trouble.is_none());
     match trouble {
         Some(t) => {
             let t: String = t.chars().take(SCREEN_COLS).collect();
             let _ = writeln!(out, "{}", paint(&t, Paint::Warn, colour));
         }
-        None => out.push('\n'),
+        None => match info {
+            Some(i) => {
+                let i: String = i.chars().take(SCREEN_COLS).collect();
+                let _ = writeln!(out, "{i}");
+            }
+            None => out.push('\n'),
+        },
     }
     out
 }
@@ -1061,6 +1100,22 @@ mod tests {
                 opens: 2,
                 losses: 1,
                 last_error: "no bytes for 5 s".into(),
+                sources: vec![
+                    crate::contract::messages::SourceStatus {
+                        name: "24HDG".into(),
+                        selected: true,
+                        used: 400,
+                        ..Default::default()
+                    },
+                    crate::contract::messages::SourceStatus {
+                        name: "04HDM".into(),
+                        ignored: 20,
+                        mean_difference_deg: Some(1.2),
+                        disagrees: false,
+                        ..Default::default()
+                    },
+                ],
+                source_switches: 1,
                 ..SensorStatus::default()
             },
             gnss: SensorStatus {
@@ -1122,6 +1177,43 @@ mod tests {
                 .unwrap();
         }
         s
+    }
+
+    #[test]
+    fn the_compass_instruments_show_where_there_is_no_trouble_and_first_when_they_disagree() {
+        let t0 = Instant::now();
+        let now = t0 + Duration::from_millis(300);
+        let bottom = |st: &StatusMsg| {
+            let mut s = full_state(t0);
+            let p = serde_json::to_vec(st).unwrap();
+            s.apply(&keys().topic(Topic::Status), &p, Source::Live, t0, 1.7e9)
+                .unwrap();
+            let screen = render(&s, now, false);
+            assert!(screen.lines().count() <= 23, "{screen}");
+            screen.lines().last().unwrap().to_owned()
+        };
+        let mut st = status();
+        // A last error comes before agreeing instruments.
+        assert_eq!(
+            bottom(&st),
+            "compass /dev/umv-compass last error: no bytes for 5 s"
+        );
+        st.compass.last_error.clear();
+        assert_eq!(
+            bottom(&st),
+            "compass sources  24HDG* 400  04HDM 20 +1.2 deg  switches 1"
+        );
+        st.compass.last_error = "no bytes for 5 s".into();
+        st.compass.sources[1].mean_difference_deg = Some(4.4);
+        st.compass.sources[1].disagrees = true;
+        assert_eq!(
+            bottom(&st),
+            "compass sources  24HDG* 400  04HDM 20 +4.4 deg DISAGREES  switches 1"
+        );
+        // One instrument: no line.
+        st.compass.sources.truncate(1);
+        st.compass.last_error.clear();
+        assert_eq!(bottom(&st), "");
     }
 
     #[test]

@@ -7,10 +7,12 @@
 //! The IMU framer is any [`ImuFramer`]; [`Pipeline::new`] builds the KVH one. [`Grid`] is
 //! the schedule, in IMU time, at which estimates are taken from it.
 
+use crate::estimator::declination::{Declination, DeclinationSource};
 use crate::estimator::{Estimator, EstimatorConfig};
-use crate::protocol::compass::{CompassCorrection, CompassError, CompassReader};
+use crate::protocol::compass::{CompassCorrection, CompassError, CompassReader, DeclinationUse};
 use crate::protocol::gnss::{GnssError, GnssReader};
 use crate::protocol::kvh::{FrameError, ImuFormat, KvhFramer};
+use crate::protocol::source::{Selection, SourceName, SourceSelector};
 use crate::protocol::{ImuFramer, ImuSample};
 use crate::stream::Port;
 
@@ -23,6 +25,10 @@ pub const BACKLOG_S: f64 = 0.05;
 /// Headings held for their IMU frame at most (a silent IMU must not grow the queue).
 pub const MAX_PENDING_HEADINGS: usize = 16;
 
+/// How long the heading source in use may be silent before another takes its place, s
+/// (`compass.failover_s`): three missed sentences of a 1 Hz HDT.
+pub const DEFAULT_FAILOVER_S: f64 = 3.0;
+
 /// What a push produced, one at a time. `E` is the IMU framer's error.
 pub enum Event<'a, E = FrameError> {
     /// An IMU frame went through the estimator (which the callback may read).
@@ -30,6 +36,17 @@ pub enum Event<'a, E = FrameError> {
     ImuError(E),
     CompassError(CompassError),
     GnssError(GnssError),
+    /// The compass port's headings now come from `selected` (docs/wire-formats.md §2.7): the
+    /// first valid source, or a failover from `replaced`, which stopped.
+    HeadingSource {
+        selected: SourceName,
+        replaced: Option<SourceName>,
+    },
+    /// The declination for magnetic headings changed (value or source).
+    Declination {
+        deg: Option<f64>,
+        source: DeclinationSource,
+    },
 }
 
 /// The framers and the estimator.
@@ -37,6 +54,13 @@ pub struct Pipeline<F: ImuFramer = KvhFramer> {
     /// The IMU stream's framer.
     pub imu: F,
     pub compass: CompassReader,
+    /// Which of the compass port's instruments is used.
+    pub heading_sources: SourceSelector,
+    /// The declination for magnetic headings: the GNSS receiver's, the model's, the
+    /// configured one.
+    pub declination: Declination,
+    /// How the last heading used found its declination (none before the first).
+    pub last_declination_use: Option<DeclinationUse>,
     pub gnss: GnssReader,
     /// UTC of the latest GNSS fix that stated one (RMC, ZDA, gpsd TPV), s since 1970.
     pub gnss_fix_utc_s: Option<f64>,
@@ -56,12 +80,21 @@ impl Pipeline {
     }
 }
 
+/// Two heading sources disagree when their mean difference is beyond the σ of the difference
+/// of two headings of the configured compass σ, deg.
+fn disagreement_deg(cfg: &EstimatorConfig) -> f64 {
+    std::f64::consts::SQRT_2 * cfg.noise.compass_noise_std_deg
+}
+
 impl<F: ImuFramer> Pipeline<F> {
     /// A pipeline reading the IMU stream with `imu`.
     pub fn with_imu_framer(imu: F, correction: CompassCorrection, cfg: EstimatorConfig) -> Self {
         Self {
             imu,
             compass: CompassReader::new(correction),
+            declination: Declination::new(correction.declination_deg),
+            last_declination_use: None,
+            heading_sources: SourceSelector::new(None, DEFAULT_FAILOVER_S, disagreement_deg(&cfg)),
             gnss: GnssReader::new(),
             gnss_fix_utc_s: None,
             estimator: Estimator::new(cfg),
@@ -69,6 +102,13 @@ impl<F: ImuFramer> Pipeline<F> {
             pending_headings: std::collections::VecDeque::new(),
             last_imu_stamp_s: f64::NEG_INFINITY,
         }
+    }
+
+    /// Uses only the heading source `fixed` (its address, `compass.source`) if given, and
+    /// fails over after `failover_s` of silence of the one in use (`compass.failover_s`).
+    pub fn select_heading_source(&mut self, fixed: Option<&str>, failover_s: f64) {
+        self.heading_sources =
+            SourceSelector::new(fixed, failover_s, disagreement_deg(self.estimator.config()));
     }
 
     /// Bytes of stream `port` that arrived at `arrival_s` (host monotonic seconds), to the
@@ -157,11 +197,23 @@ impl<F: ImuFramer> Pipeline<F> {
     ) {
         let mut latest = None;
         let mut older = 0u64;
+        let sources = &mut self.heading_sources;
+        let last_use = &mut self.last_declination_use;
         self.compass.push(bytes, |r| match r {
-            Ok(h) => {
-                older += u64::from(latest.is_some());
-                latest = Some(h.true_deg);
-            }
+            Ok(h) => match sources.offer(h.source.as_str(), arrival_s, h.true_deg) {
+                Selection::Ignore => {}
+                choice => {
+                    if let Selection::Switched { replaced } = choice {
+                        on(Event::HeadingSource {
+                            selected: h.source,
+                            replaced,
+                        });
+                    }
+                    older += u64::from(latest.is_some());
+                    latest = Some(h.true_deg);
+                    *last_use = Some(h.declination);
+                }
+            },
             Err(e) => on(Event::CompassError(e)),
         });
         for _ in 0..older {
@@ -189,10 +241,16 @@ impl<F: ImuFramer> Pipeline<F> {
     pub fn gnss_bytes(&mut self, bytes: &[u8], mut on: impl FnMut(Event<'_, F::Error>)) {
         let estimator = &mut self.estimator;
         let utc = &mut self.gnss_fix_utc_s;
+        let (declination, compass) = (&mut self.declination, &mut self.compass);
         self.gnss.push(bytes, |r| match r {
             Ok(report) => {
                 if report.time_unix_s.is_some() {
                     *utc = report.time_unix_s;
+                }
+                if declination.on_gnss(&report, *utc) {
+                    let (deg, source) = declination.current();
+                    compass.set_declination(deg);
+                    on(Event::Declination { deg, source });
                 }
                 estimator.on_gnss(&report);
             }

@@ -64,6 +64,8 @@ pub fn run_through(capture: &Capture, pipeline: &mut Pipeline, sample_rate_hz: f
             Event::ImuError(_) => imu_errors += 1,
             Event::CompassError(_) => compass_errors += 1,
             Event::GnssError(_) => gnss_errors += 1,
+            // The choice is in `pipeline.heading_sources`.
+            Event::HeadingSource { .. } | Event::Declination { .. } => {}
         });
     }
     out.frames = pipeline.imu.stats().frames;

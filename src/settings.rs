@@ -11,15 +11,35 @@ use crate::pipeline::Pipeline;
 use crate::protocol::compass::CompassCorrection;
 use crate::protocol::kvh::ImuFormat;
 
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ReplaySettings {
     pub imu_format: ImuFormat,
     /// Compass deviation used when a sentence gives none, deg (E positive).
     pub compass_deviation_deg: f64,
-    /// Magnetic declination used when a sentence gives no variation, deg (E positive).
-    pub compass_declination_deg: f64,
+    /// Magnetic declination used when a sentence gives no variation and the GNSS receiver
+    /// gives none (stated, or by the World Magnetic Model at its position), deg (E positive).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub compass_declination_deg: Option<f64>,
+    /// The only heading source used (`compass.source`, a sentence address), or any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub compass_source: Option<String>,
+    /// Silence of the heading source in use before another takes over, s (`compass.failover_s`).
+    pub compass_failover_s: f64,
     pub estimator: EstimatorConfig,
+}
+
+impl Default for ReplaySettings {
+    fn default() -> Self {
+        Self {
+            imu_format: ImuFormat::default(),
+            compass_deviation_deg: 0.0,
+            compass_declination_deg: None,
+            compass_source: None,
+            compass_failover_s: crate::pipeline::DEFAULT_FAILOVER_S,
+            estimator: EstimatorConfig::default(),
+        }
+    }
 }
 
 /// Why settings text cannot be used.
@@ -29,12 +49,46 @@ pub enum SettingsError {
     Toml(String),
     #[error("estimator.{0}")]
     Invalid(#[from] crate::estimator::config::ConfigError),
+    #[error("{key}: {reason}")]
+    Key { key: &'static str, reason: String },
+}
+
+/// Checks a heading source's address (`compass.source`): 2-8 ASCII letters and digits, as a
+/// sentence address is (`HEHDT`, `GPTHS`, `PASHR`).
+pub fn check_source_address(address: &str) -> Result<(), String> {
+    if (2..=8).contains(&address.len()) && address.bytes().all(|b| b.is_ascii_alphanumeric()) {
+        Ok(())
+    } else {
+        Err(format!(
+            "{address:?}: must be a sentence address of 2-8 letters and digits, as sent after \
+             `$` (e.g. \"HEHDT\", \"GPTHS\", \"PASHR\")"
+        ))
+    }
+}
+
+/// Checks the failover time (`compass.failover_s`): finite, in (0, 600] s.
+pub fn check_failover_s(failover_s: f64) -> Result<(), String> {
+    if failover_s.is_finite() && failover_s > 0.0 && failover_s <= 600.0 {
+        Ok(())
+    } else {
+        Err(format!("{failover_s}: must be in (0, 600] s"))
+    }
 }
 
 impl ReplaySettings {
     pub fn parse(text: &str) -> Result<Self, SettingsError> {
         let s: Self = toml::from_str(text).map_err(|e| SettingsError::Toml(e.to_string()))?;
         s.estimator.validate()?;
+        if let Some(a) = &s.compass_source {
+            check_source_address(a).map_err(|reason| SettingsError::Key {
+                key: "compass_source",
+                reason,
+            })?;
+        }
+        check_failover_s(s.compass_failover_s).map_err(|reason| SettingsError::Key {
+            key: "compass_failover_s",
+            reason,
+        })?;
         Ok(s)
     }
 
@@ -51,11 +105,13 @@ impl ReplaySettings {
 
     /// The parsers and the estimator these settings describe, for a replay.
     pub fn pipeline(&self) -> Pipeline {
-        Pipeline::new(
+        let mut p = Pipeline::new(
             self.imu_format,
             self.compass_correction(),
             self.estimator.clone(),
-        )
+        );
+        p.select_heading_source(self.compass_source.as_deref(), self.compass_failover_s);
+        p
     }
 }
 
@@ -68,10 +124,21 @@ mod tests {
         let mut s = ReplaySettings::default();
         s.estimator.latitude_deg = Some(34.7);
         s.estimator.speed_mps = Some(1.5);
+        s.compass_source = Some("HEHDT".into());
         let back = ReplaySettings::parse(&s.to_toml()).unwrap();
         assert_eq!(back, s);
         let err = ReplaySettings::parse("[estimator]\nlatitud_deg = 3\n").unwrap_err();
         assert!(err.to_string().contains("latitud_deg"), "{err}");
+        let err = ReplaySettings::parse("compass_source = \"HE HDT\"\n").unwrap_err();
+        assert!(
+            err.to_string().starts_with("compass_source: \"HE HDT\""),
+            "{err}"
+        );
+        let err = ReplaySettings::parse("compass_failover_s = 0.0\n").unwrap_err();
+        assert!(
+            err.to_string().starts_with("compass_failover_s: 0"),
+            "{err}"
+        );
         let err = ReplaySettings::parse("[estimator]\nimu_rate_hz = -1\n").unwrap_err();
         assert!(err.to_string().contains("estimator.imu_rate_hz"), "{err}");
     }

@@ -172,8 +172,13 @@ fn the_daemon_reads_nmea_on_its_gnss_port_and_counts_the_garbage() {
     let mut g = sensors.gnss.master().try_clone().unwrap();
     g.write_all(b"\x00\xff\x13garbage\r\n$GNRMC,000000.00,A,3442.0000,N,13742.0000,E,2.9,30.0,010626,,,A*00\r\n")
         .unwrap();
-    g.write_all(&[b'x'; 9000]).unwrap();
+    g.write_all(&[b'x'; 70_000]).unwrap();
     g.write_all(b"\r\n").unwrap();
+    // Normal traffic: satellites in view, and AIS from a combined GPS/AIS receiver.
+    g.write_all(b"$GPGSV,2,1,08,04,45,120,42,05,30,060,40,09,60,300,45,12,20,200,38*73\r\n")
+        .unwrap();
+    g.write_all(b"!AIVDM,1,1,,A,15RTgt0PAso;90TKcjM8h6g208CQ,0*4A\r\n")
+        .unwrap();
     let (chunks, _) = simulate(sim);
     assert!(chunks.iter().any(|c| c.port == Port::Gnss));
     feed_in_background(
@@ -204,6 +209,15 @@ fn the_daemon_reads_nmea_on_its_gnss_port_and_counts_the_garbage() {
         "{}",
         daemon.stderr()
     );
+    // Normal traffic is counted, not warned of.
+    assert!(st["gnss"]["other"].as_u64().unwrap() >= 2, "{st}");
+    for normal in ["GPGSV", "AIVDM"] {
+        assert!(
+            !daemon.stderr().contains(normal),
+            "{normal}: {}",
+            daemon.stderr()
+        );
+    }
 }
 
 /// `gpsfake` serving `log` on `port` (looping), or a panic naming the package to install.

@@ -123,7 +123,7 @@ fn nmea_over_udp_reads_right_in_signal_ks_parser_pynmea2_and_the_nmea_crate_and_
     let mut cfg = config_for(&sensors, port);
     cfg.outputs.nmea0183.phtro_hz = 10.0;
     cfg.outputs.nmea0183.hdg_hz = 10.0;
-    cfg.compass.declination_deg = -3.0;
+    cfg.compass.declination_deg = Some(-3.0);
     cfg.outputs.tss1.tcp_listen = Some(format!("127.0.0.1:{tss1_port}"));
     let path = sensors.dir.path().join("attituded.toml");
     std::fs::write(&path, toml::to_string(&cfg).unwrap()).unwrap();

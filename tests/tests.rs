@@ -8,7 +8,11 @@
 //!   with deviation and lag, and nothing described;
 //! - `gnss`: GNSS aiding offline (aided against unaided, an outage), the daemon on an NMEA pty
 //!   with garbage, and a real gpsd fed by `gpsfake` that dies and comes back;
+//! - `gpsd_corpus`: a subset of gpsd's own regression logs through the GNSS and compass
+//!   readers, against gpsd's decode of them (tests/data/gpsd-corpus/);
 //! - `cli`: the `simulate` and `replay` subcommands of the built binary;
+//! - `declination`: a magnetic compass declined by the receiver's stated variation, else by
+//!   WMM2025 at its position, else not, said in the status and the log;
 //! - `daemon`: the built daemon on pty sensors with a zenoh subscriber (`fixture` has the rig);
 //! - `keelson`: the daemon's Keelson profile read by the real `keelson` Python SDK
 //!   (`tests/clients/keelson_sub.py`) against the JSON attitude;
@@ -29,6 +33,8 @@
 //!   outsider's forgeries refused (and let through without the ACL), the monitor flagging them;
 //! - `ros2`: sensor_msgs/msg/Imu as rmw_zenoh carries it, read by eclipse-zenoh and rosbags;
 //! - `report`: the `report` subcommand's figure (SVG/PNG) and its series;
+//! - `sources`: two instruments on the compass port: one used, the other counted, compared and
+//!   taken over when the first stops;
 //! - `seas`: seas beyond the source report's (rough beam sea at 100-1000 Hz) without a re-initialisation;
 //! - `warm_start`: the state file across a `kill -9` and restart; corrupt and
 //!   other-installation files give a counted cold start;
@@ -45,9 +51,11 @@ mod bad_link;
 mod cli;
 mod common;
 mod daemon;
+mod declination;
 mod faults;
 mod fixture;
 mod gnss;
+mod gpsd_corpus;
 mod heave;
 mod ins;
 mod keelson;
@@ -67,6 +75,7 @@ mod references;
 mod report;
 mod ros2;
 mod seas;
+mod sources;
 mod stall;
 mod stalling_proxy;
 mod sweep;

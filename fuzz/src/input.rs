@@ -101,7 +101,7 @@ pub fn settings(byte: u8) -> Settings {
         estimator: e,
         correction: CompassCorrection {
             deviation_deg: 1.5,
-            declination_deg: -7.1,
+            declination_deg: Some(-7.1),
         },
         warm,
     }

@@ -30,10 +30,12 @@ pub fn capture_settings(
 }
 
 /// Top-level keys only a capture's estimator.toml has.
-const SETTINGS_ONLY_KEYS: [&str; 3] = [
+const SETTINGS_ONLY_KEYS: [&str; 5] = [
     "imu_format",
     "compass_deviation_deg",
     "compass_declination_deg",
+    "compass_source",
+    "compass_failover_s",
 ];
 
 /// `--config FILE`: a daemon's configuration (its `[estimator]`, IMU format and compass

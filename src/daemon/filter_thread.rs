@@ -10,7 +10,7 @@ use super::config::Config;
 use crate::contract::Message;
 use crate::contract::messages::{
     AttitudeMsg, FilterStatusMsg, GnssStatus, GyroBiasMsg, Health, MotionMsg, QueueStatus,
-    SensorStatus, StatusMsg, TelemetryMsg, ZenohStatus,
+    SensorStatus, SourceStatus, StatusMsg, TelemetryMsg, ZenohStatus,
 };
 use crate::daemon::bus::outbox::Outbox;
 use crate::daemon::input::health::{PortHealth, PortState};
@@ -20,6 +20,7 @@ use crate::daemon::plumbing::queue::DropOldestQueue;
 use crate::daemon::plumbing::ratelimit::RateLimit;
 use crate::filter::FilterStatus;
 use crate::pipeline::{Event, Grid, Pipeline};
+use crate::protocol::compass::DeclinationUse;
 use crate::stream::{Chunk, PerPort, Port};
 
 /// How long the thread waits for input before doing its housekeeping.
@@ -75,6 +76,10 @@ struct Counters {
     input_errors: PerPort<RateLimit>,
     undecodable: UndecodableWatch,
     undecodable_warnings: RateLimit,
+    /// Whether the compass sources disagreed at the last status (warned once when it starts).
+    sources_disagreed: bool,
+    /// Whether a magnetic heading without declination was warned of (once).
+    undeclined_warned: bool,
 }
 
 impl FilterThread {
@@ -95,11 +100,8 @@ impl FilterThread {
                 Err(e) => tracing::warn!("filter thread: cannot pin to CPU {cpu} ({e})"),
             }
         }
-        let mut pipeline = Pipeline::new(
-            self.cfg.imu.format,
-            self.cfg.compass.correction(),
-            self.cfg.estimator.clone(),
-        );
+        // What a replay of the recording builds from its estimator.toml.
+        let mut pipeline = self.cfg.replay_settings().pipeline();
         let mut keeper = self.state.take();
         if let Some(b) = keeper.as_mut().and_then(|k| k.take_warm()) {
             pipeline.estimator.warm_start(b);
@@ -131,6 +133,8 @@ impl FilterThread {
             input_errors: PerPort::default(),
             undecodable: UndecodableWatch::new(self.cfg.imu.format.frame_len()),
             undecodable_warnings: RateLimit::default(),
+            sources_disagreed: false,
+            undeclined_warned: false,
         };
         let mut batch = std::collections::VecDeque::new();
         let period_s = 1.0 / self.cfg.estimator.imu_rate_hz;
@@ -229,9 +233,14 @@ impl FilterThread {
         let watchdog = &mut self.on_frame;
         let health = &self.health;
         let t_s = chunk.t_s;
+        let pipeline_failover_s = self.cfg.compass.failover_s;
         let frames_before = pipeline.frames(chunk.port);
-        let warn = |port: Port, e: &dyn std::fmt::Display, c: &mut Counters| {
-            if let Some(held) = c.input_errors[port].allow(Instant::now()) {
+        // What a user must act on is a warning (rate-limited); normal traffic (sentences and
+        // gpsd reports not read here) is debug.
+        let warn = |port: Port, e: &dyn std::fmt::Display, normal: bool, c: &mut Counters| {
+            if normal {
+                tracing::debug!("{port} {}: {e}", health[port].path);
+            } else if let Some(held) = c.input_errors[port].allow(Instant::now()) {
                 tracing::warn!(
                     "{port} {}: {e} ({held} similar held back)",
                     health[port].path
@@ -247,9 +256,36 @@ impl FilterThread {
                 }
                 on_frame(est, &mut pubs, c);
             }
-            Event::ImuError(e) => warn(Port::Imu, &e, c),
-            Event::CompassError(e) => warn(Port::Compass, &e, c),
-            Event::GnssError(e) => warn(Port::Gnss, &e, c),
+            Event::ImuError(e) => warn(Port::Imu, &e, false, c),
+            Event::CompassError(e) => warn(Port::Compass, &e, e.is_normal_traffic(), c),
+            Event::GnssError(e) => warn(Port::Gnss, &e, e.is_normal_traffic(), c),
+            Event::HeadingSource {
+                selected,
+                replaced: None,
+            } => tracing::info!(
+                "compass {}: headings from {selected}",
+                health[Port::Compass].path
+            ),
+            Event::HeadingSource {
+                selected,
+                replaced: Some(old),
+            } => tracing::warn!(
+                "compass {}: {old} gave no heading for {} s; headings now from {selected}",
+                health[Port::Compass].path,
+                pipeline_failover_s
+            ),
+            Event::Declination { deg, source } => match deg {
+                Some(d) => tracing::info!(
+                    "compass {}: magnetic headings corrected by a declination of {d:+.2} deg \
+                     ({})",
+                    health[Port::Compass].path,
+                    source.as_str()
+                ),
+                None => tracing::info!(
+                    "compass {}: no declination known for magnetic headings",
+                    health[Port::Compass].path
+                ),
+            },
         });
         self.publish(pubs);
         let decoded = pipeline.frames(chunk.port) - frames_before;
@@ -331,6 +367,47 @@ impl FilterThread {
                 self.cfg.imu.baud
             ));
         }
+        let selector = &pipeline.heading_sources;
+        let disagreeing: Vec<String> = selector
+            .disagreeing()
+            .map(|s| {
+                format!(
+                    "compass_sources_disagree: {} is {:+.1} deg from {} (beyond their σ, {:.1} deg)",
+                    s.name,
+                    s.mean_difference_deg.unwrap_or(f64::NAN),
+                    selector.selected().map_or("none".into(), |n| n.to_string()),
+                    std::f64::consts::SQRT_2 * self.cfg.estimator.noise.compass_noise_std_deg,
+                )
+            })
+            .collect();
+        if !disagreeing.is_empty() && !c.sources_disagreed {
+            tracing::warn!(
+                "compass {}: {}; headings are used from one instrument only \
+                 (compass.source picks it)",
+                self.health[Port::Compass].path,
+                disagreeing.join("; ")
+            );
+        }
+        c.sources_disagreed = !disagreeing.is_empty();
+        health_reasons.extend(disagreeing);
+        let declination_use = pipeline.last_declination_use;
+        if declination_use == Some(DeclinationUse::Missing) {
+            let reason = "compass_no_declination: magnetic headings taken as true: no HDG \
+                          variation, no GNSS variation or position for WMM2025, no \
+                          compass.declination_deg";
+            if !c.undeclined_warned {
+                c.undeclined_warned = true;
+                let (refusals, why) = pipeline.declination.model_refusals();
+                match why {
+                    Some(w) => tracing::warn!(
+                        "compass {}: {reason} (the model refused {refusals} positions; last: {w})",
+                        self.health[Port::Compass].path
+                    ),
+                    None => tracing::warn!("compass {}: {reason}", self.health[Port::Compass].path),
+                }
+            }
+            health_reasons.push(reason.to_owned());
+        }
         if !health_reasons.is_empty() {
             health = Health::Degraded;
         }
@@ -368,7 +445,31 @@ impl FilterThread {
                 frames: cs.sentences,
                 rate_hz: (cs.sentences - c.headings_at_status) as f64 / elapsed,
                 checksum_errors: cs.checksum_errors,
-                bad_input: cs.bad_heading + cs.other_sentences + cs.malformed,
+                bad_input: cs.bad_heading + cs.malformed,
+                other: cs.other_sentences,
+                sources: selector
+                    .sources()
+                    .iter()
+                    .map(|s| SourceStatus {
+                        name: s.name.to_string(),
+                        selected: selector.selected() == Some(s.name),
+                        used: s.used,
+                        ignored: s.ignored,
+                        mean_difference_deg: s.mean_difference_deg,
+                        disagrees: s.disagrees,
+                    })
+                    .collect(),
+                source_switches: selector.switches(),
+                declination_deg: pipeline.compass.correction().declination_deg,
+                declination_source: declination_use.map(|u| {
+                    match u {
+                        DeclinationUse::NotNeeded => "not_needed",
+                        DeclinationUse::Sentence => "sentence",
+                        DeclinationUse::Missing => "none",
+                        DeclinationUse::Given => pipeline.declination.current().1.as_str(),
+                    }
+                    .to_owned()
+                }),
                 ..sensor(
                     &self.health[Port::Compass],
                     c.last_sample_mono[Port::Compass],
@@ -379,6 +480,7 @@ impl FilterThread {
                 rate_hz: (gs.reports - c.gnss_reports_at_status) as f64 / elapsed,
                 checksum_errors: gs.checksum_errors,
                 bad_input: gs.bad_fields + gs.malformed,
+                other: gs.other,
                 ..sensor(&self.health[Port::Gnss], c.last_sample_mono[Port::Gnss])
             },
             aiding: {

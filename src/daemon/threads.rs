@@ -77,12 +77,11 @@ impl Threads {
             state: Some(Persistence::start(cfg.state.dir.clone(), cfg, epoch)),
         };
         let streams =
-            StreamOutputs::start(&cfg.outputs, cfg.compass.declination_deg).map_err(|source| {
-                DaemonError::Spawn {
+            StreamOutputs::start(&cfg.outputs, cfg.compass.declination_deg.unwrap_or(0.0))
+                .map_err(|source| DaemonError::Spawn {
                     thread: "outputs",
                     source,
-                }
-            })?;
+                })?;
         let links = Arc::new(LinkWatch::new(connects_without_link_settings));
         let publisher = {
             let (o, l, w) = (outbox.clone(), latest.clone(), links.clone());

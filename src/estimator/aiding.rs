@@ -263,6 +263,8 @@ mod tests {
             speed_err_mps: None,
             satellites_used: None,
             hdop: None,
+            lat_lon_deg: None,
+            variation_deg: None,
         }
     }
 

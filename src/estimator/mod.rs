@@ -13,6 +13,7 @@ pub mod clock;
 pub mod compensation;
 pub mod config;
 pub mod consistency;
+pub mod declination;
 pub mod deviation;
 pub mod heave;
 pub mod ins_config;

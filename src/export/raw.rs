@@ -150,6 +150,8 @@ fn heading_word(k: HeadingKind) -> &'static str {
         HeadingKind::Hdg => "HDG",
         HeadingKind::Hdm => "HDM",
         HeadingKind::Hdt => "HDT",
+        HeadingKind::Ths => "THS",
+        HeadingKind::Pashr => "PASHR",
     }
 }
 

@@ -329,7 +329,7 @@ const RAW_HEADING: &[Field] = &[
         Ty::Number,
         "True heading, deg in [0, 360), after the configured deviation and declination",
     ),
-    f("sentence", Ty::Text, "HDT, HDM or HDG"),
+    f("sentence", Ty::Text, "HDT, HDM, HDG, THS or PASHR"),
 ];
 
 const RAW_GNSS: &[Field] = &[

@@ -1,4 +1,5 @@
-//! NMEA 0183 heading sentences from the compass (docs/wire-formats.md §2): HDG, HDM and HDT.
+//! NMEA 0183 heading sentences from the compass (docs/wire-formats.md §2): HDG, HDM and HDT,
+//! and a dual-antenna receiver's or an INS's true heading, THS and PASHR.
 //!
 //! [`decode_sentence`] is a pure function of one line; [`CompassReader`] is the separate
 //! stateful step that assembles lines from serial bytes, counts what it skips and turns
@@ -6,6 +7,7 @@
 
 pub use super::sentence::SENTENCE_MAX_LEN;
 use super::sentence::{EnvelopeError, Sentence, encode};
+use super::source::SourceName;
 
 /// Which heading sentence a value came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -16,6 +18,18 @@ pub enum HeadingKind {
     Hdm,
     /// True heading.
     Hdt,
+    /// True heading with a mode letter (a dual-antenna GNSS receiver).
+    Ths,
+    /// True heading of the proprietary `$PASHR` attitude sentence (an INS or a dual-antenna
+    /// receiver).
+    Pashr,
+}
+
+impl HeadingKind {
+    /// Whether the sentence's heading is true (no deviation or declination to add).
+    pub const fn is_true(self) -> bool {
+        matches!(self, Self::Hdt | Self::Ths | Self::Pashr)
+    }
 }
 
 /// One decoded heading sentence, as sent.
@@ -23,7 +37,7 @@ pub enum HeadingKind {
 pub struct HeadingSentence {
     /// Which sentence this was.
     pub kind: HeadingKind,
-    /// Heading in degrees, magnetic (HDG, HDM) or true (HDT), in [0, 360).
+    /// Heading in degrees, magnetic (HDG, HDM) or true (HDT, THS, PASHR), in [0, 360).
     pub heading_deg: f64,
     /// Magnetic deviation (HDG only), degrees, E positive, W negative; `None` if empty.
     pub deviation_deg: Option<f64>,
@@ -36,8 +50,9 @@ pub struct HeadingSentence {
 pub struct CompassCorrection {
     /// Deviation of the compass installation, degrees.
     pub deviation_deg: f64,
-    /// Magnetic declination (variation) at the operating area, degrees.
-    pub declination_deg: f64,
+    /// Magnetic declination (variation) at the operating area, degrees; `None`: not known
+    /// (a magnetic heading is then taken as true, [`DeclinationUse::Missing`]).
+    pub declination_deg: Option<f64>,
 }
 
 /// Why a line did not yield a heading. Owns its evidence; never borrows the line.
@@ -56,6 +71,15 @@ pub enum CompassError {
     EmptyHeading {
         /// Talker and sentence type, e.g. `HCHDG`.
         sentence: String,
+    },
+    /// A heading sentence that says its heading is not valid (THS mode `V`, PASHR without a
+    /// GNSS position).
+    #[error("{sentence}: {reason}")]
+    NotValid {
+        /// Talker and sentence type, or the proprietary address.
+        sentence: String,
+        /// What the sentence says.
+        reason: String,
     },
     /// A heading that is not finite or not in [0, 360].
     #[error("heading out of range: {heading_deg} deg")]
@@ -81,6 +105,14 @@ pub enum CompassError {
         /// Length of the line without CR LF (from its `$`, if any).
         len: usize,
     },
+}
+
+impl CompassError {
+    /// Whether this is normal traffic (a well-formed sentence of another type), to be counted
+    /// and not warned of.
+    pub fn is_normal_traffic(&self) -> bool {
+        matches!(self, Self::Unsupported { .. })
+    }
 }
 
 fn malformed(reason: impl Into<String>) -> CompassError {
@@ -172,6 +204,68 @@ fn decode_hdm(data: &str, sentence: &str) -> Result<HeadingSentence, CompassErro
     })
 }
 
+/// THS data fields: `x.x,a` (true heading, mode: `A` autonomous, `E` estimated, `M` manual,
+/// `S` simulator, `V` not valid).
+fn decode_ths(data: &str, sentence: &str) -> Result<HeadingSentence, CompassError> {
+    let Some((heading, mode)) = data.split_once(',') else {
+        return Err(malformed(format!(
+            "{sentence}: expected \"x.x,a\", got {data:?}"
+        )));
+    };
+    match mode {
+        "A" | "E" | "M" | "S" => {}
+        "V" => {
+            return Err(CompassError::NotValid {
+                sentence: sentence.to_owned(),
+                reason: "mode V (not valid)".into(),
+            });
+        }
+        _ => {
+            return Err(malformed(format!(
+                "{sentence}: mode {mode:?} is not A, E, M, S or V"
+            )));
+        }
+    }
+    Ok(HeadingSentence {
+        kind: HeadingKind::Ths,
+        heading_deg: heading_field(heading, sentence)?,
+        deviation_deg: None,
+        variation_deg: None,
+    })
+}
+
+/// PASHR data fields: `hhmmss.sss,HHH.HH,T,RRR.RR,PPP.PP,hhh.hh,r.rrr,p.ppp,h.hhh,q[,s]`
+/// (time, true heading, `T`, roll, pitch, heave, their and the heading's σ, GNSS quality,
+/// and the INS status where sent). The heading only is read; quality 0 (no GNSS position)
+/// leaves it unaided, so it is not valid.
+fn decode_pashr(data: &str, sentence: &str) -> Result<HeadingSentence, CompassError> {
+    let fields: Vec<&str> = data.split(',').collect();
+    if !(10..=11).contains(&fields.len()) {
+        return Err(malformed(format!(
+            "{sentence}: {} fields, expected 10 or 11",
+            fields.len()
+        )));
+    }
+    if fields[2] != "T" {
+        return Err(malformed(format!(
+            "{sentence}: heading reference {:?} is not T",
+            fields[2]
+        )));
+    }
+    if fields[9] == "0" {
+        return Err(CompassError::NotValid {
+            sentence: sentence.to_owned(),
+            reason: "GNSS quality 0 (no position)".into(),
+        });
+    }
+    Ok(HeadingSentence {
+        kind: HeadingKind::Pashr,
+        heading_deg: heading_field(fields[1], sentence)?,
+        deviation_deg: None,
+        variation_deg: None,
+    })
+}
+
 /// Decodes one sentence (without CR LF), any talker id.
 ///
 /// The envelope is the sentence layer's ([`Sentence::parse`]); HDT's fields go through the
@@ -190,6 +284,8 @@ pub fn decode_sentence(line: &str) -> Result<HeadingSentence, CompassError> {
     match sentence.id() {
         Some("HDG") => decode_hdg(data, name),
         Some("HDM") => decode_hdm(data, name),
+        Some("THS") => decode_ths(data, name),
+        _ if name == "PASHR" => decode_pashr(data, name),
         Some("HDT") => {
             let parsed = nmea::parse_nmea_sentence(line)
                 .and_then(nmea::sentences::parse_hdt)
@@ -217,16 +313,42 @@ fn wrap_deg(deg: f64) -> f64 {
     if wrapped >= 360.0 { 0.0 } else { wrapped }
 }
 
-/// True heading in [0, 360) (docs/wire-formats.md §2.4): HDT as is; HDG: magnetic + (deviation or
-/// `cfg.deviation_deg`) + (variation or `cfg.declination_deg`); HDM: magnetic +
-/// `cfg.deviation_deg` + `cfg.declination_deg`.
+/// How a heading's declination was found (docs/wire-formats.md §2.4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DeclinationUse {
+    /// A true heading: none needed.
+    NotNeeded,
+    /// The sentence's own variation field (HDG).
+    Sentence,
+    /// The reader's declination ([`CompassCorrection::declination_deg`]).
+    Given,
+    /// None known: the magnetic heading is taken as true.
+    Missing,
+}
+
+/// How `s` finds its declination with `cfg`.
+pub fn declination_use(s: &HeadingSentence, cfg: &CompassCorrection) -> DeclinationUse {
+    if s.kind.is_true() {
+        DeclinationUse::NotNeeded
+    } else if s.variation_deg.is_some() {
+        DeclinationUse::Sentence
+    } else if cfg.declination_deg.is_some() {
+        DeclinationUse::Given
+    } else {
+        DeclinationUse::Missing
+    }
+}
+
+/// True heading in [0, 360) (docs/wire-formats.md §2.4): HDT, THS and PASHR as is; HDG:
+/// magnetic + (deviation or `cfg.deviation_deg`) + (variation or `cfg.declination_deg`); HDM:
+/// magnetic + `cfg.deviation_deg` + `cfg.declination_deg`. Without a declination, none is
+/// added.
 pub fn true_heading_deg(s: &HeadingSentence, cfg: &CompassCorrection) -> f64 {
-    let correction_deg = match s.kind {
-        HeadingKind::Hdt => 0.0,
-        HeadingKind::Hdg | HeadingKind::Hdm => {
-            s.deviation_deg.unwrap_or(cfg.deviation_deg)
-                + s.variation_deg.unwrap_or(cfg.declination_deg)
-        }
+    let correction_deg = if s.kind.is_true() {
+        0.0
+    } else {
+        s.deviation_deg.unwrap_or(cfg.deviation_deg)
+            + s.variation_deg.or(cfg.declination_deg).unwrap_or(0.0)
     };
     wrap_deg(s.heading_deg + correction_deg)
 }
@@ -238,7 +360,7 @@ pub struct CompassStats {
     pub sentences: u64,
     /// Lines with a bad checksum.
     pub checksum_errors: u64,
-    /// Heading sentences with an empty or out-of-range heading.
+    /// Heading sentences with an empty, out-of-range or not-valid heading.
     pub bad_heading: u64,
     /// Well-formed sentences of other types.
     pub other_sentences: u64,
@@ -253,6 +375,10 @@ pub struct Heading {
     pub true_deg: f64,
     /// The sentence it came from.
     pub kind: HeadingKind,
+    /// Its address (`HCHDG`, `GPTHS`, `PASHR`): the instrument, for one source per port.
+    pub source: SourceName,
+    /// Where its declination came from.
+    pub declination: DeclinationUse,
 }
 
 /// Line assembly over [`decode_sentence`]: bytes in any chunking in, headings out.
@@ -285,6 +411,16 @@ impl CompassReader {
     /// Counters since construction.
     pub fn stats(&self) -> &CompassStats {
         &self.stats
+    }
+
+    /// The declination for magnetic headings from now on (`None`: not known), deg.
+    pub fn set_declination(&mut self, declination_deg: Option<f64>) {
+        self.cfg.declination_deg = declination_deg;
+    }
+
+    /// The corrections in use.
+    pub fn correction(&self) -> CompassCorrection {
+        self.cfg
     }
 
     /// Feed bytes in any chunking; calls `sink` once per complete line that is a
@@ -340,9 +476,11 @@ impl CompassReader {
         let counter = match &result {
             Ok(_) => &mut self.stats.sentences,
             Err(CompassError::Checksum { .. }) => &mut self.stats.checksum_errors,
-            Err(CompassError::EmptyHeading { .. } | CompassError::OutOfRange { .. }) => {
-                &mut self.stats.bad_heading
-            }
+            Err(
+                CompassError::EmptyHeading { .. }
+                | CompassError::OutOfRange { .. }
+                | CompassError::NotValid { .. },
+            ) => &mut self.stats.bad_heading,
             Err(CompassError::Unsupported { .. }) => &mut self.stats.other_sentences,
             Err(CompassError::Malformed { .. } | CompassError::TooLong { .. }) => {
                 &mut self.stats.malformed
@@ -356,9 +494,16 @@ impl CompassReader {
         let line = std::str::from_utf8(&self.line)
             .map_err(|_| malformed(EnvelopeError::NonAscii.to_string()))?;
         let sentence = decode_sentence(line)?;
+        // A decoded line is `$` address `,` ...: the address is well formed.
+        let address = line
+            .get(1..)
+            .and_then(|l| l.split([',', '*']).next())
+            .unwrap_or_default();
         Ok(Heading {
             true_deg: true_heading_deg(&sentence, &self.cfg),
             kind: sentence.kind,
+            source: SourceName::new(address),
+            declination: declination_use(&sentence, &self.cfg),
         })
     }
 }
@@ -408,7 +553,7 @@ mod tests {
 
     const NO_CORRECTION: CompassCorrection = CompassCorrection {
         deviation_deg: 0.0,
-        declination_deg: 0.0,
+        declination_deg: None,
     };
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
@@ -477,7 +622,7 @@ mod tests {
         assert_eq!(line, "$HCHDG,98.3,,,,*70\r\n");
         let cfg = CompassCorrection {
             deviation_deg: 1.5,
-            declination_deg: -7.1,
+            declination_deg: Some(-7.1),
         };
         let cases = [
             (line.as_str(), 98.3 + 1.5 - 7.1),
@@ -497,7 +642,7 @@ mod tests {
     fn true_heading_wraps() {
         let cfg = CompassCorrection {
             deviation_deg: 0.0,
-            declination_deg: -10.0,
+            declination_deg: Some(-10.0),
         };
         for (magnetic_deg, want) in [(5.0, 355.0), (355.0, 345.0), (10.0, 0.0)] {
             let s = HeadingSentence {
@@ -557,7 +702,7 @@ mod tests {
 
     #[test]
     fn decode_errors() {
-        let long = format!("$HCHDT,{},T*00", "1".repeat(100));
+        let long = format!("$HCHDT,{},T*00", "1".repeat(SENTENCE_MAX_LEN));
         let cases: Vec<(String, CompassError)> = vec![
             (
                 "$HCHDG,123.4,0.0,E,7.1,W*53".into(),
@@ -653,6 +798,102 @@ mod tests {
         }
     }
 
+    /// Heading lines from real instruments: a dual-antenna receiver's THS (a Skytraq
+    /// PX1172RH), an OxTS INS's PASHR, and the two compasses of an NMEA multiplexer log
+    /// (numeric talkers).
+    #[test]
+    fn real_heading_lines_are_read() {
+        let cases = [
+            ("$GNTHS,244.28,A*11", HeadingKind::Ths, 244.28, 244.28),
+            (
+                "$PASHR,204132.000,010.51,T,+00.39,-00.79,-00.84,0.151,0.075,0.555,1,0*03",
+                HeadingKind::Pashr,
+                10.51,
+                10.51,
+            ),
+            (
+                "$24HDG,182.1,00.0,E,00.0,E*45",
+                HeadingKind::Hdg,
+                182.1,
+                182.1,
+            ),
+            ("$04HDM,186.5,M*2C", HeadingKind::Hdm, 186.5, 186.5),
+        ];
+        for (line, kind, heading_deg, true_deg) in cases {
+            let s = decode_sentence(line).unwrap_or_else(|e| panic!("{line}: {e}"));
+            assert_eq!(s.kind, kind, "{line}");
+            assert!((s.heading_deg - heading_deg).abs() < 1e-9, "{line}: {s:?}");
+            let t = true_heading_deg(&s, &NO_CORRECTION);
+            assert!(close(t, true_deg, 1e-9), "{line}: {t}");
+        }
+        // AIS on a multiplexed port is other traffic.
+        assert_eq!(
+            decode_sentence("!AIVDM,1,1,,A,15RTgt0PAso;90TKcjM8h6g208CQ,0*4A"),
+            Err(CompassError::Unsupported {
+                sentence: "AIVDM".into()
+            })
+        );
+        // A configured deviation and declination are not added to a true heading.
+        let cfg = CompassCorrection {
+            deviation_deg: 2.0,
+            declination_deg: Some(-3.0),
+        };
+        let ths = decode_sentence("$GNTHS,244.28,A*11").unwrap();
+        assert!(close(true_heading_deg(&ths, &cfg), 244.28, 1e-9));
+        // THS modes: autonomous, estimated, manual and simulator carry a heading; V does not.
+        for mode in ["A", "E", "M", "S"] {
+            let line = finish(format!("$GNTHS,12.5,{mode}"));
+            assert!(decode_sentence(line.trim_end()).is_ok(), "{line}");
+        }
+        for (line, want) in [
+            (
+                finish("$GNTHS,12.5,V".into()),
+                CompassError::NotValid {
+                    sentence: "GNTHS".into(),
+                    reason: "mode V (not valid)".into(),
+                },
+            ),
+            (
+                finish("$GNTHS,,V".into()),
+                CompassError::NotValid {
+                    sentence: "GNTHS".into(),
+                    reason: "mode V (not valid)".into(),
+                },
+            ),
+            (
+                finish(
+                    "$PASHR,204132.000,010.51,T,+00.39,-00.79,-00.84,0.151,0.075,0.555,0,0".into(),
+                ),
+                CompassError::NotValid {
+                    sentence: "PASHR".into(),
+                    reason: "GNSS quality 0 (no position)".into(),
+                },
+            ),
+            (
+                finish("$PASHR,204132.000,,T,+00.39,-00.79,-00.84,0.151,0.075,0.555,1,0".into()),
+                CompassError::EmptyHeading {
+                    sentence: "PASHR".into(),
+                },
+            ),
+            (
+                finish("$GNTHS,12.5,X".into()),
+                malformed("GNTHS: mode \"X\" is not A, E, M, S or V"),
+            ),
+            (
+                finish(
+                    "$PASHR,204132.000,010.51,M,+00.39,-00.79,-00.84,0.151,0.075,0.555,1,0".into(),
+                ),
+                malformed("PASHR: heading reference \"M\" is not T"),
+            ),
+            (
+                finish("$PASHR,204132.000,010.51,T,+00.39".into()),
+                malformed("PASHR: 4 fields, expected 10 or 11"),
+            ),
+        ] {
+            assert_eq!(decode_sentence(line.trim_end()), Err(want), "{line}");
+        }
+    }
+
     #[test]
     fn nan_and_malformed_fields_are_rejected() {
         for line in [
@@ -691,8 +932,8 @@ mod tests {
                 "bad checksum: calculated 52, found 0A",
             ),
             (
-                CompassError::TooLong { len: 120 },
-                "sentence too long: 120 bytes, limit 102",
+                CompassError::TooLong { len: 300 },
+                "sentence too long: 300 bytes, limit 256",
             ),
             (
                 CompassError::Unsupported {
@@ -759,7 +1000,7 @@ mod tests {
 
     #[test]
     fn reader_counts_each_kind_of_failure() {
-        let overlong = format!("$GPTXT,{}*00\r\n", "x".repeat(200));
+        let overlong = format!("$GPTXT,{}*00\r\n", "x".repeat(SENTENCE_MAX_LEN));
         let input = [
             "\r\n",                      // blank: ignored
             "$HCHDT,116.3,T*2D\r\n",     // checksum
@@ -854,7 +1095,8 @@ mod tests {
             ),
             chunk in 1usize..50,
         ) {
-            let cfg = CompassCorrection { deviation_deg: 0.7, declination_deg: -3.2 };
+            let declination_deg = -3.2;
+            let cfg = CompassCorrection { deviation_deg: 0.7, declination_deg: Some(declination_deg) };
             let mut text = String::new();
             let mut want = Vec::new();
             for (kind, talker, heading_deg, dev, var) in &cases {
@@ -863,12 +1105,12 @@ mod tests {
                         encode_hdg(talker, *heading_deg, *dev, *var),
                         HeadingKind::Hdg,
                         heading_deg + dev.unwrap_or(cfg.deviation_deg)
-                            + var.unwrap_or(cfg.declination_deg),
+                            + var.unwrap_or(declination_deg),
                     ),
                     1 => (
                         encode_hdm(talker, *heading_deg),
                         HeadingKind::Hdm,
-                        heading_deg + cfg.deviation_deg + cfg.declination_deg,
+                        heading_deg + cfg.deviation_deg + declination_deg,
                     ),
                     _ => (encode_hdt(talker, *heading_deg), HeadingKind::Hdt, *heading_deg),
                 };

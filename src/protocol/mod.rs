@@ -3,14 +3,16 @@
 //! `kvh` frames the IMU's binary output. `sentence` is the NMEA 0183 sentence layer (envelope,
 //! checksum, address, fields; read and written) that `compass` (the heading sentences),
 //! `gnss` (the receiver's sentences and gpsd's JSON) and the NMEA 0183 output stand on;
-//! `utc` reads and writes their dates and times. An IMU framer yields the neutral
-//! [`ImuSample`] the estimator consumes and implements [`ImuFramer`], so another IMU protocol
-//! is one more file here (see `docs/architecture.md`).
+//! `utc` reads and writes their dates and times; `source` picks one instrument where a port
+//! carries several. An IMU framer yields the neutral [`ImuSample`] the estimator consumes and
+//! implements [`ImuFramer`], so another IMU protocol is one more file here (see
+//! `docs/architecture.md`).
 
 pub mod compass;
 pub mod gnss;
 pub mod kvh;
 pub mod sentence;
+pub mod source;
 pub mod utc;
 
 /// A wrapping sample counter, as an IMU numbers its frames: `value` in `0..modulus`.

@@ -1,5 +1,5 @@
-//! The NMEA 0183 sentence layer, read and written: the envelope `$<address>,<fields>*hh`, its
-//! checksum, its address (a two-character talker and a sentence id, or a proprietary `P…`
+//! The NMEA 0183 sentence layer, read and written: the envelope `$<address>,<fields>*hh` (or
+//! `!` for an encapsulation sentence such as AIS `!AIVDM`), its checksum, its address (a two-character talker and a sentence id, or a proprietary `P…`
 //! address) and its comma-separated fields.
 //!
 //! [`Sentence::parse`] checks one line's envelope and checksum and splits it; the compass
@@ -8,9 +8,12 @@
 
 use std::fmt::Write as _;
 
-/// Longest accepted sentence, without CR LF: `nmea::SENTENCE_MAX_LEN` (102, gpsd's
-/// limit; NMEA 3.01 §5.3 says 82 including `$` and CR LF, but receivers exceed it).
-pub const SENTENCE_MAX_LEN: usize = nmea::SENTENCE_MAX_LEN;
+/// Longest sentence read, bytes without CR LF. NMEA 0183 §5.3 says 82 including `$` and
+/// CR LF, but real receivers write longer proprietary and GSV lines (103-106 characters from
+/// Unicore, Skytraq and Broadcom units in gpsd's test corpus); a quarter of a kilobyte holds them
+/// and still bounds a line. The `nmea` crate, which decodes RMC, GGA and HDT here, reads up
+/// to its own `SENTENCE_MAX_LEN` (102).
+pub const SENTENCE_MAX_LEN: usize = 256;
 
 /// XOR checksum of the bytes between `$` and `*`.
 pub fn xor_checksum(bytes: &[u8]) -> u8 {
@@ -39,7 +42,7 @@ pub enum EnvelopeError {
     /// A byte that is not ASCII.
     #[error("non-ascii bytes in a sentence")]
     NonAscii,
-    /// The line does not start with `$`.
+    /// The line does not start with `$` (or `!`, an encapsulation sentence).
     #[error("no '$' at start")]
     NoDollar,
     /// No `*` before the checksum.
@@ -76,7 +79,7 @@ pub struct Sentence<'a> {
 }
 
 impl<'a> Sentence<'a> {
-    /// Checks `line` (from its `$`, without CR LF): at most [`SENTENCE_MAX_LEN`], ASCII, one
+    /// Checks `line` (from its `$` or `!`, without CR LF): at most [`SENTENCE_MAX_LEN`], ASCII, one
     /// `*` followed by exactly two hex digits and nothing else, the checksum right, and an
     /// address of 2-10 upper-case letters and digits. In that order: the first failure is
     /// the one reported.
@@ -87,7 +90,7 @@ impl<'a> Sentence<'a> {
         if !line.is_ascii() {
             return Err(EnvelopeError::NonAscii);
         }
-        let Some(rest) = line.strip_prefix('$') else {
+        let Some(rest) = line.strip_prefix('$').or_else(|| line.strip_prefix('!')) else {
             return Err(EnvelopeError::NoDollar);
         };
         let Some((body, hex)) = rest.split_once('*') else {
@@ -124,7 +127,7 @@ impl<'a> Sentence<'a> {
         })
     }
 
-    /// The whole line, `$` to checksum.
+    /// The whole line, `$` (or `!`) to checksum.
     pub fn line(&self) -> &'a str {
         self.line
     }
@@ -149,6 +152,11 @@ impl<'a> Sentence<'a> {
     /// Whether the address is proprietary: it starts with `P`.
     pub fn is_proprietary(&self) -> bool {
         self.address.starts_with('P')
+    }
+
+    /// Whether this is an encapsulation sentence (`!`, as AIS `!AIVDM` and `!AIVDO`).
+    pub fn is_encapsulated(&self) -> bool {
+        self.line.starts_with('!')
     }
 
     fn standard(&self) -> Option<()> {
@@ -182,6 +190,10 @@ mod tests {
         let p = Sentence::parse("$PHTRO,1.00,M,2.00,T*4B").unwrap();
         assert_eq!((p.talker(), p.id()), (None, None));
         assert!(p.is_proprietary());
+        // An AIS line from a combined GPS/AIS receiver (gpsd's test corpus).
+        let ais = Sentence::parse("!AIVDM,1,1,,A,15RTgt0PAso;90TKcjM8h6g208CQ,0*4A").unwrap();
+        assert!(ais.is_encapsulated());
+        assert_eq!((ais.talker(), ais.id()), (Some("AI"), Some("VDM")));
         let bare_line = encode("GPTXT");
         let bare = Sentence::parse(bare_line.trim_end()).unwrap();
         assert_eq!((bare.data(), bare.fields().len()), (None, 0));

@@ -320,6 +320,8 @@ impl Config {
             imu_format: self.imu.format,
             compass_deviation_deg: self.compass.deviation_deg,
             compass_declination_deg: self.compass.declination_deg,
+            compass_source: self.compass.source.clone(),
+            compass_failover_s: self.compass.failover_s,
             estimator: self.estimator.clone(),
         }
     }
@@ -348,13 +350,19 @@ impl Config {
             reason,
         };
         for (k, v) in [
-            ("compass.deviation_deg", self.compass.deviation_deg),
+            ("compass.deviation_deg", Some(self.compass.deviation_deg)),
             ("compass.declination_deg", self.compass.declination_deg),
         ] {
+            let Some(v) = v else { continue };
             if !(v.is_finite() && v.abs() <= 180.0) {
                 return Err(bad(k, format!("{v}: must be in [-180, 180]")));
             }
         }
+        if let Some(a) = &self.compass.source {
+            crate::settings::check_source_address(a).map_err(|r| bad("compass.source", r))?;
+        }
+        crate::settings::check_failover_s(self.compass.failover_s)
+            .map_err(|r| bad("compass.failover_s", r))?;
         self.estimator.validate().map_err(|e| {
             bad(
                 &format!("estimator.{}", e.key),
@@ -665,7 +673,7 @@ mod tests {
         assert_eq!(s.estimator.gravity_mps2, 9.80665 * 1.001 + 0.001);
         assert_eq!(s.imu_format, ImuFormat::C);
         assert_eq!(s.compass_deviation_deg, 1.5);
-        assert_eq!(s.compass_declination_deg, -2.5);
+        assert_eq!(s.compass_declination_deg, Some(-2.5));
         // The daemon's own check, on the keys the replay takes.
         let err = Config::parse_replay_settings("[estimator]\ngravity_mps2 = 1.0", "b.toml")
             .unwrap_err()
@@ -763,6 +771,16 @@ mod tests {
                 "[compass]\nsilence_timeout_s = 1e-9",
                 "compass.silence_timeout_s",
                 "[0.05, 3600] s",
+            ),
+            (
+                "[compass]\nsource = \"$HEHDT\"",
+                "compass.source",
+                "2-8 letters",
+            ),
+            (
+                "[compass]\nfailover_s = -1",
+                "compass.failover_s",
+                "(0, 600] s",
             ),
             (
                 "[zenoh]\nlisten = [\"tcp/0.0.0.0:99999\"]",

@@ -76,8 +76,14 @@ pub struct CompassSection {
     pub reopen_interval_s: f64,
     /// Deviation used when a sentence gives none, deg (E positive).
     pub deviation_deg: f64,
-    /// Declination used when a sentence gives no variation, deg (E positive).
-    pub declination_deg: f64,
+    /// Declination used when a sentence gives no variation and the GNSS receiver none (stated
+    /// or by the World Magnetic Model), deg (E positive); unset: none.
+    pub declination_deg: Option<f64>,
+    /// The only heading source used, by its sentence address (`HEHDT`, `GPTHS`, `PASHR`);
+    /// unset: the first valid one (docs/wire-formats.md §2.7).
+    pub source: Option<String>,
+    /// Silence of the heading source in use before another takes over, s.
+    pub failover_s: f64,
 }
 
 impl Default for CompassSection {
@@ -91,7 +97,9 @@ impl Default for CompassSection {
             silence_timeout_s: 5.0,
             reopen_interval_s: 2.0,
             deviation_deg: 0.0,
-            declination_deg: 0.0,
+            declination_deg: None,
+            source: None,
+            failover_s: crate::pipeline::DEFAULT_FAILOVER_S,
         }
     }
 }

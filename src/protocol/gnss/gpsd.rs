@@ -3,8 +3,8 @@
 //! message can be logged, every other class normal traffic.
 
 use super::report::{
-    FixMode, GnssError, GnssReport, GnssSentence, bad_field, checked_hdop, checked_speed,
-    checked_track,
+    FixMode, GnssError, GnssReport, GnssSentence, bad_field, checked_hdop, checked_position,
+    checked_speed, checked_track, checked_variation,
 };
 use crate::protocol::utc::iso8601_unix_s;
 use serde::Deserialize;
@@ -24,6 +24,9 @@ struct Tpv {
     track: Option<f64>,
     climb: Option<f64>,
     eps: Option<f64>,
+    lat: Option<f64>,
+    lon: Option<f64>,
+    magvar: Option<f64>,
 }
 
 /// One satellite of a SKY report.
@@ -89,8 +92,18 @@ pub fn decode_gpsd(line: &str) -> Result<GnssReport, GnssError> {
                 }
                 eps => eps,
             };
+            let position = match (tpv.lat, tpv.lon) {
+                (Some(lat), Some(lon)) if valid => Some(checked_position("TPV", lat, lon)?),
+                _ => None,
+            };
+            let variation = tpv
+                .magvar
+                .map(|v| checked_variation("TPV", "magvar", v))
+                .transpose()?;
             Ok(GnssReport {
                 mode,
+                lat_lon_deg: position,
+                variation_deg: variation,
                 time_unix_s: tpv
                     .time
                     .map(|t| iso8601_unix_s(&t).map_err(|r| bad_field("TPV", "time", r)))

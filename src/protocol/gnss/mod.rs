@@ -18,15 +18,18 @@ mod sentences;
 
 pub use gpsd::decode_gpsd;
 pub use report::{FixMode, GnssError, GnssReport, GnssSentence, GnssStats};
-pub use sentences::{decode_sentence, encode_gga, encode_rmc, encode_vtg, encode_zda};
+pub use sentences::{
+    decode_sentence, encode_gga, encode_rmc, encode_rmc_stating, encode_vtg, encode_zda,
+};
 
 pub use crate::protocol::sentence::SENTENCE_MAX_LEN;
 use report::malformed;
 
-/// Longest accepted line, bytes without CR LF (gpsd's TPV and SKY reports are longer than any
-/// NMEA sentence; a SKY with 24 satellites is about 2.5 KB). A longer line is dropped, never
-/// held whole.
-pub const LINE_MAX_LEN: usize = 8192;
+/// Longest accepted line, bytes without CR LF. gpsd's SKY reports are longer than any NMEA
+/// sentence: one with 24 satellites is about 2.5 KB, and u-blox F9P and X20P receivers,
+/// tracking over a hundred signals, make SKY reports of 8.2-12.8 kB. 64 KiB holds them; a
+/// longer line is dropped as it arrives, never held whole.
+pub const LINE_MAX_LEN: usize = 65_536;
 
 /// Decodes one line (without its LF; a trailing CR is dropped): gpsd JSON if its first
 /// non-blank byte is `{`, else an NMEA sentence from its last `$`, else malformed.
@@ -43,7 +46,10 @@ pub fn decode_line(line: &[u8]) -> Result<GnssReport, GnssError> {
         let text = std::str::from_utf8(line).map_err(|_| malformed("gpsd line not UTF-8"))?;
         return decode_gpsd(text);
     }
-    let Some(dollar) = line.iter().rposition(|&b| b == b'$') else {
+    // From the last `$`; else from the last `!` of an encapsulation sentence (AIS), whose
+    // six-bit payload never holds a `!`.
+    let last = |c: u8| line.iter().rposition(|&b| b == c);
+    let Some(dollar) = last(b'$').or_else(|| last(b'!')) else {
         return Err(malformed("neither an NMEA sentence nor gpsd JSON"));
     };
     let sentence = &line[dollar..];

@@ -76,6 +76,11 @@ pub struct GnssReport {
     pub satellites_used: Option<u32>,
     /// Horizontal dilution of precision (GGA, SKY `hdop`).
     pub hdop: Option<f64>,
+    /// Latitude and longitude of a valid fix, deg, N and E positive (RMC, GGA, TPV
+    /// `lat`/`lon`): where the World Magnetic Model's declination is taken.
+    pub lat_lon_deg: Option<[f64; 2]>,
+    /// The magnetic variation the receiver states, deg, E positive (RMC, TPV `magvar`).
+    pub variation_deg: Option<f64>,
 }
 
 impl GnssReport {
@@ -91,6 +96,8 @@ impl GnssReport {
             speed_err_mps: None,
             satellites_used: None,
             hdop: None,
+            lat_lon_deg: None,
+            variation_deg: None,
         }
     }
 }
@@ -152,6 +159,15 @@ pub enum GnssError {
         /// serde_json's message.
         reason: String,
     },
+}
+
+impl GnssError {
+    /// Whether this is normal traffic (a sentence or gpsd report not read here: GSV, AIS,
+    /// gpsd's VERSION greeting), to be counted and not warned of. gpsd's `ERROR` is not: it
+    /// says a command was refused.
+    pub fn is_normal_traffic(&self) -> bool {
+        matches!(self, Self::Unsupported { .. })
+    }
 }
 
 pub(super) fn malformed(reason: impl Into<String>) -> GnssError {
@@ -246,6 +262,38 @@ pub(super) fn checked_hdop(sentence: &str, hdop: f64) -> Result<f64, GnssError> 
             sentence,
             "hdop",
             format!("{hdop} is not a finite number >= 0"),
+        ))
+    }
+}
+
+/// A fix's position: latitude in [-90, 90], longitude in [-180, 180], deg.
+pub(super) fn checked_position(sentence: &str, lat: f64, lon: f64) -> Result<[f64; 2], GnssError> {
+    if !(lat.is_finite() && lat.abs() <= 90.0) {
+        return Err(bad_field(
+            sentence,
+            "latitude",
+            format!("{lat} is not in [-90, 90]"),
+        ));
+    }
+    if !(lon.is_finite() && lon.abs() <= 180.0) {
+        return Err(bad_field(
+            sentence,
+            "longitude",
+            format!("{lon} is not in [-180, 180]"),
+        ));
+    }
+    Ok([lat, lon])
+}
+
+/// A stated magnetic variation, deg (E positive): in [-180, 180].
+pub(super) fn checked_variation(sentence: &str, field: &str, deg: f64) -> Result<f64, GnssError> {
+    if deg.is_finite() && deg.abs() <= 180.0 {
+        Ok(deg)
+    } else {
+        Err(bad_field(
+            sentence,
+            field,
+            format!("{deg} is not in [-180, 180]"),
         ))
     }
 }

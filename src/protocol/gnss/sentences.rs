@@ -4,7 +4,7 @@
 
 use super::report::{
     FixMode, GnssError, GnssReport, GnssSentence, bad_field, checked_hdop, checked_speed,
-    checked_track, malformed,
+    checked_track, checked_variation, malformed,
 };
 use crate::protocol::sentence::{EnvelopeError, Sentence, encode};
 use crate::protocol::utc::{DAY_S, civil_from_days, days_from_civil, nmea_time, rmc_date};
@@ -75,7 +75,6 @@ const GGA_FIELDS: &[&str] = &[
     "differential age",
     "differential station",
 ];
-const ZDA_FIELDS: &[&str] = &["time", "day", "month", "year", "zone hours", "zone minutes"];
 
 /// The error for a sentence `nmea` would not decode, naming the field it stopped at: the
 /// parser's error holds the rest of the input from there, a slice of `data`.
@@ -107,6 +106,80 @@ fn nmea_field_error(name: &str, fields: &[&str], data: &str, err: nmea::Error<'_
     bad_field(name, field, reason)
 }
 
+/// An NMEA angle, `d..dmm.mmmm` and its hemisphere letter (`positive` or `negative`), deg;
+/// both empty is `None`. At most `max_deg`, minutes below 60.
+fn nmea_angle_field(
+    sentence: &str,
+    field: &str,
+    text: &str,
+    hemisphere: &str,
+    [positive, negative]: [&str; 2],
+    max_deg: f64,
+) -> Result<Option<f64>, GnssError> {
+    if text.is_empty() && hemisphere.is_empty() {
+        return Ok(None);
+    }
+    let value = number(sentence, field, text)?
+        .ok_or_else(|| bad_field(sentence, field, format!("empty, with {hemisphere:?}")))?;
+    let degrees = (value / 100.0).trunc();
+    let minutes = value - 100.0 * degrees;
+    let deg = degrees + minutes / 60.0;
+    if value < 0.0 || minutes >= 60.0 || deg > max_deg {
+        return Err(bad_field(
+            sentence,
+            field,
+            format!("{text:?} is not an angle"),
+        ));
+    }
+    match hemisphere {
+        h if h == positive => Ok(Some(deg)),
+        h if h == negative => Ok(Some(-deg)),
+        h => Err(bad_field(
+            sentence,
+            field,
+            format!("hemisphere {h:?} is not {positive} or {negative}"),
+        )),
+    }
+}
+
+/// RMC's magnetic variation, `d.d,E|W`, deg (E positive): a value without its direction, or
+/// a direction alone, says nothing (`None`).
+fn rmc_variation(sentence: &str, value: &str, direction: &str) -> Result<Option<f64>, GnssError> {
+    let sign = match direction {
+        "E" => 1.0,
+        "W" => -1.0,
+        "" => return Ok(None),
+        d => {
+            return Err(bad_field(
+                sentence,
+                "variation E/W",
+                format!("{d:?} is not E or W"),
+            ));
+        }
+    };
+    match number(sentence, "variation", value)? {
+        Some(v) if v < 0.0 => Err(bad_field(
+            sentence,
+            "variation",
+            format!("{v} is negative (the sign is the E/W letter)"),
+        )),
+        Some(v) => checked_variation(sentence, "variation", sign * v).map(Some),
+        None => Ok(None),
+    }
+}
+
+/// The latitude and longitude at `fields[at..at + 4]` (RMC from 2, GGA from 1), if both.
+fn nmea_position(
+    sentence: &str,
+    fields: &[&str],
+    at: usize,
+) -> Result<Option<[f64; 2]>, GnssError> {
+    let f = |i: usize| fields.get(at + i).copied().unwrap_or_default();
+    let lat = nmea_angle_field(sentence, "latitude", f(0), f(1), ["N", "S"], 90.0)?;
+    let lon = nmea_angle_field(sentence, "longitude", f(2), f(3), ["E", "W"], 180.0)?;
+    Ok(lat.zip(lon).map(|(lat, lon)| [lat, lon]))
+}
+
 /// Parses a numeric field; empty is `None`. `nan`, `inf` are not numbers here.
 fn number(sentence: &str, field: &str, text: &str) -> Result<Option<f64>, GnssError> {
     if text.is_empty() {
@@ -134,10 +207,12 @@ fn envelope(line: &str) -> Result<Sentence<'_>, GnssError> {
 
 /// Decodes one NMEA sentence (from its `$`, without CR LF), any talker.
 ///
-/// RMC, GGA and ZDA go through the `nmea` crate's decoders; their time and date fields are
+/// RMC and GGA go through the `nmea` crate's decoders; their time and date fields are
 /// read here too, because the crate gives them as `chrono` values (this crate does not
-/// depend on chrono) and reads RMC's two-digit years 83-99 as 1983-1999. VTG is decoded here:
-/// `nmea` 0.6 never reads its km/h field when the knots unit letter is there, nor its FAA mode.
+/// depend on chrono) and reads RMC's two-digit years 83-99 as 1983-1999. VTG is decoded here
+/// (`nmea` 0.6 never read its km/h field when the knots unit letter is there, nor its FAA
+/// mode), and so is ZDA (`nmea` refuses a signed local zone, which NMEA allows). Read as gpsd
+/// reads them: the Motorola RMC ([`motorola_rmc`]) and a GGA with an empty quality (no fix).
 pub fn decode_sentence(line: &str) -> Result<GnssReport, GnssError> {
     let sentence = envelope(line)?;
     let (address, data) = (sentence.address(), sentence.data());
@@ -154,9 +229,29 @@ pub fn decode_sentence(line: &str) -> Result<GnssReport, GnssError> {
     if kind == "VTG" {
         return decode_vtg(address, data);
     }
-    let sentence = nmea::parse_nmea_sentence(line).map_err(|e| malformed(e.to_string()))?;
     let fields: Vec<&str> = data.split(',').collect();
     let field = |i: usize| fields.get(i).copied().unwrap_or_default();
+    match kind {
+        "ZDA" => return decode_zda(address, &fields),
+        "GGA" if fields.len() == GGA_FIELDS.len() && field(5).is_empty() => {
+            return gga_without_quality(address, &fields);
+        }
+        _ => {}
+    }
+    // The Motorola RMC goes to `nmea` in the standard form.
+    let standard = if kind == "RMC" {
+        motorola_rmc(address, &fields)
+    } else {
+        None
+    };
+    let (line, data) = match &standard {
+        Some(s) => {
+            let s = s.trim_end();
+            (s, &s[address.len() + 2..s.len() - 3])
+        }
+        None => (line, data),
+    };
+    let sentence = nmea::parse_nmea_sentence(line).map_err(|e| malformed(e.to_string()))?;
     match sentence.message_id {
         SentenceType::RMC => {
             let rmc = nmea::sentences::parse_rmc(sentence)
@@ -175,8 +270,17 @@ pub fn decode_sentence(line: &str) -> Result<GnssReport, GnssError> {
                 rmc.status_of_fix,
                 RmcStatusOfFix::Autonomous | RmcStatusOfFix::Differential
             ) && rmc.faa_mode.is_none_or(faa_valid);
+            let position = nmea_position(address, &fields, 2)?.filter(|_| valid);
+            // The Motorola form's variation has no direction: not read.
+            let variation = if standard.is_some() {
+                None
+            } else {
+                rmc_variation(address, field(9), field(10))?.filter(|_| valid)
+            };
             Ok(GnssReport {
                 mode: Some(if valid { FixMode::Fix2d } else { FixMode::None }),
+                lat_lon_deg: position,
+                variation_deg: variation,
                 time_unix_s: date.zip(time).map(|(d, t)| (d * DAY_S) as f64 + t),
                 speed_mps: speed.filter(|_| valid),
                 track_deg: track.filter(|_| valid),
@@ -191,8 +295,10 @@ pub fn decode_sentence(line: &str) -> Result<GnssReport, GnssError> {
                 Some(fix) if fix.is_valid() => FixMode::Fix2d,
                 _ => FixMode::None,
             };
+            let position = nmea_position(address, &fields, 1)?.filter(|_| mode != FixMode::None);
             Ok(GnssReport {
                 mode: Some(mode),
+                lat_lon_deg: position,
                 satellites_used: gga.fix_satellites,
                 // Read as f64, not the crate's f32 (as for RMC's speed).
                 hdop: number(address, "hdop", field(7))?
@@ -201,31 +307,116 @@ pub fn decode_sentence(line: &str) -> Result<GnssReport, GnssError> {
                 ..GnssReport::empty(GnssSentence::Gga)
             })
         }
-        SentenceType::ZDA => {
-            let zda = nmea::sentences::parse_zda(sentence)
-                .map_err(|e| nmea_field_error(address, ZDA_FIELDS, data, e))?;
-            let time = nmea_time(field(0)).map_err(|r| bad_field(address, "time", r))?;
-            let date = match (zda.year, zda.month, zda.day) {
-                (Some(y), Some(m), Some(d)) => Some(
-                    days_from_civil(i64::from(y), u32::from(m), u32::from(d)).ok_or_else(|| {
-                        bad_field(
-                            address,
-                            "day",
-                            format!("{y:04}-{m:02}-{d:02} is not a date"),
-                        )
-                    })?,
-                ),
-                _ => None,
-            };
-            Ok(GnssReport {
-                time_unix_s: date.zip(time).map(|(d, t)| (d * DAY_S) as f64 + t),
-                ..GnssReport::empty(GnssSentence::Zda)
-            })
-        }
         _ => Err(GnssError::Unsupported {
             name: address.to_owned(),
         }),
     }
+}
+
+/// The Motorola Oncore's RMC, `...,date,variation,mode`: eleven fields, the FAA mode letter
+/// where the variation's E/W belongs (gpsd reads it so). Given as the standard twelve-field
+/// RMC with the variation left empty (it has no direction); `None` for any other RMC. An `E`
+/// there stays a direction: it is read as the standard form.
+fn motorola_rmc(address: &str, fields: &[&str]) -> Option<String> {
+    let [head @ .., _variation, mode] = fields else {
+        return None;
+    };
+    let motorola =
+        fields.len() == 11 && !matches!(*mode, "E" | "W" | "") && faa_mode(mode).is_some();
+    motorola.then(|| encode(&format!("{address},{},,,{mode}", head.join(","))))
+}
+
+/// A GGA whose quality field is empty (a cold start's `$GPGGA,,,,,,,,,,,,,,*56`, or a
+/// receiver without a fix yet): no fix, as gpsd reads it; the satellites and HDOP as sent.
+fn gga_without_quality(address: &str, fields: &[&str]) -> Result<GnssReport, GnssError> {
+    let satellites = match fields[6] {
+        "" => None,
+        s if s.len() <= 3 && s.bytes().all(|b| b.is_ascii_digit()) => s.parse().ok(),
+        s => {
+            return Err(bad_field(
+                address,
+                "satellites",
+                format!("{s:?} is not a count"),
+            ));
+        }
+    };
+    Ok(GnssReport {
+        mode: Some(FixMode::None),
+        satellites_used: satellites,
+        hdop: number(address, "hdop", fields[7])?
+            .map(|h| checked_hdop(address, h))
+            .transpose()?,
+        ..GnssReport::empty(GnssSentence::Gga)
+    })
+}
+
+/// ZDA data fields: `hhmmss.ss,dd,mm,yyyy,zh,zm` (UTC time, day, month, year, and the local
+/// zone's hours, which may carry a sign, and minutes). The zone is checked, not used: the
+/// time is UTC. Without the whole date, no time.
+fn decode_zda(address: &str, fields: &[&str]) -> Result<GnssReport, GnssError> {
+    let &[time, day, month, year, zone_h, zone_m] = fields else {
+        return Err(bad_field(
+            address,
+            "fields",
+            format!("{} data fields, expected 6", fields.len()),
+        ));
+    };
+    let time = nmea_time(time).map_err(|r| bad_field(address, "time", r))?;
+    let part = |name: &str, text: &str, width: usize| -> Result<Option<u32>, GnssError> {
+        match text {
+            "" => Ok(None),
+            t if t.len() == width && t.bytes().all(|b| b.is_ascii_digit()) => Ok(t.parse().ok()),
+            t => Err(bad_field(
+                address,
+                name,
+                format!("{t:?} is not {width} digits"),
+            )),
+        }
+    };
+    let (day, month, year) = (
+        part("day", day, 2)?,
+        part("month", month, 2)?,
+        part("year", year, 4)?,
+    );
+    if let Some(m) = month.filter(|m| !(1..=12).contains(m)) {
+        return Err(bad_field(address, "month", format!("{m} is not 1-12")));
+    }
+    let hours = zone_h.strip_prefix(['+', '-']).unwrap_or(zone_h);
+    let hours_ok = zone_h.is_empty()
+        || (!hours.is_empty()
+            && hours.len() <= 2
+            && hours.bytes().all(|b| b.is_ascii_digit())
+            && hours.parse::<u32>().is_ok_and(|h| h <= 14));
+    if !hours_ok {
+        return Err(bad_field(
+            address,
+            "zone hours",
+            format!("{zone_h:?} is not -14 to +14"),
+        ));
+    }
+    if part("zone minutes", zone_m, 2)?.is_some_and(|m| m >= 60) {
+        return Err(bad_field(
+            address,
+            "zone minutes",
+            format!("{zone_m:?} is not 00-59"),
+        ));
+    }
+    let date = match (year, month, day) {
+        (Some(y), Some(m), Some(d)) => {
+            Some(days_from_civil(i64::from(y), m, d).ok_or_else(|| {
+                bad_field(
+                    address,
+                    "day",
+                    format!("{y:04}-{m:02}-{d:02} is not a date"),
+                )
+            })?)
+        }
+        _ => None,
+    };
+    Ok(GnssReport {
+        time_unix_s: date.zip(time).map(|(d, t)| (d * DAY_S) as f64 + t),
+        ..GnssReport::empty(GnssSentence::Zda)
+    })
 }
 
 /// VTG data fields: `track,T,magnetic,M,knots,N,kmh,K[,mode]` (the FAA mode from NMEA 2.3).
@@ -322,12 +513,38 @@ pub fn encode_rmc(
     track_deg: f64,
     valid: bool,
 ) -> String {
+    encode_rmc_stating(
+        talker,
+        unix_s,
+        lat_lon_deg,
+        speed_mps,
+        track_deg,
+        valid,
+        None,
+    )
+}
+
+/// [`encode_rmc`] stating the magnetic variation `variation_deg` (E positive, one decimal)
+/// when `valid`, as receivers do from their own model.
+pub fn encode_rmc_stating(
+    talker: &str,
+    unix_s: f64,
+    lat_lon_deg: [f64; 2],
+    speed_mps: f64,
+    track_deg: f64,
+    valid: bool,
+    variation_deg: Option<f64>,
+) -> String {
     let (days, time) = nmea_day_time(unix_s);
     let (year, month, day) = civil_from_days(days);
     let date = format!("{day:02}{month:02}{:02}", year.rem_euclid(100));
     if valid {
+        let variation = match variation_deg {
+            Some(v) => format!("{:.1},{}", v.abs(), if v < 0.0 { 'W' } else { 'E' }),
+            None => ",".to_owned(),
+        };
         encode(&format!(
-            "{talker}RMC,{time},A,{},{},{:.3},{track_deg:.2},{date},,,A",
+            "{talker}RMC,{time},A,{},{},{:.3},{track_deg:.2},{date},{variation},A",
             nmea_angle(lat_lon_deg[0], 2, 'N', 'S'),
             nmea_angle(lat_lon_deg[1], 3, 'E', 'W'),
             speed_mps / MPS_PER_KNOT,

@@ -9,7 +9,7 @@ use proptest::prelude::*;
 
 /// `line` (from its `$`) with its checksum and CR LF.
 fn finish(line: String) -> String {
-    crate::protocol::sentence::encode(&line[1..])
+    crate::protocol::sentence::encode(line.get(1..).unwrap_or_default())
 }
 
 /// 2026-12-17T07:00:00Z.
@@ -247,7 +247,7 @@ fn any_talker() {
 
 #[test]
 fn decode_errors() {
-    let long = finish(format!("$GPTXT,{}", "x".repeat(100)));
+    let long = finish(format!("$GPTXT,{}", "x".repeat(SENTENCE_MAX_LEN)));
     let long = long.trim_end();
     let cases: Vec<(String, GnssError)> = vec![
         (
@@ -378,9 +378,9 @@ fn out_of_range_and_bad_fields_name_the_field() {
             "date",
         ),
         (
-            finish("$GPGGA,123519,4807.038,N,01131.000,E,,08,0.9,545.4,M,,M,,".into()),
+            finish("$GPGGA,123519,4807.038,N,01131.000,E,,0x,0.9,545.4,M,,M,,".into()),
             "GPGGA",
-            "quality",
+            "satellites",
         ),
         (
             finish("$GPGGA,123519,4807.038,N,01131.000,E,9,08,0.9,545.4,M,,M,,".into()),
@@ -879,4 +879,156 @@ proptest! {
             prop_assert!(sane(&r), "{:?}", r);
         }
     }
+}
+
+/// `!<body>*hh`: an encapsulation sentence as an AIS receiver writes it.
+fn encapsulated(body: &str) -> String {
+    let sum = crate::protocol::sentence::xor_checksum(body.as_bytes());
+    format!("!{body}*{sum:02X}")
+}
+
+/// Lines seen from real receivers (gpsd's test corpus and Signal K's sample logs), read as
+/// gpsd reads them.
+#[test]
+fn positions_and_variations_are_read_from_valid_fixes_only() {
+    let rmc = ok("$GPRMC,000001.00,A,3536.0000,N,13948.0000,E,5.0,90.0,010626,7.1,W,A*1B");
+    let [lat, lon] = rmc.lat_lon_deg.unwrap();
+    assert!(
+        (lat - 35.6).abs() < 1e-12 && (lon - 139.8).abs() < 1e-12,
+        "{rmc:?}"
+    );
+    assert_eq!(rmc.variation_deg, Some(-7.1));
+    let gga = ok("$GPGGA,000000.00,3336.5000,S,01824.0000,W,1,08,0.9,10.0,M,40.0,M,,*58");
+    let [lat, lon] = gga.lat_lon_deg.unwrap();
+    assert!(
+        (lat + 33.608_333_333).abs() < 1e-8 && (lon + 18.4).abs() < 1e-12,
+        "{gga:?}"
+    );
+    // No fix: no position, no variation.
+    let no_fix = ok("$GPRMC,000001.00,V,3536.0000,N,13948.0000,E,,,010626,7.1,W,N*3F");
+    assert_eq!((no_fix.lat_lon_deg, no_fix.variation_deg), (None, None));
+    let no_fix = ok("$GPGGA,000000.00,3536.0000,N,13948.0000,E,0,00,99.9,,M,,M,,*60");
+    assert_eq!(no_fix.lat_lon_deg, None);
+    // The Motorola form's variation has no direction; the position is read.
+    let motorola = ok("$GPRMC,212614.879,A,4839.9488,N,00214.8863,E,0.56,344.41,181207,0,A*77");
+    assert_eq!(motorola.variation_deg, None);
+    assert!(motorola.lat_lon_deg.is_some());
+    // Strict where it matters: a negative variation (the sign is the letter), 75 minutes.
+    for bad in [
+        "$GPRMC,000001.00,A,3536.0000,N,13948.0000,E,5.0,90.0,010626,-7.1,W,A*36",
+        "$GPRMC,000001.00,A,3575.0000,N,13948.0000,E,5.0,90.0,010626,,,A*63",
+    ] {
+        assert!(
+            matches!(
+                decode(bad),
+                Err(GnssError::BadField { .. } | GnssError::Malformed { .. })
+            ),
+            "{bad}: {:?}",
+            decode(bad)
+        );
+    }
+    let tpv = ok(
+        r#"{"class":"TPV","mode":3,"lat":35.6,"lon":139.8,"magvar":-7.4,"speed":1.0,"track":10.0}"#,
+    );
+    assert_eq!(
+        (tpv.lat_lon_deg, tpv.variation_deg),
+        (Some([35.6, 139.8]), Some(-7.4))
+    );
+    let tpv = ok(r#"{"class":"TPV","mode":1,"lat":35.6,"lon":139.8}"#);
+    assert_eq!(tpv.lat_lon_deg, None);
+    assert!(decode(r#"{"class":"TPV","mode":3,"lat":95.0,"lon":139.8}"#).is_err());
+}
+
+#[test]
+fn real_receiver_lines_are_read_as_gpsd_reads_them() {
+    // A Motorola Oncore RMC: the FAA mode letter where the variation's E/W belongs.
+    let r = ok("$GPRMC,212614.879,A,4839.9488,N,00214.8863,E,0.56,344.41,181207,0,A*77");
+    assert_eq!(r.mode, Some(FixMode::Fix2d));
+    assert!(close(r.speed_mps, 0.56 * MPS_PER_KNOT, 1e-9), "{r:?}");
+    assert_eq!(r.track_deg, Some(344.41));
+    let day = days_from_civil(2007, 12, 18).unwrap();
+    assert!(
+        close(r.time_unix_s, (day * DAY_S) as f64 + 77_174.879, 1e-6),
+        "{r:?}"
+    );
+    // The same form with a mode of no fix keeps no speed.
+    let r = ok(&finish(
+        "$GPRMC,212614.879,A,4839.9488,N,00214.8863,E,0.56,344.41,181207,0,N".into(),
+    ));
+    assert_eq!((r.mode, r.speed_mps), (Some(FixMode::None), None));
+    // ZDA with a signed local zone.
+    let r = ok("$GPZDA,005947.00,08,07,2010,+00,00*4E");
+    let day = days_from_civil(2010, 7, 8).unwrap();
+    assert_eq!(r.time_unix_s, Some((day * DAY_S) as f64 + 3587.0));
+    let r = ok(&finish("$GPZDA,005947.00,08,07,2010,-05,30".into()));
+    assert_eq!(r.time_unix_s, Some((day * DAY_S) as f64 + 3587.0));
+    // GGA with an empty quality, and a cold start's empty GGA: no fix.
+    let r = ok("$GPGGA,105025.80,5612.9999,N,00306.7096,W,,2,60.000,160.002,M,,M,,*56");
+    assert_eq!(
+        (r.mode, r.satellites_used, r.hdop),
+        (Some(FixMode::None), Some(2), Some(60.0))
+    );
+    let r = ok("$GPGGA,,,,,,,,,,,,,,*56");
+    assert_eq!(
+        (r.sentence, r.mode, r.satellites_used, r.hdop),
+        (GnssSentence::Gga, Some(FixMode::None), None, None)
+    );
+    // AIS from a combined GPS/AIS receiver is other traffic, not malformed.
+    for line in [
+        "!AIVDM,1,1,,A,15RTgt0PAso;90TKcjM8h6g208CQ,0*4A".to_owned(),
+        encapsulated("AIVDO,1,1,,,B5NJ;PP005l4ot5Isbl03wsUkP06,0"),
+    ] {
+        let name = line[1..6].to_owned();
+        assert_eq!(
+            decode(&line),
+            Err(GnssError::Unsupported { name }),
+            "{line}"
+        );
+    }
+}
+
+/// Real receivers write proprietary and GSV lines of 103-106 characters, and gpsd SKY reports
+/// of up to 12.8 kB (u-blox F9P, X20P): all are read, and a line is still bounded.
+#[test]
+fn the_line_limits_fit_real_receivers() {
+    for len in [103, 106, SENTENCE_MAX_LEN] {
+        let body = format!("PSTI,030,{}", "1".repeat(len - 9 - 4));
+        let line = finish(format!("${body}"));
+        assert_eq!(line.trim_end().len(), len, "{line}");
+        assert_eq!(
+            decode(&line),
+            Err(GnssError::Unsupported {
+                name: "PSTI".into()
+            })
+        );
+    }
+    let long = finish(format!("$GPGSV,{}", "1".repeat(SENTENCE_MAX_LEN)));
+    assert!(matches!(decode(&long), Err(GnssError::TooLong { .. })));
+    let satellites: Vec<String> = (0..135)
+        .map(|i| {
+            format!(
+                r#"{{"PRN":{i},"el":45.0,"az":120.0,"ss":42.0,"used":{},"gnssid":0,"svid":{i},"health":1,"qual":7}}"#,
+                i % 3 == 0
+            )
+        })
+        .collect();
+    let sky = format!(
+        r#"{{"class":"SKY","device":"/dev/ttyACM0","hdop":0.6,"satellites":[{}]}}"#,
+        satellites.join(",")
+    );
+    assert!(sky.len() > 12_000, "{}", sky.len());
+    let (got, reader) = read([format!("{sky}\r\n").as_bytes()]);
+    assert_eq!(got.len(), 1);
+    let r = got[0].as_ref().unwrap();
+    assert_eq!((r.satellites_used, r.hdop), (Some(45), Some(0.6)));
+    assert_eq!(reader.stats().reports, 1);
+    let huge = format!(
+        "{{\"class\":\"SKY\",\"x\":\"{}\"}}\n",
+        "y".repeat(LINE_MAX_LEN)
+    );
+    let (got, _) = read([huge.as_bytes()]);
+    assert!(
+        matches!(got[..], [Err(GnssError::TooLong { .. })]),
+        "{got:?}"
+    );
 }

@@ -26,6 +26,8 @@ pub struct Receiver {
     lat_lon_deg: [f64; 2],
     last_t_s: f64,
     speed_noise_mps: f64,
+    /// The magnetic variation its RMC states (the trial's), deg.
+    variation_deg: f64,
 }
 
 /// The true horizontal motion at an epoch.
@@ -37,12 +39,15 @@ pub struct Track {
 }
 
 impl Receiver {
-    pub fn new(latitude_deg: Option<f64>, speed_noise_mps: f64) -> Self {
+    /// A receiver at `latitude_deg` (or off the report's site) whose RMC states
+    /// `variation_deg`, as a receiver states its own model's.
+    pub fn new(latitude_deg: Option<f64>, speed_noise_mps: f64, variation_deg: f64) -> Self {
         let lat = latitude_deg.unwrap_or(START_LAT_LON_DEG[0]);
         Self {
             lat_lon_deg: [lat, START_LAT_LON_DEG[1]],
             last_t_s: 0.0,
             speed_noise_mps,
+            variation_deg,
         }
     }
 
@@ -66,7 +71,8 @@ impl Receiver {
         // Two decimals must not read 360.00.
         let track = if track >= 359.995 { 0.0 } else { track };
         let pos = self.lat_lon_deg;
-        let mut out = gnss::encode_rmc(TALKER, utc, pos, speed, track, fix);
+        let variation = Some(self.variation_deg);
+        let mut out = gnss::encode_rmc_stating(TALKER, utc, pos, speed, track, fix, variation);
         out.push_str(&gnss::encode_vtg(TALKER, speed, track, fix));
         out.push_str(&gnss::encode_gga(
             TALKER,
@@ -88,7 +94,7 @@ mod tests {
 
     #[test]
     fn an_epoch_reads_back_as_the_true_speed_and_course() {
-        let mut r = Receiver::new(Some(34.7), 0.0);
+        let mut r = Receiver::new(Some(34.7), 0.0, -7.3);
         let mut rng = Rng::new(1);
         let bytes = r.epoch(
             Track {
@@ -108,6 +114,7 @@ mod tests {
             assert!((rep.track_deg.unwrap() - 30.0).abs() < 0.01, "{rep:?}");
         }
         assert_eq!(reports[0].time_unix_s, Some(TRIAL_START_UNIX_S + 1.0));
+        assert_eq!(reports[0].variation_deg, Some(-7.3));
         let no_fix = r.epoch(
             Track {
                 t_s: 1.2,

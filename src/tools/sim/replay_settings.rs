@@ -19,7 +19,7 @@ impl ReplaySettings {
             ..Self::default()
         };
         if cfg.compass_sentence == CompassSentence::Hdm {
-            s.compass_declination_deg = cfg.compass_variation_deg;
+            s.compass_declination_deg = Some(cfg.compass_variation_deg);
         }
         let e = &mut s.estimator;
         e.imu_rate_hz = cfg.imu_rate_hz;
@@ -69,7 +69,7 @@ mod tests {
         };
         crate::tools::sim::GyroClass::Mems.apply(&mut hdm);
         let s = ReplaySettings::for_simulation(&hdm);
-        assert_eq!(s.compass_declination_deg, hdm.compass_variation_deg);
+        assert_eq!(s.compass_declination_deg, Some(hdm.compass_variation_deg));
         assert_eq!(s.estimator.noise.gyro_arw_deg_rt_h, hdm.gyro_arw_deg_rt_h);
         assert!(s.estimator.noise.gyro_bias_rw_dps_rt_s > hdm.gyro_bias_rw_dps_rt_s);
         let back = ReplaySettings::parse(&s.to_toml()).unwrap();

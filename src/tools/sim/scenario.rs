@@ -125,7 +125,11 @@ impl Simulator {
         let imu_frames = (cfg.duration_s * cfg.imu_rate_hz + 1e-9).floor() as u64 + 1;
         let compass_frames = (cfg.duration_s * cfg.compass_rate_hz).floor() as u64;
         let gnss_frames = (cfg.duration_s * cfg.gnss_rate_hz).floor() as u64;
-        let gnss = Receiver::new(cfg.latitude_deg, cfg.gnss_speed_noise_mps);
+        let gnss = Receiver::new(
+            cfg.latitude_deg,
+            cfg.gnss_speed_noise_mps,
+            cfg.compass_variation_deg,
+        );
         let gnss_rng = Rng::new(cfg.seed ^ GNSS_STREAM);
         let truth_rows = (cfg.duration_s * cfg.truth_rate_hz + 1e-9).floor() as u64 + 1;
         let tx_s = cfg.imu_format.frame_len() as f64 * 10.0 / cfg.imu_baud as f64;

@@ -1,0 +1,179 @@
+//! Two instruments on the compass port, as a NMEA multiplexer sends them: the simulated compass
+//! (`$HCHDG`) and a second heading 6° off (`$IIHDT`). Offline, the second never moves the
+//! estimate, and takes over only when the first falls silent; through the daemon, the status
+//! lists both, says which is used and that they disagree, and the log says so once.
+
+use std::time::Duration;
+
+use attituded::contract::Topic;
+use attituded::protocol::compass::{
+    CompassCorrection, decode_sentence, encode_hdt, true_heading_deg,
+};
+use attituded::replay;
+use attituded::settings::ReplaySettings;
+use attituded::stream::capture::Capture;
+use attituded::stream::{Chunk, Port};
+use attituded::tools::sim::{SimConfig, SimEvent};
+
+use crate::fixture::{
+    Daemon, Sensors, Subscriber, config_for, feed_in_background, free_port, keys, simulate,
+};
+
+/// How far the second instrument reads from the first, deg.
+const OFFSET_DEG: f64 = 6.0;
+
+/// `chunks` with a second instrument's `$IIHDT` after each compass line, `OFFSET_DEG` off; the
+/// first instrument's lines from `first_until_s` on are dropped.
+fn multiplexed(chunks: Vec<Chunk>, first_until_s: f64) -> Vec<Chunk> {
+    let mut out = Vec::with_capacity(chunks.len() * 2);
+    for c in chunks {
+        if c.port != Port::Compass {
+            out.push(c);
+            continue;
+        }
+        let line = std::str::from_utf8(&c.bytes).unwrap().trim_end();
+        let s = decode_sentence(line).unwrap();
+        let true_deg = true_heading_deg(&s, &CompassCorrection::default());
+        let second = Chunk {
+            t_s: c.t_s,
+            port: Port::Compass,
+            bytes: encode_hdt("II", (true_deg + OFFSET_DEG).rem_euclid(360.0)).into_bytes(),
+        };
+        if c.t_s < first_until_s {
+            out.push(c);
+        }
+        out.push(second);
+    }
+    out
+}
+
+fn sim() -> SimConfig {
+    SimConfig {
+        duration_s: 120.0,
+        seed: 21,
+        ..SimConfig::default()
+    }
+}
+
+fn capture(chunks: Vec<Chunk>) -> Capture {
+    Capture::from_events(chunks.into_iter().map(SimEvent::Chunk))
+}
+
+#[test]
+fn a_second_instrument_on_the_port_never_moves_the_estimate_until_the_first_stops() {
+    let (chunks, _) = simulate(sim());
+    let settings = ReplaySettings::for_simulation(&sim());
+    let alone = replay::run(&capture(chunks.clone()), settings.pipeline(), 10.0);
+    let mut pipeline = settings.pipeline();
+    let both = replay::run_through(
+        &capture(multiplexed(chunks.clone(), f64::INFINITY)),
+        &mut pipeline,
+        10.0,
+    );
+    // Not one estimate differs: the second instrument is counted, never used.
+    assert_eq!(alone.estimates, both.estimates);
+    let sel = &pipeline.heading_sources;
+    assert_eq!(sel.selected().unwrap().as_str(), "HCHDG");
+    let [hdg, hdt] = sel.sources() else {
+        panic!("{:?}", sel.sources())
+    };
+    assert_eq!(hdt.name.as_str(), "IIHDT");
+    assert_eq!((hdg.ignored, hdt.used), (0, 0));
+    assert!(hdt.ignored > 1000, "{hdt:?}");
+    assert!(hdt.disagrees, "{hdt:?}");
+    assert!(
+        (hdt.mean_difference_deg.unwrap() - OFFSET_DEG).abs() < 0.5,
+        "{hdt:?}"
+    );
+    assert_eq!(sel.switches(), 0);
+
+    // The first stops at 60 s: the second takes over within the failover time, once.
+    let mut pipeline = settings.pipeline();
+    let failed = replay::run_through(
+        &capture(multiplexed(chunks.clone(), 60.0)),
+        &mut pipeline,
+        10.0,
+    );
+    let sel = &pipeline.heading_sources;
+    assert_eq!(sel.selected().unwrap().as_str(), "IIHDT");
+    assert_eq!(sel.switches(), 1);
+    // Until then, the same estimates as the first alone.
+    let before = |e: &[attituded::estimator::Estimate]| -> usize {
+        e.iter().take_while(|e| e.imu_time_s < 60.0).count()
+    };
+    let n = before(&failed.estimates);
+    assert!(n > 500);
+    assert_eq!(failed.estimates[..n], alone.estimates[..n]);
+
+    // Configured, the second is the one, from the start.
+    let mut settings = settings.clone();
+    settings.compass_source = Some("IIHDT".into());
+    let mut pipeline = settings.pipeline();
+    replay::run_through(
+        &capture(multiplexed(chunks, f64::INFINITY)),
+        &mut pipeline,
+        10.0,
+    );
+    let sel = &pipeline.heading_sources;
+    assert_eq!(sel.selected().unwrap().as_str(), "IIHDT");
+    assert_eq!(sel.sources()[0].used, 0);
+}
+
+#[test]
+fn the_daemon_lists_the_instruments_uses_one_and_says_they_disagree() {
+    let sensors = Sensors::new();
+    let port = free_port();
+    let cfg = config_for(&sensors, port);
+    let mut daemon = Daemon::start(&cfg, sensors.dir.path());
+    let sub = Subscriber::new(port, &keys().all());
+    sub.wait_ports_open();
+    let (chunks, _) = simulate(SimConfig {
+        duration_s: 60.0,
+        ..sim()
+    });
+    feed_in_background(
+        multiplexed(chunks, 40.0),
+        sensors.imu.as_ref().unwrap(),
+        &sensors.compass,
+        &sensors.gnss,
+        4.0,
+    )
+    .join()
+    .unwrap();
+    sub.wait_for_imu_time(Topic::Status, 55.0, Duration::from_secs(10));
+    let statuses: Vec<_> = sub.of(Topic::Status).into_iter().map(|m| m.json).collect();
+    // While both talk: the first is used, the second disagrees, the daemon is degraded.
+    let both = statuses
+        .iter()
+        .rfind(|s| (30.0..38.0).contains(&s["imu_time_s"].as_f64().unwrap_or(0.0)))
+        .expect("a status between 30 and 38 s")
+        .clone();
+    let sources = both["compass"]["sources"].as_array().unwrap();
+    assert_eq!(sources.len(), 2, "{both}");
+    assert_eq!(sources[0]["name"], "HCHDG");
+    assert_eq!(sources[0]["selected"], true);
+    assert_eq!(sources[1]["name"], "IIHDT");
+    assert_eq!(sources[1]["selected"], false);
+    assert_eq!(sources[1]["disagrees"], true, "{both}");
+    assert!(
+        both["health_reasons"].as_array().unwrap().iter().any(|r| r
+            .as_str()
+            .unwrap()
+            .starts_with("compass_sources_disagree: IIHDT is +6.")),
+        "{both}"
+    );
+    assert_eq!(both["health"], "degraded");
+    // After the first stopped: a failover to the second, counted.
+    let last = statuses.last().unwrap();
+    assert_eq!(last["compass"]["source_switches"], 1, "{last}");
+    assert_eq!(last["compass"]["sources"][1]["selected"], true, "{last}");
+    let (exit, _) = daemon.terminate();
+    assert!(exit.success(), "{}", daemon.stderr());
+    let log = daemon.stderr();
+    assert!(log.contains("headings from HCHDG"), "{log}");
+    assert!(
+        log.contains("HCHDG gave no heading for 3 s; headings now from IIHDT"),
+        "{log}"
+    );
+    assert_eq!(log.matches("compass_sources_disagree").count(), 1, "{log}");
+}
