@@ -42,6 +42,12 @@ pub enum Event<'a, E = FrameError> {
         selected: SourceName,
         replaced: Option<SourceName>,
     },
+    /// The GNSS stream's fixes now come from `selected` (a talker or gpsd's device): the
+    /// first with a valid fix, or a failover from `replaced`.
+    GnssSource {
+        selected: SourceName,
+        replaced: Option<SourceName>,
+    },
     /// The declination for magnetic headings changed (value or source).
     Declination {
         deg: Option<f64>,
@@ -62,6 +68,8 @@ pub struct Pipeline<F: ImuFramer = KvhFramer> {
     /// How the last heading used found its declination (none before the first).
     pub last_declination_use: Option<DeclinationUse>,
     pub gnss: GnssReader,
+    /// Which of the GNSS stream's receivers is used (by talker, or gpsd's device).
+    pub gnss_sources: SourceSelector,
     /// UTC of the latest GNSS fix that stated one (RMC, ZDA, gpsd TPV), s since 1970.
     pub gnss_fix_utc_s: Option<f64>,
     pub estimator: Estimator,
@@ -96,6 +104,7 @@ impl<F: ImuFramer> Pipeline<F> {
             last_declination_use: None,
             heading_sources: SourceSelector::new(None, DEFAULT_FAILOVER_S, disagreement_deg(&cfg)),
             gnss: GnssReader::new(),
+            gnss_sources: SourceSelector::new(None, DEFAULT_FAILOVER_S, f64::INFINITY),
             gnss_fix_utc_s: None,
             estimator: Estimator::new(cfg),
             frames: Vec::new(),
@@ -111,6 +120,12 @@ impl<F: ImuFramer> Pipeline<F> {
             SourceSelector::new(fixed, failover_s, disagreement_deg(self.estimator.config()));
     }
 
+    /// Uses only the GNSS receiver `fixed` (a talker, `GN`, or the end of gpsd's device
+    /// name, `gnss.receiver`) if given; else the first with a valid fix, with a failover.
+    pub fn select_gnss_receiver(&mut self, fixed: Option<&str>) {
+        self.gnss_sources = SourceSelector::new(fixed, DEFAULT_FAILOVER_S, f64::INFINITY);
+    }
+
     /// Bytes of stream `port` that arrived at `arrival_s` (host monotonic seconds), to the
     /// stream's framer.
     pub fn push(
@@ -123,7 +138,7 @@ impl<F: ImuFramer> Pipeline<F> {
         match port {
             Port::Imu => self.imu_bytes(bytes, arrival_s, on),
             Port::Compass => self.compass_bytes(bytes, arrival_s, on),
-            Port::Gnss => self.gnss_bytes(bytes, on),
+            Port::Gnss => self.gnss_bytes(bytes, arrival_s, on),
         }
     }
 
@@ -238,12 +253,36 @@ impl<F: ImuFramer> Pipeline<F> {
     /// GNSS stream bytes (NMEA sentences or gpsd reports). A report is applied at the IMU
     /// frame it arrives after: a speed that changes over seconds does not need the compass's
     /// alignment, and the receiver's own latency (0.1-0.5 s) dwarfs that of the read.
-    pub fn gnss_bytes(&mut self, bytes: &[u8], mut on: impl FnMut(Event<'_, F::Error>)) {
+    ///
+    /// Where the stream carries several receivers, a report that states a fix (or a speed) is
+    /// used only from the one selected (docs/wire-formats.md §3.7); the others (ZDA, SKY) are
+    /// used from any.
+    pub fn gnss_bytes(
+        &mut self,
+        bytes: &[u8],
+        arrival_s: f64,
+        mut on: impl FnMut(Event<'_, F::Error>),
+    ) {
         let estimator = &mut self.estimator;
+        let sources = &mut self.gnss_sources;
         let utc = &mut self.gnss_fix_utc_s;
         let (declination, compass) = (&mut self.declination, &mut self.compass);
         self.gnss.push(bytes, |r| match r {
             Ok(report) => {
+                if report.speed_mps.is_some() {
+                    match sources.offer(report.source.as_str(), arrival_s, f64::NAN) {
+                        Selection::Ignore => return,
+                        Selection::Switched { replaced } => on(Event::GnssSource {
+                            selected: report.source,
+                            replaced,
+                        }),
+                        Selection::Use => {}
+                    }
+                } else if report.mode.is_some()
+                    && sources.selected().is_some_and(|s| s != report.source)
+                {
+                    return;
+                }
                 if report.time_unix_s.is_some() {
                     *utc = report.time_unix_s;
                 }

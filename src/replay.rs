@@ -65,7 +65,7 @@ pub fn run_through(capture: &Capture, pipeline: &mut Pipeline, sample_rate_hz: f
             Event::CompassError(_) => compass_errors += 1,
             Event::GnssError(_) => gnss_errors += 1,
             // The choice is in `pipeline.heading_sources`.
-            Event::HeadingSource { .. } | Event::Declination { .. } => {}
+            Event::HeadingSource { .. } | Event::GnssSource { .. } | Event::Declination { .. } => {}
         });
     }
     out.frames = pipeline.imu.stats().frames;

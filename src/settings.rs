@@ -26,6 +26,9 @@ pub struct ReplaySettings {
     pub compass_source: Option<String>,
     /// Silence of the heading source in use before another takes over, s (`compass.failover_s`).
     pub compass_failover_s: f64,
+    /// The only GNSS receiver used (`gnss.receiver`: a talker or gpsd's device), or any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gnss_receiver: Option<String>,
     pub estimator: EstimatorConfig,
 }
 
@@ -37,6 +40,7 @@ impl Default for ReplaySettings {
             compass_declination_deg: None,
             compass_source: None,
             compass_failover_s: crate::pipeline::DEFAULT_FAILOVER_S,
+            gnss_receiver: None,
             estimator: EstimatorConfig::default(),
         }
     }
@@ -66,6 +70,20 @@ pub fn check_source_address(address: &str) -> Result<(), String> {
     }
 }
 
+/// Checks a GNSS receiver's name (`gnss.receiver`): 1-8 ASCII letters, digits, `_`, `-` or
+/// `.`, as a talker (`GN`) or the end of a device's name (`ttyUSB0`) is.
+pub fn check_receiver_name(name: &str) -> Result<(), String> {
+    let ok = |b: u8| b.is_ascii_alphanumeric() || matches!(b, b'_' | b'-' | b'.');
+    if (1..=8).contains(&name.len()) && name.bytes().all(ok) {
+        Ok(())
+    } else {
+        Err(format!(
+            "{name:?}: must be a talker (\"GN\") or the end of gpsd's device name \
+             (\"ttyUSB0\"): 1-8 letters, digits, '_', '-' or '.'"
+        ))
+    }
+}
+
 /// Checks the failover time (`compass.failover_s`): finite, in (0, 600] s.
 pub fn check_failover_s(failover_s: f64) -> Result<(), String> {
     if failover_s.is_finite() && failover_s > 0.0 && failover_s <= 600.0 {
@@ -82,6 +100,12 @@ impl ReplaySettings {
         if let Some(a) = &s.compass_source {
             check_source_address(a).map_err(|reason| SettingsError::Key {
                 key: "compass_source",
+                reason,
+            })?;
+        }
+        if let Some(r) = &s.gnss_receiver {
+            check_receiver_name(r).map_err(|reason| SettingsError::Key {
+                key: "gnss_receiver",
                 reason,
             })?;
         }
@@ -111,6 +135,7 @@ impl ReplaySettings {
             self.estimator.clone(),
         );
         p.select_heading_source(self.compass_source.as_deref(), self.compass_failover_s);
+        p.select_gnss_receiver(self.gnss_receiver.as_deref());
         p
     }
 }

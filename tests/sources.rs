@@ -1,7 +1,8 @@
 //! Two instruments on the compass port, as a NMEA multiplexer sends them: the simulated compass
 //! (`$HCHDG`) and a second heading 6° off (`$IIHDT`). Offline, the second never moves the
 //! estimate, and takes over only when the first falls silent; through the daemon, the status
-//! lists both, says which is used and that they disagree, and the log says so once.
+//! lists both, says which is used and that they disagree, and the log says so once. Two GNSS
+//! receivers on one stream (`GN` and a `GP` 1.5 m/s fast) likewise: one is used.
 
 use std::time::Duration;
 
@@ -9,6 +10,7 @@ use attituded::contract::Topic;
 use attituded::protocol::compass::{
     CompassCorrection, decode_sentence, encode_hdt, true_heading_deg,
 };
+use attituded::protocol::gnss::encode_rmc;
 use attituded::replay;
 use attituded::settings::ReplaySettings;
 use attituded::stream::capture::Capture;
@@ -176,4 +178,68 @@ fn the_daemon_lists_the_instruments_uses_one_and_says_they_disagree() {
         "{log}"
     );
     assert_eq!(log.matches("compass_sources_disagree").count(), 1, "{log}");
+}
+
+/// `chunks` with a second receiver's RMC (`GP`, `SPEED_ERROR_MPS` fast) after each epoch of the
+/// first (`GN`), whose epochs from `first_until_s` on are dropped.
+fn two_receivers(chunks: Vec<Chunk>, first_until_s: f64) -> Vec<Chunk> {
+    const SPEED_ERROR_MPS: f64 = 1.5;
+    let mut out = Vec::with_capacity(chunks.len() * 2);
+    for c in chunks {
+        if c.port != Port::Gnss {
+            out.push(c);
+            continue;
+        }
+        let text = String::from_utf8(c.bytes.clone()).unwrap();
+        let rmc = text.lines().find(|l| l.starts_with("$GNRMC")).unwrap();
+        let r = attituded::protocol::gnss::decode_line(rmc.as_bytes()).unwrap();
+        let second = Chunk {
+            t_s: c.t_s,
+            port: Port::Gnss,
+            bytes: encode_rmc(
+                "GP",
+                r.time_unix_s.unwrap(),
+                r.lat_lon_deg.unwrap(),
+                r.speed_mps.unwrap() + SPEED_ERROR_MPS,
+                r.track_deg.unwrap(),
+                true,
+            )
+            .into_bytes(),
+        };
+        if c.t_s < first_until_s {
+            out.push(c);
+        }
+        out.push(second);
+    }
+    out
+}
+
+#[test]
+fn a_second_gnss_receiver_on_the_stream_is_counted_and_used_only_when_the_first_stops() {
+    let s = SimConfig {
+        gnss_rate_hz: 2.0,
+        ..sim()
+    };
+    let (chunks, _) = simulate(s.clone());
+    let settings = ReplaySettings::for_simulation(&s);
+    let alone = replay::run(&capture(chunks.clone()), settings.pipeline(), 10.0);
+    let mut pipeline = settings.pipeline();
+    let both = replay::run_through(
+        &capture(two_receivers(chunks.clone(), f64::INFINITY)),
+        &mut pipeline,
+        10.0,
+    );
+    assert_eq!(alone.estimates, both.estimates);
+    let sel = &pipeline.gnss_sources;
+    assert_eq!(sel.selected().unwrap().as_str(), "GN");
+    let [gn, gp] = sel.sources() else {
+        panic!("{:?}", sel.sources())
+    };
+    assert_eq!((gn.ignored, gp.used), (0, 0));
+    assert!(gp.ignored > 200, "{gp:?}");
+    // The first stops at 60 s: the second takes over, once.
+    let mut pipeline = settings.pipeline();
+    replay::run_through(&capture(two_receivers(chunks, 60.0)), &mut pipeline, 10.0);
+    assert_eq!(pipeline.gnss_sources.selected().unwrap().as_str(), "GP");
+    assert_eq!(pipeline.gnss_sources.switches(), 1);
 }

@@ -30,12 +30,13 @@ pub fn capture_settings(
 }
 
 /// Top-level keys only a capture's estimator.toml has.
-const SETTINGS_ONLY_KEYS: [&str; 5] = [
+const SETTINGS_ONLY_KEYS: [&str; 6] = [
     "imu_format",
     "compass_deviation_deg",
     "compass_declination_deg",
     "compass_source",
     "compass_failover_s",
+    "gnss_receiver",
 ];
 
 /// `--config FILE`: a daemon's configuration (its `[estimator]`, IMU format and compass

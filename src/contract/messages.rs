@@ -164,11 +164,12 @@ pub struct SensorStatus {
     /// apart from `bad_input`.
     #[serde(default)]
     pub other: u64,
-    /// Compass: the instruments seen on the port, by sentence address, and which one is used
-    /// (docs/wire-formats.md §2.7); empty before the first heading, and for the IMU and GNSS.
+    /// Compass and GNSS: the instruments seen on the port (a sentence address; a GNSS talker
+    /// or gpsd device) and which one is used (docs/wire-formats.md §2.7, §3.7); empty before
+    /// the first, and for the IMU.
     #[serde(default)]
     pub sources: Vec<SourceStatus>,
-    /// Compass: times the source in use stopped and another took its place.
+    /// Compass and GNSS: times the source in use stopped and another took its place.
     #[serde(default)]
     pub source_switches: u64,
     /// Compass: the declination for magnetic headings (HDM, HDG without variation), deg, E
@@ -181,6 +182,10 @@ pub struct SensorStatus {
     /// reason) or `not_needed` (a true heading); null before the first heading.
     #[serde(default)]
     pub declination_source: Option<String>,
+    /// Compass and GNSS: sentences longer than NMEA's 82 characters that were read (up to
+    /// 256; also counted by type above).
+    #[serde(default)]
+    pub long_sentences: u64,
 }
 
 /// One instrument on a port that carries several, in [`SensorStatus::sources`].
@@ -814,6 +819,7 @@ pub(crate) mod tests {
                 source_switches: 0,
                 declination_deg: None,
                 declination_source: None,
+                long_sentences: 0,
             },
             compass: SensorStatus {
                 port: "/dev/ttyUSB1".into(),
@@ -969,7 +975,7 @@ pub(crate) mod tests {
         };
         assert_eq!(
             json(&m),
-            r#"{"time_unix_s":1700000000.123456,"imu_time_s":123.456789,"uptime_s":130.5,"health":"degraded","health_reasons":["imu_rate_low: 500.0 Hz of 1000 Hz"],"imu":{"port":"/dev/ttyUSB0","state":"open","frames":123456,"rate_hz":999.5,"checksum_errors":1,"bad_input":2,"seq_gaps":3,"frames_lost":4,"non_finite":5,"last_sample_age_s":0.001,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":1000.0,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":6,"time_unresolved":7,"other":0,"sources":[],"source_switches":0,"declination_deg":null,"declination_source":null},"compass":{"port":"/dev/ttyUSB1","state":"lost","frames":1234,"rate_hz":0.0,"checksum_errors":0,"bad_input":0,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":null,"opens":2,"losses":1,"last_error":"read: EOF","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0,"other":0,"sources":[{"name":"HEHDT","selected":true,"used":1234,"ignored":0,"mean_difference_deg":null,"disagrees":false},{"name":"HCHDM","selected":false,"used":0,"ignored":617,"mean_difference_deg":-4.5,"disagrees":true}],"source_switches":1,"declination_deg":-7.3,"declination_source":"wmm2025"},"gnss":{"port":"gpsd://127.0.0.1:2947","state":"open","frames":600,"rate_hz":5.0,"checksum_errors":1,"bad_input":2,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":0.1,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0,"other":0,"sources":[],"source_switches":0,"declination_deg":null,"declination_source":null},"aiding":{"source":"gpsd","aiding":"gnss","fix":"3d","speed_mps":1.5,"track_deg":30.25,"speeds_used":590,"no_fix":10,"lapses":1,"speeds_refused":2,"fix_delay_s":0.25,"satellites":12,"hdop":0.9,"climb_mps":-0.1,"speed_err_mps":0.4},"filter":{"kind":"report","status":"converged","converged":true,"accel_updates":10,"accel_rejected":11,"compass_updates":12,"compass_rejected":13,"reinitializations":14,"numerical_reinitializations":15,"carried_bias_starts":16,"warm_starts":17,"warm_start_rejected":18,"gyro_out_of_range":19,"gyro_step_rejected":20,"gyro_step_accepted":21,"accel_out_of_range":22,"accel_contradictions":23,"compass_contradictions":24,"gyro_invalid_frames":25,"accel_invalid_frames":26,"long_gaps":27,"compass_untimed":28,"deviation":null,"deviation_learner":{"headings_used":34,"headings_rejected":35,"headings_unreferenced":36,"courses_used":37,"courses_rejected":38,"nonfinite_inputs":39,"reference_breaks":40,"numerical_resets":41,"seeds_rejected":42},"navigator":{"sea_updates":29,"sea_rejected":30,"gnss_velocity_updates":31,"gnss_velocity_rejected":32,"track_resets":33}},"queue":{"capacity":4096,"drops":1,"max_depth":2,"wakeups":9},"publish":{"capacity":256,"drops":3,"max_depth":4,"put_failures":5,"queries":6,"queries_dropped":7},"zenoh":{"routers":1,"peers":2,"router_connects":3,"router_losses":2,"connects_without_link_settings":["tcp/10.0.0.2:7447"]},"state":{"dir":"/var/lib/attituded","loaded":false,"loaded_age_s":null,"loaded_age_from":null,"clock_synced":true,"cold_start_reason":"no_file","cold_start_detail":"no state file yet","cold_starts":0,"writes":2,"write_errors":0,"last_write_age_s":12.5},"record":{"dir":null,"segments":0,"bytes":0,"write_errors":0,"episodes":0,"chunks_lost":0,"recording":false,"mcap":false,"mcap_errors":0},"outputs":[{"profile":"nmea0183","sink":"udp 127.0.0.1:10110","open":true,"opens":1,"frames":30,"bytes":900,"dropped":1,"errors":0,"clients":0,"refused":0,"last_error":""}],"zid":"a1b2c3d4e5f60718"}"#
+            r#"{"time_unix_s":1700000000.123456,"imu_time_s":123.456789,"uptime_s":130.5,"health":"degraded","health_reasons":["imu_rate_low: 500.0 Hz of 1000 Hz"],"imu":{"port":"/dev/ttyUSB0","state":"open","frames":123456,"rate_hz":999.5,"checksum_errors":1,"bad_input":2,"seq_gaps":3,"frames_lost":4,"non_finite":5,"last_sample_age_s":0.001,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":1000.0,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":6,"time_unresolved":7,"other":0,"sources":[],"source_switches":0,"declination_deg":null,"declination_source":null,"long_sentences":0},"compass":{"port":"/dev/ttyUSB1","state":"lost","frames":1234,"rate_hz":0.0,"checksum_errors":0,"bad_input":0,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":null,"opens":2,"losses":1,"last_error":"read: EOF","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0,"other":0,"sources":[{"name":"HEHDT","selected":true,"used":1234,"ignored":0,"mean_difference_deg":null,"disagrees":false},{"name":"HCHDM","selected":false,"used":0,"ignored":617,"mean_difference_deg":-4.5,"disagrees":true}],"source_switches":1,"declination_deg":-7.3,"declination_source":"wmm2025","long_sentences":0},"gnss":{"port":"gpsd://127.0.0.1:2947","state":"open","frames":600,"rate_hz":5.0,"checksum_errors":1,"bad_input":2,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":0.1,"opens":1,"losses":0,"last_error":"","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0,"other":0,"sources":[],"source_switches":0,"declination_deg":null,"declination_source":null,"long_sentences":0},"aiding":{"source":"gpsd","aiding":"gnss","fix":"3d","speed_mps":1.5,"track_deg":30.25,"speeds_used":590,"no_fix":10,"lapses":1,"speeds_refused":2,"fix_delay_s":0.25,"satellites":12,"hdop":0.9,"climb_mps":-0.1,"speed_err_mps":0.4},"filter":{"kind":"report","status":"converged","converged":true,"accel_updates":10,"accel_rejected":11,"compass_updates":12,"compass_rejected":13,"reinitializations":14,"numerical_reinitializations":15,"carried_bias_starts":16,"warm_starts":17,"warm_start_rejected":18,"gyro_out_of_range":19,"gyro_step_rejected":20,"gyro_step_accepted":21,"accel_out_of_range":22,"accel_contradictions":23,"compass_contradictions":24,"gyro_invalid_frames":25,"accel_invalid_frames":26,"long_gaps":27,"compass_untimed":28,"deviation":null,"deviation_learner":{"headings_used":34,"headings_rejected":35,"headings_unreferenced":36,"courses_used":37,"courses_rejected":38,"nonfinite_inputs":39,"reference_breaks":40,"numerical_resets":41,"seeds_rejected":42},"navigator":{"sea_updates":29,"sea_rejected":30,"gnss_velocity_updates":31,"gnss_velocity_rejected":32,"track_resets":33}},"queue":{"capacity":4096,"drops":1,"max_depth":2,"wakeups":9},"publish":{"capacity":256,"drops":3,"max_depth":4,"put_failures":5,"queries":6,"queries_dropped":7},"zenoh":{"routers":1,"peers":2,"router_connects":3,"router_losses":2,"connects_without_link_settings":["tcp/10.0.0.2:7447"]},"state":{"dir":"/var/lib/attituded","loaded":false,"loaded_age_s":null,"loaded_age_from":null,"clock_synced":true,"cold_start_reason":"no_file","cold_start_detail":"no state file yet","cold_starts":0,"writes":2,"write_errors":0,"last_write_age_s":12.5},"record":{"dir":null,"segments":0,"bytes":0,"write_errors":0,"episodes":0,"chunks_lost":0,"recording":false,"mcap":false,"mcap_errors":0},"outputs":[{"profile":"nmea0183","sink":"udp 127.0.0.1:10110","open":true,"opens":1,"frames":30,"bytes":900,"dropped":1,"errors":0,"clients":0,"refused":0,"last_error":""}],"zid":"a1b2c3d4e5f60718"}"#
         );
         let opening = SensorStatus {
             state: PortState::Opening,
@@ -977,7 +983,7 @@ pub(crate) mod tests {
         };
         assert_eq!(
             json(&opening),
-            r#"{"port":"","state":"opening","frames":0,"rate_hz":0.0,"checksum_errors":0,"bad_input":0,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":null,"opens":0,"losses":0,"last_error":"","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0,"other":0,"sources":[],"source_switches":0,"declination_deg":null,"declination_source":null}"#
+            r#"{"port":"","state":"opening","frames":0,"rate_hz":0.0,"checksum_errors":0,"bad_input":0,"seq_gaps":0,"frames_lost":0,"non_finite":0,"last_sample_age_s":null,"opens":0,"losses":0,"last_error":"","nominal_rate_hz":null,"undecodable":false,"undecodable_s":0.0,"wrap_gaps":0,"time_unresolved":0,"other":0,"sources":[],"source_switches":0,"declination_deg":null,"declination_source":null,"long_sentences":0}"#
         );
     }
 

@@ -21,6 +21,7 @@ use crate::daemon::plumbing::ratelimit::RateLimit;
 use crate::filter::FilterStatus;
 use crate::pipeline::{Event, Grid, Pipeline};
 use crate::protocol::compass::DeclinationUse;
+use crate::protocol::source::SourceSelector;
 use crate::stream::{Chunk, PerPort, Port};
 
 /// How long the thread waits for input before doing its housekeeping.
@@ -274,6 +275,18 @@ impl FilterThread {
                 health[Port::Compass].path,
                 pipeline_failover_s
             ),
+            Event::GnssSource {
+                selected,
+                replaced: None,
+            } => tracing::info!("gnss {}: fixes from {selected}", health[Port::Gnss].path),
+            Event::GnssSource {
+                selected,
+                replaced: Some(old),
+            } => tracing::warn!(
+                "gnss {}: {old} gave no fix for {} s; fixes now from {selected}",
+                health[Port::Gnss].path,
+                crate::pipeline::DEFAULT_FAILOVER_S
+            ),
             Event::Declination { deg, source } => match deg {
                 Some(d) => tracing::info!(
                     "compass {}: magnetic headings corrected by a declination of {d:+.2} deg \
@@ -447,18 +460,8 @@ impl FilterThread {
                 checksum_errors: cs.checksum_errors,
                 bad_input: cs.bad_heading + cs.malformed,
                 other: cs.other_sentences,
-                sources: selector
-                    .sources()
-                    .iter()
-                    .map(|s| SourceStatus {
-                        name: s.name.to_string(),
-                        selected: selector.selected() == Some(s.name),
-                        used: s.used,
-                        ignored: s.ignored,
-                        mean_difference_deg: s.mean_difference_deg,
-                        disagrees: s.disagrees,
-                    })
-                    .collect(),
+                long_sentences: cs.long_sentences,
+                sources: source_list(selector),
                 source_switches: selector.switches(),
                 declination_deg: pipeline.compass.correction().declination_deg,
                 declination_source: declination_use.map(|u| {
@@ -481,6 +484,9 @@ impl FilterThread {
                 checksum_errors: gs.checksum_errors,
                 bad_input: gs.bad_fields + gs.malformed,
                 other: gs.other,
+                long_sentences: gs.long_sentences,
+                sources: source_list(&pipeline.gnss_sources),
+                source_switches: pipeline.gnss_sources.switches(),
                 ..sensor(&self.health[Port::Gnss], c.last_sample_mono[Port::Gnss])
             },
             aiding: {
@@ -554,6 +560,22 @@ fn log_reinit(est: &crate::estimator::Estimator, c: &mut Counters) {
                 .join(", ")
         );
     }
+}
+
+/// The instruments a selector has seen, as `status` lists them.
+fn source_list(selector: &SourceSelector) -> Vec<SourceStatus> {
+    selector
+        .sources()
+        .iter()
+        .map(|s| SourceStatus {
+            name: s.name.to_string(),
+            selected: selector.selected() == Some(s.name),
+            used: s.used,
+            ignored: s.ignored,
+            mean_difference_deg: s.mean_difference_deg,
+            disagrees: s.disagrees,
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -366,6 +366,8 @@ pub struct CompassStats {
     pub other_sentences: u64,
     /// Lines that are not sentences, or too long.
     pub malformed: u64,
+    /// Sentences longer than NMEA's 82 characters that were read (counted also above).
+    pub long_sentences: u64,
 }
 
 /// A true heading from one sentence.
@@ -468,6 +470,9 @@ impl CompassReader {
             if self.line.is_empty() {
                 None
             } else {
+                if super::sentence::over_standard(self.line.len()) {
+                    self.stats.long_sentences += 1;
+                }
                 Some(self.decode_line())
             }
         };
@@ -826,6 +831,32 @@ mod tests {
             let t = true_heading_deg(&s, &NO_CORRECTION);
             assert!(close(t, true_deg, 1e-9), "{line}: {t}");
         }
+        // Through a reader: the source and how the declination was found; a sentence over
+        // NMEA's 82 characters is read and counted apart.
+        let long_hdt = encode(&format!("HEHDT,123.4{},T", "0".repeat(70)));
+        let mut reader = CompassReader::new(NO_CORRECTION);
+        let mut got = Vec::new();
+        let text = format!("$24HDG,182.1,00.0,E,00.0,E*45\r\n$04HDM,186.5,M*2C\r\n{long_hdt}");
+        reader.push(text.as_bytes(), |r| got.push(r.unwrap()));
+        let seen: Vec<_> = got
+            .iter()
+            .map(|h| (h.source.as_str(), h.declination))
+            .collect();
+        assert_eq!(
+            seen,
+            [
+                ("24HDG", DeclinationUse::Sentence),
+                ("04HDM", DeclinationUse::Missing),
+                ("HEHDT", DeclinationUse::NotNeeded)
+            ]
+        );
+        // HDT goes through the nmea crate's f32.
+        assert!((got[2].true_deg - 123.4).abs() < 1e-4);
+        assert_eq!(reader.stats().long_sentences, 1);
+        reader.set_declination(Some(-7.0));
+        reader.push(b"$04HDM,186.5,M*2C\r\n", |r| got.push(r.unwrap()));
+        assert_eq!(got[3].declination, DeclinationUse::Given);
+        assert!((got[3].true_deg - 179.5).abs() < 1e-9);
         // AIS on a multiplexed port is other traffic.
         assert_eq!(
             decode_sentence("!AIVDM,1,1,,A,15RTgt0PAso;90TKcjM8h6g208CQ,0*4A"),
@@ -1021,7 +1052,8 @@ mod tests {
                 checksum_errors: 1,
                 bad_heading: 2,
                 other_sentences: 1,
-                malformed: 2
+                malformed: 2,
+                long_sentences: 0,
             }
         );
         assert_eq!(got.len(), 8);
@@ -1052,10 +1084,13 @@ mod tests {
                     assert_eq!(got[0], Err(CompassError::TooLong { len }));
                 }
                 assert_eq!(stats.malformed, 1);
+                // A line at the limit is read, over NMEA's 82 characters.
+                assert_eq!(stats.long_sentences, u64::from(extra == 0));
                 assert_three_headings(
                     &got[1..],
                     &CompassStats {
                         malformed: 0,
+                        long_sentences: 0,
                         ..stats
                     },
                 );

@@ -15,6 +15,15 @@ use std::fmt::Write as _;
 /// to its own `SENTENCE_MAX_LEN` (102).
 pub const SENTENCE_MAX_LEN: usize = 256;
 
+/// NMEA 0183's own limit: 82 characters, counting the `$` and CR LF. Longer sentences are
+/// read (up to [`SENTENCE_MAX_LEN`]) and counted apart.
+pub const STANDARD_MAX_LEN: usize = 82;
+
+/// Whether a sentence of `len` bytes from its `$`, without CR LF, is over NMEA's limit.
+pub const fn over_standard(len: usize) -> bool {
+    len + 2 > STANDARD_MAX_LEN
+}
+
 /// XOR checksum of the bytes between `$` and `*`.
 pub fn xor_checksum(bytes: &[u8]) -> u8 {
     bytes.iter().fold(0, |c, b| c ^ b)

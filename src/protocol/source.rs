@@ -125,7 +125,8 @@ impl SourceSelector {
         }
     }
 
-    /// A valid heading `value_deg` from `name` that arrived at `t_s`: whether to use it.
+    /// A valid heading `value_deg` from `name` that arrived at `t_s`: whether to use it. A
+    /// value that is not finite (NaN for a GNSS receiver's fix) is selected on, never compared.
     pub fn offer(&mut self, name: &str, t_s: f64, value_deg: f64) -> Selection {
         let name = SourceName::new(name);
         let Some(i) = self.tally_index(name) else {
@@ -191,6 +192,10 @@ impl SourceSelector {
     /// above the threshold after as many comparisons, cleared below half of it).
     fn compare(&mut self, i: usize, t_s: f64, value_deg: f64) {
         let Some(s) = self.selected else { return };
+        // Not a heading (a GNSS receiver's report): nothing to compare.
+        if !value_deg.is_finite() {
+            return;
+        }
         let used = self.sources[s];
         let age_s = t_s - used.last_s;
         if age_s.is_nan() || age_s > COMPARE_WINDOW_S {
@@ -328,6 +333,19 @@ mod tests {
         let ths = sel.sources()[1];
         assert!(!ths.disagrees);
         assert!((ths.mean_difference_deg.unwrap() - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn values_without_a_heading_are_selected_on_and_never_compared() {
+        let mut sel = SourceSelector::new(None, 2.0, 3.0);
+        for k in 0..50 {
+            let t = f64::from(k) * 0.2;
+            sel.offer("GP", t, f64::NAN);
+            assert_eq!(sel.offer("GN", t, f64::NAN), Selection::Ignore);
+        }
+        let gn = sel.sources()[1];
+        assert_eq!((gn.used, gn.ignored, gn.mean_difference_deg), (0, 50, None));
+        assert!(!gn.disagrees);
     }
 
     #[test]

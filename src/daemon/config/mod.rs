@@ -322,6 +322,7 @@ impl Config {
             compass_declination_deg: self.compass.declination_deg,
             compass_source: self.compass.source.clone(),
             compass_failover_s: self.compass.failover_s,
+            gnss_receiver: self.gnss.receiver.clone(),
             estimator: self.estimator.clone(),
         }
     }
@@ -363,6 +364,9 @@ impl Config {
         }
         crate::settings::check_failover_s(self.compass.failover_s)
             .map_err(|r| bad("compass.failover_s", r))?;
+        if let Some(r) = &self.gnss.receiver {
+            crate::settings::check_receiver_name(r).map_err(|r| bad("gnss.receiver", r))?;
+        }
         self.estimator.validate().map_err(|e| {
             bad(
                 &format!("estimator.{}", e.key),
@@ -781,6 +785,11 @@ mod tests {
                 "[compass]\nfailover_s = -1",
                 "compass.failover_s",
                 "(0, 600] s",
+            ),
+            (
+                "[gnss]\nreceiver = \"/dev/ttyUSB0\"",
+                "gnss.receiver",
+                "1-8 letters",
             ),
             (
                 "[zenoh]\nlisten = [\"tcp/0.0.0.0:99999\"]",

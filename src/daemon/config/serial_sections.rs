@@ -148,6 +148,10 @@ pub struct GnssSection {
     /// every epoch, 1-10 Hz).
     pub silence_timeout_s: f64,
     pub reopen_interval_s: f64,
+    /// The only receiver used where the stream carries several: a talker (`GN`) or the end
+    /// of gpsd's device name (`ttyUSB0`); unset: the first with a valid fix
+    /// (docs/wire-formats.md §3.7).
+    pub receiver: Option<String>,
 }
 
 impl Default for GnssSection {
@@ -162,6 +166,7 @@ impl Default for GnssSection {
             stop_bits: 1,
             silence_timeout_s: 5.0,
             reopen_interval_s: 2.0,
+            receiver: None,
         }
     }
 }

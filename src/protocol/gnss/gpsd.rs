@@ -6,6 +6,7 @@ use super::report::{
     FixMode, GnssError, GnssReport, GnssSentence, bad_field, checked_hdop, checked_position,
     checked_speed, checked_track, checked_variation,
 };
+use crate::protocol::source::SourceName;
 use crate::protocol::utc::iso8601_unix_s;
 use serde::Deserialize;
 
@@ -27,6 +28,7 @@ struct Tpv {
     lat: Option<f64>,
     lon: Option<f64>,
     magvar: Option<f64>,
+    device: Option<String>,
 }
 
 /// One satellite of a SKY report.
@@ -100,8 +102,13 @@ pub fn decode_gpsd(line: &str) -> Result<GnssReport, GnssError> {
                 .magvar
                 .map(|v| checked_variation("TPV", "magvar", v))
                 .transpose()?;
+            // The device's name, from its end: `/dev/ttyUSB0` is `ttyUSB0`.
+            let device = tpv.device.as_deref().unwrap_or("gpsd");
+            let tail = device.rsplit('/').next().unwrap_or(device);
+            let cut = tail.char_indices().rev().nth(7).map_or(0, |(i, _)| i);
             Ok(GnssReport {
                 mode,
+                source: SourceName::new(&tail[cut..]),
                 lat_lon_deg: position,
                 variation_deg: variation,
                 time_unix_s: tpv

@@ -23,6 +23,7 @@ pub use sentences::{
 };
 
 pub use crate::protocol::sentence::SENTENCE_MAX_LEN;
+use crate::protocol::source::SourceName;
 use report::malformed;
 
 /// Longest accepted line, bytes without CR LF. gpsd's SKY reports are longer than any NMEA
@@ -61,7 +62,11 @@ pub fn decode_line(line: &[u8]) -> Result<GnssReport, GnssError> {
     }
     let text =
         std::str::from_utf8(sentence).map_err(|_| malformed("non-ascii bytes in a sentence"))?;
-    decode_sentence(text)
+    // A decoded sentence is `$` address `,`: its talker is the address's first two letters.
+    decode_sentence(text).map(|r| GnssReport {
+        source: SourceName::new(text.get(1..3).unwrap_or_default()),
+        ..r
+    })
 }
 
 /// Line assembly over [`decode_line`]: bytes in any chunking in, reports out.
@@ -157,7 +162,13 @@ impl GnssReader {
                 len: if self.last_cr { len - 1 } else { len },
                 limit: LINE_MAX_LEN,
             })),
-            None => Some(decode_line(&self.line)),
+            None => {
+                let len = self.line.len() - usize::from(self.line.last() == Some(&b'\r'));
+                if !self.json && crate::protocol::sentence::over_standard(len) {
+                    self.stats.long_sentences += 1;
+                }
+                Some(decode_line(&self.line))
+            }
         };
         self.line.clear();
         self.started = false;

@@ -2,6 +2,8 @@
 //! states, why a line gave none ([`GnssError`]), the reader's counters, and the range checks
 //! that every decoder applies to speed, course and HDOP.
 
+use crate::protocol::source::SourceName;
+
 /// The receiver's fix, as NMEA (GGA quality, RMC status) or gpsd (`mode`) states it.
 ///
 /// NMEA does not say 2-D or 3-D as gpsd does; the mapping (docs/wire-formats.md §3.4): a
@@ -81,6 +83,9 @@ pub struct GnssReport {
     pub lat_lon_deg: Option<[f64; 2]>,
     /// The magnetic variation the receiver states, deg, E positive (RMC, TPV `magvar`).
     pub variation_deg: Option<f64>,
+    /// The receiver it came from, for one receiver per port: an NMEA sentence's talker
+    /// (`GN`), or the end of gpsd's `device` (`ttyUSB0`; `gpsd` without one).
+    pub source: SourceName,
 }
 
 impl GnssReport {
@@ -98,6 +103,7 @@ impl GnssReport {
             hdop: None,
             lat_lon_deg: None,
             variation_deg: None,
+            source: SourceName::new(""),
         }
     }
 }
@@ -198,6 +204,8 @@ pub struct GnssStats {
     pub other: u64,
     /// Lines that are not a sentence nor JSON, too long, or not UTF-8.
     pub malformed: u64,
+    /// Sentences longer than NMEA's 82 characters that were read (counted also above).
+    pub long_sentences: u64,
 }
 
 impl GnssStats {

@@ -619,6 +619,7 @@ fn reader_counts_each_kind_of_failure() {
                 bad_fields: 2,
                 other: 3,
                 malformed: 5,
+                long_sentences: 0,
             },
             "chunk {chunk}"
         );
@@ -1002,8 +1003,27 @@ fn the_line_limits_fit_real_receivers() {
             })
         );
     }
+    // Read, and counted apart when over NMEA's 82 characters (80 and CR LF).
+    let lines: Vec<String> = [78, 80, 81, 103]
+        .iter()
+        .map(|&len| finish(format!("$PSTI,030,{}", "1".repeat(len - 9 - 4))))
+        .collect();
+    let (got, reader) = read(lines.iter().map(|l| l.as_bytes()));
+    assert_eq!(got.len(), 4);
+    assert_eq!(
+        (reader.stats().other, reader.stats().long_sentences),
+        (4, 2)
+    );
     let long = finish(format!("$GPGSV,{}", "1".repeat(SENTENCE_MAX_LEN)));
     assert!(matches!(decode(&long), Err(GnssError::TooLong { .. })));
+    // gpsd's JSON is not NMEA: no limit of 82.
+    assert_eq!(
+        read([format!("{GPSD_SKY}\n").as_bytes()])
+            .1
+            .stats()
+            .long_sentences,
+        0
+    );
     let satellites: Vec<String> = (0..135)
         .map(|i| {
             format!(
