@@ -15,7 +15,13 @@ use attituded_fuzz::chunks;
 use libfuzzer_sys::fuzz_target;
 
 /// Corrections from none to the extremes a configuration may hold.
-const CORRECTIONS: [(f64, f64); 4] = [(0.0, 0.0), (1.5, -7.1), (-180.0, 180.0), (180.0, 180.0)];
+/// (deviation, declination): none known, and the extremes.
+const CORRECTIONS: [(f64, Option<f64>); 4] = [
+    (0.0, None),
+    (1.5, Some(-7.1)),
+    (-180.0, Some(180.0)),
+    (180.0, Some(180.0)),
+];
 
 fn run<'a>(
     cfg: CompassCorrection,

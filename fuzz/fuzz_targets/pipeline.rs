@@ -92,12 +92,20 @@ fuzz_target!(|data: &[u8]| {
                     Event::ImuError(_) => seen.imu_errors += 1,
                     Event::CompassError(e) => panic!("compass error from IMU bytes: {e}"),
                     Event::GnssError(e) => panic!("GNSS error from IMU bytes: {e}"),
+                    Event::HeadingSource { .. }
+                    | Event::GnssSource { .. }
+                    | Event::Declination { .. } => panic!("a source or declination from IMU bytes"),
                 });
             }
             Port::Compass => p.compass_bytes(&c.bytes, c.t_s, |e| match e {
                 Event::CompassError(_) => seen.compass_errors += 1,
                 Event::Frame(_) | Event::ImuError(_) => panic!("IMU event from compass bytes"),
                 Event::GnssError(e) => panic!("GNSS error from compass bytes: {e}"),
+                // The first heading's source is chosen.
+                Event::HeadingSource { .. } => {}
+                Event::GnssSource { .. } | Event::Declination { .. } => {
+                    panic!("a GNSS event from compass bytes")
+                }
             }),
         }
         let k = *p.imu.stats();
