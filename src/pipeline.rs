@@ -10,7 +10,7 @@
 use crate::estimator::declination::{Declination, DeclinationSource};
 use crate::estimator::{Estimator, EstimatorConfig};
 use crate::protocol::compass::{CompassCorrection, CompassError, CompassReader, DeclinationUse};
-use crate::protocol::gnss::{GnssError, GnssReader};
+use crate::protocol::gnss::{GnssError, GnssReader, GnssSentence};
 use crate::protocol::kvh::{FrameError, ImuFormat, KvhFramer};
 use crate::protocol::source::{Selection, SourceName, SourceSelector};
 use crate::protocol::{ImuFramer, ImuSample};
@@ -70,6 +70,10 @@ pub struct Pipeline<F: ImuFramer = KvhFramer> {
     pub gnss: GnssReader,
     /// Which of the GNSS stream's receivers is used (by talker, or gpsd's device).
     pub gnss_sources: SourceSelector,
+    /// Headings on the GNSS stream (a dual-antenna receiver's HDT, THS, PASHR; gpsd's ATT)
+    /// are used, with this offset added (the antenna baseline's from the bow), deg; `None`:
+    /// counted, not used.
+    gnss_heading_offset_deg: Option<f64>,
     /// UTC of the latest GNSS fix that stated one (RMC, ZDA, gpsd TPV), s since 1970.
     pub gnss_fix_utc_s: Option<f64>,
     pub estimator: Estimator,
@@ -85,6 +89,42 @@ impl Pipeline {
     /// A pipeline reading KVH frames of `format` on the IMU stream.
     pub fn new(format: ImuFormat, correction: CompassCorrection, cfg: EstimatorConfig) -> Self {
         Self::with_imu_framer(KvhFramer::new(format), correction, cfg)
+    }
+}
+
+/// The headings one read brings that the source selection lets through.
+#[derive(Default)]
+struct HeadingRead {
+    /// The last one, deg.
+    latest: Option<f64>,
+    /// How many came before it.
+    older: u64,
+}
+
+impl HeadingRead {
+    /// A valid true heading from `source`: to the selection, kept if used (and then `true`).
+    fn offer<E>(
+        &mut self,
+        sources: &mut SourceSelector,
+        source: SourceName,
+        arrival_s: f64,
+        true_deg: f64,
+        on: &mut impl FnMut(Event<'_, E>),
+    ) -> bool {
+        match sources.offer(source.as_str(), arrival_s, true_deg) {
+            Selection::Ignore => false,
+            choice => {
+                if let Selection::Switched { replaced } = choice {
+                    on(Event::HeadingSource {
+                        selected: source,
+                        replaced,
+                    });
+                }
+                self.older += u64::from(self.latest.is_some());
+                self.latest = Some(true_deg);
+                true
+            }
+        }
     }
 }
 
@@ -105,6 +145,7 @@ impl<F: ImuFramer> Pipeline<F> {
             heading_sources: SourceSelector::new(None, DEFAULT_FAILOVER_S, disagreement_deg(&cfg)),
             gnss: GnssReader::new(),
             gnss_sources: SourceSelector::new(None, DEFAULT_FAILOVER_S, f64::INFINITY),
+            gnss_heading_offset_deg: None,
             gnss_fix_utc_s: None,
             estimator: Estimator::new(cfg),
             frames: Vec::new(),
@@ -124,6 +165,12 @@ impl<F: ImuFramer> Pipeline<F> {
     /// name, `gnss.receiver`) if given; else the first with a valid fix, with a failover.
     pub fn select_gnss_receiver(&mut self, fixed: Option<&str>) {
         self.gnss_sources = SourceSelector::new(fixed, DEFAULT_FAILOVER_S, f64::INFINITY);
+    }
+
+    /// Uses the true headings on the GNSS stream, as heading sources beside the compass port's,
+    /// adding `offset_deg` (the antenna baseline's angle from the bow, `gnss.heading_offset_deg`).
+    pub fn use_gnss_headings(&mut self, offset_deg: Option<f64>) {
+        self.gnss_heading_offset_deg = offset_deg;
     }
 
     /// Bytes of stream `port` that arrived at `arrival_s` (host monotonic seconds), to the
@@ -210,27 +257,24 @@ impl<F: ImuFramer> Pipeline<F> {
         arrival_s: f64,
         mut on: impl FnMut(Event<'_, F::Error>),
     ) {
-        let mut latest = None;
-        let mut older = 0u64;
+        let mut read = HeadingRead::default();
         let sources = &mut self.heading_sources;
         let last_use = &mut self.last_declination_use;
         self.compass.push(bytes, |r| match r {
-            Ok(h) => match sources.offer(h.source.as_str(), arrival_s, h.true_deg) {
-                Selection::Ignore => {}
-                choice => {
-                    if let Selection::Switched { replaced } = choice {
-                        on(Event::HeadingSource {
-                            selected: h.source,
-                            replaced,
-                        });
-                    }
-                    older += u64::from(latest.is_some());
-                    latest = Some(h.true_deg);
+            Ok(h) => {
+                if read.offer(sources, h.source, arrival_s, h.true_deg, &mut on) {
                     *last_use = Some(h.declination);
                 }
-            },
+            }
             Err(e) => on(Event::CompassError(e)),
         });
+        self.apply_headings(read, arrival_s);
+    }
+
+    /// The headings of one read that are used: the last tied to its arrival, the others
+    /// untimed (see [`Self::compass_bytes`]).
+    fn apply_headings(&mut self, read: HeadingRead, arrival_s: f64) {
+        let HeadingRead { latest, older } = read;
         for _ in 0..older {
             self.estimator.on_untimed_heading();
         }
@@ -265,9 +309,21 @@ impl<F: ImuFramer> Pipeline<F> {
     ) {
         let estimator = &mut self.estimator;
         let sources = &mut self.gnss_sources;
+        let (offset, heading_sources) = (self.gnss_heading_offset_deg, &mut self.heading_sources);
+        let last_use = &mut self.last_declination_use;
+        let mut read = HeadingRead::default();
         let utc = &mut self.gnss_fix_utc_s;
         let (declination, compass) = (&mut self.declination, &mut self.compass);
         self.gnss.push(bytes, |r| match r {
+            Ok(report) if matches!(report.sentence, GnssSentence::Heading | GnssSentence::Att) => {
+                if let (Some(h), Some(off)) = (report.heading_deg, offset) {
+                    let true_deg = (h + off).rem_euclid(360.0);
+                    let true_deg = if true_deg >= 360.0 { 0.0 } else { true_deg };
+                    if read.offer(heading_sources, report.source, arrival_s, true_deg, &mut on) {
+                        *last_use = Some(DeclinationUse::NotNeeded);
+                    }
+                }
+            }
             Ok(report) => {
                 if report.speed_mps.is_some() {
                     match sources.offer(report.source.as_str(), arrival_s, f64::NAN) {
@@ -295,6 +351,7 @@ impl<F: ImuFramer> Pipeline<F> {
             }
             Err(e) => on(Event::GnssError(e)),
         });
+        self.apply_headings(read, arrival_s);
     }
 }
 

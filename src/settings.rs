@@ -29,6 +29,10 @@ pub struct ReplaySettings {
     /// The only GNSS receiver used (`gnss.receiver`: a talker or gpsd's device), or any.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gnss_receiver: Option<String>,
+    /// The GNSS stream's true headings are used, with this offset added, deg
+    /// (`gnss.heading_offset_deg`); unset: not used.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gnss_heading_offset_deg: Option<f64>,
     pub estimator: EstimatorConfig,
 }
 
@@ -41,6 +45,7 @@ impl Default for ReplaySettings {
             compass_source: None,
             compass_failover_s: crate::pipeline::DEFAULT_FAILOVER_S,
             gnss_receiver: None,
+            gnss_heading_offset_deg: None,
             estimator: EstimatorConfig::default(),
         }
     }
@@ -109,6 +114,15 @@ impl ReplaySettings {
                 reason,
             })?;
         }
+        if let Some(o) = s
+            .gnss_heading_offset_deg
+            .filter(|o| !(o.is_finite() && o.abs() <= 180.0))
+        {
+            return Err(SettingsError::Key {
+                key: "gnss_heading_offset_deg",
+                reason: format!("{o}: must be in [-180, 180]"),
+            });
+        }
         check_failover_s(s.compass_failover_s).map_err(|reason| SettingsError::Key {
             key: "compass_failover_s",
             reason,
@@ -136,6 +150,7 @@ impl ReplaySettings {
         );
         p.select_heading_source(self.compass_source.as_deref(), self.compass_failover_s);
         p.select_gnss_receiver(self.gnss_receiver.as_deref());
+        p.use_gnss_headings(self.gnss_heading_offset_deg);
         p
     }
 }

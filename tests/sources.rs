@@ -2,7 +2,9 @@
 //! (`$HCHDG`) and a second heading 6° off (`$IIHDT`). Offline, the second never moves the
 //! estimate, and takes over only when the first falls silent; through the daemon, the status
 //! lists both, says which is used and that they disagree, and the log says so once. Two GNSS
-//! receivers on one stream (`GN` and a `GP` 1.5 m/s fast) likewise: one is used.
+//! receivers on one stream (`GN` and a `GP` 1.5 m/s fast) likewise: one is used. A
+//! dual-antenna receiver's `$GNHDT` on the GNSS stream, its baseline across the boat, is a
+//! heading source once its offset is configured.
 
 use std::time::Duration;
 
@@ -242,4 +244,69 @@ fn a_second_gnss_receiver_on_the_stream_is_counted_and_used_only_when_the_first_
     replay::run_through(&capture(two_receivers(chunks, 60.0)), &mut pipeline, 10.0);
     assert_eq!(pipeline.gnss_sources.selected().unwrap().as_str(), "GP");
     assert_eq!(pipeline.gnss_sources.switches(), 1);
+}
+
+/// `chunks` without the compass, and a `$GNHDT` in each GNSS epoch from a baseline
+/// `BASELINE_DEG` clockwise from the bow (the compass's last true heading, less that).
+fn dual_antenna(chunks: Vec<Chunk>) -> Vec<Chunk> {
+    const BASELINE_DEG: f64 = 90.0;
+    let mut last_true = None;
+    let mut out = Vec::with_capacity(chunks.len());
+    for mut c in chunks {
+        match c.port {
+            Port::Compass => {
+                let line = std::str::from_utf8(&c.bytes).unwrap().trim_end();
+                let s = decode_sentence(line).unwrap();
+                last_true = Some(true_heading_deg(&s, &CompassCorrection::default()));
+            }
+            Port::Gnss => {
+                if let Some(t) = last_true {
+                    let hdt = encode_hdt("GN", (t - BASELINE_DEG).rem_euclid(360.0));
+                    c.bytes.extend_from_slice(hdt.as_bytes());
+                }
+                out.push(c);
+            }
+            Port::Imu => out.push(c),
+        }
+    }
+    out
+}
+
+#[test]
+fn a_dual_antenna_heading_on_the_gnss_stream_is_used_once_its_baseline_is_configured() {
+    let s = SimConfig {
+        gnss_rate_hz: 5.0,
+        ..sim()
+    };
+    let (chunks, truth) = simulate(s.clone());
+    let yaw_rms = |settings: &ReplaySettings| {
+        let mut pipeline = settings.pipeline();
+        let run = replay::run_through(&capture(dual_antenna(chunks.clone())), &mut pipeline, 10.0);
+        (
+            replay::accuracy(&run.estimates, &truth).att_rms_deg[2],
+            pipeline,
+        )
+    };
+    let mut settings = ReplaySettings::for_simulation(&s);
+    let compass = replay::run(&capture(chunks.clone()), settings.pipeline(), 10.0);
+    let compass_yaw = replay::accuracy(&compass.estimates, &truth).att_rms_deg[2];
+    // Not configured: counted by the GNSS reader, not used.
+    let (_, p) = yaw_rms(&settings);
+    assert!(
+        p.heading_sources.sources().is_empty(),
+        "{:?}",
+        p.heading_sources.sources()
+    );
+    assert!(p.gnss.stats().reports > 1000);
+    // Configured: the heading source, as good as the compass it stands in for.
+    settings.gnss_heading_offset_deg = Some(90.0);
+    let (yaw, p) = yaw_rms(&settings);
+    assert_eq!(p.heading_sources.selected().unwrap().as_str(), "GNHDT");
+    assert!(
+        yaw < compass_yaw + 0.1,
+        "dual antenna {yaw} compass {compass_yaw}"
+    );
+    println!(
+        "yaw RMS 60-120 s: dual-antenna HDT on the GNSS stream {yaw:.3} deg, the compass {compass_yaw:.3} deg"
+    );
 }

@@ -30,13 +30,14 @@ pub fn capture_settings(
 }
 
 /// Top-level keys only a capture's estimator.toml has.
-const SETTINGS_ONLY_KEYS: [&str; 6] = [
+const SETTINGS_ONLY_KEYS: [&str; 7] = [
     "imu_format",
     "compass_deviation_deg",
     "compass_declination_deg",
     "compass_source",
     "compass_failover_s",
     "gnss_receiver",
+    "gnss_heading_offset_deg",
 ];
 
 /// `--config FILE`: a daemon's configuration (its `[estimator]`, IMU format and compass

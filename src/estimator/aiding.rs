@@ -265,6 +265,7 @@ mod tests {
             hdop: None,
             lat_lon_deg: None,
             variation_deg: None,
+            heading_deg: None,
             source: crate::protocol::source::SourceName::new("GP"),
         }
     }

@@ -165,6 +165,8 @@ fn gnss(g: &GnssReport, arrival_s: f64) -> RawGnss {
             GnssSentence::Zda => "ZDA",
             GnssSentence::Tpv => "TPV",
             GnssSentence::Sky => "SKY",
+            GnssSentence::Heading => "heading",
+            GnssSentence::Att => "ATT",
         },
         mode: g.mode.map(|m| m.as_str()),
         fix_time_unix_s: g.time_unix_s,

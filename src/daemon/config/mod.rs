@@ -323,6 +323,7 @@ impl Config {
             compass_source: self.compass.source.clone(),
             compass_failover_s: self.compass.failover_s,
             gnss_receiver: self.gnss.receiver.clone(),
+            gnss_heading_offset_deg: self.gnss.heading_offset_deg,
             estimator: self.estimator.clone(),
         }
     }
@@ -353,6 +354,7 @@ impl Config {
         for (k, v) in [
             ("compass.deviation_deg", Some(self.compass.deviation_deg)),
             ("compass.declination_deg", self.compass.declination_deg),
+            ("gnss.heading_offset_deg", self.gnss.heading_offset_deg),
         ] {
             let Some(v) = v else { continue };
             if !(v.is_finite() && v.abs() <= 180.0) {

@@ -152,6 +152,10 @@ pub struct GnssSection {
     /// of gpsd's device name (`ttyUSB0`); unset: the first with a valid fix
     /// (docs/wire-formats.md §3.7).
     pub receiver: Option<String>,
+    /// A dual-antenna receiver's true headings on this stream (HDT, THS, `$PASHR`; gpsd's
+    /// ATT) are heading sources, with this added (the antenna baseline's angle from the bow,
+    /// deg, clockwise); unset: counted, not used.
+    pub heading_offset_deg: Option<f64>,
 }
 
 impl Default for GnssSection {
@@ -167,6 +171,7 @@ impl Default for GnssSection {
             silence_timeout_s: 5.0,
             reopen_interval_s: 2.0,
             receiver: None,
+            heading_offset_deg: None,
         }
     }
 }

@@ -31,6 +31,22 @@ struct Tpv {
     device: Option<String>,
 }
 
+/// gpsd's ATT report, the field read: the true heading, deg.
+#[derive(Deserialize)]
+struct Att {
+    heading: Option<f64>,
+    device: Option<String>,
+}
+
+/// The end of gpsd's device name, at most 8 characters: `/dev/ttyUSB0` is `ttyUSB0`;
+/// `gpsd` without one.
+fn device_source(device: Option<&str>) -> SourceName {
+    let device = device.unwrap_or("gpsd");
+    let tail = device.rsplit('/').next().unwrap_or(device);
+    let cut = tail.char_indices().rev().nth(7).map_or(0, |(i, _)| i);
+    SourceName::new(&tail[cut..])
+}
+
 /// One satellite of a SKY report.
 #[derive(Deserialize)]
 struct Satellite {
@@ -102,13 +118,9 @@ pub fn decode_gpsd(line: &str) -> Result<GnssReport, GnssError> {
                 .magvar
                 .map(|v| checked_variation("TPV", "magvar", v))
                 .transpose()?;
-            // The device's name, from its end: `/dev/ttyUSB0` is `ttyUSB0`.
-            let device = tpv.device.as_deref().unwrap_or("gpsd");
-            let tail = device.rsplit('/').next().unwrap_or(device);
-            let cut = tail.char_indices().rev().nth(7).map_or(0, |(i, _)| i);
             Ok(GnssReport {
                 mode,
-                source: SourceName::new(&tail[cut..]),
+                source: device_source(tpv.device.as_deref()),
                 lat_lon_deg: position,
                 variation_deg: variation,
                 time_unix_s: tpv
@@ -120,6 +132,25 @@ pub fn decode_gpsd(line: &str) -> Result<GnssReport, GnssError> {
                 climb_mps: tpv.climb,
                 speed_err_mps: speed_err,
                 ..GnssReport::empty(GnssSentence::Tpv)
+            })
+        }
+        "ATT" => {
+            let att: Att = from_json("ATT", line)?;
+            let heading = match att.heading {
+                Some(h) if h.is_finite() && (0.0..=360.0).contains(&h) => Some(h % 360.0),
+                Some(h) => {
+                    return Err(bad_field(
+                        "ATT",
+                        "heading",
+                        format!("{h} is not in [0, 360]"),
+                    ));
+                }
+                None => None,
+            };
+            Ok(GnssReport {
+                heading_deg: heading,
+                source: device_source(att.device.as_deref()),
+                ..GnssReport::empty(GnssSentence::Att)
             })
         }
         "SKY" => {

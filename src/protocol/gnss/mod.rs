@@ -62,10 +62,22 @@ pub fn decode_line(line: &[u8]) -> Result<GnssReport, GnssError> {
     }
     let text =
         std::str::from_utf8(sentence).map_err(|_| malformed("non-ascii bytes in a sentence"))?;
-    // A decoded sentence is `$` address `,`: its talker is the address's first two letters.
-    decode_sentence(text).map(|r| GnssReport {
-        source: SourceName::new(text.get(1..3).unwrap_or_default()),
-        ..r
+    // A decoded sentence is `$` address `,`: its receiver is the address's talker, the
+    // first two letters; a heading's source is its whole address, as on the compass port.
+    decode_sentence(text).map(|r| {
+        let address = text
+            .get(1..)
+            .and_then(|t| t.split([',', '*']).next())
+            .unwrap_or_default();
+        let source = if r.sentence == GnssSentence::Heading {
+            address
+        } else {
+            address.get(..2).unwrap_or_default()
+        };
+        GnssReport {
+            source: SourceName::new(source),
+            ..r
+        }
     })
 }
 

@@ -49,6 +49,10 @@ pub enum GnssSentence {
     Tpv,
     /// gpsd's sky view (satellites, dilution of precision).
     Sky,
+    /// A dual-antenna receiver's true heading on the GNSS stream: HDT, THS or `$PASHR`.
+    Heading,
+    /// gpsd's attitude report (its `heading`, true).
+    Att,
 }
 
 /// What one line said. A field the line does not carry, or leaves empty, is `None`.
@@ -83,6 +87,9 @@ pub struct GnssReport {
     pub lat_lon_deg: Option<[f64; 2]>,
     /// The magnetic variation the receiver states, deg, E positive (RMC, TPV `magvar`).
     pub variation_deg: Option<f64>,
+    /// True heading, deg in [0, 360): a dual-antenna receiver's HDT, THS or `$PASHR` on the
+    /// GNSS stream, or gpsd's ATT `heading`; `None` when the line says it is not valid.
+    pub heading_deg: Option<f64>,
     /// The receiver it came from, for one receiver per port: an NMEA sentence's talker
     /// (`GN`), or the end of gpsd's `device` (`ttyUSB0`; `gpsd` without one).
     pub source: SourceName,
@@ -103,6 +110,7 @@ impl GnssReport {
             hdop: None,
             lat_lon_deg: None,
             variation_deg: None,
+            heading_deg: None,
             source: SourceName::new(""),
         }
     }

@@ -142,6 +142,29 @@ fn nmea_angle_field(
     }
 }
 
+/// A dual-antenna receiver's true heading on the GNSS stream (HDT, THS, `$PASHR`), read as
+/// the compass port reads it (docs/wire-formats.md §2.3); one that says it is not valid, or
+/// leaves the heading empty, is a report without a heading.
+fn decode_heading(line: &str, address: &str) -> Result<GnssReport, GnssError> {
+    use crate::protocol::compass::{self, CompassError};
+    let heading = match compass::decode_sentence(line) {
+        Ok(h) => Some(h.heading_deg),
+        Err(CompassError::NotValid { .. } | CompassError::EmptyHeading { .. }) => None,
+        Err(CompassError::OutOfRange { heading_deg }) => {
+            return Err(bad_field(
+                address,
+                "heading",
+                format!("{heading_deg} is not in [0, 360]"),
+            ));
+        }
+        Err(e) => return Err(malformed(format!("{address}: {e}"))),
+    };
+    Ok(GnssReport {
+        heading_deg: heading,
+        ..GnssReport::empty(GnssSentence::Heading)
+    })
+}
+
 /// RMC's magnetic variation, `d.d,E|W`, deg (E positive): a value without its direction, or
 /// a direction alone, says nothing (`None`).
 fn rmc_variation(sentence: &str, value: &str, direction: &str) -> Result<Option<f64>, GnssError> {
@@ -218,6 +241,9 @@ pub fn decode_sentence(line: &str) -> Result<GnssReport, GnssError> {
     let (address, data) = (sentence.address(), sentence.data());
     // A talker sentence (two characters, not `P`, which starts a proprietary address).
     let kind = sentence.id().unwrap_or_default();
+    if matches!(kind, "HDT" | "THS") || address == "PASHR" {
+        return decode_heading(line, address);
+    }
     if !matches!(kind, "RMC" | "VTG" | "GGA" | "ZDA") {
         return Err(GnssError::Unsupported {
             name: address.to_owned(),

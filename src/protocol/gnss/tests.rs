@@ -891,6 +891,40 @@ fn encapsulated(body: &str) -> String {
 /// Lines seen from real receivers (gpsd's test corpus and Signal K's sample logs), read as
 /// gpsd reads them.
 #[test]
+fn a_dual_antenna_receiver_s_headings_are_read_on_the_gnss_stream() {
+    let ths = ok("$GNTHS,244.28,A*11");
+    assert_eq!(
+        (ths.sentence, ths.heading_deg),
+        (GnssSentence::Heading, Some(244.28))
+    );
+    assert_eq!(ths.source.as_str(), "GNTHS");
+    let pashr = ok("$PASHR,204132.000,010.51,T,+00.39,-00.79,-00.84,0.151,0.075,0.555,1,0*03");
+    assert_eq!(
+        (pashr.heading_deg, pashr.source.as_str()),
+        (Some(10.51), "PASHR")
+    );
+    // Not valid (THS mode V): a report without a heading, not an error.
+    let v = ok(&finish("$GNTHS,244.28,V".into()));
+    assert_eq!((v.sentence, v.heading_deg), (GnssSentence::Heading, None));
+    assert!(matches!(
+        decode(&finish("$GPHDT,361.0,T".into())),
+        Err(GnssError::BadField { .. })
+    ));
+    let att = ok(r#"{"class":"ATT","device":"/dev/ttyUSB1","heading":182.5,"pitch":1.0}"#);
+    assert_eq!(
+        (att.sentence, att.heading_deg),
+        (GnssSentence::Att, Some(182.5))
+    );
+    assert_eq!(att.source.as_str(), "ttyUSB1");
+    assert!(decode(r#"{"class":"ATT","heading":400.0}"#).is_err());
+    // Magnetic headings stay other traffic here.
+    assert!(matches!(
+        decode("$04HDM,186.5,M*2C"),
+        Err(GnssError::Unsupported { .. })
+    ));
+}
+
+#[test]
 fn positions_and_variations_are_read_from_valid_fixes_only() {
     let rmc = ok("$GPRMC,000001.00,A,3536.0000,N,13948.0000,E,5.0,90.0,010626,7.1,W,A*1B");
     let [lat, lon] = rmc.lat_lon_deg.unwrap();
