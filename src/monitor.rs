@@ -679,11 +679,11 @@ fn sensor_row(out: &mut String, name: &str, s: Option<&SensorStatus>, imu: bool,
 
 /// The compass port's instruments when it carries more than one: `*` marks the one in use;
 /// the others show what they gave and how far they are from it, and whether they disagree.
-fn sources_line(s: &SensorStatus) -> Option<(String, bool)> {
+fn sources_line(name: &str, s: &SensorStatus) -> Option<(String, bool)> {
     if s.sources.len() < 2 {
         return None;
     }
-    let mut line = String::from("compass sources");
+    let mut line = format!("{name} sources");
     for src in &s.sources {
         if src.selected {
             let _ = write!(line, "  {}* {}", src.name, src.used);
@@ -999,7 +999,10 @@ pub fn render_view(state: &MonitorState, now: Instant, colour: bool, view: View)
     // One line of trouble, if any: instruments on the compass port that disagree, a sensor's
     // last error, or a payload we could not read; else the compass port's instruments, if
     // several.
-    let sources = status.and_then(|s| sources_line(&s.compass));
+    // The compass's instruments first (they can disagree), else the GNSS receivers.
+    let sources = status.and_then(|s| {
+        sources_line("compass", &s.compass).or_else(|| sources_line("gnss", &s.gnss))
+    });
     let disagree = sources.clone().filter(|(_, d)| *d).map(|(l, _)| l);
     let trouble = disagree
         .or_else(|| {
@@ -1210,10 +1213,24 @@ mod tests {
             bottom(&st),
             "compass sources  24HDG* 400  04HDM 20 +4.4 deg DISAGREES  switches 1"
         );
-        // One instrument: no line.
+        // One instrument: no line; two GNSS receivers then show.
         st.compass.sources.truncate(1);
         st.compass.last_error.clear();
         assert_eq!(bottom(&st), "");
+        st.gnss.sources = vec![
+            crate::contract::messages::SourceStatus {
+                name: "GN".into(),
+                selected: true,
+                used: 600,
+                ..Default::default()
+            },
+            crate::contract::messages::SourceStatus {
+                name: "GP".into(),
+                ignored: 590,
+                ..Default::default()
+            },
+        ];
+        assert_eq!(bottom(&st), "gnss sources  GN* 600  GP 590");
     }
 
     #[test]
