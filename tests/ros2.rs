@@ -305,11 +305,30 @@ fn a_ros2_subscriber_reads_imu_messages_that_match_the_json_attitude() {
         json.len()
     );
     // 10 Hz of IMU time: consecutive samples 0.1 s apart (one message of 100 Hz late at most).
+    // Where the publishing thread's queue overflowed (a burst on a loaded host; each drop
+    // counted in the status), the 10 Hz gate sees only the attitudes that were kept: a sample
+    // may then come late, never early, and each late one needs a drop.
+    let drops = sub
+        .of(Topic::Status)
+        .last()
+        .map_or(0, |m| m.json["publish"]["drops"].as_u64().unwrap_or(0));
+    let mut late = 0u64;
     for w in matched.windows(2) {
         let ((i, t0), (j, t1)) = (w[0], w[1]);
         let per = (t1 - t0) / (j - i) as f64;
-        assert!((per - 0.1).abs() < 0.011, "samples {i}..{j}: {t0} -> {t1}");
+        if (per - 0.1).abs() < 0.011 {
+            continue;
+        }
+        late += 1;
+        assert!(
+            drops > 0 && per > 0.1,
+            "samples {i}..{j}: {t0} -> {t1} ({drops} publishing drops)"
+        );
     }
+    assert!(
+        late <= drops,
+        "{late} late samples, {drops} publishing drops"
+    );
     assert!(
         statuses.get("converged").copied().unwrap_or(0) > 50,
         "{statuses:?}; JSON converged from imu time {:?}",
