@@ -317,8 +317,7 @@ impl<F: ImuFramer> Pipeline<F> {
         self.gnss.push(bytes, |r| match r {
             Ok(report) if matches!(report.sentence, GnssSentence::Heading | GnssSentence::Att) => {
                 if let (Some(h), Some(off)) = (report.heading_deg, offset) {
-                    let true_deg = (h + off).rem_euclid(360.0);
-                    let true_deg = if true_deg >= 360.0 { 0.0 } else { true_deg };
+                    let true_deg = crate::protocol::compass::wrap_deg(h + off);
                     if read.offer(heading_sources, report.source, arrival_s, true_deg, &mut on) {
                         *last_use = Some(DeclinationUse::NotNeeded);
                     }

@@ -6,7 +6,7 @@
 //! sentences into true headings. The encoders serve the simulator. No I/O here.
 
 pub use super::sentence::SENTENCE_MAX_LEN;
-use super::sentence::{EnvelopeError, Sentence, encode};
+use super::sentence::{EnvelopeError, Sentence, angle_fields, encode};
 use super::source::SourceName;
 
 /// Which heading sentence a value came from.
@@ -307,7 +307,7 @@ pub fn decode_sentence(line: &str) -> Result<HeadingSentence, CompassError> {
 }
 
 /// Wraps degrees into [0, 360).
-fn wrap_deg(deg: f64) -> f64 {
+pub(crate) fn wrap_deg(deg: f64) -> f64 {
     let wrapped = deg.rem_euclid(360.0);
     // rem_euclid rounds tiny negative inputs up to exactly 360.
     if wrapped >= 360.0 { 0.0 } else { wrapped }
@@ -510,14 +510,6 @@ impl CompassReader {
             source: SourceName::new(address),
             declination: declination_use(&sentence, &self.cfg),
         })
-    }
-}
-
-/// Formats an optional E-positive angle as `abs,E|W`, or `,` when `None`.
-fn angle_fields(angle_deg: Option<f64>) -> String {
-    match angle_deg {
-        Some(a) => format!("{:.1},{}", a.abs(), if a < 0.0 { 'W' } else { 'E' }),
-        None => ",".to_owned(),
     }
 }
 

@@ -24,6 +24,15 @@ pub const fn over_standard(len: usize) -> bool {
     len + 2 > STANDARD_MAX_LEN
 }
 
+/// An optional E-positive angle as the two fields `abs,E|W` (one decimal), or two empty
+/// fields `,` when `None`: HDG's deviation and variation, RMC's variation.
+pub fn angle_fields(angle_deg: Option<f64>) -> String {
+    match angle_deg {
+        Some(a) => format!("{:.1},{}", a.abs(), if a < 0.0 { 'W' } else { 'E' }),
+        None => ",".to_owned(),
+    }
+}
+
 /// XOR checksum of the bytes between `$` and `*`.
 pub fn xor_checksum(bytes: &[u8]) -> u8 {
     bytes.iter().fold(0, |c, b| c ^ b)

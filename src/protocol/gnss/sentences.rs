@@ -6,7 +6,7 @@ use super::report::{
     FixMode, GnssError, GnssReport, GnssSentence, bad_field, checked_hdop, checked_speed,
     checked_track, checked_variation, malformed,
 };
-use crate::protocol::sentence::{EnvelopeError, Sentence, encode};
+use crate::protocol::sentence::{EnvelopeError, Sentence, angle_fields, encode};
 use crate::protocol::utc::{DAY_S, civil_from_days, days_from_civil, nmea_time, rmc_date};
 use nmea::SentenceType;
 use nmea::sentences::rmc::RmcStatusOfFix;
@@ -565,10 +565,7 @@ pub fn encode_rmc_stating(
     let (year, month, day) = civil_from_days(days);
     let date = format!("{day:02}{month:02}{:02}", year.rem_euclid(100));
     if valid {
-        let variation = match variation_deg {
-            Some(v) => format!("{:.1},{}", v.abs(), if v < 0.0 { 'W' } else { 'E' }),
-            None => ",".to_owned(),
-        };
+        let variation = angle_fields(variation_deg);
         encode(&format!(
             "{talker}RMC,{time},A,{},{},{:.3},{track_deg:.2},{date},{variation},A",
             nmea_angle(lat_lon_deg[0], 2, 'N', 'S'),
