@@ -8,7 +8,7 @@
 //! the schedule, in IMU time, at which estimates are taken from it.
 
 use crate::estimator::declination::{Declination, DeclinationSource};
-use crate::estimator::{Estimator, EstimatorConfig};
+use crate::estimator::{AntennaHeading, Estimator, EstimatorConfig, HeadingFix, HeadingOrigin};
 use crate::protocol::compass::{CompassCorrection, CompassError, CompassReader, DeclinationUse};
 use crate::protocol::gnss::{GnssError, GnssReader, GnssSentence};
 use crate::protocol::kvh::{FrameError, ImuFormat, KvhFramer};
@@ -71,16 +71,16 @@ pub struct Pipeline<F: ImuFramer = KvhFramer> {
     /// Which of the GNSS stream's receivers is used (by talker, or gpsd's device).
     pub gnss_sources: SourceSelector,
     /// Headings on the GNSS stream (a dual-antenna receiver's HDT, THS, PASHR; gpsd's ATT)
-    /// are used, with this offset added (the antenna baseline's from the bow), deg; `None`:
-    /// counted, not used.
-    gnss_heading_offset_deg: Option<f64>,
+    /// are used, with this offset added (the antenna baseline's from the bow), deg, and
+    /// weighed by their σ and latency; `None`: counted, not used.
+    gnss_headings: Option<(f64, AntennaHeading)>,
     /// UTC of the latest GNSS fix that stated one (RMC, ZDA, gpsd TPV), s since 1970.
     pub gnss_fix_utc_s: Option<f64>,
     pub estimator: Estimator,
     /// Frames of the chunk being processed (reused buffer).
     frames: Vec<Result<ImuSample, F::Error>>,
-    /// Headings waiting for the IMU frame they arrived after: (host arrival s, true heading deg).
-    pending_headings: std::collections::VecDeque<(f64, f64)>,
+    /// Headings waiting for the IMU frame they arrived after: (host arrival s, heading).
+    pending_headings: std::collections::VecDeque<(f64, HeadingFix)>,
     /// Host stamp of the latest IMU frame processed.
     last_imu_stamp_s: f64,
 }
@@ -95,23 +95,24 @@ impl Pipeline {
 /// The headings one read brings that the source selection lets through.
 #[derive(Default)]
 struct HeadingRead {
-    /// The last one, deg.
-    latest: Option<f64>,
+    /// The last one.
+    latest: Option<HeadingFix>,
     /// How many came before it.
     older: u64,
 }
 
 impl HeadingRead {
-    /// A valid true heading from `source`: to the selection, kept if used (and then `true`).
+    /// A valid true heading from `source`, of σ `std_deg`: to the selection, kept if used
+    /// (and then `true`).
     fn offer<E>(
         &mut self,
         sources: &mut SourceSelector,
         source: SourceName,
         arrival_s: f64,
-        true_deg: f64,
+        (fix, std_deg): (HeadingFix, f64),
         on: &mut impl FnMut(Event<'_, E>),
     ) -> bool {
-        match sources.offer(source.as_str(), arrival_s, true_deg) {
+        match sources.offer(source.as_str(), arrival_s, fix.true_deg, std_deg) {
             Selection::Ignore => false,
             choice => {
                 if let Selection::Switched { replaced } = choice {
@@ -121,17 +122,11 @@ impl HeadingRead {
                     });
                 }
                 self.older += u64::from(self.latest.is_some());
-                self.latest = Some(true_deg);
+                self.latest = Some(fix);
                 true
             }
         }
     }
-}
-
-/// Two heading sources disagree when their mean difference is beyond the σ of the difference
-/// of two headings of the configured compass σ, deg.
-fn disagreement_deg(cfg: &EstimatorConfig) -> f64 {
-    std::f64::consts::SQRT_2 * cfg.noise.compass_noise_std_deg
 }
 
 impl<F: ImuFramer> Pipeline<F> {
@@ -142,10 +137,10 @@ impl<F: ImuFramer> Pipeline<F> {
             compass: CompassReader::new(correction),
             declination: Declination::new(correction.declination_deg),
             last_declination_use: None,
-            heading_sources: SourceSelector::new(None, DEFAULT_FAILOVER_S, disagreement_deg(&cfg)),
+            heading_sources: SourceSelector::new(None, DEFAULT_FAILOVER_S),
             gnss: GnssReader::new(),
-            gnss_sources: SourceSelector::new(None, DEFAULT_FAILOVER_S, f64::INFINITY),
-            gnss_heading_offset_deg: None,
+            gnss_sources: SourceSelector::new(None, DEFAULT_FAILOVER_S),
+            gnss_headings: None,
             gnss_fix_utc_s: None,
             estimator: Estimator::new(cfg),
             frames: Vec::new(),
@@ -157,20 +152,20 @@ impl<F: ImuFramer> Pipeline<F> {
     /// Uses only the heading source `fixed` (its address, `compass.source`) if given, and
     /// fails over after `failover_s` of silence of the one in use (`compass.failover_s`).
     pub fn select_heading_source(&mut self, fixed: Option<&str>, failover_s: f64) {
-        self.heading_sources =
-            SourceSelector::new(fixed, failover_s, disagreement_deg(self.estimator.config()));
+        self.heading_sources = SourceSelector::new(fixed, failover_s);
     }
 
     /// Uses only the GNSS receiver `fixed` (a talker, `GN`, or the end of gpsd's device
     /// name, `gnss.receiver`) if given; else the first with a valid fix, with a failover.
     pub fn select_gnss_receiver(&mut self, fixed: Option<&str>) {
-        self.gnss_sources = SourceSelector::new(fixed, DEFAULT_FAILOVER_S, f64::INFINITY);
+        self.gnss_sources = SourceSelector::new(fixed, DEFAULT_FAILOVER_S);
     }
 
     /// Uses the true headings on the GNSS stream, as heading sources beside the compass port's,
-    /// adding `offset_deg` (the antenna baseline's angle from the bow, `gnss.heading_offset_deg`).
-    pub fn use_gnss_headings(&mut self, offset_deg: Option<f64>) {
-        self.gnss_heading_offset_deg = offset_deg;
+    /// adding `offset_deg` (the antenna baseline's angle from the bow, `gnss.heading_offset_deg`),
+    /// each weighed by `antenna`'s σ and latency; `None`: not used.
+    pub fn use_gnss_headings(&mut self, offset_deg: Option<f64>, antenna: AntennaHeading) {
+        self.gnss_headings = offset_deg.map(|o| (o, antenna));
     }
 
     /// Bytes of stream `port` that arrived at `arrival_s` (host monotonic seconds), to the
@@ -228,7 +223,7 @@ impl<F: ImuFramer> Pipeline<F> {
                             break;
                         }
                         self.pending_headings.pop_front();
-                        self.estimator.on_heading(heading);
+                        self.estimator.on_heading_fix(heading);
                     }
                     self.last_imu_stamp_s = stamp;
                     if self
@@ -260,9 +255,11 @@ impl<F: ImuFramer> Pipeline<F> {
         let mut read = HeadingRead::default();
         let sources = &mut self.heading_sources;
         let last_use = &mut self.last_declination_use;
+        let std_deg = self.estimator.config().noise.compass_noise_std_deg;
         self.compass.push(bytes, |r| match r {
             Ok(h) => {
-                if read.offer(sources, h.source, arrival_s, h.true_deg, &mut on) {
+                let fix = HeadingFix::compass(h.true_deg);
+                if read.offer(sources, h.source, arrival_s, (fix, std_deg), &mut on) {
                     *last_use = Some(h.declination);
                 }
             }
@@ -283,12 +280,12 @@ impl<F: ImuFramer> Pipeline<F> {
         };
         if arrival_s < self.last_imu_stamp_s && self.pending_headings.is_empty() {
             // The IMU is already past this line's arrival: this is its frame.
-            self.estimator.on_heading(heading);
+            self.estimator.on_heading_fix(heading);
             return;
         }
         if self.pending_headings.len() >= MAX_PENDING_HEADINGS {
             if let Some((_, old)) = self.pending_headings.pop_front() {
-                self.estimator.on_heading(old);
+                self.estimator.on_heading_fix(old);
             }
         }
         self.pending_headings.push_back((arrival_s, heading));
@@ -309,23 +306,27 @@ impl<F: ImuFramer> Pipeline<F> {
     ) {
         let estimator = &mut self.estimator;
         let sources = &mut self.gnss_sources;
-        let (offset, heading_sources) = (self.gnss_heading_offset_deg, &mut self.heading_sources);
+        let (antenna, heading_sources) = (self.gnss_headings, &mut self.heading_sources);
         let last_use = &mut self.last_declination_use;
         let mut read = HeadingRead::default();
         let utc = &mut self.gnss_fix_utc_s;
         let (declination, compass) = (&mut self.declination, &mut self.compass);
         self.gnss.push(bytes, |r| match r {
             Ok(report) if matches!(report.sentence, GnssSentence::Heading | GnssSentence::Att) => {
-                if let (Some(h), Some(off)) = (report.heading_deg, offset) {
-                    let true_deg = crate::protocol::compass::wrap_deg(h + off);
-                    if read.offer(heading_sources, report.source, arrival_s, true_deg, &mut on) {
+                if let (Some(h), Some((off, a))) = (report.heading_deg, antenna) {
+                    let fix = HeadingFix {
+                        true_deg: crate::protocol::compass::wrap_deg(h + off),
+                        origin: HeadingOrigin::Antenna(a),
+                    };
+                    let offered = (fix, a.std_deg);
+                    if read.offer(heading_sources, report.source, arrival_s, offered, &mut on) {
                         *last_use = Some(DeclinationUse::NotNeeded);
                     }
                 }
             }
             Ok(report) => {
                 if report.speed_mps.is_some() {
-                    match sources.offer(report.source.as_str(), arrival_s, f64::NAN) {
+                    match sources.offer(report.source.as_str(), arrival_s, f64::NAN, f64::NAN) {
                         Selection::Ignore => return,
                         Selection::Switched { replaced } => on(Event::GnssSource {
                             selected: report.source,

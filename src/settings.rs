@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::estimator::EstimatorConfig;
+use crate::estimator::{AntennaHeading, EstimatorConfig};
 use crate::pipeline::Pipeline;
 use crate::protocol::compass::CompassCorrection;
 use crate::protocol::kvh::ImuFormat;
@@ -33,6 +33,10 @@ pub struct ReplaySettings {
     /// (`gnss.heading_offset_deg`); unset: not used.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gnss_heading_offset_deg: Option<f64>,
+    /// σ of one of those headings, deg (`gnss.heading_std_deg`).
+    pub gnss_heading_std_deg: f64,
+    /// Their age when their line arrives, s (`gnss.heading_latency_s`).
+    pub gnss_heading_latency_s: f64,
     pub estimator: EstimatorConfig,
 }
 
@@ -46,6 +50,8 @@ impl Default for ReplaySettings {
             compass_failover_s: crate::pipeline::DEFAULT_FAILOVER_S,
             gnss_receiver: None,
             gnss_heading_offset_deg: None,
+            gnss_heading_std_deg: AntennaHeading::default().std_deg,
+            gnss_heading_latency_s: AntennaHeading::default().latency_s,
             estimator: EstimatorConfig::default(),
         }
     }
@@ -123,6 +129,15 @@ impl ReplaySettings {
                 reason: format!("{o}: must be in [-180, 180]"),
             });
         }
+        s.antenna_heading()
+            .check()
+            .map_err(|(field, reason)| SettingsError::Key {
+                key: match field {
+                    "std_deg" => "gnss_heading_std_deg",
+                    _ => "gnss_heading_latency_s",
+                },
+                reason,
+            })?;
         check_failover_s(s.compass_failover_s).map_err(|reason| SettingsError::Key {
             key: "compass_failover_s",
             reason,
@@ -132,6 +147,14 @@ impl ReplaySettings {
 
     pub fn to_toml(&self) -> String {
         toml::to_string(self).unwrap_or_default()
+    }
+
+    /// The σ and latency of the GNSS stream's headings.
+    pub fn antenna_heading(&self) -> AntennaHeading {
+        AntennaHeading {
+            std_deg: self.gnss_heading_std_deg,
+            latency_s: self.gnss_heading_latency_s,
+        }
     }
 
     pub fn compass_correction(&self) -> CompassCorrection {
@@ -150,7 +173,7 @@ impl ReplaySettings {
         );
         p.select_heading_source(self.compass_source.as_deref(), self.compass_failover_s);
         p.select_gnss_receiver(self.gnss_receiver.as_deref());
-        p.use_gnss_headings(self.gnss_heading_offset_deg);
+        p.use_gnss_headings(self.gnss_heading_offset_deg, self.antenna_heading());
         p
     }
 }

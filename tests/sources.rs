@@ -9,6 +9,7 @@
 use std::time::Duration;
 
 use attituded::contract::Topic;
+use attituded::estimator::FilterKind;
 use attituded::protocol::compass::{
     CompassCorrection, decode_sentence, encode_hdt, true_heading_deg,
 };
@@ -309,4 +310,96 @@ fn a_dual_antenna_heading_on_the_gnss_stream_is_used_once_its_baseline_is_config
     println!(
         "yaw RMS 60-120 s: dual-antenna HDT on the GNSS stream {yaw:.3} deg, the compass {compass_yaw:.3} deg"
     );
+}
+
+/// `chunks` without the compass, and in each GNSS epoch a dual-antenna `$GNHDT` of the true
+/// heading `latency_s` before the line, with white noise of `std_deg`, from a baseline across
+/// the boat (90° clockwise from the bow).
+fn true_dual_antenna(
+    chunks: Vec<Chunk>,
+    truth: &[attituded::stream::TruthRow],
+    std_deg: f64,
+    latency_s: f64,
+) -> Vec<Chunk> {
+    let mut rng = attituded::tools::sim::rng::Rng::new(7);
+    let mut out = Vec::with_capacity(chunks.len());
+    for mut c in chunks {
+        match c.port {
+            Port::Compass => {}
+            Port::Gnss => {
+                let at = c.t_s - latency_s;
+                // The true heading at `at`, between the two rows about it.
+                let i = truth
+                    .partition_point(|t| t.t_s < at)
+                    .clamp(1, truth.len() - 1);
+                let (a, b) = (&truth[i - 1], &truth[i]);
+                let w = ((at - a.t_s) / (b.t_s - a.t_s)).clamp(0.0, 1.0);
+                let step = (b.yaw_deg - a.yaw_deg + 180.0).rem_euclid(360.0) - 180.0;
+                let deg = a.yaw_deg + w * step - 90.0 + std_deg * rng.normal();
+                c.bytes
+                    .extend_from_slice(encode_hdt("GN", deg.rem_euclid(360.0)).as_bytes());
+                out.push(c);
+            }
+            Port::Imu => out.push(c),
+        }
+    }
+    out
+}
+
+#[test]
+fn a_dual_antenna_heading_is_weighed_by_its_own_sigma_and_latency() {
+    for seed in [21, 6] {
+        let s = SimConfig {
+            gnss_rate_hz: 5.0,
+            seed,
+            ..sim()
+        };
+        let (chunks, truth) = simulate(s.clone());
+        let mut settings = ReplaySettings::for_simulation(&s);
+        // A receiver of 0.1 deg that sends its heading 0.3 s late.
+        let bytes = capture(true_dual_antenna(chunks.clone(), &truth, 0.1, 0.3));
+        for filter in [FilterKind::Report, FilterKind::Ins] {
+            settings.estimator.filter = filter;
+            settings.gnss_heading_offset_deg = None;
+            let compass = replay::run(&capture(chunks.clone()), settings.pipeline(), 10.0);
+            let compass = replay::accuracy(&compass.estimates, &truth).att_rms_deg;
+            settings.gnss_heading_offset_deg = Some(90.0);
+            settings.gnss_heading_std_deg = 0.1;
+            settings.gnss_heading_latency_s = 0.3;
+            let run = replay::run(&bytes, settings.pipeline(), 10.0);
+            let rms = replay::accuracy(&run.estimates, &truth).att_rms_deg;
+            // Within 3σ, from the minute on.
+            let (mut inside, mut all) = (0, 0);
+            let mut ti = 0;
+            for e in run.estimates.iter().filter(|e| e.imu_time_s >= 60.0) {
+                while ti + 1 < truth.len() && truth[ti + 1].t_s <= e.imu_time_s + 1e-6 {
+                    ti += 1;
+                }
+                let err = (e.yaw_deg - truth[ti].yaw_deg + 180.0).rem_euclid(360.0) - 180.0;
+                all += 1;
+                inside += usize::from(err.abs() <= 3.0 * e.std_deg[2]);
+            }
+            let within = inside as f64 / all as f64;
+            println!(
+                "seed {seed} {filter:?}: RMS 60-120 s, roll/pitch/yaw, a 0.1 deg dual antenna \
+                 0.3 s late, its sigma and latency configured: {rms:.3?} deg (yaw within 3 \
+                 sigma {:.1} %); the compass: {compass:.3?}",
+                100.0 * within
+            );
+            assert!(rms[2] < 0.04, "seed {seed} {filter:?}: yaw RMS {}", rms[2]);
+            assert!(
+                within >= 0.95,
+                "seed {seed} {filter:?}: within 3 sigma {within}"
+            );
+            // The precise heading leaves the roll and pitch as they were.
+            for axis in 0..2 {
+                assert!(
+                    rms[axis] < compass[axis] + 0.01,
+                    "seed {seed} {filter:?}: axis {axis} {} against {}",
+                    rms[axis],
+                    compass[axis]
+                );
+            }
+        }
+    }
 }

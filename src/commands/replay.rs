@@ -30,7 +30,7 @@ pub fn capture_settings(
 }
 
 /// Top-level keys only a capture's estimator.toml has.
-const SETTINGS_ONLY_KEYS: [&str; 7] = [
+const SETTINGS_ONLY_KEYS: [&str; 9] = [
     "imu_format",
     "compass_deviation_deg",
     "compass_declination_deg",
@@ -38,6 +38,8 @@ const SETTINGS_ONLY_KEYS: [&str; 7] = [
     "compass_failover_s",
     "gnss_receiver",
     "gnss_heading_offset_deg",
+    "gnss_heading_std_deg",
+    "gnss_heading_latency_s",
 ];
 
 /// `--config FILE`: a daemon's configuration (its `[estimator]`, IMU format and compass

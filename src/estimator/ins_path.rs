@@ -5,6 +5,7 @@
 use nalgebra::Vector3;
 
 use super::compensation::lever_arm_accel;
+use super::heading::HeadingOrigin;
 use super::navigator::Navigator;
 use super::probation::{
     ACCEL_TEST_STD_MPS2, Probation, Verdict, attitude_std_on_probation, bias_std_on_probation,
@@ -149,12 +150,24 @@ impl Estimator {
         self.feed_heave(&(f - lever), dt, long, accel_ok);
     }
 
-    /// One true heading (rad) through the navigator, with the report filter's policy: a run
-    /// of rejections widens the yaw σ to the disagreement, and a longer one forces it in.
-    pub(super) fn ins_heading(&mut self, heading_rad: f64) {
+    /// One true heading (rad) from a source of kind `origin` through the navigator, with the
+    /// report filter's policy: a run of rejections widens the yaw σ to the disagreement, and
+    /// a longer one forces it in. A compass's goes through its deviation and lag states, a
+    /// dual antenna's through its own σ and latency.
+    pub(super) fn ins_heading(&mut self, heading_rad: f64, origin: HeadingOrigin) {
         let t = self.imu_time_s;
         self.last_heading = Some((heading_rad, t));
         let n = self.cfg.noise;
+        let variance = match origin {
+            HeadingOrigin::Compass => n.compass_variance(),
+            HeadingOrigin::Antenna(a) => a.std_deg.to_radians().powi(2),
+        };
+        let apply = |nav: &mut Navigator, gate: f64| match origin {
+            HeadingOrigin::Compass => nav.heading(heading_rad, variance, gate),
+            HeadingOrigin::Antenna(a) => {
+                nav.antenna_heading(heading_rad, a.latency_s, variance, gate)
+            }
+        };
         let Some(nav) = self.nav.as_mut() else {
             return;
         };
@@ -162,7 +175,13 @@ impl Estimator {
             return;
         };
         if self.compass_reject_run + 1 >= COMPASS_CONTRADICTION_RUN {
-            if let Some(v) = nav.heading_innovation(heading_rad) {
+            let innovation = match origin {
+                HeadingOrigin::Compass => nav.heading_innovation(heading_rad),
+                HeadingOrigin::Antenna(a) => {
+                    nav.antenna_heading_innovation(heading_rad, a.latency_s)
+                }
+            };
+            if let Some(v) = innovation {
                 if v.abs() > 3.0 * before {
                     nav.inflate_yaw(v * v);
                     self.stats.compass_contradictions += 1;
@@ -177,12 +196,12 @@ impl Estimator {
             n.compass_gate_chi2
         };
         if let Some(p) = self.nav_probation.as_mut() {
-            p.shadow.heading(heading_rad, n.compass_variance(), gate);
+            apply(&mut p.shadow, gate);
         }
         let Some(nav) = self.nav.as_mut() else {
             return;
         };
-        match nav.heading(heading_rad, n.compass_variance(), gate) {
+        match apply(nav, gate) {
             Some(Outcome::Applied { .. }) => {
                 self.stats.compass_updates += 1;
                 if force {

@@ -15,6 +15,7 @@ pub mod config;
 pub mod consistency;
 pub mod declination;
 pub mod deviation;
+pub mod heading;
 pub mod heave;
 pub mod ins_config;
 mod ins_path;
@@ -23,6 +24,7 @@ pub mod plausibility;
 pub mod probation;
 pub mod wave_kf;
 pub mod wave_smoother;
+pub mod yaw_history;
 
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
@@ -43,10 +45,12 @@ use compensation::{LowPass, lever_arm_accel, turn_accel};
 pub use config::EstimatorConfig;
 use consistency::{InnovationMean, contradicted};
 use deviation::DeviationLearner;
+pub use heading::{AntennaHeading, HeadingFix, HeadingOrigin};
 pub use ins_config::FilterKind;
 use navigator::Navigator;
 use plausibility::{GyroGuard, GyroVerdict, accel_plausible};
 use probation::{BiasEstimate, Probation, Verdict};
+use yaw_history::YawHistory;
 
 /// Earth rate in body axes is refreshed every this many IMU frames (it changes with attitude
 /// slowly next to its 7e-5 rad/s size).
@@ -253,6 +257,9 @@ pub struct Estimator {
     /// Running mean of the compass innovation, and the IMU time of the last heading.
     heading_mean: InnovationMean,
     last_heading_t: f64,
+    /// How far the report filter's propagation turned the yaw, kept once a dual antenna's
+    /// heading has come (for the next ones, which are late by their latency).
+    yaw_history: Option<YawHistory>,
     /// What a contradicting sensor says the attitude may be off by, per axis, rad: added to
     /// the published σ (not to the filter's P, which would make it follow the contradicting
     /// sensor's error), fading with `DOUBT_TAU_S`.
@@ -326,6 +333,7 @@ impl Estimator {
             tilt_mean: [InnovationMean::default(); 2],
             heading_mean: InnovationMean::default(),
             last_heading_t: f64::NEG_INFINITY,
+            yaw_history: None,
             doubt: [0.0; 3],
             last_accel_applied_s: 0.0,
             last_gyro_invalid_s: f64::NEG_INFINITY,
@@ -581,11 +589,21 @@ impl Estimator {
             // The means of the innovations before the gap say nothing of the state after it.
             self.tilt_mean = [InnovationMean::default(); 2];
             self.heading_mean = InnovationMean::default();
+            if let Some(h) = self.yaw_history.as_mut() {
+                h.clear();
+            }
             period
         } else {
             dt
         };
+        let yaw_before = ekf.attitude().z;
         ekf.predict(&gyro, dt);
+        if let Some(h) = self.yaw_history.as_mut() {
+            h.push(
+                self.imu_time_s,
+                crate::filter::model::wrap_pi(ekf.attitude().z - yaw_before),
+            );
+        }
         if let Some(p) = self.probation.as_mut() {
             p.shadow.predict(&gyro, dt);
         }
@@ -758,6 +776,16 @@ impl Estimator {
 
     /// Feeds one compass heading (true, deg) that arrived while the IMU was at the latest frame.
     pub fn on_heading(&mut self, true_heading_deg: f64) {
+        self.on_heading_fix(HeadingFix::compass(true_heading_deg));
+    }
+
+    /// Feeds one true heading that arrived while the IMU was at the latest frame, weighed as
+    /// its source's kind says (`heading`).
+    pub fn on_heading_fix(&mut self, fix: HeadingFix) {
+        let HeadingFix {
+            true_deg: true_heading_deg,
+            origin,
+        } = fix;
         if !true_heading_deg.is_finite() {
             return;
         }
@@ -768,14 +796,25 @@ impl Estimator {
         }
         let raw = true_heading_deg.to_radians();
         if self.nav.is_some() {
-            self.ins_heading(raw);
+            self.ins_heading(raw, origin);
             return;
         }
+        let n = &self.cfg.noise;
         // The learnt deviation and lag (none until identified, docs/model.md §14): the
-        // correction is the curve at the heading of the reading's instant.
+        // correction is the curve at the heading of the reading's instant. A dual antenna's
+        // heading has none: its own σ and latency.
         let mut newly_offered = None;
-        let (heading, extra_var, latency) = match (self.deviation.as_mut(), self.ekf.as_ref()) {
-            (Some(d), Some(ekf)) => {
+        let antenna = match origin {
+            HeadingOrigin::Antenna(a) => Some(a),
+            HeadingOrigin::Compass => None,
+        };
+        if antenna.is_some() && self.yaw_history.is_none() {
+            self.yaw_history = Some(YawHistory::default());
+        }
+        let deviation = self.deviation.as_mut().filter(|_| antenna.is_none());
+        let (heading, var, latency) = match (antenna, deviation, self.ekf.as_ref()) {
+            (Some(a), _, _) => (raw, a.std_deg.to_radians().powi(2), a.latency_s),
+            (None, Some(d), Some(ekf)) => {
                 if self.deviation_fed {
                     d.on_heading(raw);
                 }
@@ -786,9 +825,10 @@ impl Estimator {
                     newly_offered = offered;
                 }
                 self.deviation_offered = offered.is_some();
-                (raw - d.correction_rad(at), d.extra_variance_rad2(at), lag)
+                let var = n.compass_variance() + d.extra_variance_rad2(at);
+                (raw - d.correction_rad(at), var, lag)
             }
-            _ => (raw, 0.0, self.cfg.compass_latency_s),
+            _ => (raw, n.compass_variance(), self.cfg.compass_latency_s),
         };
         if let (Some(c), Some(e)) = (newly_offered, self.ekf.as_mut()) {
             // The yaw and its bias were learnt against a compass off by up to the curve's
@@ -802,8 +842,7 @@ impl Estimator {
         let Some(ekf) = self.ekf.as_mut() else {
             return;
         };
-        let n = &self.cfg.noise;
-        let compass_var = n.compass_variance() + extra_var;
+        let compass_var = var;
         let v = crate::filter::model::wrap_pi(heading - ekf.attitude().z);
         if self.compass_reject_run + 1 >= COMPASS_CONTRADICTION_RUN {
             // Widen yaw σ by the disagreement before this heading is judged.
@@ -835,16 +874,24 @@ impl Estimator {
         } else {
             n.compass_gate_chi2
         };
+        // A dual antenna's heading is compared with the yaw of its instant (the turning since
+        // from the history, else the heading rate times its latency) and corrects only the
+        // yaw and the bias about the vertical.
+        let gyro = self.gyro;
+        let yaw_change = antenna.map(|_| {
+            self.yaw_history
+                .as_ref()
+                .and_then(|h| h.change_over(latency))
+                .unwrap_or_else(|| ekf.euler_rates(&gyro).z * latency)
+        });
+        let update = |f: &mut Ekf, gate: f64| match yaw_change {
+            Some(change) => f.update_heading_yaw_only(heading, change, compass_var, gate),
+            None => f.update_heading(heading, latency, &gyro, compass_var, gate),
+        };
         if let Some(p) = self.probation.as_mut() {
-            p.shadow.update_heading(
-                heading,
-                latency,
-                &self.gyro,
-                compass_var,
-                n.compass_gate_chi2,
-            );
+            update(&mut p.shadow, n.compass_gate_chi2);
         }
-        let out = ekf.update_heading(heading, latency, &self.gyro, compass_var, gate);
+        let out = update(ekf, gate);
         match out {
             UpdateOutcome::Applied { .. } => {
                 self.stats.compass_updates += 1;
@@ -1173,6 +1220,9 @@ impl Estimator {
         }
         self.ekf = None;
         self.probation = None;
+        if let Some(h) = self.yaw_history.as_mut() {
+            h.clear();
+        }
         if let Some(h) = self.heave.as_mut() {
             h.restart();
         }

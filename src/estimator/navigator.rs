@@ -12,12 +12,14 @@ use super::bias_memory::{AccelBelief, BiasBelief};
 use super::deviation::{DeviationCurve, DeviationStd};
 use super::ins_config::InsConfig;
 use super::probation::{AttitudeEstimate, BiasEstimate};
+use super::yaw_history::YawHistory;
 use crate::filter::earth::{EARTH_RATE_RPS, earth_rate_level};
 use crate::filter::init::TiltInitializer;
-use crate::filter::ins::measure::{heading, sea, velocity, yaw_and_row};
+use crate::filter::ins::measure::{antenna_heading, heading, sea, velocity, yaw_and_row};
 use crate::filter::ins::state::{I_BA, I_BG, I_DEVIATION, I_LAG, I_THETA, Nominal, quaternion_of};
 use crate::filter::ins::strapdown::ImuStep;
 use crate::filter::ins::{Ins, InsNoise, Outcome};
+use crate::filter::model::wrap_pi;
 use crate::filter::model::{Trig, euler_rate_matrix};
 use crate::protocol::gnss::{FixMode, GnssReport};
 
@@ -122,6 +124,8 @@ pub struct Navigator {
     gyro: Vector3<f64>,
     /// (IMU time, NED velocity) every `HISTORY_STEP_S` over the last `HISTORY_S`.
     history: std::collections::VecDeque<(f64, Vector3<f64>)>,
+    /// How far the propagation turned the yaw, for late dual-antenna headings.
+    yaw_history: YawHistory,
     stats: NavigatorStats,
     /// The compass deviation curve and lag the next start begins from: the state file's, else
     /// the configured `deviation_seed`, else none (the configured priors).
@@ -204,6 +208,7 @@ impl Navigator {
             last_gnss_velocity_t: f64::NEG_INFINITY,
             gyro: Vector3::zeros(),
             history: std::collections::VecDeque::new(),
+            yaw_history: YawHistory::default(),
             stats: NavigatorStats::default(),
             deviation_prior: cfg.deviation_seed.filter(curve_is_usable),
         }
@@ -221,6 +226,7 @@ impl Navigator {
     /// Drops the navigator: the next frames start a new one.
     pub fn restart(&mut self) {
         self.ins = None;
+        self.yaw_history.clear();
         self.init.reset();
     }
 
@@ -322,6 +328,7 @@ impl Navigator {
     ) -> Option<bool> {
         self.gyro = *gyro;
         let ins = self.ins.as_mut()?;
+        let yaw_before = yaw_and_row(ins.state()).map(|(y, _)| y);
         ins.propagate(&ImuStep {
             gyro: *gyro,
             accel: *accel,
@@ -337,6 +344,10 @@ impl Navigator {
                 self.history.pop_front();
             }
             self.history.push_back((t, v));
+        }
+        // The yaw's motion alone (the propagation's), not the updates' corrections.
+        if let (Some(a), Some((b, _))) = (yaw_before, yaw_and_row(ins.state())) {
+            self.yaw_history.push(t, wrap_pi(b - a));
         }
         self.since_sea_s += dt;
         if self.since_sea_s + 0.5 * dt < self.cfg.sea_interval_s {
@@ -469,6 +480,37 @@ impl Navigator {
         let ins = self.ins.as_mut()?;
         let s = heading::scalar(ins.state(), heading_rad, rate, variance)?;
         Some(ins.update(&[s], gate_chi2))
+    }
+
+    /// How far the yaw turned over the last `latency_s`, rad: from the yaw history, else
+    /// the heading rate times it.
+    fn yaw_change_over(&self, latency_s: f64) -> f64 {
+        self.yaw_history
+            .change_over(latency_s)
+            .unwrap_or_else(|| self.yaw_rate() * latency_s)
+    }
+
+    /// A dual-antenna heading's innovation (true, its baseline's offset added; `latency_s`
+    /// old) without applying it; None before the start or with the heading undefined.
+    pub fn antenna_heading_innovation(&self, heading_rad: f64, latency_s: f64) -> Option<f64> {
+        let ins = self.ins.as_ref()?;
+        let change = self.yaw_change_over(latency_s);
+        antenna_heading::scalar(ins.state(), heading_rad, change, 0.0).map(|s| s.innovation)
+    }
+
+    /// A dual-antenna heading `latency_s` old with noise `variance` (rad²), gated at
+    /// `gate_chi2`: no deviation or lag states in it.
+    pub fn antenna_heading(
+        &mut self,
+        heading_rad: f64,
+        latency_s: f64,
+        variance: f64,
+        gate_chi2: f64,
+    ) -> Option<Outcome> {
+        let change = self.yaw_change_over(latency_s);
+        let ins = self.ins.as_mut()?;
+        let s = antenna_heading::scalar(ins.state(), heading_rad, change, variance)?;
+        Some(ins.update_yaw_only(&[s], gate_chi2))
     }
 
     /// One GNSS report at IMU time `t`: a valid fix's speed and course (and climb) as the

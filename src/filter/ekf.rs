@@ -402,18 +402,10 @@ impl Ekf {
         var_rad2: f64,
         gate_chi2: f64,
     ) -> UpdateOutcome {
-        let w = gyro_rps - self.bias;
-        let (e, j) = model::euler_rate_matrix_and_jacobian(&self.trig, &w);
-        let e_row = e.row(2).transpose();
-        let yaw_rate = e_row.dot(&w);
-        // h = ψ − τ ψ'(φ, θ, b)
-        let predicted = self.att.z - latency_s * yaw_rate;
-        let ha = Vector3::new(-latency_s * j[(2, 0)], -latency_s * j[(2, 1)], 1.0);
-        let hb = e_row * latency_s;
+        let (ha, hb, v) = self.heading_row(heading_rad, latency_s, gyro_rps);
         let ua = self.p_aa * ha + self.p_ab * hb;
         let ub = self.p_ab.transpose() * ha + self.p_bb * hb;
         let s = ha.dot(&ua) + hb.dot(&ub) + var_rad2;
-        let v = model::wrap_pi(heading_rad - predicted);
         let nis = v * v / s;
         if !within_gate(nis, gate_chi2) {
             return UpdateOutcome::Rejected { nis };
@@ -422,6 +414,66 @@ impl Ekf {
         self.apply_scalar(&ua, &ub, s, v);
         self.finish_update(&att0);
         UpdateOutcome::Applied { nis }
+    }
+
+    /// A heading of the instant since which the yaw turned by `yaw_change_rad`
+    /// (h = ψ − Δψ, Δψ given), correcting only the yaw and the gyro bias about the vertical:
+    /// the gain's other parts are zeroed, and the covariance follows in the Joseph form, which
+    /// holds for any gain (a Schmidt update). For a heading far more precise than the roll and
+    /// pitch's coupling to it is known (a dual antenna's): the filter's tilt σ is kept wide
+    /// for the waves, and its full gain would hand the heading's noise to the roll.
+    pub fn update_heading_yaw_only(
+        &mut self,
+        heading_rad: f64,
+        yaw_change_rad: f64,
+        var_rad2: f64,
+        gate_chi2: f64,
+    ) -> UpdateOutcome {
+        let v = model::wrap_pi(heading_rad - (self.att.z - yaw_change_rad));
+        // b = P h for h = (0, 0, 1 | 0).
+        let ua = self.p_aa.column(2).into_owned();
+        let ub = self.p_ab.row(2).transpose();
+        let s = ua.z + var_rad2;
+        let nis = v * v / s;
+        if !within_gate(nis, gate_chi2) {
+            return UpdateOutcome::Rejected { nis };
+        }
+        // The vertical in body axes: the bias about it is what a heading teaches.
+        let t = &self.trig;
+        let up = Vector3::new(
+            -t.sin_pitch,
+            t.sin_roll * t.cos_pitch,
+            t.cos_roll * t.cos_pitch,
+        );
+        let ka = Vector3::new(0.0, 0.0, ua.z / s);
+        let kb = up * (up.dot(&ub) / s);
+        let att0 = self.att;
+        self.att += ka * v;
+        self.bias += kb * v;
+        // Joseph form, P − k bᵀ − b kᵀ + s k kᵀ, by blocks.
+        self.p_aa += -ka * ua.transpose() - ua * ka.transpose() + ka * ka.transpose() * s;
+        self.p_ab += -ka * ub.transpose() - ua * kb.transpose() + ka * kb.transpose() * s;
+        self.p_bb += -kb * ub.transpose() - ub * kb.transpose() + kb * kb.transpose() * s;
+        self.finish_update(&att0);
+        UpdateOutcome::Applied { nis }
+    }
+
+    /// The compass row h = ψ − τ ψ'(φ, θ, b) split into attitude and bias parts, and the
+    /// wrapped innovation.
+    fn heading_row(
+        &self,
+        heading_rad: f64,
+        latency_s: f64,
+        gyro_rps: &Vector3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>, f64) {
+        let w = gyro_rps - self.bias;
+        let (e, j) = model::euler_rate_matrix_and_jacobian(&self.trig, &w);
+        let e_row = e.row(2).transpose();
+        let yaw_rate = e_row.dot(&w);
+        let predicted = self.att.z - latency_s * yaw_rate;
+        let ha = Vector3::new(-latency_s * j[(2, 0)], -latency_s * j[(2, 1)], 1.0);
+        let hb = e_row * latency_s;
+        (ha, hb, model::wrap_pi(heading_rad - predicted))
     }
 
     /// x += u v / s, P −= u uᵀ / s, with u = P Hᵀ split into attitude and bias parts.
@@ -517,6 +569,44 @@ mod tests {
 
     use super::*;
     use crate::filter::model::gravity_specific_force;
+
+    /// A yaw-only heading update moves the yaw and the gyro bias about the vertical alone,
+    /// and its covariance is the Joseph form's of that gain.
+    #[test]
+    fn a_yaw_only_heading_update_moves_the_yaw_and_the_vertical_bias_alone() {
+        let noise = NoiseParams::default();
+        let mut ekf = Ekf::new(Vector3::new(0.3, -0.1, 1.0), Vector3::zeros(), &noise);
+        // Correlate the yaw with every other state.
+        let mut p = ekf.covariance();
+        for i in [0, 1, 3, 4, 5] {
+            let c = 0.4 * (p[(2, 2)] * p[(i, i)]).sqrt();
+            p[(2, i)] = c;
+            p[(i, 2)] = c;
+        }
+        ekf.p_aa = p.fixed_view::<3, 3>(0, 0).into_owned();
+        ekf.p_ab = p.fixed_view::<3, 3>(0, 3).into_owned();
+        ekf.p_bb = p.fixed_view::<3, 3>(3, 3).into_owned();
+        let (att, bias) = (ekf.attitude(), ekf.bias());
+        let var = 1e-6;
+        let out = ekf.update_heading_yaw_only(1.01, 0.0, var, 1e9);
+        assert!(matches!(out, UpdateOutcome::Applied { .. }));
+        assert_eq!((ekf.attitude().x, ekf.attitude().y), (att.x, att.y));
+        assert!(ekf.attitude().z > att.z + 1e-3);
+        let (sr, cr, sp, cp) = (0.3f64.sin(), 0.3f64.cos(), (-0.1f64).sin(), (-0.1f64).cos());
+        let up = Vector3::new(-sp, sr * cp, cr * cp);
+        let db = ekf.bias() - bias;
+        assert!(db.norm() > 0.0);
+        assert!((db - up * up.dot(&db)).norm() < 1e-15);
+        let h = nalgebra::Vector6::new(0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
+        let b = p * h;
+        let s = b[2] + var;
+        let kb = up * (up.dot(&b.fixed_rows::<3>(3)) / s);
+        let k = nalgebra::Vector6::new(0.0, 0.0, b[2] / s, kb.x, kb.y, kb.z);
+        let i_kh = Matrix6::identity() - k * h.transpose();
+        let joseph = i_kh * p * i_kh.transpose() + k * k.transpose() * var;
+        assert!((ekf.covariance() - joseph).amax() < 1e-15);
+        assert!(ekf.covariance().symmetric_eigen().eigenvalues.min() > 0.0);
+    }
 
     const G: f64 = 9.80665;
 

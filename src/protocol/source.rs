@@ -70,14 +70,15 @@ pub struct SourceTally {
     pub ignored: u64,
     /// Host time of its last valid value, s.
     last_s: f64,
-    /// Its last valid value (a heading, deg).
+    /// Its last valid value (a heading, deg) and that value's σ, deg.
     last_value: f64,
+    last_std_deg: f64,
     /// Mean difference from the used source's heading over the last comparisons, deg
     /// (this source minus the used one); `None` before the first comparison.
     pub mean_difference_deg: Option<f64>,
     /// Comparisons made.
     comparisons: u64,
-    /// Whether it disagrees with the used source beyond the threshold.
+    /// Whether it disagrees with the used source beyond the σ of their difference.
     pub disagrees: bool,
 }
 
@@ -97,7 +98,6 @@ pub enum Selection {
 pub struct SourceSelector {
     fixed: Option<SourceName>,
     failover_s: f64,
-    disagree_deg: f64,
     sources: Vec<SourceTally>,
     selected: Option<usize>,
     switches: u64,
@@ -112,12 +112,12 @@ fn angle_difference_deg(a: f64, b: f64) -> f64 {
 impl SourceSelector {
     /// A selector using only `fixed` if given (its address, e.g. `HEHDT`), else the first
     /// valid source, kept while it gives a value at least every `failover_s`. Another source
-    /// whose mean heading differs from the used one's by more than `disagree_deg` is flagged.
-    pub fn new(fixed: Option<&str>, failover_s: f64, disagree_deg: f64) -> Self {
+    /// whose mean heading differs from the used one's by more than the σ of the difference of
+    /// their headings (from each value's σ) is flagged.
+    pub fn new(fixed: Option<&str>, failover_s: f64) -> Self {
         Self {
             fixed: fixed.map(SourceName::new),
             failover_s,
-            disagree_deg,
             sources: Vec::new(),
             selected: None,
             switches: 0,
@@ -125,9 +125,10 @@ impl SourceSelector {
         }
     }
 
-    /// A valid heading `value_deg` from `name` that arrived at `t_s`: whether to use it. A
-    /// value that is not finite (NaN for a GNSS receiver's fix) is selected on, never compared.
-    pub fn offer(&mut self, name: &str, t_s: f64, value_deg: f64) -> Selection {
+    /// A valid heading `value_deg` of σ `std_deg` from `name` that arrived at `t_s`: whether
+    /// to use it. A value that is not finite (NaN for a GNSS receiver's fix) is selected on,
+    /// never compared.
+    pub fn offer(&mut self, name: &str, t_s: f64, value_deg: f64, std_deg: f64) -> Selection {
         let name = SourceName::new(name);
         let Some(i) = self.tally_index(name) else {
             // Beyond MAX_SOURCES: counted, never used unless configured.
@@ -158,12 +159,13 @@ impl SourceSelector {
             }
             Selection::Ignore => {
                 self.sources[i].ignored += 1;
-                self.compare(i, t_s, value_deg);
+                self.compare(i, t_s, value_deg, std_deg);
             }
         }
         let s = &mut self.sources[i];
         s.last_s = t_s;
         s.last_value = value_deg;
+        s.last_std_deg = std_deg;
         choice
     }
 
@@ -180,6 +182,7 @@ impl SourceSelector {
             ignored: 0,
             last_s: f64::NEG_INFINITY,
             last_value: 0.0,
+            last_std_deg: 0.0,
             mean_difference_deg: None,
             comparisons: 0,
             disagrees: false,
@@ -190,7 +193,7 @@ impl SourceSelector {
     /// Compares an ignored source's value with the used source's last one, if recent. The
     /// mean is an exponential one over about [`COMPARISONS`]; the flag has hysteresis (set
     /// above the threshold after as many comparisons, cleared below half of it).
-    fn compare(&mut self, i: usize, t_s: f64, value_deg: f64) {
+    fn compare(&mut self, i: usize, t_s: f64, value_deg: f64, std_deg: f64) {
         let Some(s) = self.selected else { return };
         // Not a heading (a GNSS receiver's report): nothing to compare.
         if !value_deg.is_finite() {
@@ -202,7 +205,7 @@ impl SourceSelector {
             return;
         }
         let d = angle_difference_deg(value_deg, used.last_value);
-        let threshold = self.disagree_deg;
+        let threshold = std_deg.hypot(used.last_std_deg);
         let t = &mut self.sources[i];
         t.comparisons += 1;
         let mean = match t.mean_difference_deg {
@@ -254,16 +257,16 @@ mod tests {
 
     #[test]
     fn the_first_valid_source_is_kept_while_it_stays_valid() {
-        let mut sel = SourceSelector::new(None, 2.0, 3.0);
+        let mut sel = SourceSelector::new(None, 2.0);
         assert_eq!(
-            sel.offer("HCHDT", 0.0, 10.0),
+            sel.offer("HCHDT", 0.0, 10.0, 2.0),
             Selection::Switched { replaced: None }
         );
         for k in 1..50 {
             let t = f64::from(k) * 0.1;
-            assert_eq!(sel.offer("GPTHS", t, 10.0), Selection::Ignore);
+            assert_eq!(sel.offer("GPTHS", t, 10.0, 2.0), Selection::Ignore);
             if k % 10 == 0 {
-                assert_eq!(sel.offer("HCHDT", t, 10.0), Selection::Use);
+                assert_eq!(sel.offer("HCHDT", t, 10.0, 2.0), Selection::Use);
             }
         }
         assert_eq!(
@@ -272,46 +275,46 @@ mod tests {
         );
         assert_eq!(sel.switches(), 0);
         // HDT stops at 4.0 s; at 6.1 s it has been silent beyond the failover time.
-        assert_eq!(sel.offer("GPTHS", 5.9, 10.0), Selection::Ignore);
+        assert_eq!(sel.offer("GPTHS", 5.9, 10.0, 2.0), Selection::Ignore);
         assert_eq!(
-            sel.offer("GPTHS", 6.1, 10.0),
+            sel.offer("GPTHS", 6.1, 10.0, 2.0),
             Selection::Switched {
                 replaced: Some(SourceName::new("HCHDT"))
             }
         );
         assert_eq!(sel.switches(), 1);
         // HDT comes back: it is not taken back while THS stays valid.
-        assert_eq!(sel.offer("HCHDT", 6.2, 10.0), Selection::Ignore);
-        assert_eq!(sel.offer("GPTHS", 6.3, 10.0), Selection::Use);
+        assert_eq!(sel.offer("HCHDT", 6.2, 10.0, 2.0), Selection::Ignore);
+        assert_eq!(sel.offer("GPTHS", 6.3, 10.0, 2.0), Selection::Use);
         let hdt = sel.sources()[0];
         assert_eq!((hdt.name.as_str(), hdt.used, hdt.ignored), ("HCHDT", 5, 1));
     }
 
     #[test]
     fn a_configured_source_is_the_only_one_used() {
-        let mut sel = SourceSelector::new(Some("HEHDT"), 2.0, 3.0);
-        assert_eq!(sel.offer("HCHDG", 0.0, 1.0), Selection::Ignore);
+        let mut sel = SourceSelector::new(Some("HEHDT"), 2.0);
+        assert_eq!(sel.offer("HCHDG", 0.0, 1.0, 2.0), Selection::Ignore);
         assert_eq!(sel.selected(), None);
         assert_eq!(
-            sel.offer("HEHDT", 0.1, 1.0),
+            sel.offer("HEHDT", 0.1, 1.0, 2.0),
             Selection::Switched { replaced: None }
         );
         // Silent for a minute, it is still the one: nothing fails over to HDG.
-        assert_eq!(sel.offer("HCHDG", 60.0, 1.0), Selection::Ignore);
-        assert_eq!(sel.offer("HEHDT", 61.0, 1.0), Selection::Use);
+        assert_eq!(sel.offer("HCHDG", 60.0, 1.0, 2.0), Selection::Ignore);
+        assert_eq!(sel.offer("HEHDT", 61.0, 1.0, 2.0), Selection::Use);
         assert_eq!(sel.switches(), 0);
     }
 
     #[test]
     fn two_compasses_apart_are_flagged_and_close_ones_are_not() {
         // The multiplexer log of the issue: HDG 182.1 and HDM 186.5, 4.4 deg apart.
-        let mut sel = SourceSelector::new(None, 2.0, 2.0 * 2f64.sqrt());
+        let mut sel = SourceSelector::new(None, 2.0);
         let mut flagged_at = None;
         for k in 0..100 {
             let t = f64::from(k) * 0.5;
             let noise = if k % 2 == 0 { 0.5 } else { -0.5 };
-            sel.offer("24HDG", t, 182.1 + noise);
-            sel.offer("04HDM", t + 0.1, 186.5 - noise);
+            sel.offer("24HDG", t, 182.1 + noise, 2.0);
+            sel.offer("04HDM", t + 0.1, 186.5 - noise, 2.0);
             if flagged_at.is_none() && sel.disagreeing().count() == 1 {
                 flagged_at = Some(k);
             }
@@ -324,11 +327,11 @@ mod tests {
         );
         assert_eq!(flagged_at, Some(19), "after COMPARISONS comparisons");
         // Across north: 359.5 and 0.5 are 1 deg apart, not 359.
-        let mut sel = SourceSelector::new(None, 2.0, 2.0 * 2f64.sqrt());
+        let mut sel = SourceSelector::new(None, 2.0);
         for k in 0..100 {
             let t = f64::from(k) * 0.5;
-            sel.offer("HCHDT", t, 359.5);
-            sel.offer("GPTHS", t + 0.1, 0.5);
+            sel.offer("HCHDT", t, 359.5, 2.0);
+            sel.offer("GPTHS", t + 0.1, 0.5, 2.0);
         }
         let ths = sel.sources()[1];
         assert!(!ths.disagrees);
@@ -336,12 +339,30 @@ mod tests {
     }
 
     #[test]
+    fn the_threshold_is_the_sigma_of_the_difference_of_the_two_sources() {
+        // 1.5 deg apart: a compass of 3 deg and a dual antenna of 0.3 agree (σ of their
+        // difference 3.01), two dual antennas of 0.3 do not (0.42).
+        let run = |used_std: f64, other_std: f64| {
+            let mut sel = SourceSelector::new(None, 2.0);
+            for k in 0..100 {
+                let t = f64::from(k) * 0.2;
+                sel.offer("HCHDG", t, 100.0, used_std);
+                sel.offer("GNHDT", t + 0.05, 101.5, other_std);
+            }
+            sel.sources()[1].disagrees
+        };
+        assert!(!run(3.0, 0.3));
+        assert!(!run(0.3, 3.0));
+        assert!(run(0.3, 0.3));
+    }
+
+    #[test]
     fn values_without_a_heading_are_selected_on_and_never_compared() {
-        let mut sel = SourceSelector::new(None, 2.0, 3.0);
+        let mut sel = SourceSelector::new(None, 2.0);
         for k in 0..50 {
             let t = f64::from(k) * 0.2;
-            sel.offer("GP", t, f64::NAN);
-            assert_eq!(sel.offer("GN", t, f64::NAN), Selection::Ignore);
+            sel.offer("GP", t, f64::NAN, 2.0);
+            assert_eq!(sel.offer("GN", t, f64::NAN, 2.0), Selection::Ignore);
         }
         let gn = sel.sources()[1];
         assert_eq!((gn.used, gn.ignored, gn.mean_difference_deg), (0, 50, None));
@@ -350,9 +371,9 @@ mod tests {
 
     #[test]
     fn sources_beyond_the_tally_are_counted_and_never_used() {
-        let mut sel = SourceSelector::new(None, 2.0, 3.0);
+        let mut sel = SourceSelector::new(None, 2.0);
         for k in 0..(MAX_SOURCES + 3) {
-            sel.offer(&format!("P{k:02}"), 0.0, 0.0);
+            sel.offer(&format!("P{k:02}"), 0.0, 0.0, 2.0);
         }
         assert_eq!(sel.sources().len(), MAX_SOURCES);
         assert_eq!(sel.untallied(), 3);

@@ -324,6 +324,8 @@ impl Config {
             compass_failover_s: self.compass.failover_s,
             gnss_receiver: self.gnss.receiver.clone(),
             gnss_heading_offset_deg: self.gnss.heading_offset_deg,
+            gnss_heading_std_deg: self.gnss.heading_std_deg,
+            gnss_heading_latency_s: self.gnss.heading_latency_s,
             estimator: self.estimator.clone(),
         }
     }
@@ -364,6 +366,10 @@ impl Config {
         if let Some(a) = &self.compass.source {
             crate::settings::check_source_address(a).map_err(|r| bad("compass.source", r))?;
         }
+        self.replay_settings()
+            .antenna_heading()
+            .check()
+            .map_err(|(field, reason)| bad(&format!("gnss.heading_{field}"), reason))?;
         crate::settings::check_failover_s(self.compass.failover_s)
             .map_err(|r| bad("compass.failover_s", r))?;
         if let Some(r) = &self.gnss.receiver {
@@ -852,6 +858,16 @@ mod tests {
                 "log_level = \"info\"\n[state]\ndir = \"\"",
                 "state.dir",
                 "empty",
+            ),
+            (
+                "[gnss]\nheading_std_deg = 0.0",
+                "gnss.heading_std_deg",
+                "(0, 180]",
+            ),
+            (
+                "[gnss]\nheading_latency_s = 5.0",
+                "gnss.heading_latency_s",
+                "[0, 2]",
             ),
         ];
         let long_vehicle = format!("vehicle = \"{}\"", "v".repeat(100_000));

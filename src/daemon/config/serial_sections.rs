@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use super::{Refusal, validate_host_port};
+use crate::estimator::AntennaHeading;
 use crate::protocol::compass::CompassCorrection;
 use crate::protocol::kvh::ImuFormat;
 
@@ -156,6 +157,11 @@ pub struct GnssSection {
     /// ATT) are heading sources, with this added (the antenna baseline's angle from the bow,
     /// deg, clockwise); unset: counted, not used.
     pub heading_offset_deg: Option<f64>,
+    /// σ of one of those headings, deg (about 0.5 at a 1 m baseline, less on longer ones:
+    /// the receiver's data sheet).
+    pub heading_std_deg: f64,
+    /// Their age when their line arrives, s (the receiver's computation and output).
+    pub heading_latency_s: f64,
 }
 
 impl Default for GnssSection {
@@ -172,6 +178,8 @@ impl Default for GnssSection {
             reopen_interval_s: 2.0,
             receiver: None,
             heading_offset_deg: None,
+            heading_std_deg: AntennaHeading::default().std_deg,
+            heading_latency_s: AntennaHeading::default().latency_s,
         }
     }
 }

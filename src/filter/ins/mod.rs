@@ -384,7 +384,17 @@ impl Ins {
     /// Applies the scalars of one measurement (rows linearised at the current state), or
     /// none of them when their joint NIS exceeds `gate_chi2`.
     pub fn update(&mut self, scalars: &[Scalar], gate_chi2: f64) -> Outcome {
-        self.update_with(scalars, gate_chi2, false)
+        self.update_with(scalars, gate_chi2, Spare::Nothing)
+    }
+
+    /// `update`, correcting only the yaw (the attitude error about the vertical) and the gyro
+    /// bias about the vertical: the gain's other parts are zeroed, a Schmidt update as
+    /// `update_sparing_heading`'s. For a heading far more precise than its coupling to the
+    /// other states is known (a dual antenna's): the tilt's σ is kept wide for the waves, and
+    /// a full gain hands the heading's noise to the roll (at 0.1° of noise, roll RMS
+    /// 0.07-0.15° against 0.01-0.02° with this update, docs/model.md §16.3).
+    pub fn update_yaw_only(&mut self, scalars: &[Scalar], gate_chi2: f64) -> Outcome {
+        self.update_with(scalars, gate_chi2, Spare::AllButYaw)
     }
 
     /// `update`, but leaving the heading to other measurements: the gain is kept off the yaw
@@ -393,10 +403,10 @@ impl Ins {
     /// update). For the sea's pseudo-measurements, whose wave motion would otherwise be
     /// read as a heading error.
     pub fn update_sparing_heading(&mut self, scalars: &[Scalar], gate_chi2: f64) -> Outcome {
-        self.update_with(scalars, gate_chi2, true)
+        self.update_with(scalars, gate_chi2, Spare::Heading)
     }
 
-    fn update_with(&mut self, scalars: &[Scalar], gate_chi2: f64, spare_heading: bool) -> Outcome {
+    fn update_with(&mut self, scalars: &[Scalar], gate_chi2: f64, spare: Spare) -> Outcome {
         self.flush();
         // The vertical in body axes: an attitude error about it is a pure yaw error.
         let up = self.x.rotation().row(2).transpose();
@@ -413,15 +423,26 @@ impl Ins {
             let nu = s.innovation - s.row.dot(&dx);
             nis += nu * nu / total;
             let mut k = b / total;
-            if spare_heading {
-                let along = up.dot(&k.fixed_rows::<3>(I_THETA));
-                for j in 0..3 {
-                    k[I_THETA + j] -= up[j] * along;
+            let along = up.dot(&k.fixed_rows::<3>(I_THETA));
+            match spare {
+                Spare::Nothing => {}
+                Spare::Heading => {
+                    for j in 0..3 {
+                        k[I_THETA + j] -= up[j] * along;
+                    }
+                    for j in I_DEVIATION..I_DEVIATION + 3 {
+                        k[j] = 0.0;
+                    }
+                    k[I_LAG] = 0.0;
                 }
-                for j in I_DEVIATION..I_DEVIATION + 3 {
-                    k[j] = 0.0;
+                Spare::AllButYaw => {
+                    let bias_along = up.dot(&k.fixed_rows::<3>(I_BG));
+                    k.fill(0.0);
+                    for j in 0..3 {
+                        k[I_THETA + j] = up[j] * along;
+                        k[I_BG + j] = up[j] * bias_along;
+                    }
                 }
-                k[I_LAG] = 0.0;
             }
             dx += k * nu;
             // Joseph form, (I − k hᵀ) P (I − k hᵀ)ᵀ + r k kᵀ, in O(N²): P − k bᵀ − b kᵀ + (s0 + r) k kᵀ.
@@ -509,6 +530,16 @@ fn axpy(dst: &mut Covariance, to: usize, a: f64, src: &Covariance, from: usize) 
     for (x, y) in d.iter_mut().zip(s) {
         *x += a * y;
     }
+}
+
+/// Which part of the error state an update leaves to other measurements.
+#[derive(Clone, Copy)]
+enum Spare {
+    Nothing,
+    /// The yaw and the compass's deviation and lag.
+    Heading,
+    /// All but the yaw and the gyro bias about the vertical.
+    AllButYaw,
 }
 
 #[cfg(test)]
@@ -728,6 +759,70 @@ mod tests {
         assert!(ps[(I_THETA, I_THETA)] < p[(I_THETA, I_THETA)]);
         assert!(ps[(I_THETA, I_THETA)] >= pp[(I_THETA, I_THETA)]);
         assert!(ps.symmetric_eigen().eigenvalues.min() > 0.0);
+    }
+
+    /// A yaw-only update moves the yaw and the gyro bias about the vertical and nothing else,
+    /// and its covariance is the Joseph form's of that gain, positive definite.
+    #[test]
+    fn a_yaw_only_update_moves_the_yaw_and_the_vertical_bias_alone() {
+        // Rolled 20°: the body's vertical is not its z axis.
+        let x = Nominal::at_rest(quaternion_of(&Vector3::new(0.35, 0.1, 0.4)));
+        let mut ins = Ins::new(x.clone(), noise(), 9.81, 0.0, 0.05);
+        // Correlate everything with the yaw, so that a full gain would move it all.
+        let mut p = *ins.covariance();
+        for i in 0..N {
+            if i != I_THETA + 2 {
+                // At most 0.9 / √(N − 1) each, so that P stays positive definite.
+                let c = 0.9 / ((N - 1) as f64).sqrt()
+                    * (p[(I_THETA + 2, I_THETA + 2)] * p[(i, i)]).sqrt();
+                p[(I_THETA + 2, i)] = c;
+                p[(i, I_THETA + 2)] = c;
+            }
+        }
+        ins.p = p;
+        let (_, row) = crate::filter::ins::measure::yaw_and_row(ins.state()).unwrap();
+        let s = Scalar {
+            row,
+            innovation: 0.01,
+            variance: 1e-6,
+        };
+        let before = ins.state().clone();
+        assert!(matches!(
+            ins.update_yaw_only(&[s], 1e9),
+            Outcome::Applied { .. }
+        ));
+        let after = ins.state().clone();
+        let up = before.rotation().row(2).transpose();
+        // The attitude turned about the vertical only: the tilt is the same.
+        let tilt = |x: &Nominal| x.rotation().row(2).transpose();
+        assert!((tilt(&after) - tilt(&before)).norm() < 1e-9);
+        assert!((after.euler().z - before.euler().z).abs() > 1e-4);
+        // The bias moved along the vertical only.
+        let db = after.bg - before.bg;
+        assert!((db - up * up.dot(&db)).norm() < 1e-12);
+        assert_eq!(after.vel, before.vel);
+        assert_eq!(after.ba, before.ba);
+        assert_eq!(after.deviation, before.deviation);
+        // Joseph form of the gain used, k = (yaw and vertical-bias parts of P h / s).
+        let b = p * row;
+        let total = row.dot(&b) + 1e-6;
+        let mut k = b / total;
+        let along = up.dot(&k.fixed_rows::<3>(I_THETA));
+        let bias_along = up.dot(&k.fixed_rows::<3>(I_BG));
+        k.fill(0.0);
+        for j in 0..3 {
+            k[I_THETA + j] = up[j] * along;
+            k[I_BG + j] = up[j] * bias_along;
+        }
+        let i_kh = Covariance::identity() - k * row.transpose();
+        let joseph = i_kh * p * i_kh.transpose() + k * k.transpose() * 1e-6;
+        let got = *ins.covariance();
+        assert!(
+            (got - joseph).amax() < 1e-12 * p.amax().max(1.0),
+            "{}",
+            (got - joseph).amax()
+        );
+        assert!(got.symmetric_eigen().eigenvalues.min() > 0.0);
     }
 
     #[test]

@@ -5,8 +5,7 @@
 
 use super::super::Scalar;
 use super::super::state::{I_DEVIATION, I_LAG, Nominal, Row};
-use super::yaw_and_row;
-use crate::filter::model::wrap_pi;
+use super::{angle_scalar, yaw_and_row};
 
 /// The predicted reading and its Jacobian row, for heading rate `yaw_rate` (rad/s); None
 /// where the heading is not defined (the body's x axis vertical).
@@ -24,12 +23,11 @@ pub fn predict_and_row(x: &Nominal, yaw_rate: f64) -> Option<(f64, Row)> {
 
 /// The scalar of a reading `measured_rad` with noise `variance` (rad²).
 pub fn scalar(x: &Nominal, measured_rad: f64, yaw_rate: f64, variance: f64) -> Option<Scalar> {
-    let (pred, row) = predict_and_row(x, yaw_rate)?;
-    Some(Scalar {
-        row,
-        innovation: wrap_pi(measured_rad - pred),
+    Some(angle_scalar(
+        predict_and_row(x, yaw_rate)?,
+        measured_rad,
         variance,
-    })
+    ))
 }
 
 #[cfg(test)]

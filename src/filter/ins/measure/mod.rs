@@ -2,18 +2,21 @@
 //! should read from a nominal state and gives the Jacobian rows of that prediction with
 //! respect to the error state, checked against finite differences in its tests.
 //!
-//! - `heading`: a true heading (compass, or a GNSS heading), the yaw of R_nb;
+//! - `heading`: a compass's true heading, the yaw of R_nb with its deviation and lag;
+//! - `antenna_heading`: a dual-antenna GNSS heading, the yaw of R_nb a configured latency ago;
 //! - `velocity`: a GNSS velocity, NED, at an antenna on a lever arm;
 //! - `sea`: without GNSS, what the hull's motion on the sea says: along its heading it moves
 //!   at its speed through the water plus the current, across it not at all, and it stays on
 //!   the mean sea level, each up to the waves' motion.
 
+pub mod antenna_heading;
 pub mod heading;
 pub mod sea;
 pub mod velocity;
 
 use nalgebra::Vector3;
 
+use super::Scalar;
 use super::state::{I_POS, I_THETA, Nominal, Row, skew};
 
 /// Yaw of R_nb (rad) and its Jacobian row with respect to the body-frame attitude error.
@@ -52,6 +55,16 @@ pub fn point_position_and_rows(x: &Nominal, arm: &Vector3<f64>) -> (Vector3<f64>
 /// The rotation of a lever arm's end, body rate `w` (rad/s) × arm `r` (m), in body axes.
 pub fn arm_velocity(w: &Vector3<f64>, r: &Vector3<f64>) -> Vector3<f64> {
     w.cross(r)
+}
+
+/// The scalar of an angle reading `measured_rad` predicted as `predicted` (its value and row),
+/// with noise `variance` (rad²): the innovation wrapped to (−π, π].
+pub fn angle_scalar((predicted, row): (f64, Row), measured_rad: f64, variance: f64) -> Scalar {
+    Scalar {
+        row,
+        innovation: crate::filter::model::wrap_pi(measured_rad - predicted),
+        variance,
+    }
 }
 
 #[cfg(test)]
