@@ -125,7 +125,8 @@ pub struct Navigator {
     /// (IMU time, NED velocity) every `HISTORY_STEP_S` over the last `HISTORY_S`.
     history: std::collections::VecDeque<(f64, Vector3<f64>)>,
     /// How far the propagation turned the yaw, for late dual-antenna headings.
-    yaw_history: YawHistory,
+    /// Kept once a dual antenna's heading has come (none before: no cost without one).
+    yaw_history: Option<YawHistory>,
     stats: NavigatorStats,
     /// The compass deviation curve and lag the next start begins from: the state file's, else
     /// the configured `deviation_seed`, else none (the configured priors).
@@ -208,7 +209,7 @@ impl Navigator {
             last_gnss_velocity_t: f64::NEG_INFINITY,
             gyro: Vector3::zeros(),
             history: std::collections::VecDeque::new(),
-            yaw_history: YawHistory::default(),
+            yaw_history: None,
             stats: NavigatorStats::default(),
             deviation_prior: cfg.deviation_seed.filter(curve_is_usable),
         }
@@ -226,7 +227,9 @@ impl Navigator {
     /// Drops the navigator: the next frames start a new one.
     pub fn restart(&mut self) {
         self.ins = None;
-        self.yaw_history.clear();
+        if let Some(h) = self.yaw_history.as_mut() {
+            h.clear();
+        }
         self.init.reset();
     }
 
@@ -328,7 +331,11 @@ impl Navigator {
     ) -> Option<bool> {
         self.gyro = *gyro;
         let ins = self.ins.as_mut()?;
-        let yaw_before = yaw_and_row(ins.state()).map(|(y, _)| y);
+        let yaw_before = self
+            .yaw_history
+            .is_some()
+            .then(|| yaw_and_row(ins.state()).map(|(y, _)| y))
+            .flatten();
         ins.propagate(&ImuStep {
             gyro: *gyro,
             accel: *accel,
@@ -346,8 +353,10 @@ impl Navigator {
             self.history.push_back((t, v));
         }
         // The yaw's motion alone (the propagation's), not the updates' corrections.
-        if let (Some(a), Some((b, _))) = (yaw_before, yaw_and_row(ins.state())) {
-            self.yaw_history.push(t, wrap_pi(b - a));
+        if let (Some(h), Some(a)) = (self.yaw_history.as_mut(), yaw_before) {
+            if let Some((b, _)) = yaw_and_row(ins.state()) {
+                h.push(t, wrap_pi(b - a));
+            }
         }
         self.since_sea_s += dt;
         if self.since_sea_s + 0.5 * dt < self.cfg.sea_interval_s {
@@ -486,7 +495,8 @@ impl Navigator {
     /// the heading rate times it.
     fn yaw_change_over(&self, latency_s: f64) -> f64 {
         self.yaw_history
-            .change_over(latency_s)
+            .as_ref()
+            .and_then(|h| h.change_over(latency_s))
             .unwrap_or_else(|| self.yaw_rate() * latency_s)
     }
 
@@ -508,6 +518,7 @@ impl Navigator {
         gate_chi2: f64,
     ) -> Option<Outcome> {
         let change = self.yaw_change_over(latency_s);
+        self.yaw_history.get_or_insert_with(YawHistory::default);
         let ins = self.ins.as_mut()?;
         let s = antenna_heading::scalar(ins.state(), heading_rad, change, variance)?;
         Some(ins.update_yaw_only(&[s], gate_chi2))
