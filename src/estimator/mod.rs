@@ -811,25 +811,25 @@ impl Estimator {
         if antenna.is_some() && self.yaw_history.is_none() {
             self.yaw_history = Some(YawHistory::default());
         }
-        let deviation = self.deviation.as_mut().filter(|_| antenna.is_none());
-        let (heading, var, latency) = match (antenna, deviation, self.ekf.as_ref()) {
-            (Some(a), _, _) => (raw, a.std_deg.to_radians().powi(2), a.latency_s),
-            (None, Some(d), Some(ekf)) => {
-                if self.deviation_fed {
-                    d.on_heading(raw);
+        let (heading, compass_var, latency) =
+            match (antenna, self.deviation.as_mut(), self.ekf.as_ref()) {
+                (Some(a), _, _) => (raw, a.std_deg.to_radians().powi(2), a.latency_s),
+                (None, Some(d), Some(ekf)) => {
+                    if self.deviation_fed {
+                        d.on_heading(raw);
+                    }
+                    let lag = d.lag_s().unwrap_or(self.cfg.compass_latency_s);
+                    let at = ekf.attitude().z - ekf.euler_rates(&self.gyro).z * lag;
+                    let offered = d.curve();
+                    if !self.deviation_offered {
+                        newly_offered = offered;
+                    }
+                    self.deviation_offered = offered.is_some();
+                    let var = n.compass_variance() + d.extra_variance_rad2(at);
+                    (raw - d.correction_rad(at), var, lag)
                 }
-                let lag = d.lag_s().unwrap_or(self.cfg.compass_latency_s);
-                let at = ekf.attitude().z - ekf.euler_rates(&self.gyro).z * lag;
-                let offered = d.curve();
-                if !self.deviation_offered {
-                    newly_offered = offered;
-                }
-                self.deviation_offered = offered.is_some();
-                let var = n.compass_variance() + d.extra_variance_rad2(at);
-                (raw - d.correction_rad(at), var, lag)
-            }
-            _ => (raw, n.compass_variance(), self.cfg.compass_latency_s),
-        };
+                _ => (raw, n.compass_variance(), self.cfg.compass_latency_s),
+            };
         if let (Some(c), Some(e)) = (newly_offered, self.ekf.as_mut()) {
             // The yaw and its bias were learnt against a compass off by up to the curve's
             // amplitude, which changed sign over each turn: widen both by what that could have
@@ -842,7 +842,6 @@ impl Estimator {
         let Some(ekf) = self.ekf.as_mut() else {
             return;
         };
-        let compass_var = var;
         let v = crate::filter::model::wrap_pi(heading - ekf.attitude().z);
         if self.compass_reject_run + 1 >= COMPASS_CONTRADICTION_RUN {
             // Widen yaw σ by the disagreement before this heading is judged.

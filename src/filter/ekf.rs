@@ -402,10 +402,18 @@ impl Ekf {
         var_rad2: f64,
         gate_chi2: f64,
     ) -> UpdateOutcome {
-        let (ha, hb, v) = self.heading_row(heading_rad, latency_s, gyro_rps);
+        let w = gyro_rps - self.bias;
+        let (e, j) = model::euler_rate_matrix_and_jacobian(&self.trig, &w);
+        let e_row = e.row(2).transpose();
+        let yaw_rate = e_row.dot(&w);
+        // h = ψ − τ ψ'(φ, θ, b)
+        let predicted = self.att.z - latency_s * yaw_rate;
+        let ha = Vector3::new(-latency_s * j[(2, 0)], -latency_s * j[(2, 1)], 1.0);
+        let hb = e_row * latency_s;
         let ua = self.p_aa * ha + self.p_ab * hb;
         let ub = self.p_ab.transpose() * ha + self.p_bb * hb;
         let s = ha.dot(&ua) + hb.dot(&ub) + var_rad2;
+        let v = model::wrap_pi(heading_rad - predicted);
         let nis = v * v / s;
         if !within_gate(nis, gate_chi2) {
             return UpdateOutcome::Rejected { nis };
@@ -438,13 +446,9 @@ impl Ekf {
         if !within_gate(nis, gate_chi2) {
             return UpdateOutcome::Rejected { nis };
         }
-        // The vertical in body axes: the bias about it is what a heading teaches.
-        let t = &self.trig;
-        let up = Vector3::new(
-            -t.sin_pitch,
-            t.sin_roll * t.cos_pitch,
-            t.cos_roll * t.cos_pitch,
-        );
+        // The vertical (up) in body axes, the direction of −g's specific force: the bias
+        // about it is what a heading teaches.
+        let up = -model::gravity_specific_force(&self.trig, 1.0);
         let ka = Vector3::new(0.0, 0.0, ua.z / s);
         let kb = up * (up.dot(&ub) / s);
         let att0 = self.att;
@@ -456,24 +460,6 @@ impl Ekf {
         self.p_bb += -kb * ub.transpose() - ub * kb.transpose() + kb * kb.transpose() * s;
         self.finish_update(&att0);
         UpdateOutcome::Applied { nis }
-    }
-
-    /// The compass row h = ψ − τ ψ'(φ, θ, b) split into attitude and bias parts, and the
-    /// wrapped innovation.
-    fn heading_row(
-        &self,
-        heading_rad: f64,
-        latency_s: f64,
-        gyro_rps: &Vector3<f64>,
-    ) -> (Vector3<f64>, Vector3<f64>, f64) {
-        let w = gyro_rps - self.bias;
-        let (e, j) = model::euler_rate_matrix_and_jacobian(&self.trig, &w);
-        let e_row = e.row(2).transpose();
-        let yaw_rate = e_row.dot(&w);
-        let predicted = self.att.z - latency_s * yaw_rate;
-        let ha = Vector3::new(-latency_s * j[(2, 0)], -latency_s * j[(2, 1)], 1.0);
-        let hb = e_row * latency_s;
-        (ha, hb, model::wrap_pi(heading_rad - predicted))
     }
 
     /// x += u v / s, P −= u uᵀ / s, with u = P Hᵀ split into attitude and bias parts.

@@ -391,8 +391,9 @@ impl Ins {
     /// bias about the vertical: the gain's other parts are zeroed, a Schmidt update as
     /// `update_sparing_heading`'s. For a heading far more precise than its coupling to the
     /// other states is known (a dual antenna's): the tilt's σ is kept wide for the waves, and
-    /// a full gain hands the heading's noise to the roll (at 0.1° of noise, roll RMS
-    /// 0.07-0.15° against 0.01-0.02° with this update, docs/model.md §16.3).
+    /// a full gain hands the heading's noise to the roll (seed 6, a 0.1° antenna: roll RMS
+    /// 0.054° with no latency and a diverging navigator at 0.3 s with the full gain, 0.010°
+    /// with this update, docs/model.md §4.6).
     pub fn update_yaw_only(&mut self, scalars: &[Scalar], gate_chi2: f64) -> Outcome {
         self.update_with(scalars, gate_chi2, Spare::AllButYaw)
     }
