@@ -298,6 +298,10 @@ pub struct SeaArgs {
     /// GNSS receiver latency, fix instant to arrival, s [default: 0.15].
     #[arg(long)]
     pub gnss_latency_s: Option<f64>,
+    /// GNSS antenna X,Y,Z, body axes from the roll centre, m (0,0,-2.5: a 2.5 m mast)
+    /// [default: 0,0,0].
+    #[arg(long, value_parser = parse_triple, allow_negative_numbers = true)]
+    pub gnss_antenna_m: Option<[f64; 3]>,
     /// GNSS velocity noise per horizontal axis, m/s [default: 0.05].
     #[arg(long)]
     pub gnss_speed_noise_mps: Option<f64>,
@@ -370,6 +374,10 @@ pub struct SweepArgs {
     /// The receiver's lines are this late, s (the estimator is not told) [default: 0.15].
     #[arg(long)]
     pub gnss_latency: Option<f64>,
+    /// The receiver's antenna X,Y,Z, body axes from the roll centre, m (0,0,-2.5: a 2.5 m
+    /// mast); told to the estimator where the installation is [default: 0,0,0].
+    #[arg(long, value_parser = parse_triple, allow_negative_numbers = true)]
+    pub gnss_antenna: Option<[f64; 3]>,
     /// The estimator does not learn the compass deviation and lag
     /// (`estimator.learn_deviation = false`).
     #[arg(long)]

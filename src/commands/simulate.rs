@@ -147,6 +147,7 @@ fn apply_sea_flags(cfg: &mut SimConfig, s: &SeaArgs) -> Result<()> {
     }
     set(&mut cfg.gnss_rate_hz, s.gnss_rate);
     set(&mut cfg.gnss_latency_s, s.gnss_latency_s);
+    set(&mut cfg.gnss_antenna_m, s.gnss_antenna_m);
     set(&mut cfg.gnss_speed_noise_mps, s.gnss_speed_noise_mps);
     set(&mut cfg.leg_s, s.leg_s);
     if s.turn_rate_dps.is_some() {

@@ -32,6 +32,7 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         compass_lag_s: a.compass_lag,
         gnss_outage: a.gnss_outage,
         gnss_latency_s: a.gnss_latency,
+        gnss_antenna_m: a.gnss_antenna,
     };
     let mut trials = sweep::grid_of(&seas, installations, seeds, a.duration);
     for t in &mut trials {

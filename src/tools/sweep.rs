@@ -89,7 +89,7 @@ pub struct Trial {
 
 /// Changes to the simulated boat that every trial of a grid shares (`attituded sweep
 /// --speed-variation`, `--compass-deviation`, `--compass-lag`, `--gnss-outage`,
-/// `--gnss-latency`).
+/// `--gnss-latency`, `--gnss-antenna`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct BoatChanges {
     /// Speed change around the speed: amplitude m/s, period s (`SimConfig::speed_at`).
@@ -102,6 +102,9 @@ pub struct BoatChanges {
     pub gnss_outage: Option<(f64, f64)>,
     /// The receiver's lines are this late, s (the estimator is not told).
     pub gnss_latency_s: Option<f64>,
+    /// The receiver's antenna, body axes from the roll centre, m (told where the
+    /// installation is).
+    pub gnss_antenna_m: Option<[f64; 3]>,
 }
 
 impl BoatChanges {
@@ -121,6 +124,9 @@ impl BoatChanges {
         }
         if let Some(l) = self.gnss_latency_s {
             cfg.gnss_latency_s = l;
+        }
+        if let Some(r) = self.gnss_antenna_m {
+            cfg.gnss_antenna_m = r;
         }
     }
 }

@@ -296,6 +296,9 @@ pub struct SimConfig {
     pub latitude_deg: Option<f64>,
     /// IMU position relative to the roll/pitch centre, body axes, m.
     pub lever_arm_m: [f64; 3],
+    /// GNSS antenna position relative to the roll/pitch centre, body axes, m (a mast is
+    /// negative z): its velocity over the ground carries the rotation's ω × r.
+    pub gnss_antenna_m: [f64; 3],
     /// IMU mounting (roll, pitch, yaw) relative to the body, deg.
     pub mount_rpy_deg: [f64; 3],
     pub speed_mps: f64,
@@ -379,6 +382,7 @@ impl Default for SimConfig {
             accel_noise_mg: 3.0,
             latitude_deg: Some(34.7),
             lever_arm_m: [0.4, 0.0, -0.3],
+            gnss_antenna_m: [0.0; 3],
             mount_rpy_deg: [0.0, 0.0, 0.0],
             speed_mps: 1.5,
             initial_course_deg: 30.0,
@@ -523,6 +527,9 @@ impl SimConfig {
                 "compass_uncompensated_deg[2]",
                 self.compass_uncompensated_deg[2],
             ),
+            ("gnss_antenna_m[0]", self.gnss_antenna_m[0]),
+            ("gnss_antenna_m[1]", self.gnss_antenna_m[1]),
+            ("gnss_antenna_m[2]", self.gnss_antenna_m[2]),
         ];
         if let Some((name, v)) = finite.iter().find(|(_, v)| !v.is_finite()) {
             return Err(format!("{name} = {v}: must be finite"));

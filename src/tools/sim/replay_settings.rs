@@ -25,8 +25,9 @@ impl ReplaySettings {
         e.imu_rate_hz = cfg.imu_rate_hz;
         e.latitude_deg = cfg.latitude_deg;
         e.lever_arm_m = cfg.lever_arm_m;
-        // The simulated antenna moves with the roll centre (the track and the waves' orbit).
-        e.gnss_antenna_m = Some([0.0; 3]);
+        // The simulated antenna moves with the roll centre (the track and the waves' orbit)
+        // and the rotation about it.
+        e.gnss_antenna_m = Some(cfg.gnss_antenna_m);
         e.mount_rpy_deg = cfg.mount_rpy_deg;
         e.speed_mps = Some(cfg.speed_mps);
         e.gravity_mps2 = cfg.gravity_mps2;

@@ -319,7 +319,13 @@ impl Simulator {
         let orbital = sensors::orbital_velocity(&m, self.cfg.wave_following, self.cfg.gravity_mps2);
         let speed = self.cfg.speed_at(t).0;
         let (s, c) = m.course_rad.sin_cos();
-        let (vn, ve) = (speed * c + orbital[0], speed * s + orbital[1]);
+        // An antenna off the roll centre (a mast) also moves with the rotation.
+        let arm = Rotation3::from_euler_angles(m.att.x, m.att.y, m.att.z)
+            * m.omega.cross(&Vector3::from(self.cfg.gnss_antenna_m));
+        let (vn, ve) = (
+            speed * c + orbital[0] + arm.x,
+            speed * s + orbital[1] + arm.y,
+        );
         let false_speed = self
             .cfg
             .faults
@@ -501,10 +507,28 @@ mod tests {
     }
 
     /// With the hull following the waves, the GNSS velocity is the integral of the
-    /// horizontal acceleration the IMU measures (turns included): an inertial navigator
-    /// aided by it sees one motion.
+    /// horizontal acceleration the IMU measures (turns included) plus, for an antenna off the
+    /// roll centre, the rotation's ω × r: an inertial navigator aided by it sees one motion.
     #[test]
     fn the_gnss_velocity_is_the_integral_of_what_the_imu_measures() {
+        assert!(gnss_velocity_mismatch([0.0; 3], true) < 0.02);
+        // A 2.5 m mast: without its ω × r the GNSS velocity would be off by decimetres.
+        let mast = [0.5, 0.0, -2.5];
+        let with = gnss_velocity_mismatch(mast, true);
+        let without = gnss_velocity_mismatch(mast, false);
+        assert!(
+            with < 0.02,
+            "GNSS velocity off the IMU's integral by {with:.3} m/s"
+        );
+        assert!(
+            without > 0.1,
+            "the mast moved the antenna by only {without:.3} m/s"
+        );
+    }
+
+    /// The largest difference, m/s, between the GNSS velocity's change since an early fix
+    /// and the IMU's integrated acceleration's (plus the antenna's ω × r, if `arm_term`).
+    fn gnss_velocity_mismatch(antenna_m: [f64; 3], arm_term: bool) -> f64 {
         let cfg = SimConfig {
             duration_s: 90.0,
             wave_following: 0.7,
@@ -514,11 +538,18 @@ mod tests {
             accel_noise_mg: 0.0,
             accel_bias_mg: [0.0; 3],
             lever_arm_m: [0.0; 3],
+            gnss_antenna_m: antenna_m,
             ..SimConfig::default()
         };
         let rate = cfg.imu_rate_hz;
         let sim = Simulator::new(cfg.clone());
         let motion = sim.motion().clone();
+        let arm = |t: f64| {
+            let m = motion.state(t);
+            let v = Rotation3::from_euler_angles(m.att.x, m.att.y, m.att.z)
+                * m.omega.cross(&Vector3::from(antenna_m));
+            if arm_term { [v.x, v.y] } else { [0.0; 2] }
+        };
         let mut framer = kvh::KvhFramer::new(cfg.imu_format);
         let mut gnss = crate::protocol::gnss::GnssReader::new();
         // Integrated horizontal acceleration (N, E) at each IMU sample, then the GNSS
@@ -557,10 +588,14 @@ mod tests {
                 _ => {}
             }
         }
-        let at = |t: f64| integral[((t * rate).round() as usize).min(integral.len() - 1)].1;
+        let at = |t: f64| {
+            let i = integral[((t * rate).round() as usize).min(integral.len() - 1)].1;
+            let r = arm(t);
+            [i[0] + r[0], i[1] + r[1]]
+        };
         let (t0, v0) = fixes[10];
         let i0 = at(t0);
-        let worst = fixes[10..]
+        fixes[10..]
             .iter()
             .step_by(5)
             .map(|(t, vg)| {
@@ -569,11 +604,7 @@ mod tests {
                     .map(|j| ((vg[j] - v0[j]) - (i[j] - i0[j])).abs())
                     .fold(0.0, f64::max)
             })
-            .fold(0.0, f64::max);
-        assert!(
-            worst < 0.02,
-            "GNSS velocity off the IMU's integral by {worst:.3} m/s"
-        );
+            .fold(0.0, f64::max)
     }
 
     /// A hull on a long swell moves in an orbit about its mean track, as linear waves do: its
