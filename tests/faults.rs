@@ -2,6 +2,7 @@
 //! sequence counter's period, and a silent compass. Each is counted, and the estimate is not
 //! harmed beyond what the missing data explains.
 
+use attituded::estimator::FilterKind;
 use attituded::filter::FilterStatus;
 use attituded::tools::sim::{Faults, SimConfig};
 
@@ -87,16 +88,36 @@ fn silent_compass_degrades_then_recovers() {
 }
 
 /// Absurd but well-formed gyro readings (valid CRC, sequence and status) of several sizes and
-/// lengths, on roll and yaw, during a turn: after each, every published sample is within its
-/// own 3σ on roll, pitch and yaw, or its status says it is not to be trusted (`degraded`);
-/// the biases stay on target, and the rejections are counted.
+/// lengths, up to 1 s, on each axis, during a turn: after each, every published sample is
+/// within its own 3σ on roll, pitch and yaw, or its status says it is not to be trusted
+/// (`degraded`); the attitude is back and the biases stay on target, and the rejections are
+/// counted.
 #[test]
 fn absurd_gyro_frames_never_leave_a_trusted_wrong_attitude() {
+    absurd_gyro_frames(FilterKind::Report);
+}
+
+/// The same frames through the inertial navigator.
+#[test]
+fn absurd_gyro_frames_never_leave_the_navigator_trusted_and_wrong() {
+    absurd_gyro_frames(FilterKind::Ins);
+}
+
+/// The spike is at 75 s: from this IMU time on, the attitude must be back, s.
+const AFTER_SPIKE_S: f64 = 90.0;
+/// The same for a filter that started again after the fault (its 2 s tilt window, then a
+/// carried bias to check), s.
+const AFTER_RESTART_S: f64 = 120.0;
+/// How far off any axis may be from then on, deg (the test's sea, no fault: about
+/// 0.2-0.6 deg at worst).
+const AFTER_SPIKE_MAX_ERR_DEG: f64 = 1.0;
+
+fn absurd_gyro_frames(filter: FilterKind) {
     use attituded::tools::sim::GyroSpike;
     let mut cases = Vec::new();
     for rate in [1e38f32, 100.0, 5.0, -2.0, 1.0] {
-        for frames in [1u32, 10, 100] {
-            for axis in [0usize, 2] {
+        for frames in [1u32, 10, 100, 300, 1000] {
+            for axis in [0usize, 1, 2] {
                 cases.push((rate, frames, axis));
             }
         }
@@ -127,10 +148,12 @@ fn absurd_gyro_frames_never_leave_a_trusted_wrong_attitude() {
                             let capture = attituded::stream::capture::Capture::from_events(
                                 attituded::tools::sim::Simulator::new(sim.clone()),
                             );
+                            let mut est = matching_estimator(&sim);
+                            est.filter = filter;
                             let pipeline = attituded::pipeline::Pipeline::new(
                                 sim.imu_format,
                                 attituded::protocol::compass::CompassCorrection::default(),
-                                matching_estimator(&sim),
+                                est,
                             );
                             let run = attituded::replay::run(&capture, pipeline, 100.0);
                             let acc = attituded::replay::accuracy(&run.estimates, &capture.truth);
@@ -143,7 +166,26 @@ fn absurd_gyro_frames_never_leave_a_trusted_wrong_attitude() {
                                     trusted_wrong.push((e.imu_time_s, err, e.std_deg, e.status));
                                 }
                             }
-                            ((rate, frames, axis), run.estimator, acc, trusted_wrong)
+                            // 15 s after the spike the attitude is back (the aiding's work),
+                            // 45 s after it if the filter started again.
+                            let from = if run.estimator.reinitializations > 0 {
+                                AFTER_RESTART_S
+                            } else {
+                                AFTER_SPIKE_S
+                            };
+                            let after =
+                                crate::common::errors_from(&run.estimates, &capture.truth, from)
+                                    .map(|(_, err)| {
+                                        err[0].abs().max(err[1].abs()).max(err[2].abs())
+                                    })
+                                    .fold(0.0f64, f64::max);
+                            (
+                                (rate, frames, axis),
+                                run.estimator,
+                                acc,
+                                trusted_wrong,
+                                (from, after),
+                            )
                         })
                         .collect::<Vec<_>>()
                 })
@@ -155,10 +197,10 @@ fn absurd_gyro_frames_never_leave_a_trusted_wrong_attitude() {
             .collect()
     });
     let mut failures = Vec::new();
-    for ((rate, frames, axis), stats, acc, wrong) in &results {
+    for ((rate, frames, axis), stats, acc, wrong, (from, after)) in &results {
         let rejected = stats.gyro_out_of_range + stats.gyro_step_rejected;
         println!(
-            "spike {rate} rad/s × {frames} on axis {axis}: {} out of range, {} steps held, {} accepted, {} compass and {} accel contradictions, {} reinit; end bias error {:?}; trusted but outside 3σ: {}",
+            "{filter:?}: spike {rate} rad/s × {frames} on axis {axis}: {} out of range, {} steps held, {} accepted, {} compass and {} accel contradictions, {} reinit; end bias error {:?}; trusted but outside 3σ: {}; worst error from {from} s {after:.3} deg",
             stats.gyro_out_of_range,
             stats.gyro_step_rejected,
             stats.gyro_step_accepted,
@@ -185,7 +227,19 @@ fn absurd_gyro_frames_never_leave_a_trusted_wrong_attitude() {
                 acc.bias_err_end_dps
             ));
         }
-        assert_eq!(stats.reinitializations, 0, "{rate}×{frames} axis {axis}");
+        if *after > AFTER_SPIKE_MAX_ERR_DEG {
+            failures.push(format!(
+                "{rate}×{frames} axis {axis}: {after:.3} deg off from {from} s"
+            ));
+        }
+        // A filter may start again once a fault has tilted it too far (a restart the status
+        // shows), never from a numerical fault.
+        if stats.numerical_reinitializations > 0 {
+            failures.push(format!(
+                "{rate}×{frames} axis {axis}: {} numerical re-initialisations",
+                stats.numerical_reinitializations
+            ));
+        }
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }

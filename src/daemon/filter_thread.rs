@@ -547,6 +547,9 @@ fn log_reinit(est: &crate::estimator::Estimator, c: &mut Counters) {
         let what = match r.cause {
             crate::estimator::ReinitCause::PitchGuard => "pitch past the guard",
             crate::estimator::ReinitCause::Numerical => "numerical fault (a defect: please report)",
+            crate::estimator::ReinitCause::GyroFault => {
+                "a gyro fault turned the attitude beyond what the aiding brings back"
+            }
         };
         tracing::warn!(
             "filter re-initialised at imu_time {:.3} s: {what}; attitude {:.3?} deg, bias {:.4?} deg/s, P diagonal [{}]",

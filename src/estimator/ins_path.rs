@@ -2,7 +2,7 @@
 //! the same gap, held-sample, compass and status policy as the report's filter gets
 //! (`super`), applied to the navigator (`navigator`).
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use super::compensation::lever_arm_accel;
 use super::heading::HeadingOrigin;
@@ -13,9 +13,20 @@ use super::probation::{
 };
 use super::{
     COMPASS_CONTRADICTION_RUN, COMPASS_FORCE_AFTER, Estimate, Estimator, GAP_TILT_STD_MAX_RAD,
-    LONG_GAP_S, OUTAGE_RATE_RPS, OUTAGE_S,
+    LONG_GAP_S, OUTAGE_RATE_RPS, OUTAGE_S, ReinitCause, ReinitRecord,
 };
 use crate::filter::ins::Outcome;
+use crate::filter::ins::state::euler_of;
+
+/// What a frame leaves unknown of the motion, for the navigator's attitude σ.
+pub(super) struct UnknownMotion {
+    /// The gyro sample was held back (a step no hull makes, an axis out of range).
+    pub held: bool,
+    /// IMU time was settled on a best guess here (`ClockStep::unresolved`).
+    pub unresolved: bool,
+    /// What a rate in doubt may have turned, body axes, rad² (`gyro_doubt`).
+    pub doubt: Option<Matrix3<f64>>,
+}
 
 impl Estimator {
     /// One IMU sample through the navigator: start-up, gaps and held samples, strapdown and
@@ -25,10 +36,15 @@ impl Estimator {
         gyro: &Vector3<f64>,
         accel: &Vector3<f64>,
         accel_ok: bool,
-        held: bool,
+        unknown: &UnknownMotion,
         dt: f64,
-        unresolved: bool,
     ) {
+        let UnknownMotion {
+            held,
+            unresolved,
+            doubt,
+        } = unknown;
+        let (held, unresolved) = (*held, *unresolved);
         let t = self.imu_time_s;
         let period = 1.0 / self.cfg.imu_rate_hz;
         let g = self.cfg.gravity_mps2;
@@ -104,6 +120,9 @@ impl Estimator {
             if unknown > 0 {
                 nav.unknown_motion(unknown_var, dt > OUTAGE_S);
             }
+            if let Some(var) = doubt {
+                nav.doubted_motion(var);
+            }
             // Without a whole accelerometer sample the hull is taken as unaccelerated.
             let f = match (accel_ok, nav.ins()) {
                 (true, _) | (false, None) => *accel,
@@ -125,11 +144,7 @@ impl Estimator {
         // velocity), else the configured speed, else nothing (the GNSS lapses counted).
         self.aiding = self.gnss.horizontal(t, self.cfg.speed_mps).aiding;
         if !nav.ins().is_some_and(|i| i.is_healthy()) {
-            self.stats.numerical_reinitializations += 1;
-            self.stats.reinitializations += 1;
-            nav.restart();
-            self.nav_probation = None;
-            self.convergence.reset();
+            self.restart_navigator(ReinitCause::Numerical);
             return;
         }
         self.judge_ins_probation();
@@ -148,6 +163,29 @@ impl Estimator {
         }
         self.prev_rate = Some(rate);
         self.feed_heave(&(f - lever), dt, long, accel_ok);
+    }
+
+    /// Starts the navigator again (and drops a probation's shadow), keeping what it was for
+    /// the log; the bias memory carries the gyro bias into the next start.
+    pub(super) fn restart_navigator(&mut self, cause: ReinitCause) {
+        self.stats.reinitializations += 1;
+        if cause == ReinitCause::Numerical {
+            self.stats.numerical_reinitializations += 1;
+        }
+        let Some(nav) = self.nav.as_mut() else {
+            return;
+        };
+        self.last_reinit = nav.attitude_estimate().map(|a| ReinitRecord {
+            imu_time_s: self.imu_time_s,
+            cause,
+            attitude_deg: euler_of(&a.rotation).map(f64::to_degrees).into(),
+            bias_dps: a.bias.map(f64::to_degrees).into(),
+            covariance_diagonal: std::array::from_fn(|i| a.covariance[(i, i)]),
+        });
+        nav.restart();
+        self.nav_probation = None;
+        self.fault_watch = None;
+        self.convergence.reset();
     }
 
     /// One true heading (rad) from a source of kind `origin` through the navigator, with the

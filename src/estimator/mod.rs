@@ -15,6 +15,7 @@ pub mod config;
 pub mod consistency;
 pub mod declination;
 pub mod deviation;
+mod gyro_doubt;
 pub mod heading;
 pub mod heave;
 pub mod ins_config;
@@ -169,6 +170,9 @@ pub enum ReinitCause {
     PitchGuard,
     /// A non-finite state or a covariance diagonal ≤ 0 / non-finite.
     Numerical,
+    /// A gyro fault taken as motion may have tilted the navigator beyond what it brings back
+    /// (`ins_path::judge_gyro_fault`).
+    GyroFault,
 }
 
 /// What the filter looked like when it was re-initialised (for the log).
@@ -178,7 +182,8 @@ pub struct ReinitRecord {
     pub cause: ReinitCause,
     pub attitude_deg: [f64; 3],
     pub bias_dps: [f64; 3],
-    /// The 6×6 covariance diagonal (rad², (rad/s)²).
+    /// The covariance diagonal of the attitude (the report's Euler angles, the navigator's
+    /// body-frame error) and the gyro bias (rad², (rad/s)²).
     pub covariance_diagonal: [f64; 6],
 }
 
@@ -280,6 +285,8 @@ pub struct Estimator {
     nav: Option<Navigator>,
     /// The navigator's cold shadow while its warm or carried bias is on probation.
     nav_probation: Option<Probation<Box<Navigator>>>,
+    /// A large gyro doubt, and the check of the attitude against gravity after it.
+    fault_watch: Option<gyro_doubt::FaultWatch>,
 }
 
 impl Estimator {
@@ -344,6 +351,7 @@ impl Estimator {
             last_reinit: None,
             nav: (cfg.filter == FilterKind::Ins).then(|| Navigator::new(&cfg)),
             nav_probation: None,
+            fault_watch: None,
             cfg,
         }
     }
@@ -502,6 +510,9 @@ impl Estimator {
                 self.last_gyro_anomaly_s = self.imu_time_s;
             }
         }
+        // What a rate taken after a hold may have turned, if it was the fault's (IMU axes).
+        let doubt = self.gyro_guard.take_doubt();
+        let turned = self.gyro_guard.turned();
         let mut accel_valid = frame.accel_valid;
         for (i, valid) in accel_valid.iter_mut().enumerate() {
             if *valid && !accel_plausible(&plaus, raw_a[i]) {
@@ -546,12 +557,24 @@ impl Estimator {
         }
         let gyro = gyro - self.earth_body;
         self.gyro = gyro;
+        let fault_restart = self.gyro_fault_restart(&turned, &gyro, dt, &accel, accel_ok);
         if self.nav.is_some() {
+            if fault_restart {
+                self.restart_navigator(ReinitCause::GyroFault);
+            }
             // The navigator turns its frame with the Earth itself: `earth_body` stays zero.
-            self.ins_frame(&gyro, &accel, accel_ok, held, dt, step.unresolved);
+            let unknown = ins_path::UnknownMotion {
+                held,
+                unresolved: step.unresolved,
+                doubt: self.doubt_in_body(&doubt),
+            };
+            self.ins_frame(&gyro, &accel, accel_ok, &unknown, dt);
             return Some(self.imu_time_s);
         }
 
+        if fault_restart && self.ekf.is_some() {
+            self.restart(ReinitCause::GyroFault);
+        }
         let Some(ekf) = self.ekf.as_mut() else {
             self.start_up(&gyro, accel_ok.then_some(&accel), dt);
             return Some(self.imu_time_s);
@@ -1219,6 +1242,7 @@ impl Estimator {
         }
         self.ekf = None;
         self.probation = None;
+        self.fault_watch = None;
         if let Some(h) = self.yaw_history.as_mut() {
             h.clear();
         }

@@ -5,7 +5,7 @@
 //! The estimator keeps what both filters share: IMU time, units and mounting, plausibility,
 //! the status policy and heave. This part owns only what the navigator adds.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use super::EstimatorConfig;
 use super::bias_memory::{AccelBelief, BiasBelief};
@@ -456,6 +456,14 @@ impl Navigator {
             if gap {
                 ins.break_chain();
             }
+        }
+    }
+
+    /// Widens the attitude σ by `var` (body axes, rad²): a rotation a gyro fault taken as
+    /// motion may have made (`GyroGuard::take_doubt`).
+    pub fn doubted_motion(&mut self, var: &Matrix3<f64>) {
+        if let Some(ins) = self.ins.as_mut() {
+            ins.inflate_attitude_by(var);
         }
     }
 

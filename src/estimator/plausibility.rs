@@ -11,6 +11,12 @@
 //! `step_accept_after_s` is taken as real after all (a slam, or a sensor that changed), and
 //! reported as such so that the estimator widens σ for what it held back.
 //!
+//! A rate taken after a hold (by the grown allowance or by persisting) may still be the
+//! fault's: a spike longer than the hold is integrated as motion. Until the rate comes back
+//! near the one before the hold (`step_floor_dps`), for at most `STEP_DOUBT_MAX_S`, the guard
+//! adds up how far the difference has turned the axis: the attitude error the sample's
+//! acceptance may have made, which the estimator hands to the attitude σ (`take_doubt`).
+//!
 //! A GNSS speed over ground is judged the same way: beyond the hull's top speed, or further
 //! from the last accepted speed than `gnss_max_accel_mps2` allows in the time since, it is
 //! not motion (a spoofer, a receiver's glitch) and no part of the report's motion is used.
@@ -66,11 +72,27 @@ pub enum GyroVerdict {
     StepAccepted,
 }
 
+/// Longest a rate taken after a hold stays in doubt, s: what lasts longer is a change of the
+/// motion or of the sensor, for the aiding to judge (a spike's fault is shorter).
+pub const STEP_DOUBT_MAX_S: f64 = 1.0;
+
+/// A rate in doubt on one axis: the rate before the hold, how long since, and the rotation
+/// the difference has made, rad.
+#[derive(Clone, Copy, Debug)]
+struct Doubt {
+    before: f64,
+    since_s: f64,
+    turned: f64,
+}
+
 /// Per-axis memory of the last accepted gyro sample (rad/s, the IMU's own axes).
 #[derive(Clone, Debug, Default)]
 pub struct GyroGuard {
     last: [Option<f64>; 3],
     held_s: [f64; 3],
+    doubt: [Option<Doubt>; 3],
+    /// The variance the doubts added since the last `take_doubt`, rad², per axis.
+    doubt_var: [f64; 3],
 }
 
 impl GyroGuard {
@@ -91,18 +113,54 @@ impl GyroGuard {
         };
         let held = self.held_s[axis] + dt_s;
         let limit = (cfg.step_floor_dps + cfg.max_angular_accel_dps2 * held).to_radians();
-        if (rate_rps - last).abs() <= limit {
-            self.last[axis] = Some(rate_rps);
-            self.held_s[axis] = 0.0;
-            return GyroVerdict::Accepted;
+        let verdict = if (rate_rps - last).abs() <= limit {
+            GyroVerdict::Accepted
+        } else if held + 1e-9 >= cfg.step_accept_after_s {
+            GyroVerdict::StepAccepted
+        } else {
+            self.held_s[axis] = held;
+            return GyroVerdict::Step;
+        };
+        if self.held_s[axis] > 0.0 && self.doubt[axis].is_none() {
+            self.doubt[axis] = Some(Doubt {
+                before: last,
+                since_s: 0.0,
+                turned: 0.0,
+            });
         }
-        if held + 1e-9 >= cfg.step_accept_after_s {
-            self.last[axis] = Some(rate_rps);
-            self.held_s[axis] = 0.0;
-            return GyroVerdict::StepAccepted;
+        self.last[axis] = Some(rate_rps);
+        self.held_s[axis] = 0.0;
+        self.weigh_doubt(cfg, axis, rate_rps, dt_s);
+        verdict
+    }
+
+    /// Adds an accepted rate's difference from the rate before the hold to the axis's doubt,
+    /// or ends the doubt (the rate is back, or it has lasted `STEP_DOUBT_MAX_S`).
+    fn weigh_doubt(&mut self, cfg: &PlausibilityConfig, axis: usize, rate_rps: f64, dt_s: f64) {
+        let Some(d) = self.doubt[axis].as_mut() else {
+            return;
+        };
+        let off = rate_rps - d.before;
+        if off.abs() <= cfg.step_floor_dps.to_radians() || d.since_s >= STEP_DOUBT_MAX_S {
+            self.doubt[axis] = None;
+            return;
         }
-        self.held_s[axis] = held;
-        GyroVerdict::Step
+        let turned = d.turned + off.abs() * dt_s;
+        self.doubt_var[axis] += turned * turned - d.turned * d.turned;
+        d.turned = turned;
+        d.since_s += dt_s;
+    }
+
+    /// The attitude variance the rates in doubt added since the last call, rad², about each
+    /// IMU axis: together, the square of the rotation a fault taken as motion may have made.
+    pub fn take_doubt(&mut self) -> [f64; 3] {
+        std::mem::take(&mut self.doubt_var)
+    }
+
+    /// The rotation the rates now in doubt have made so far, rad, about each IMU axis (0 where
+    /// none is in doubt).
+    pub fn turned(&self) -> [f64; 3] {
+        self.doubt.map(|d| d.map_or(0.0, |d| d.turned))
     }
 
     /// Forgets the history (after an outage the next sample starts afresh).
@@ -188,6 +246,53 @@ mod tests {
         assert!(verdicts[20..].iter().all(|v| *v == GyroVerdict::Accepted));
         // Other axes are independent.
         assert_eq!(g.check(&cfg, 2, -0.3, dt), GyroVerdict::Accepted);
+    }
+
+    #[test]
+    fn a_rate_taken_after_a_hold_is_in_doubt_for_what_it_turned() {
+        let cfg = PlausibilityConfig::default();
+        let mut g = GyroGuard::default();
+        let dt = 0.001;
+        let base = 0.05;
+        g.check(&cfg, 0, base, dt);
+        // A 1 rad/s spike for 100 frames: held until the allowance takes it, then integrated.
+        let mut accepted = 0;
+        for _ in 0..100 {
+            if g.check(&cfg, 0, 1.0, dt) != GyroVerdict::Step {
+                accepted += 1;
+            }
+        }
+        let during = g.take_doubt();
+        let turned = f64::from(accepted) * dt * (1.0 - base);
+        assert!(
+            (during[0] - turned * turned).abs() < 1e-12,
+            "{during:?} {turned}"
+        );
+        assert!((g.turned()[0] - turned).abs() < 1e-12, "{:?}", g.turned());
+        assert_eq!((during[1], during[2]), (0.0, 0.0));
+        // Back to the rate before (after its own hold): the doubt ends, nothing more added.
+        for _ in 0..100 {
+            g.check(&cfg, 0, base, dt);
+        }
+        assert_eq!(g.take_doubt(), [0.0; 3]);
+        assert_eq!(g.turned(), [0.0; 3]);
+        // A rate that stays changed is in doubt for STEP_DOUBT_MAX_S only.
+        for _ in 0..3000 {
+            g.check(&cfg, 0, 0.5, dt);
+        }
+        let lasting = g.take_doubt()[0].sqrt();
+        let expected = (0.5 - base) * STEP_DOUBT_MAX_S;
+        assert!(
+            (lasting - expected).abs() < 0.05 * expected,
+            "{lasting} {expected}"
+        );
+        // A fast but possible motion is never held, so never in doubt.
+        let mut h = GyroGuard::default();
+        for k in 0..5000 {
+            let rate = 1.0 * (std::f64::consts::TAU * f64::from(k) * dt).sin();
+            h.check(&cfg, 1, rate, dt);
+        }
+        assert_eq!(h.take_doubt(), [0.0; 3]);
     }
 
     #[test]

@@ -221,6 +221,17 @@ impl Ins {
         }
     }
 
+    /// Widens the attitude error's covariance by `var` (body axes, rad², symmetric positive
+    /// semi-definite): an error known only in its direction, as a rate in doubt makes.
+    pub fn inflate_attitude_by(&mut self, var: &Matrix3<f64>) {
+        self.flush();
+        for r in 0..3 {
+            for c in 0..3 {
+                self.p[(I_THETA + r, I_THETA + c)] += var[(r, c)];
+            }
+        }
+    }
+
     /// Starts the gyro bias again at `bias` with σ `std` per axis (rad/s), uncorrelated with
     /// the rest of the state: a bias learnt before (a warm start), or the cold prior of a
     /// probation's shadow.
