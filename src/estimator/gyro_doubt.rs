@@ -6,9 +6,10 @@
 //! gravity once the rates are no longer in doubt: for `FAULT_CHECK_S` the accelerometer's
 //! specific force, turned into the navigation frame by the filter's attitude at the doubt's
 //! end carried on by the gyro, is averaged, and a mean further than `FAULT_TILT_RAD` from
-//! the vertical says the rotation was the fault's and the filter went with it. The filter then starts again from the accelerometer,
-//! its bias carried. A fast real motion (a slam, a hand-held unit turned fast) is held and
-//! doubted the same way, and passes the check: the filter followed it, and gravity agrees.
+//! the vertical says the rotation was the fault's and the filter went with it. The filter
+//! then starts again from the accelerometer, its bias carried. A fast real motion (a slam, a
+//! hand-held unit turned fast) is held and doubted the same way, and passes the check: the
+//! filter followed it, and gravity agrees.
 //!
 //! Without it a 5 rad/s spike lasting 0.1 s on the roll gyro left the navigator 21° off with
 //! a σ of 0.4°, and a 1 rad/s one lasting 1 s left the report's filter 7.8° off with a σ of
@@ -43,7 +44,8 @@ pub(super) enum FaultWatch {
 }
 
 impl Estimator {
-    /// Variances about the IMU's axes (rad²) as a covariance in body axes; None if all zero.
+    /// Variances about the IMU's axes (rad²) as a covariance in body axes; None if all zero
+    /// (also the doubt's squared rotation, for its tilt).
     pub(super) fn doubt_in_body(&self, var: &[f64; 3]) -> Option<Matrix3<f64>> {
         if var.iter().all(|v| *v == 0.0) {
             return None;
@@ -67,8 +69,13 @@ impl Estimator {
         accel: &Vector3<f64>,
         accel_ok: bool,
     ) -> bool {
+        let in_doubt = self.doubt_in_body(&turned.map(|t| t * t));
+        // Nearly every frame: no doubt, nothing watched.
+        if in_doubt.is_none() && self.fault_watch.is_none() {
+            return false;
+        }
         let body_to_nav = match (&self.nav, &self.ekf) {
-            (Some(nav), _) => nav.attitude_estimate().map(|a| a.rotation),
+            (Some(nav), _) => nav.ins().map(|i| i.state().rotation()),
             (None, Some(ekf)) => {
                 let a = ekf.attitude();
                 Some(Rotation3::from_euler_angles(a.x, a.y, a.z).into_inner())
@@ -79,11 +86,9 @@ impl Estimator {
             self.fault_watch = None;
             return false;
         };
-        if turned.iter().any(|t| *t != 0.0) {
+        if let Some(d) = in_doubt {
             // The doubt in the navigation frame: its north and east parts are tilt.
-            let to_nav = r * self.mount;
-            let d = Matrix3::from_diagonal(&Vector3::from(turned.map(|t| t * t)));
-            let n = to_nav * d * to_nav.transpose();
+            let n = r * d * r.transpose();
             if (n[(0, 0)] + n[(1, 1)]).sqrt() > GAP_TILT_STD_MAX_RAD {
                 self.fault_watch = Some(FaultWatch::Doubt);
             }

@@ -39,12 +39,11 @@ impl Estimator {
         unknown: &UnknownMotion,
         dt: f64,
     ) {
-        let UnknownMotion {
+        let &UnknownMotion {
             held,
             unresolved,
             doubt,
         } = unknown;
-        let (held, unresolved) = (*held, *unresolved);
         let t = self.imu_time_s;
         let period = 1.0 / self.cfg.imu_rate_hz;
         let g = self.cfg.gravity_mps2;
@@ -120,7 +119,7 @@ impl Estimator {
             if unknown > 0 {
                 nav.unknown_motion(unknown_var, dt > OUTAGE_S);
             }
-            if let Some(var) = doubt {
+            if let Some(var) = &doubt {
                 nav.doubted_motion(var);
             }
             // Without a whole accelerometer sample the hull is taken as unaccelerated.

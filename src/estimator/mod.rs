@@ -170,8 +170,8 @@ pub enum ReinitCause {
     PitchGuard,
     /// A non-finite state or a covariance diagonal ≤ 0 / non-finite.
     Numerical,
-    /// A gyro fault taken as motion may have tilted the navigator beyond what it brings back
-    /// (`ins_path::judge_gyro_fault`).
+    /// A gyro fault taken as motion tilted the filter, as gravity then said, beyond what it
+    /// brings back (`gyro_doubt`).
     GyroFault,
 }
 

@@ -225,11 +225,8 @@ impl Ins {
     /// semi-definite): an error known only in its direction, as a rate in doubt makes.
     pub fn inflate_attitude_by(&mut self, var: &Matrix3<f64>) {
         self.flush();
-        for r in 0..3 {
-            for c in 0..3 {
-                self.p[(I_THETA + r, I_THETA + c)] += var[(r, c)];
-            }
-        }
+        let mut block = self.p.fixed_view_mut::<3, 3>(I_THETA, I_THETA);
+        block += var;
     }
 
     /// Starts the gyro bias again at `bias` with σ `std` per axis (rad/s), uncorrelated with
