@@ -280,18 +280,36 @@ fn the_keelson_sdk_decodes_every_subject_as_the_json_attitude_says() {
     );
 
     // Rate: 10 Hz of IMU time, through the whole run: never two ticks within 100 ms (less
-    // the grid's slack), and one per 100 ms over the run but for lost samples.
+    // the grid's slack), and one per 100 ms over the run but for lost samples. Where the
+    // publishing thread's queue overflowed or IMU frames were lost (a burst on a loaded host,
+    // each counted in the status, the last of which comes 10 s after the feed), the gate saw
+    // only the attitudes that were kept: a tick due in a gap is taken at the first attitude
+    // after it and the next a period after that, so each attitude lost delays the ticks by
+    // at most one attitude period.
     let times: Vec<i64> = ticks.keys().copied().collect();
     assert!(times.len() >= 550, "{} ticks in 60 s at 10 Hz", times.len());
     let t0 = times[0];
     for w in times.windows(2) {
-        assert!(w[1] - w[0] >= 90, "ticks at {} and {} ms", w[0], w[1]);
+        assert!(
+            w[1] - w[0] >= 90,
+            "ticks at {} and {} ms, carrying {:?} and {:?}",
+            w[0],
+            w[1],
+            ticks[&w[0]].1,
+            ticks[&w[1]].1
+        );
     }
     let span_s = (times[times.len() - 1] - t0) as f64 / 1000.0;
     let grid_points = (span_s * 10.0).round() as usize + 1;
+    let status = json.of(Topic::Status);
+    let last = &status.last().expect("a status message").json;
+    let lost =
+        last["publish"]["drops"].as_u64().unwrap() + last["imu"]["frames_lost"].as_u64().unwrap();
+    let delayed = (lost as f64 * 10.0 / cfg.publish.attitude_rate_hz).ceil() as usize;
     assert!(
-        groups.len() <= grid_points && groups.len() * 50 >= grid_points * 49,
-        "{} ticks over {span_s} s of IMU time at 10 Hz",
+        groups.len() <= grid_points
+            && groups.len() * 50 >= grid_points.saturating_sub(delayed) * 49,
+        "{} ticks over {span_s} s of IMU time at 10 Hz ({lost} attitudes lost before the gate)",
         groups.len()
     );
 }

@@ -37,8 +37,11 @@ impl Every {
     }
 
     /// Whether a message at IMU time `t_s` is due. The first one is; then one per period,
-    /// on a grid that does not drift with the message times. Time that steps back (a
-    /// re-initialisation, a replay) or far ahead starts the grid again.
+    /// on a grid that does not drift with the message times, and never two closer than a
+    /// period (less the slack): a message later than its grid time (messages were lost, or
+    /// come slower than the grid) moves the grid to itself, so that the output never runs
+    /// faster than its rate to catch up. Time that steps back (a re-initialisation, a
+    /// replay) or far ahead starts the grid again.
     pub fn due(&mut self, t_s: f64) -> bool {
         if !self.is_on() || !t_s.is_finite() {
             return false;
@@ -49,7 +52,7 @@ impl Every {
         match self.next_s {
             Some(next) if t_s + slack < next && t_s >= next - 2.0 * self.period_s => false,
             Some(next) if t_s + slack >= next && t_s < next + self.period_s => {
-                self.next_s = Some(next + self.period_s);
+                self.next_s = Some(next.max(t_s - slack) + self.period_s);
                 true
             }
             _ => {
@@ -71,6 +74,28 @@ mod tests {
             .filter(|i| e.due(*i as f64 * 0.01 + 1e-9 * (*i % 3) as f64))
             .collect();
         assert_eq!(due, (0..100).step_by(10).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn lost_messages_never_bring_two_outputs_closer_than_a_period() {
+        // 10 Hz of 100 Hz messages, those from 0.60 s to 0.65 s lost: the tick due at 0.60 s
+        // is taken at 0.66 s, and the next is a period after it, not at 0.70 s.
+        let mut e = Every::new(10.0);
+        let due: Vec<u32> = (0..120u32)
+            .filter(|i| !(60..66).contains(i))
+            .filter(|i| e.due(f64::from(*i) * 0.01))
+            .collect();
+        assert_eq!(due, [0, 10, 20, 30, 40, 50, 66, 76, 86, 96, 106, 116]);
+    }
+
+    #[test]
+    fn a_rate_that_does_not_divide_the_message_rate_is_never_exceeded() {
+        // 30 Hz of 100 Hz messages: never two within 1/30 s; as fast as that allows.
+        let mut e = Every::new(30.0);
+        let due: Vec<u32> = (0..100u32)
+            .filter(|i| e.due(f64::from(*i) * 0.01))
+            .collect();
+        assert!(due.windows(2).all(|w| w[1] - w[0] == 4), "{due:?}");
     }
 
     #[test]
