@@ -355,6 +355,10 @@ pub struct SweepArgs {
     /// A TOML file of `[estimator.noise]` keys to try instead of the defaults (a tuning).
     #[arg(long)]
     pub noise: Option<PathBuf>,
+    /// A TOML file of `[estimator.ins]` keys to try instead of the defaults (a tuning of
+    /// the navigator).
+    #[arg(long)]
+    pub ins: Option<PathBuf>,
     /// Compare the installation told, not told, and not told with a GNSS receiver (5 Hz)
     /// instead of told and not told.
     #[arg(long)]

@@ -57,18 +57,22 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     if let Some(errors) = &a.warm_file {
         return warm(&trials, errors, threads, a.json);
     }
-    let noise = match &a.noise {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("sweep: reading {}", path.display()))?;
-            let n = sweep::NoiseOverlay::parse(&text)
-                .map_err(|e| anyhow::anyhow!("sweep: {}: {e}", path.display()))?;
-            Some(n)
-        }
-        None => None,
+    let read = |path: &std::path::PathBuf| {
+        std::fs::read_to_string(path).with_context(|| format!("sweep: reading {}", path.display()))
     };
+    let mut tuning = sweep::Tuning::default();
+    if let Some(path) = &a.noise {
+        tuning = tuning
+            .with_noise(&read(path)?)
+            .map_err(|e| anyhow::anyhow!("sweep: {}: {e}", path.display()))?;
+    }
+    if let Some(path) = &a.ins {
+        tuning = tuning
+            .with_ins(&read(path)?)
+            .map_err(|e| anyhow::anyhow!("sweep: {}: {e}", path.display()))?;
+    }
     let started = std::time::Instant::now();
-    let results = sweep::run_all_with(&trials, threads, noise.as_ref());
+    let results = sweep::run_all_with(&trials, threads, &tuning);
     let table = sweep::markdown(&results);
     let summary = format!(
         "{} ({:.0} s wall)",

@@ -121,7 +121,8 @@ impl Default for InsConfig {
 }
 
 /// One bad value: the key (within `[estimator.ins]`), the value, the rule.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{key} = {value}: {rule}")]
 pub struct InsConfigError {
     pub key: &'static str,
     pub value: f64,

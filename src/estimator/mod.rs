@@ -47,7 +47,7 @@ pub use config::EstimatorConfig;
 use consistency::{InnovationMean, contradicted};
 use deviation::DeviationLearner;
 pub use heading::{AntennaHeading, HeadingFix, HeadingOrigin};
-pub use ins_config::FilterKind;
+pub use ins_config::{FilterKind, InsConfig};
 use navigator::Navigator;
 use plausibility::{GyroGuard, GyroVerdict, accel_plausible};
 use probation::{BiasEstimate, Probation, Verdict};

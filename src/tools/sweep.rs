@@ -6,7 +6,7 @@
 
 use serde::Serialize;
 
-use crate::estimator::{EstimatorConfig, FilterKind};
+use crate::estimator::{EstimatorConfig, FilterKind, InsConfig};
 use crate::filter::NoiseParams;
 use crate::pipeline::Pipeline;
 use crate::replay::{self, Accuracy, TARGET_DPS};
@@ -237,17 +237,15 @@ pub struct TrialResult {
 
 /// Simulates, replays and scores one trial.
 pub fn run_trial(trial: &Trial) -> TrialResult {
-    run_trial_with(trial, None)
+    run_trial_with(trial, &Tuning::default())
 }
 
-/// `run_trial` with some of the estimator's noise parameters set by `noise` (a tuning to
-/// try): each key given replaces the trial's own value.
-pub fn run_trial_with(trial: &Trial, noise: Option<&NoiseOverlay>) -> TrialResult {
+/// `run_trial` with some of the estimator's parameters set by `tuning` (a tuning to try):
+/// each key given replaces the trial's own value.
+pub fn run_trial_with(trial: &Trial, tuning: &Tuning) -> TrialResult {
     let cfg = trial.sim_config();
     let mut settings = trial.settings(&cfg);
-    if let Some(n) = noise {
-        settings.estimator.noise = n.apply(&settings.estimator.noise);
-    }
+    tuning.apply(&mut settings.estimator);
     let capture = Capture::from_events(Simulator::new(cfg));
     let pipeline = Pipeline::new(
         settings.imu_format,
@@ -290,48 +288,67 @@ pub fn judge(reinitializations: u64, a: &Accuracy) -> Vec<String> {
 
 /// Runs `trials` on `threads` workers (at least one), results in grid order.
 pub fn run_all(trials: &[Trial], threads: usize) -> Vec<TrialResult> {
-    run_all_with(trials, threads, None)
+    run_all_with(trials, threads, &Tuning::default())
 }
 
-/// Noise keys to set on every trial (`[estimator.noise]` keys, as parsed TOML).
+/// Estimator keys to set on every trial (`sweep --noise`, `--ins`): `[estimator.noise]` and
+/// `[estimator.ins]` keys, as parsed TOML, each checked on the defaults when parsed.
 #[derive(Clone, Debug, Default)]
-pub struct NoiseOverlay(pub toml::Table);
+pub struct Tuning {
+    noise: toml::Table,
+    ins: toml::Table,
+}
 
-impl NoiseOverlay {
-    /// Parses the keys and checks them on the default parameters (unknown keys and bad
-    /// values are refused with their name).
-    pub fn parse(text: &str) -> Result<Self, String> {
-        let table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
-        let overlay = Self(table);
-        overlay.try_apply(&NoiseParams::default())?;
-        Ok(overlay)
+impl Tuning {
+    /// Adds the `[estimator.noise]` keys of `text`; unknown keys and bad values are refused
+    /// with their name.
+    pub fn with_noise(mut self, text: &str) -> Result<Self, String> {
+        self.noise = toml::from_str(text).map_err(|e| e.to_string())?;
+        overlay(&self.noise, &NoiseParams::default(), NoiseParams::validate)?;
+        Ok(self)
     }
 
-    fn try_apply(&self, base: &NoiseParams) -> Result<NoiseParams, String> {
-        let mut table = toml::Table::try_from(base).map_err(|e| e.to_string())?;
-        for (k, v) in &self.0 {
-            table.insert(k.clone(), v.clone());
+    /// Adds the `[estimator.ins]` keys of `text`, checked as `with_noise`'s.
+    pub fn with_ins(mut self, text: &str) -> Result<Self, String> {
+        self.ins = toml::from_str(text).map_err(|e| e.to_string())?;
+        overlay(&self.ins, &InsConfig::default(), InsConfig::validate)?;
+        Ok(self)
+    }
+
+    /// Sets the keys on `cfg` (a set that does not fit it leaves that part as it was).
+    pub fn apply(&self, cfg: &mut EstimatorConfig) {
+        if let Ok(n) = overlay(&self.noise, &cfg.noise, NoiseParams::validate) {
+            cfg.noise = n;
         }
-        let n: NoiseParams = table
-            .try_into()
-            .map_err(|e: toml::de::Error| e.to_string())?;
-        n.validate().map_err(|e| e.to_string())?;
-        Ok(n)
-    }
-
-    /// `base` with the overlay's keys set (`base` itself if they do not fit it).
-    pub fn apply(&self, base: &NoiseParams) -> NoiseParams {
-        self.try_apply(base).unwrap_or(*base)
+        if let Ok(i) = overlay(&self.ins, &cfg.ins, InsConfig::validate) {
+            cfg.ins = i;
+        }
     }
 }
 
-/// `run_all` with the noise keys of `noise` set on every trial.
-pub fn run_all_with(
-    trials: &[Trial],
-    threads: usize,
-    noise: Option<&NoiseOverlay>,
-) -> Vec<TrialResult> {
-    par_map(trials, threads, |t| run_trial_with(t, noise))
+/// `base` with the keys of `keys` set, checked by `validate`.
+fn overlay<T, E: std::fmt::Display>(
+    keys: &toml::Table,
+    base: &T,
+    validate: impl Fn(&T) -> Result<(), E>,
+) -> Result<T, String>
+where
+    T: Serialize + serde::de::DeserializeOwned,
+{
+    let mut table = toml::Table::try_from(base).map_err(|e| e.to_string())?;
+    for (k, v) in keys {
+        table.insert(k.clone(), v.clone());
+    }
+    let t: T = table
+        .try_into()
+        .map_err(|e: toml::de::Error| e.to_string())?;
+    validate(&t).map_err(|e| e.to_string())?;
+    Ok(t)
+}
+
+/// `run_all` with the keys of `tuning` set on every trial.
+pub fn run_all_with(trials: &[Trial], threads: usize, tuning: &Tuning) -> Vec<TrialResult> {
+    par_map(trials, threads, |t| run_trial_with(t, tuning))
 }
 
 /// `f` of every item on `threads` threads (at least one), the results in the items' order.
@@ -485,6 +502,25 @@ pub fn json(results: &[TrialResult]) -> serde_json::Value {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_tuning_sets_its_keys_and_refuses_a_bad_one_by_name() {
+        let t = Tuning::default()
+            .with_noise("compass_noise_std_deg = 2.5")
+            .unwrap()
+            .with_ins("speed_rw_mps_rt_s = 0.1")
+            .unwrap();
+        let mut cfg = EstimatorConfig::default();
+        t.apply(&mut cfg);
+        assert_eq!(cfg.ins.speed_rw_mps_rt_s, 0.1);
+        assert_eq!(cfg.noise.compass_noise_std_deg, 2.5);
+        let unknown = Tuning::default().with_ins("speed_rw = 0.1").unwrap_err();
+        assert!(unknown.contains("speed_rw"), "{unknown}");
+        let range = Tuning::default()
+            .with_ins("speed_rw_mps_rt_s = 50.0")
+            .unwrap_err();
+        assert!(range.contains("speed_rw_mps_rt_s"), "{range}");
+    }
 
     #[test]
     fn grid_spans_the_asked_ranges_and_every_combination() {
