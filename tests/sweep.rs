@@ -178,3 +178,37 @@ fn warm_files_on_the_sweep_are_never_vouched_for_when_wrong() {
         );
     }
 }
+
+/// A boat that slows and sprints (±1 m/s over 2 min) without GNSS, on the short grid's seas,
+/// described and not, FOG: the navigator meets every pass rule (within 3σ on at least 95 %
+/// of the samples), never says `converged` while off by more than max(3σ, 2°), and is no
+/// worse than the report's EKF on the same bytes. Before, it measured the configured speed
+/// again at every sea update, held the speed state there and took the surge for tilt: every
+/// trial failed, within 3σ on as little as 17 % of the samples, 0.45° of roll/pitch
+/// described against the report's 0.33°.
+#[test]
+fn a_boat_that_changes_speed_keeps_the_navigator_honest_without_gnss() {
+    let mut trials: Vec<_> = sweep::grid_of(&sweep::short_seas(), &sweep::INSTALLATIONS, 1, 300.0)
+        .into_iter()
+        .filter(|t| t.gyro == attituded::tools::sim::GyroClass::Fog)
+        .collect();
+    for t in &mut trials {
+        t.boat.speed_variation = Some((1.0, 120.0));
+    }
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get().min(2));
+    let report = sweep::run_all(&trials, threads);
+    for t in &mut trials {
+        t.filter = attituded::estimator::FilterKind::Ins;
+    }
+    let ins = sweep::run_all(&trials, threads);
+    println!("{}", sweep::markdown(&ins));
+    for (r, e) in ins.iter().zip(&report) {
+        let (t, a) = (&r.trial, &r.accuracy);
+        assert!(r.pass, "{t:?}: {:?}: {a:?}", r.failures);
+        assert_eq!(a.converged_over_target, 0, "{t:?}");
+        for axis in 0..2 {
+            let (got, theirs) = (a.att_rms_deg[axis], e.accuracy.att_rms_deg[axis]);
+            assert!(got <= theirs, "{t:?}: navigator {got}, report {theirs}");
+        }
+    }
+}

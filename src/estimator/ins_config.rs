@@ -58,7 +58,8 @@ pub struct InsConfig {
     pub sea_displacement_std_m: f64,
     pub sea_displacement_floor_m: f64,
     pub track_rw_m_rt_s: f64,
-    /// σ of a configured speed through the water, m/s.
+    /// σ of a configured speed through the water, m/s: the speed state starts there with
+    /// it, and then follows `speed_rw_mps_rt_s`.
     pub speed_std_mps: f64,
     /// σ of a GNSS velocity component on top of the receiver's own, m/s.
     pub gnss_velocity_std_mps: f64,
@@ -92,7 +93,7 @@ impl Default for InsConfig {
             accel_vrw_mps_rt_s: 0.005,
             accel_bias_rw_mps2_rt_s: 1e-5,
             init_accel_bias_std_mps2: 0.05,
-            speed_rw_mps_rt_s: 0.02,
+            speed_rw_mps_rt_s: 0.1,
             current_rw_mps_rt_s: 0.002,
             sea_interval_s: 0.1,
             sea_correlation_s: 1.0,

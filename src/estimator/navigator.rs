@@ -155,7 +155,14 @@ impl Navigator {
             init_pos: ic.sea_level_std_m.max(1.0),
             init_bg: n.init_bias_std_dps.to_radians(),
             init_ba: ic.init_accel_bias_std_mps2,
-            init_speed: 3.0,
+            // A configured speed is where the speed starts, not a lasting measurement: a boat
+            // changes speed, and the same number told again at every update would pin the
+            // state and make a surge read as tilt.
+            init_speed: if cfg.speed_mps.is_some() {
+                ic.speed_std_mps
+            } else {
+                3.0
+            },
             init_current: 1.0,
             init_deviation_a: ic.deviation_a_std_deg.to_radians(),
             init_deviation_bc: ic.deviation_bc_std_deg.to_radians(),
@@ -397,14 +404,11 @@ impl Navigator {
             }
         }
         self.last_sea_innovation = Some(now);
-        let mut used = if aided {
+        let used = if aided {
             vec![scalars[2]]
         } else {
             scalars.to_vec()
         };
-        if let (Some(s), false) = (self.speed_mps, aided) {
-            used.push(sea::speed(ins.state(), s, self.cfg.speed_std_mps.powi(2)));
-        }
         let applied = matches!(
             ins.update_sparing_heading(&used, SEA_GATE_CHI2),
             Outcome::Applied { .. }

@@ -7,8 +7,9 @@
 //! - across the heading it moves with the current only (`lateral`: 0 = c⊥·(v_c − current));
 //! - it stays on the mean sea level (`level`: 0 = p_c,down);
 //! - it stays on its mean track, along and across the heading (`displacement`: 0 = c·d and
-//!   0 = c⊥·d, d = p_c,horizontal − track): the waves move it in an orbit, not away;
-//! - the configured speed, where there is one (`speed`: s = speed).
+//!   0 = c⊥·d, d = p_c,horizontal − track): the waves move it in an orbit, not away.
+//!
+//! A configured speed is not measured here: it is where the speed state starts.
 //!
 //! Each holds up to the waves' motion, which the caller's noise covers. v_c = v + R (ω × a)
 //! and p_c = p + R a, ω the bias-corrected body rate.
@@ -106,17 +107,6 @@ pub fn scalars(
         innovation: -pred[i],
         variance: variance[i],
     }))
-}
-
-/// A configured speed through the water (m/s) with its variance.
-pub fn speed(x: &Nominal, speed_mps: f64, variance: f64) -> Scalar {
-    let mut row = Row::zeros();
-    row[I_SPEED] = 1.0;
-    Scalar {
-        row,
-        innovation: speed_mps - x.speed,
-        variance,
-    }
 }
 
 #[cfg(test)]
