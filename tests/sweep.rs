@@ -58,14 +58,8 @@ fn short_sweep_gives_a_finite_row_per_grid_point() {
 /// bytes.
 #[test]
 fn the_navigator_passes_the_short_grid_and_meets_its_targets() {
-    let mut trials = sweep::grid_of(&sweep::short_seas(), &sweep::AIDING_INSTALLATIONS, 1, 300.0);
-    let threads = std::thread::available_parallelism().map_or(2, |n| n.get().min(2));
-    let report = sweep::run_all(&trials, threads);
-    for t in &mut trials {
-        t.filter = attituded::estimator::FilterKind::Ins;
-    }
-    let ins = sweep::run_all(&trials, threads);
-    println!("{}", sweep::markdown(&ins));
+    let trials = sweep::grid_of(&sweep::short_seas(), &sweep::AIDING_INSTALLATIONS, 1, 300.0);
+    let (report, ins) = report_and_navigator(trials);
     for (r, e) in ins.iter().zip(&report) {
         let (t, a) = (&r.trial, &r.accuracy);
         assert!(r.pass, "{t:?}: {:?}", r.failures);
@@ -195,13 +189,7 @@ fn a_boat_that_changes_speed_keeps_the_navigator_honest_without_gnss() {
     for t in &mut trials {
         t.boat.speed_variation = Some((1.0, 120.0));
     }
-    let threads = std::thread::available_parallelism().map_or(2, |n| n.get().min(2));
-    let report = sweep::run_all(&trials, threads);
-    for t in &mut trials {
-        t.filter = attituded::estimator::FilterKind::Ins;
-    }
-    let ins = sweep::run_all(&trials, threads);
-    println!("{}", sweep::markdown(&ins));
+    let (report, ins) = report_and_navigator(trials);
     for (r, e) in ins.iter().zip(&report) {
         let (t, a) = (&r.trial, &r.accuracy);
         assert!(r.pass, "{t:?}: {:?}: {a:?}", r.failures);
@@ -211,4 +199,19 @@ fn a_boat_that_changes_speed_keeps_the_navigator_honest_without_gnss() {
             assert!(got <= theirs, "{t:?}: navigator {got}, report {theirs}");
         }
     }
+}
+
+/// `trials` run with the report's EKF, then as they are but through the navigator (its table
+/// printed): the same bytes through both filters, results in grid order.
+fn report_and_navigator(
+    mut trials: Vec<sweep::Trial>,
+) -> (Vec<sweep::TrialResult>, Vec<sweep::TrialResult>) {
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get().min(2));
+    let report = sweep::run_all(&trials, threads);
+    for t in &mut trials {
+        t.filter = attituded::estimator::FilterKind::Ins;
+    }
+    let ins = sweep::run_all(&trials, threads);
+    println!("{}", sweep::markdown(&ins));
+    (report, ins)
 }
