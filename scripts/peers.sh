@@ -8,7 +8,7 @@
 # INS with the stated speed along the compass heading (the better of the two is shown); the
 # aided INS with GNSS velocity and position where there is a receiver.
 # Prints a Markdown table of roll/pitch/yaw RMS (deg, from 30 s on) and the largest end
-# |bias error| (deg/s). About 15 minutes on 2 cores.
+# |bias error| (deg/s). About 8 minutes on 2 cores once the venv exists (14 classes).
 #
 #     scripts/peers.sh [OUT.md]
 set -euo pipefail
@@ -47,6 +47,11 @@ classes=(
     "nothing described|--sea-state seed|n|ahrs"
     "GNSS 5 Hz, nothing described|--gnss-rate 5|n|aided"
     "long swell + GNSS 5 Hz, described|--sea $swell --gnss-rate 5|y|aided"
+    "speed ±1 m/s over 2 min, described|--speed-variation 1.0,120|y|speed"
+    "MEMS gyro + GNSS 5 Hz, nothing described|--gyro mems --gnss-rate 5|n|aided"
+    "GNSS 5 Hz silent 120-180 s, nothing described|--gnss-rate 5 --gnss-outage 120,60|n|aided"
+    "GNSS 5 Hz on a 2.5 m mast, nothing described|--gnss-rate 5 --gnss-antenna-m 0.5,0,-2.5|n|aided"
+    "magnetic compass ±3.6°, 0.5 s lag + GNSS 5 Hz, nothing described|--compass-deviation 1,3,-2 --compass-lag-s 0.5 --compass-noise-deg 1 --compass-sentence hdt --gnss-rate 5|n|aided"
 )
 
 row() { # capture config -> "r / p / y | bias"
@@ -67,8 +72,9 @@ for c in "${classes[@]}"; do
     "$bin" simulate --duration 300 --rate 200 --seed "$seed" $flags --out "$cap" --force >/dev/null
     cfg="$cap/estimator.toml"
     if [ "$told" = n ]; then
-        # Ports only: no lever arm, no speed, no latitude.
+        # Ports only: no lever arm, no antenna, no speed, no latitude.
         sed -i -e 's/^lever_arm_m = .*/lever_arm_m = [0.0, 0.0, 0.0]/' \
+            -e 's/^gnss_antenna_m = .*/gnss_antenna_m = [0.0, 0.0, 0.0]/' \
             -e '/^speed_mps = /d' -e '/^latitude_deg = /d' "$cfg"
     fi
     sed 's/^filter = "report"/filter = "ins"/' "$cfg" >"$work/ins.toml"
