@@ -401,6 +401,45 @@ fn through_a_60_s_gnss_outage_the_navigator_stays_level_and_comes_back() {
     }
 }
 
+/// With GNSS and nothing described (not the latitude either), the navigator's yaw is no worse
+/// than the report's EKF on the same bytes, through a 60 s outage too: the receiver's velocity
+/// does not teach the heading. Before, it pulled the yaw away from the compass's curve, to
+/// 0.21° RMS on the receiver's capture and 0.60° across the outage (up to 1.3° off after it),
+/// where the report's EKF has 0.17°.
+#[test]
+fn with_gnss_and_nothing_described_the_navigators_yaw_is_no_worse_than_the_reports() {
+    for outage in [None, Some((120.0, 60.0))] {
+        let mut sim = SimConfig {
+            duration_s: 300.0,
+            imu_rate_hz: 200.0,
+            seed: 1,
+            gnss_rate_hz: 5.0,
+            ..SimConfig::default()
+        };
+        sim.faults.gnss_outage = outage;
+        let mut est = nothing_described(matching_estimator(&sim));
+        est.latitude_deg = None;
+        let report = score(&sim, with_filter(est.clone(), FilterKind::Report));
+        let ins = score(&sim, with_filter(est, FilterKind::Ins));
+        let (r, n) = (report.acc.att_rms_deg, ins.acc.att_rms_deg);
+        println!(
+            "outage {outage:?}: report {r:.3?}, navigator {n:.3?}, within 3σ {:.3?}",
+            ins.within
+        );
+        assert_eq!(ins.converged_and_wrong, 0, "{outage:?}");
+        assert!(
+            n[2] <= r[2],
+            "{outage:?}: yaw {:.3}° against the report's {:.3}°",
+            n[2],
+            r[2]
+        );
+        assert!(
+            n[0].max(n[1]) <= r[0].max(r[1]),
+            "{outage:?}: {n:?} against {r:?}"
+        );
+    }
+}
+
 /// The first estimate whose attitude is `converged`, IMU time s (None: never).
 fn first_converged_s(estimates: &[attituded::estimator::Estimate]) -> Option<f64> {
     estimates

@@ -575,7 +575,11 @@ impl Navigator {
             self.gnss_learnt
                 .push(s.innovation, interval, self.cfg.sea_learn_tau_s);
         }
-        let out = ins.update(&scalars, GNSS_GATE_CHI2);
+        // The heading is spared, as by the sea's updates: a velocity sees the yaw only through
+        // the horizontal accelerations (mm/s a degree on a straight leg), and the receiver's
+        // errors, its age and the antenna's learnt position there pulled the yaw off the
+        // compass's curve (0.6° RMS through an outage where the compass alone left 0.09°).
+        let out = ins.update_sparing_heading(&scalars, GNSS_GATE_CHI2);
         match out {
             Outcome::Applied { .. } => self.stats.gnss_velocity_updates += 1,
             Outcome::Rejected { .. } => self.stats.gnss_velocity_rejected += 1,
