@@ -393,8 +393,13 @@ pub struct SweepArgs {
     /// Warm-start trials instead: each trial replayed cold, from a right state file and from
     /// files whose gyro bias is off by each of these errors (deg/s, comma-separated) on each
     /// axis in turn; prints what a warm start cost and whether it ever vouched for a wrong
-    /// attitude.
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    /// attitude. The estimator's defaults only: not with `--noise` or `--ins`.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_negative_numbers = true,
+        conflicts_with_all = ["noise", "ins"]
+    )]
     pub warm_file: Option<Vec<f64>>,
     /// Also print every trial's results as one JSON line, last (for scripts; it is tens of kB).
     #[arg(long)]

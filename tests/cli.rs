@@ -372,6 +372,39 @@ fn demo_without_a_daemon_ends_on_time_and_says_which_port_nobody_read() {
     assert!(!done.contains("GNSS"), "{done}");
 }
 
+/// A tuning file with a key the estimator does not have is refused by its name before a trial
+/// runs or is announced (the grid's header used to come first), and `--warm-file`, which runs
+/// the defaults, refuses a tuning it would not use.
+#[test]
+fn sweep_names_a_bad_tuning_key_before_anything_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "speed_rw_most = 0.2\n").unwrap();
+    let out = bin()
+        .args(["sweep", "--short", "--duration", "20", "--ins"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("unknown field `speed_rw_most`"), "{err}");
+    assert!(
+        !err.contains("trials of"),
+        "announced before refusing: {err}"
+    );
+    let out = bin()
+        .args(["sweep", "--short", "--warm-file", "0.1", "--ins"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("--ins") && err.contains("--warm-file"),
+        "{err}"
+    );
+}
+
 /// `sweep` prints its tables for a person; the JSON of every trial (tens of kB on one line)
 /// only with `--json`, last.
 #[test]

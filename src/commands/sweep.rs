@@ -45,6 +45,8 @@ pub fn run(a: &SweepArgs) -> Result<()> {
             .validate()
             .map_err(|e| anyhow::anyhow!("sweep: {e}"))?;
     }
+    // Before anything runs: a bad key in a tuning file is named at once, not after the grid.
+    let tuning = tuning(a)?;
     let threads = a.threads.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(2, std::num::NonZeroUsize::get)
     });
@@ -56,20 +58,6 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     );
     if let Some(errors) = &a.warm_file {
         return warm(&trials, errors, threads, a.json);
-    }
-    let read = |path: &std::path::PathBuf| {
-        std::fs::read_to_string(path).with_context(|| format!("sweep: reading {}", path.display()))
-    };
-    let mut tuning = sweep::Tuning::default();
-    if let Some(path) = &a.noise {
-        tuning = tuning
-            .with_noise(&read(path)?)
-            .map_err(|e| anyhow::anyhow!("sweep: {}: {e}", path.display()))?;
-    }
-    if let Some(path) = &a.ins {
-        tuning = tuning
-            .with_ins(&read(path)?)
-            .map_err(|e| anyhow::anyhow!("sweep: {}: {e}", path.display()))?;
     }
     let started = std::time::Instant::now();
     let results = sweep::run_all_with(&trials, threads, &tuning);
@@ -113,4 +101,22 @@ fn warm(trials: &[sweep::Trial], errors: &[f64], threads: usize, json: bool) -> 
         println!("{}", serde_json::to_string(&results)?);
     }
     Ok(())
+}
+
+/// The `--noise` and `--ins` files over the defaults, each read and checked.
+fn tuning(a: &SweepArgs) -> Result<sweep::Tuning> {
+    type With = fn(sweep::Tuning, &str) -> Result<sweep::Tuning, String>;
+    let files: [(Option<&std::path::PathBuf>, With); 2] = [
+        (a.noise.as_ref(), sweep::Tuning::with_noise),
+        (a.ins.as_ref(), sweep::Tuning::with_ins),
+    ];
+    let mut tuning = sweep::Tuning::default();
+    for (path, with) in files {
+        let Some(path) = path else { continue };
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("sweep: reading {}", path.display()))?;
+        tuning =
+            with(tuning, &text).map_err(|e| anyhow::anyhow!("sweep: {}: {e}", path.display()))?;
+    }
+    Ok(tuning)
 }
