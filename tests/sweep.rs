@@ -174,18 +174,17 @@ fn warm_files_on_the_sweep_are_never_vouched_for_when_wrong() {
 }
 
 /// A boat that slows and sprints (±1 m/s over 2 min) without GNSS, on the short grid's seas,
-/// described and not, FOG: the navigator meets every pass rule (within 3σ on at least 95 %
-/// of the samples), never says `converged` while off by more than max(3σ, 2°), and is no
-/// worse than the report's EKF on the same bytes. Before, it measured the configured speed
-/// again at every sea update, held the speed state there and took the surge for tilt: every
-/// trial failed, within 3σ on as little as 17 % of the samples, 0.45° of roll/pitch
-/// described against the report's 0.33°.
+/// described and not, FOG and MEMS: the navigator meets every pass rule (within 3σ on at
+/// least 95 % of the samples), never says `converged` while off by more than max(3σ, 2°),
+/// and is no worse than the report's EKF on the same bytes. Before, it measured the
+/// configured speed again at every sea update, held the speed state there and took the surge
+/// for tilt: every trial failed, within 3σ on as little as 17 % of the samples, 0.45° of
+/// roll/pitch described against the report's 0.33°. Then, with the speed a random walk of
+/// 0.1 m/s/√s and no surge state, the MEMS trials failed the 3σ rule on the bias (the calm
+/// sea, described, first): the slow surge went partly into the pitch bias.
 #[test]
 fn a_boat_that_changes_speed_keeps_the_navigator_honest_without_gnss() {
-    let mut trials: Vec<_> = sweep::grid_of(&sweep::short_seas(), &sweep::INSTALLATIONS, 1, 300.0)
-        .into_iter()
-        .filter(|t| t.gyro == attituded::tools::sim::GyroClass::Fog)
-        .collect();
+    let mut trials = sweep::grid_of(&sweep::short_seas(), &sweep::INSTALLATIONS, 1, 300.0);
     for t in &mut trials {
         t.boat.speed_variation = Some((1.0, 120.0));
     }

@@ -38,6 +38,11 @@ pub struct InsConfig {
     pub init_accel_bias_std_mps2: f64,
     /// Random walk of the speed through the water, m/s/√s.
     pub speed_rw_mps_rt_s: f64,
+    /// The surge, the speed's rate of change (a state of the navigator): its steady σ, m/s²,
+    /// and its correlation time, s. A boat that slows or speeds up does it smoothly: the
+    /// speed may wander far over minutes while staying smooth over a wave period.
+    pub surge_std_mps2: f64,
+    pub surge_time_s: f64,
     /// Random walk of the current, m/s/√s.
     pub current_rw_mps_rt_s: f64,
     /// The sea's pseudo-measurements are applied this often, s.
@@ -59,7 +64,7 @@ pub struct InsConfig {
     pub sea_displacement_floor_m: f64,
     pub track_rw_m_rt_s: f64,
     /// σ of a configured speed through the water, m/s: the speed state starts there with
-    /// it, and then follows `speed_rw_mps_rt_s`.
+    /// it, and then follows `speed_rw_mps_rt_s` and the surge.
     pub speed_std_mps: f64,
     /// σ of a GNSS velocity component on top of the receiver's own, m/s.
     pub gnss_velocity_std_mps: f64,
@@ -93,7 +98,9 @@ impl Default for InsConfig {
             accel_vrw_mps_rt_s: 0.005,
             accel_bias_rw_mps2_rt_s: 1e-5,
             init_accel_bias_std_mps2: 0.05,
-            speed_rw_mps_rt_s: 0.1,
+            speed_rw_mps_rt_s: 0.02,
+            surge_std_mps2: 0.04,
+            surge_time_s: 10.0,
             current_rw_mps_rt_s: 0.002,
             sea_interval_s: 0.1,
             sea_correlation_s: 1.0,
@@ -133,7 +140,7 @@ pub struct InsConfigError {
 impl InsConfig {
     /// Checks every value against its range.
     pub fn validate(&self) -> Result<(), InsConfigError> {
-        let ranged: [(&'static str, f64, f64, f64, &'static str); 28] = [
+        let ranged: [(&'static str, f64, f64, f64, &'static str); 30] = [
             (
                 "covariance_interval_s",
                 self.covariance_interval_s,
@@ -168,6 +175,20 @@ impl InsConfig {
                 1e-4,
                 1.0,
                 "must be in [1e-4, 1] m/s/√s",
+            ),
+            (
+                "surge_std_mps2",
+                self.surge_std_mps2,
+                1e-4,
+                1.0,
+                "must be in [1e-4, 1] m/s²",
+            ),
+            (
+                "surge_time_s",
+                self.surge_time_s,
+                1.0,
+                3600.0,
+                "must be in [1, 3600] s",
             ),
             (
                 "current_rw_mps_rt_s",

@@ -146,6 +146,8 @@ impl Navigator {
             accel_vrw: ic.accel_vrw_mps_rt_s,
             accel_bias_rw: ic.accel_bias_rw_mps2_rt_s,
             speed_rw: ic.speed_rw_mps_rt_s,
+            surge_std: ic.surge_std_mps2,
+            surge_time: ic.surge_time_s,
             current_rw: ic.current_rw_mps_rt_s,
             deviation_rw: ic.deviation_rw_deg_rt_s.to_radians(),
             lag_rw: ic.lag_rw_s_rt_s,

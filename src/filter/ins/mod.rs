@@ -21,7 +21,7 @@ use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use state::{
     ErrorVector, I_ARM, I_BA, I_BG, I_CURRENT, I_DELAY, I_DEVIATION, I_EARTH, I_LAG, I_POS,
-    I_SPEED, I_THETA, I_TRACK, I_VEL, N, Nominal, Row, skew,
+    I_SPEED, I_SURGE, I_THETA, I_TRACK, I_VEL, N, Nominal, Row, skew,
 };
 use strapdown::{ImuStep, Increments};
 
@@ -41,6 +41,9 @@ pub struct InsNoise {
     pub accel_bias_rw: f64,
     /// Random walk of the speed through the water, m/s/√s.
     pub speed_rw: f64,
+    /// The surge (the speed's rate of change): its steady σ, m/s², and correlation time, s.
+    pub surge_std: f64,
+    pub surge_time: f64,
     /// Random walk of the current, m/s/√s.
     pub current_rw: f64,
     /// Random walk of the compass deviation's coefficients, rad/√s, and of its lag, s/√s.
@@ -146,6 +149,7 @@ impl Ins {
             (I_ARM, 3, n.init_arm),
             (I_DELAY, 1, n.init_delay),
             (I_TRACK, 2, n.init_track),
+            (I_SURGE, 1, n.surge_std),
         ];
         for (i0, len, s) in diag {
             for i in i0..i0 + len {
@@ -329,6 +333,15 @@ impl Ins {
         };
         let speed = self.x.speed;
         self.x.track += (nalgebra::Vector2::new(c_n, c_e) * speed + self.x.current) * t;
+        // The surge decays towards zero over its correlation time; the speed follows it.
+        let decay = (-t / self.noise.surge_time).exp();
+        let surge_gain = self.noise.surge_time * (1.0 - decay);
+        self.x.speed += self.x.surge * surge_gain;
+        self.x.surge *= decay;
+        let mut sp_surge = Matrix3::zeros();
+        sp_surge[(0, 0)] = surge_gain;
+        let mut su_surge = Matrix3::zeros();
+        su_surge[(0, 0)] = decay - 1.0;
         let mut tr_speed = Matrix3::zeros();
         tr_speed[(0, 0)] = c_n * t;
         tr_speed[(1, 0)] = c_e * t;
@@ -341,7 +354,7 @@ impl Ins {
         }
         // Φ − I, block by block (row, column, the block, how many of its rows and columns
         // count).
-        let blocks: [Block; 13] = [
+        let blocks: [Block; 15] = [
             (I_THETA, I_THETA, dr.transpose() - i3, 3, 3),
             (I_THETA, I_BG, th_bg, 3, 3),
             (I_THETA, I_EARTH, r_north3, 3, 1),
@@ -355,6 +368,8 @@ impl Ins {
             (I_TRACK, I_THETA, tr_theta, 2, 3),
             (I_TRACK, I_SPEED, tr_speed, 2, 1),
             (I_TRACK, I_CURRENT, i3 * t, 2, 2),
+            (I_SPEED, I_SURGE, sp_surge, 1, 1),
+            (I_SURGE, I_SURGE, su_surge, 1, 1),
         ];
         let mut p = congruence(&self.p, &blocks);
         let n = &self.noise;
@@ -369,6 +384,12 @@ impl Ins {
             p[(I_BA + k, I_BA + k)] += n.accel_bias_rw * n.accel_bias_rw * t;
         }
         p[(I_SPEED, I_SPEED)] += n.speed_rw * n.speed_rw * t;
+        // The surge's white drive, q = 2σ²/τ, and what it gives the speed over t.
+        let q_s = 2.0 * n.surge_std * n.surge_std / n.surge_time;
+        p[(I_SURGE, I_SURGE)] += q_s * t;
+        p[(I_SPEED, I_SURGE)] += q_s * t * t / 2.0;
+        p[(I_SURGE, I_SPEED)] += q_s * t * t / 2.0;
+        p[(I_SPEED, I_SPEED)] += q_s * t * t * t / 3.0;
         for k in 0..2 {
             p[(I_CURRENT + k, I_CURRENT + k)] += n.current_rw * n.current_rw * t;
         }
@@ -493,6 +514,7 @@ impl Ins {
                 .chain(self.x.track.iter())
                 .all(|v| v.is_finite())
             && self.x.speed.is_finite()
+            && self.x.surge.is_finite()
             && self.x.gnss_delay.is_finite()
             && (0..N).all(|i| self.p[(i, i)].is_finite() && self.p[(i, i)] > 0.0)
     }
@@ -563,6 +585,8 @@ mod tests {
             accel_vrw: 0.01,
             accel_bias_rw: 1e-5,
             speed_rw: 0.02,
+            surge_std: 0.05,
+            surge_time: 60.0,
             current_rw: 0.002,
             init_tilt: 0.05,
             init_yaw: 0.05,
@@ -641,7 +665,7 @@ mod tests {
 
     /// The mean track's rows of Φ: a covariance that holds one state's variance only is
     /// carried into the track as the nominal track moves when that state is moved (speed,
-    /// current, yaw), over 10 s at 2 m/s.
+    /// current, yaw, and the surge through the speed), over 10 s at 2 m/s.
     #[test]
     fn the_mean_track_moves_with_the_speed_the_current_and_the_heading() {
         let mut x = Nominal::at_rest(quaternion_of(&Vector3::new(0.05, -0.03, 0.7)));
@@ -660,6 +684,7 @@ mod tests {
             accel_vrw: 0.0,
             accel_bias_rw: 0.0,
             speed_rw: 0.0,
+            surge_std: 0.0,
             current_rw: 0.0,
             track_rw: 0.0,
             ..noise()
@@ -677,7 +702,7 @@ mod tests {
             (ins.state().track, p)
         };
         let (track0, _) = run(&x, None);
-        for j in [I_SPEED, I_CURRENT, I_CURRENT + 1, I_THETA + 2] {
+        for j in [I_SPEED, I_CURRENT, I_CURRENT + 1, I_THETA + 2, I_SURGE] {
             let var = 1e-6;
             let mut p = Covariance::zeros();
             p[(j, j)] = var;
@@ -687,7 +712,8 @@ mod tests {
             let (moved, _) = run(&x.plus(&dx), None);
             for k in 0..2 {
                 let fd = (moved[k] - track0[k]) / var.sqrt();
-                let phi = pp[(I_TRACK + k, j)] / var;
+                // cov(track_T, x_T) = Φ_track,x var Φ_x,x: the surge decays, the others stay.
+                let phi = pp[(I_TRACK + k, j)] / (var * pp[(j, j)]).sqrt();
                 assert!(
                     (fd - phi).abs() < 1e-3 * (1.0 + fd.abs()),
                     "track {k} from state {j}: Φ {phi} against {fd}"

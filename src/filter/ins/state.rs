@@ -6,7 +6,7 @@
 //! the compass's: its deviation A + B sin ψ + C cos ψ and its lag; and the Earth's rate
 //! about north (a state where the latitude is not known); and the GNSS antenna's position and
 //! the age of its velocities; and the mean track: where the roll centre would be without the
-//! waves.
+//! waves; and the surge: the rate at which the speed through the water changes.
 //!
 //! The error state δx has `N` components, in the order of the `I_*` offsets. The attitude
 //! error is a body-frame rotation vector: R = R̂ Exp(δθ). Every other component is additive.
@@ -14,7 +14,7 @@
 use nalgebra::{Matrix3, SVector, UnitQuaternion, Vector2, Vector3};
 
 /// Error-state dimension.
-pub const N: usize = 29;
+pub const N: usize = 30;
 /// Offsets of the error-state blocks.
 pub const I_THETA: usize = 0;
 pub const I_VEL: usize = 3;
@@ -37,6 +37,8 @@ pub const I_ARM: usize = 23;
 pub const I_DELAY: usize = 26;
 /// The mean track's position, north and east, m.
 pub const I_TRACK: usize = 27;
+/// The surge: the rate of change of the speed through the water, m/s².
+pub const I_SURGE: usize = 29;
 
 /// An error-state vector.
 pub type ErrorVector = SVector<f64, N>;
@@ -74,6 +76,9 @@ pub struct Nominal {
     /// speed along the heading plus the current, and the roll centre's horizontal position
     /// is on it up to the waves' orbit (docs/model.md §16.4).
     pub track: Vector2<f64>,
+    /// The surge: how fast the speed through the water is changing, m/s² (a Gauss-Markov
+    /// process: a boat that slows or speeds up does so smoothly, over tens of seconds).
+    pub surge: f64,
 }
 
 impl Nominal {
@@ -93,6 +98,7 @@ impl Nominal {
             arm: Vector3::zeros(),
             gnss_delay: 0.0,
             track: Vector2::zeros(),
+            surge: 0.0,
         }
     }
 
@@ -125,6 +131,7 @@ impl Nominal {
         self.arm += dx.fixed_rows::<3>(I_ARM);
         self.gnss_delay += dx[I_DELAY];
         self.track += dx.fixed_rows::<2>(I_TRACK);
+        self.surge += dx[I_SURGE];
     }
 
     /// Roll, pitch, yaw (Z-Y-X), rad; yaw in (−π, π].
