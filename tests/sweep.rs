@@ -214,3 +214,31 @@ fn report_and_navigator(
     println!("{}", sweep::markdown(&ins));
     (report, ins)
 }
+
+/// The rough sea (roll ±40 deg/s over 1.5 s, heave 3 m/s²), seed 2, nothing described, FOG
+/// and MEMS: the navigator meets every pass rule. Its sea pseudo-measurements' wave motion
+/// was taken as correlated over half the period the innovations show, at least 1 s; on this
+/// sea that over-trusted them, and the FOG's bias was within 3σ on 81 % of the samples, the
+/// MEMS attitude on 89 %. The floor is now 3 s.
+#[test]
+fn the_rough_sea_with_nothing_described_keeps_the_navigator_honest() {
+    let rough: Vec<_> = sweep::seas()
+        .into_iter()
+        .filter(|p| p.label == "rough")
+        .collect();
+    let trials: Vec<_> = sweep::grid_of(&rough, &[(false, false)], 2, 300.0)
+        .into_iter()
+        .filter(|t| t.seed == 2)
+        .map(|mut t| {
+            t.filter = attituded::estimator::FilterKind::Ins;
+            t
+        })
+        .collect();
+    assert_eq!(trials.len(), 2);
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get().min(2));
+    for r in sweep::run_all(&trials, threads) {
+        let (t, a) = (&r.trial, &r.accuracy);
+        assert!(r.pass, "{t:?}: {:?}: {a:?}", r.failures);
+        assert_eq!(a.converged_over_target, 0, "{t:?}");
+    }
+}

@@ -47,8 +47,9 @@ pub struct InsConfig {
     pub current_rw_mps_rt_s: f64,
     /// The sea's pseudo-measurements are applied this often, s.
     pub sea_interval_s: f64,
-    /// Correlation time of the waves' motion in the pseudo-measurements, s: each is weighted
-    /// as `sea_correlation_s / sea_interval_s` independent ones would be.
+    /// Least correlation time of the waves' motion in the pseudo-measurements, s (the learnt
+    /// half period where that is longer): each is weighted as τ / `sea_interval_s`
+    /// independent ones would be.
     pub sea_correlation_s: f64,
     /// Time constant of the learnt wave motion (the pseudo-measurements' σ), s.
     pub sea_learn_tau_s: f64,
@@ -103,7 +104,7 @@ impl Default for InsConfig {
             surge_time_s: 10.0,
             current_rw_mps_rt_s: 0.002,
             sea_interval_s: 0.1,
-            sea_correlation_s: 1.0,
+            sea_correlation_s: 3.0,
             sea_learn_tau_s: 30.0,
             sea_velocity_std_mps: 0.5,
             sea_level_std_m: 0.5,
