@@ -441,6 +441,10 @@ pub struct FaultArgs {
     /// START,LENGTH,SPEED in s, s, m/s (e.g. 100,10,257 for 500 kn).
     #[arg(long, value_parser = parse_triple_f64)]
     pub gnss_false_speed: Option<(f64, f64, f64)>,
+    /// The compass reads DEG off, with valid sentences (a magnetic disturbance):
+    /// START,LENGTH,DEG in s, s, deg (e.g. 150,60,8).
+    #[arg(long, value_parser = parse_triple_f64, allow_negative_numbers = true)]
+    pub compass_disturbance: Option<(f64, f64, f64)>,
 }
 
 fn parse_spike(s: &str) -> Result<attituded::tools::sim::GyroSpike, String> {

@@ -60,6 +60,9 @@ pub fn config_from_args(a: &SimulateArgs) -> Result<SimConfig> {
     if f.gnss_false_speed.is_some() {
         faults.gnss_false_speed = f.gnss_false_speed;
     }
+    if f.compass_disturbance.is_some() {
+        faults.compass_disturbance = f.compass_disturbance;
+    }
     if let Some((start, length)) = f.host_stall {
         faults.host_stall = Some(attituded::tools::sim::HostStall::new(start, length));
     }

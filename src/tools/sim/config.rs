@@ -37,6 +37,9 @@ pub struct Faults {
     /// GNSS receiver reporting a speed over ground of `.2` m/s from `.0` s for `.1` s, with a
     /// valid fix and checksum (a spoofer, or a receiver's glitch).
     pub gnss_false_speed: Option<(f64, f64, f64)>,
+    /// The compass reads `.2` deg off from `.0` s for `.1` s, with valid sentences (a
+    /// magnetic disturbance: a load switched on near it, a steel hull alongside).
+    pub compass_disturbance: Option<(f64, f64, f64)>,
 }
 
 /// `frames` frames from `start_s` on report `rate_rps` on gyro axis `axis` (0-2).

@@ -285,8 +285,13 @@ impl Simulator {
             }
         }
         let truth = self.motion.state(t).att.z.to_degrees().rem_euclid(360.0);
-        let (magnetic, deviation) =
+        let (mut magnetic, deviation) =
             sensors::compass_reading(truth, &self.compass_errors, &mut self.rng);
+        if let Some((start, len, off)) = self.cfg.faults.compass_disturbance {
+            if t >= start && t < start + len {
+                magnetic = (magnetic + off).rem_euclid(360.0);
+            }
+        }
         let variation = self.cfg.compass_variation_deg;
         let line = match self.cfg.compass_sentence {
             CompassSentence::Hdg => {
@@ -772,6 +777,46 @@ mod tests {
         let (a, b) = (compass(plain), compass(cfg));
         assert_eq!(a.len(), 2000);
         assert_eq!(a, b);
+    }
+
+    /// A magnetic disturbance moves the compass's reading by its offset inside its window,
+    /// and only there: the sentences stay valid, and every other byte is the same.
+    #[test]
+    fn a_magnetic_disturbance_offsets_the_compass_in_its_window_only() {
+        let headings = |c: SimConfig| -> Vec<(f64, f64)> {
+            Simulator::new(c)
+                .filter_map(|e| match e {
+                    SimEvent::Chunk(c) if c.port == Port::Compass => {
+                        let line = String::from_utf8(c.bytes).ok()?;
+                        let h = line.split(',').nth(1)?.parse::<f64>().ok()?;
+                        Some((c.t_s, h))
+                    }
+                    _ => None,
+                })
+                .collect()
+        };
+        let plain = SimConfig {
+            duration_s: 40.0,
+            ..SimConfig::default()
+        };
+        let disturbed = SimConfig {
+            faults: crate::tools::sim::Faults {
+                compass_disturbance: Some((10.0, 20.0, -8.0)),
+                ..Default::default()
+            },
+            ..plain.clone()
+        };
+        let (a, b) = (headings(plain), headings(disturbed));
+        assert_eq!(a.len(), b.len());
+        assert!(a.len() > 300);
+        for ((t, h0), (_, h1)) in a.iter().zip(&b) {
+            let d = (h1 - h0 + 540.0).rem_euclid(360.0) - 180.0;
+            let want = if (10.0..30.0).contains(t) { -8.0 } else { 0.0 };
+            // The compass's reading time is a little before its arrival; HDG has 0.1°.
+            if (t - 10.0).abs() > 0.5 && (t - 30.0).abs() > 0.5 {
+                assert!((d - want).abs() < 0.11, "t {t}: {h0} -> {h1}");
+            }
+        }
     }
 
     #[test]
