@@ -243,3 +243,111 @@ fn absurd_gyro_frames(filter: FilterKind) {
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
+
+/// Magnetic disturbances: from 150 s the compass reads off with valid sentences (a load
+/// switched on beside it, a steel hull alongside), by 4° for 10 s, 8° and −15° for a minute,
+/// 8° to the end and 30° for a minute, on the moderate sea and the default trial, FOG and
+/// MEMS. The navigator takes each step for a move of the compass's own constant error, not
+/// of the yaw its gyro holds: no sample is outside 3σ on any axis unless its status says
+/// `degraded`, the yaw stays within 1.5° of the truth (0.3-0.6° but for the 4° step, which
+/// the one-second mean sees late: up to 1.1°) and the yaw bias within 0.005 deg/s at the
+/// end. (Before, the compass walked the yaw after it: 6.2° off at σ 1.0° `converged`
+/// with the 8° minute on the moderate sea, 31° with the 30°, the yaw bias 0.04 deg/s off.)
+#[test]
+fn a_magnetic_disturbance_leaves_the_navigators_yaw_and_bias_alone() {
+    use attituded::tools::sim::{GyroClass, SeaState};
+    let mut cases = Vec::new();
+    for sea in [SeaState::Moderate, SeaState::Seed] {
+        for gyro in [GyroClass::Fog, GyroClass::Mems] {
+            for d in [
+                (150.0, 10.0, 4.0),
+                (150.0, 60.0, 8.0),
+                (150.0, 60.0, -15.0),
+                (150.0, 150.0, 8.0),
+                (150.0, 60.0, 30.0),
+            ] {
+                cases.push((sea, gyro, d));
+            }
+        }
+    }
+    let results: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = cases
+            .chunks(cases.len().div_ceil(2))
+            .map(|chunk| {
+                s.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|&(sea, gyro, d)| (sea, gyro, d, disturbed(sea, gyro, d)))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap())
+            .collect()
+    });
+    for (sea, gyro, d, (trusted_wrong, worst_yaw, end_bias, contradictions)) in results {
+        let case = format!("{} {} {d:?}", sea.as_str(), gyro.as_str());
+        assert!(
+            trusted_wrong.is_empty(),
+            "{case}: {} samples outside 3σ and not degraded, first {:?}",
+            trusted_wrong.len(),
+            trusted_wrong.first()
+        );
+        assert!(worst_yaw < 1.5, "{case}: yaw up to {worst_yaw:.2}° off");
+        assert!(
+            end_bias.abs() <= 0.005,
+            "{case}: yaw bias {end_bias:.4} deg/s off"
+        );
+        assert!(contradictions > 0, "{case}");
+    }
+}
+
+type Disturbed = (Vec<(f64, [f64; 3], [f64; 3])>, f64, f64, u64);
+
+/// One disturbed 300 s trial through the navigator: the samples outside 3σ and not
+/// `degraded` from 60 s on, the worst yaw error, deg, the end yaw-bias error, deg/s, and the
+/// compass contradictions counted.
+fn disturbed(
+    sea: attituded::tools::sim::SeaState,
+    gyro: attituded::tools::sim::GyroClass,
+    d: (f64, f64, f64),
+) -> Disturbed {
+    let mut sim = sea.config();
+    gyro.apply(&mut sim);
+    sim.seed = 1;
+    sim.duration_s = 300.0;
+    sim.faults = Faults {
+        compass_disturbance: Some(d),
+        ..Faults::default()
+    };
+    let mut est = matching_estimator(&sim);
+    est.filter = FilterKind::Ins;
+    let capture = attituded::stream::capture::Capture::from_events(
+        attituded::tools::sim::Simulator::new(sim.clone()),
+    );
+    let pipeline = attituded::pipeline::Pipeline::new(
+        sim.imu_format,
+        attituded::protocol::compass::CompassCorrection::default(),
+        est,
+    );
+    let run = attituded::replay::run(&capture, pipeline, 100.0);
+    let acc = attituded::replay::accuracy(&run.estimates, &capture.truth);
+    let mut worst_yaw = 0.0f64;
+    let mut trusted_wrong = Vec::new();
+    for (e, err) in crate::common::errors_from(&run.estimates, &capture.truth, 60.0) {
+        worst_yaw = worst_yaw.max(err[2].abs());
+        let within = (0..3).all(|i| err[i].abs() <= 3.0 * e.std_deg[i]);
+        if !within && e.status != FilterStatus::Degraded {
+            trusted_wrong.push((e.imu_time_s, err, e.std_deg));
+        }
+    }
+    let end = acc.bias_err_dps["300"][2];
+    (
+        trusted_wrong,
+        worst_yaw,
+        end,
+        run.estimator.compass_contradictions,
+    )
+}

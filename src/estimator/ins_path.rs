@@ -5,6 +5,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::compensation::lever_arm_accel;
+use super::consistency::{GYRO_SUSPECT_S, InnovationMean, MEAN_TAU_S};
 use super::heading::HeadingOrigin;
 use super::navigator::Navigator;
 use super::probation::{
@@ -102,6 +103,8 @@ impl Estimator {
         let dt = if long {
             self.stats.long_gaps += u64::from(gap > LONG_GAP_S);
             self.prev_rate = None;
+            self.last_gyro_anomaly_s = t;
+            self.heading_mean = InnovationMean::default();
             period
         } else {
             dt
@@ -211,6 +214,43 @@ impl Estimator {
         let Some(before) = nav.estimate().map(|e| e.attitude_std.z) else {
             return;
         };
+        let gyro_suspect = t - self.last_gyro_anomaly_s < GYRO_SUSPECT_S;
+        // Does the compass, on average over the last second, contradict the yaw
+        // (`consistency`)? Its noise is large enough that a step of several degrees passes
+        // the gate sample by sample and would walk the yaw, and the yaw bias, after it.
+        if matches!(origin, HeadingOrigin::Compass) {
+            let dt = (t - self.last_heading_t).clamp(0.0, MEAN_TAU_S);
+            self.last_heading_t = t;
+            let by = nav
+                .heading_innovation_and_std(heading_rad)
+                .and_then(|(v, std)| self.heading_mean.push(v, dt, variance, std));
+            if let Some(by) = by {
+                blame(nav, by, gyro_suspect);
+                if let Some(p) = self.nav_probation.as_mut() {
+                    blame(&mut p.shadow, by, gyro_suspect);
+                }
+                if !gyro_suspect {
+                    self.compass_disturbed = Some((t + DISTURBED_S, by * by / DISTURBED_WALK_S));
+                }
+                self.stats.compass_contradictions += 1;
+                self.last_contradiction_s = t;
+            }
+            // A compass that moved once may move again, back when the disturbance ends: for
+            // a while its A walks, so that the next step goes to it as the first did.
+            match self.compass_disturbed {
+                Some((until, rate)) if t < until => {
+                    nav.inflate_compass_offset(rate * dt);
+                    if let Some(p) = self.nav_probation.as_mut() {
+                        p.shadow.inflate_compass_offset(rate * dt);
+                    }
+                }
+                Some(_) => self.compass_disturbed = None,
+                None => {}
+            }
+        }
+        let Some(nav) = self.nav.as_mut() else {
+            return;
+        };
         if self.compass_reject_run + 1 >= COMPASS_CONTRADICTION_RUN {
             let innovation = match origin {
                 HeadingOrigin::Compass => nav.heading_innovation(heading_rad),
@@ -220,7 +260,8 @@ impl Estimator {
             };
             if let Some(v) = innovation {
                 if v.abs() > 3.0 * before {
-                    nav.inflate_yaw(v * v);
+                    let compass = matches!(origin, HeadingOrigin::Compass);
+                    blame(nav, v, gyro_suspect || !compass);
                     self.stats.compass_contradictions += 1;
                     self.last_contradiction_s = t;
                 }
@@ -341,5 +382,25 @@ impl Estimator {
             status: self.vouched_status(&std),
             converged: self.bias_vouched(&bias_std),
         })
+    }
+}
+
+/// How long after a compass disturbance its constant error keeps walking, s.
+const DISTURBED_S: f64 = 60.0;
+/// The walk's pace: its variance grows by the disturbance's square over this long, s.
+const DISTURBED_WALK_S: f64 = 10.0;
+
+/// A compass that contradicts the yaw by `by` (rad). Shortly after a gyro anomaly the yaw is
+/// the suspect and is widened to take the heading. Otherwise the gyro turned nothing it could
+/// not vouch for, and the yaw's σ covers what it could have drifted: what the compass reads
+/// moved (a magnetic disturbance, a load switched on beside it). That is a change of its
+/// constant error A, which is widened by the disagreement; the yaw stays as the gyro holds
+/// it. (Widening the yaw too, by a third of the disagreement, let the compass take part of
+/// the step: the yaw 1.0° off after an 8° one, against 0.34°.)
+fn blame(nav: &mut Navigator, by: f64, yaw_suspect: bool) {
+    if yaw_suspect {
+        nav.inflate_yaw(by * by);
+    } else {
+        nav.inflate_compass_offset(by * by);
     }
 }

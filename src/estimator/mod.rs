@@ -261,6 +261,9 @@ pub struct Estimator {
     tilt_mean: [InnovationMean; 2],
     /// Running mean of the compass innovation, and the IMU time of the last heading.
     heading_mean: InnovationMean,
+    /// After the navigator took a compass step for a move of the compass's own error: until
+    /// when that error keeps walking, and its variance's rate, rad²/s (`ins_path`).
+    compass_disturbed: Option<(f64, f64)>,
     last_heading_t: f64,
     /// How far the report filter's propagation turned the yaw, kept once a dual antenna's
     /// heading has come (for the next ones, which are late by their latency).
@@ -339,6 +342,7 @@ impl Estimator {
             step_suspect_until_s: f64::NEG_INFINITY,
             tilt_mean: [InnovationMean::default(); 2],
             heading_mean: InnovationMean::default(),
+            compass_disturbed: None,
             last_heading_t: f64::NEG_INFINITY,
             yaw_history: None,
             doubt: [0.0; 3],

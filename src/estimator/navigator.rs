@@ -480,6 +480,14 @@ impl Navigator {
         }
     }
 
+    /// Widens the compass's constant error (its deviation's A) by `var` (rad²): for a step
+    /// in what the compass reads that the gyro did not turn.
+    pub fn inflate_compass_offset(&mut self, var: f64) {
+        if let Some(ins) = self.ins.as_mut() {
+            ins.inflate(I_DEVIATION, var);
+        }
+    }
+
     /// The heading rate, rad/s: the yaw's change per unit body rotation times the rate.
     pub fn yaw_rate(&self) -> f64 {
         self.ins.as_ref().map_or(self.gyro.z, |ins| {
@@ -495,6 +503,16 @@ impl Navigator {
     pub fn heading_innovation(&self, heading_rad: f64) -> Option<f64> {
         let ins = self.ins.as_ref()?;
         heading::scalar(ins.state(), heading_rad, self.yaw_rate(), 0.0).map(|s| s.innovation)
+    }
+
+    /// A compass heading's innovation and its predicted σ without the reading's noise
+    /// (sqrt(H P Hᵀ), rad), without applying it; None before the start.
+    pub fn heading_innovation_and_std(&self, heading_rad: f64) -> Option<(f64, f64)> {
+        let ins = self.ins.as_ref()?;
+        let s = heading::scalar(ins.state(), heading_rad, self.yaw_rate(), 0.0)?;
+        let p = ins.covariance_lagged();
+        let hph = (s.row.transpose() * p * s.row)[(0, 0)];
+        Some((s.innovation, hph.max(0.0).sqrt()))
     }
 
     /// A compass heading with noise `variance` (rad²), gated at `gate_chi2`.
