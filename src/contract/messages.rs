@@ -358,7 +358,7 @@ pub struct PublishStatus {
     pub queries_dropped: u64,
 }
 
-/// The daemon's zenoh connections in `{prefix}/status`, as a look once a second sees them:
+/// The daemon's zenoh connections in `{prefix}/status`, as a look four times a second sees them:
 /// whether the shore router (or a boat router) is connected, and how often it came and went.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]

@@ -124,9 +124,29 @@ pub fn run_publisher(
     links: Arc<LinkWatch>,
 ) {
     let mut warnings = RateLimit::default();
+    // The shore router's returns seen so far, and the last telemetry sample: when the router
+    // comes back, that sample goes out at once, so the shore is current without waiting up to
+    // a telemetry period for the next one (docs/telemetry-link.md §6).
+    let mut connects = links.router_connects();
+    let mut last_telemetry: Option<Message> = None;
     loop {
+        let now = links.router_connects();
+        if now != connects {
+            connects = now;
+            if let Some(msg) = last_telemetry.clone() {
+                if let Err(e) = publishers.put(msg, &latest) {
+                    outbox.counts.put_failures.fetch_add(1, Ordering::Relaxed);
+                    if let Some(held) = warnings.allow(Instant::now()) {
+                        tracing::warn!("{e} ({held} similar held back)");
+                    }
+                }
+            }
+        }
         match outbox.queue.pop_timeout(POLL) {
             Some(Outgoing::Put(mut msg)) => {
+                if matches!(msg, Message::Telemetry(_)) {
+                    last_telemetry = Some(msg.clone());
+                }
                 if let Message::Status(st) = &mut msg {
                     st.zenoh = links.status();
                     if let Some(s) = &streams {

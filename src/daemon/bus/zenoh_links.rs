@@ -1,4 +1,4 @@
-//! The daemon's zenoh connections, looked at once a second: how many routers (the shore router
+//! The daemon's zenoh connections, looked at four times a second: how many routers (the shore router
 //! across the telemetry link, a boat router) and peers the session is connected to now, and
 //! how often the routers came and went. `{prefix}/status` carries it (`zenoh`), so the boat
 //! can tell whether the shore router is reachable; the log says when it goes and returns.
@@ -20,8 +20,9 @@ use zenoh::Session;
 
 use crate::contract::messages::ZenohStatus;
 
-/// How often the session's connections are looked at.
-pub const LOOK_EVERY: Duration = Duration::from_secs(1);
+/// How often the session's connections are looked at: a returning shore router is seen
+/// within this, and the last telemetry sample sent to it then (`outbox::run_publisher`).
+pub const LOOK_EVERY: Duration = Duration::from_millis(250);
 
 /// The counters, written by the watching task, read by the publishing thread.
 #[derive(Debug, Default)]
@@ -68,6 +69,11 @@ impl LinkWatch {
             }
             _ => None,
         }
+    }
+
+    /// How many times a router came back (or first came) so far.
+    pub fn router_connects(&self) -> u64 {
+        self.router_connects.load(Ordering::Relaxed)
     }
 
     pub fn status(&self) -> ZenohStatus {
