@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests: simulate in memory, replay, compare with truth.
 
 use attituded::estimator::{Estimate, EstimatorConfig};
+use attituded::filter::FilterStatus;
 use attituded::replay::{self, Accuracy, ReplayRun};
 use attituded::settings::ReplaySettings;
 use attituded::stream::capture::Capture;
@@ -47,4 +48,35 @@ pub fn errors_from<'a>(
             ];
             (e, err)
         })
+}
+
+/// `f` of every case, on two threads (the machine's cores), in the cases' order.
+pub fn on_two_threads<T: Sync, R: Send>(cases: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let f = &f;
+    std::thread::scope(|s| {
+        let handles: Vec<_> = cases
+            .chunks(cases.len().div_ceil(2).max(1))
+            .map(|chunk| s.spawn(move || chunk.iter().map(f).collect::<Vec<_>>()))
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap())
+            .collect()
+    })
+}
+
+/// The estimates from `from_s` on that are outside 3σ on some axis while their status is not
+/// `degraded` (trusted and wrong): IMU time, error, σ (deg) and status of each.
+pub fn trusted_wrong(
+    estimates: &[Estimate],
+    truth: &[TruthRow],
+    from_s: f64,
+) -> Vec<(f64, [f64; 3], [f64; 3], FilterStatus)> {
+    errors_from(estimates, truth, from_s)
+        .filter(|(e, err)| {
+            let within = (0..3).all(|i| err[i].abs() <= 3.0 * e.std_deg[i]);
+            !within && e.status != FilterStatus::Degraded
+        })
+        .map(|(e, err)| (e.imu_time_s, err, e.std_deg, e.status))
+        .collect()
 }

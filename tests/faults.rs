@@ -122,79 +122,52 @@ fn absurd_gyro_frames(filter: FilterKind) {
             }
         }
     }
-    let results: Vec<_> = std::thread::scope(|s| {
-        let handles: Vec<_> = cases
-            .chunks(cases.len().div_ceil(2))
-            .map(|chunk| {
-                s.spawn(move || {
-                    chunk
-                        .iter()
-                        .map(|&(rate, frames, axis)| {
-                            // 75 s is inside the first turn (60-90 s): yaw is moving.
-                            let sim = SimConfig {
-                                seed: 3,
-                                duration_s: 150.0,
-                                faults: Faults {
-                                    gyro_spike: Some(GyroSpike {
-                                        start_s: 75.0,
-                                        frames,
-                                        axis,
-                                        rate_rps: rate,
-                                    }),
-                                    ..Faults::default()
-                                },
-                                ..SimConfig::default()
-                            };
-                            let capture = attituded::stream::capture::Capture::from_events(
-                                attituded::tools::sim::Simulator::new(sim.clone()),
-                            );
-                            let mut est = matching_estimator(&sim);
-                            est.filter = filter;
-                            let pipeline = attituded::pipeline::Pipeline::new(
-                                sim.imu_format,
-                                attituded::protocol::compass::CompassCorrection::default(),
-                                est,
-                            );
-                            let run = attituded::replay::run(&capture, pipeline, 100.0);
-                            let acc = attituded::replay::accuracy(&run.estimates, &capture.truth);
-                            let mut trusted_wrong = Vec::new();
-                            for (e, err) in
-                                crate::common::errors_from(&run.estimates, &capture.truth, 74.9)
-                            {
-                                let within = (0..3).all(|i| err[i].abs() <= 3.0 * e.std_deg[i]);
-                                if !within && e.status != FilterStatus::Degraded {
-                                    trusted_wrong.push((e.imu_time_s, err, e.std_deg, e.status));
-                                }
-                            }
-                            // 15 s after the spike the attitude is back (the aiding's work),
-                            // 45 s after it if the filter started again.
-                            let from = if run.estimator.reinitializations > 0 {
-                                AFTER_RESTART_S
-                            } else {
-                                AFTER_SPIKE_S
-                            };
-                            let after =
-                                crate::common::errors_from(&run.estimates, &capture.truth, from)
-                                    .map(|(_, err)| {
-                                        err[0].abs().max(err[1].abs()).max(err[2].abs())
-                                    })
-                                    .fold(0.0f64, f64::max);
-                            (
-                                (rate, frames, axis),
-                                run.estimator,
-                                acc,
-                                trusted_wrong,
-                                (from, after),
-                            )
-                        })
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap())
-            .collect()
+    let results = crate::common::on_two_threads(&cases, |&(rate, frames, axis)| {
+        // 75 s is inside the first turn (60-90 s): yaw is moving.
+        let sim = SimConfig {
+            seed: 3,
+            duration_s: 150.0,
+            faults: Faults {
+                gyro_spike: Some(GyroSpike {
+                    start_s: 75.0,
+                    frames,
+                    axis,
+                    rate_rps: rate,
+                }),
+                ..Faults::default()
+            },
+            ..SimConfig::default()
+        };
+        let capture = attituded::stream::capture::Capture::from_events(
+            attituded::tools::sim::Simulator::new(sim.clone()),
+        );
+        let mut est = matching_estimator(&sim);
+        est.filter = filter;
+        let pipeline = attituded::pipeline::Pipeline::new(
+            sim.imu_format,
+            attituded::protocol::compass::CompassCorrection::default(),
+            est,
+        );
+        let run = attituded::replay::run(&capture, pipeline, 100.0);
+        let acc = attituded::replay::accuracy(&run.estimates, &capture.truth);
+        let trusted_wrong = crate::common::trusted_wrong(&run.estimates, &capture.truth, 74.9);
+        // 15 s after the spike the attitude is back (the aiding's work),
+        // 45 s after it if the filter started again.
+        let from = if run.estimator.reinitializations > 0 {
+            AFTER_RESTART_S
+        } else {
+            AFTER_SPIKE_S
+        };
+        let after = crate::common::errors_from(&run.estimates, &capture.truth, from)
+            .map(|(_, err)| err[0].abs().max(err[1].abs()).max(err[2].abs()))
+            .fold(0.0f64, f64::max);
+        (
+            (rate, frames, axis),
+            run.estimator,
+            acc,
+            trusted_wrong,
+            (from, after),
+        )
     });
     let mut failures = Vec::new();
     for ((rate, frames, axis), stats, acc, wrong, (from, after)) in &results {
@@ -270,22 +243,8 @@ fn a_magnetic_disturbance_leaves_the_navigators_yaw_and_bias_alone() {
             }
         }
     }
-    let results: Vec<_> = std::thread::scope(|s| {
-        let handles: Vec<_> = cases
-            .chunks(cases.len().div_ceil(2))
-            .map(|chunk| {
-                s.spawn(move || {
-                    chunk
-                        .iter()
-                        .map(|&(sea, gyro, d)| (sea, gyro, d, disturbed(sea, gyro, d)))
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap())
-            .collect()
+    let results = crate::common::on_two_threads(&cases, |&(sea, gyro, d)| {
+        (sea, gyro, d, disturbed(sea, gyro, d))
     });
     for (sea, gyro, d, (trusted_wrong, worst_yaw, end_bias, contradictions)) in results {
         let case = format!("{} {} {d:?}", sea.as_str(), gyro.as_str());
@@ -304,7 +263,7 @@ fn a_magnetic_disturbance_leaves_the_navigators_yaw_and_bias_alone() {
     }
 }
 
-type Disturbed = (Vec<(f64, [f64; 3], [f64; 3])>, f64, f64, u64);
+type Disturbed = (Vec<(f64, [f64; 3], [f64; 3], FilterStatus)>, f64, f64, u64);
 
 /// One disturbed 300 s trial through the navigator: the samples outside 3σ and not
 /// `degraded` from 60 s on, the worst yaw error, deg, the end yaw-bias error, deg/s, and the
@@ -334,15 +293,10 @@ fn disturbed(
     );
     let run = attituded::replay::run(&capture, pipeline, 100.0);
     let acc = attituded::replay::accuracy(&run.estimates, &capture.truth);
-    let mut worst_yaw = 0.0f64;
-    let mut trusted_wrong = Vec::new();
-    for (e, err) in crate::common::errors_from(&run.estimates, &capture.truth, 60.0) {
-        worst_yaw = worst_yaw.max(err[2].abs());
-        let within = (0..3).all(|i| err[i].abs() <= 3.0 * e.std_deg[i]);
-        if !within && e.status != FilterStatus::Degraded {
-            trusted_wrong.push((e.imu_time_s, err, e.std_deg));
-        }
-    }
+    let worst_yaw = crate::common::errors_from(&run.estimates, &capture.truth, 60.0)
+        .map(|(_, err)| err[2].abs())
+        .fold(0.0f64, f64::max);
+    let trusted_wrong = crate::common::trusted_wrong(&run.estimates, &capture.truth, 60.0);
     let end = acc.bias_err_dps["300"][2];
     (
         trusted_wrong,
