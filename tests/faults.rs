@@ -138,18 +138,7 @@ fn absurd_gyro_frames(filter: FilterKind) {
             },
             ..SimConfig::default()
         };
-        let capture = attituded::stream::capture::Capture::from_events(
-            attituded::tools::sim::Simulator::new(sim.clone()),
-        );
-        let mut est = matching_estimator(&sim);
-        est.filter = filter;
-        let pipeline = attituded::pipeline::Pipeline::new(
-            sim.imu_format,
-            attituded::protocol::compass::CompassCorrection::default(),
-            est,
-        );
-        let run = attituded::replay::run(&capture, pipeline, 100.0);
-        let acc = attituded::replay::accuracy(&run.estimates, &capture.truth);
+        let (capture, run, acc) = replayed(&sim, filter);
         let trusted_wrong = crate::common::trusted_wrong(&run.estimates, &capture.truth, 74.9);
         // 15 s after the spike the attitude is back (the aiding's work),
         // 45 s after it if the filter started again.
@@ -281,18 +270,7 @@ fn disturbed(
         compass_disturbance: Some(d),
         ..Faults::default()
     };
-    let mut est = matching_estimator(&sim);
-    est.filter = FilterKind::Ins;
-    let capture = attituded::stream::capture::Capture::from_events(
-        attituded::tools::sim::Simulator::new(sim.clone()),
-    );
-    let pipeline = attituded::pipeline::Pipeline::new(
-        sim.imu_format,
-        attituded::protocol::compass::CompassCorrection::default(),
-        est,
-    );
-    let run = attituded::replay::run(&capture, pipeline, 100.0);
-    let acc = attituded::replay::accuracy(&run.estimates, &capture.truth);
+    let (capture, run, acc) = replayed(&sim, FilterKind::Ins);
     let worst_yaw = crate::common::errors_from(&run.estimates, &capture.truth, 60.0)
         .map(|(_, err)| err[2].abs())
         .fold(0.0f64, f64::max);
@@ -304,4 +282,29 @@ fn disturbed(
         end,
         run.estimator.compass_contradictions,
     )
+}
+
+/// `sim`'s capture, replayed through `filter` with the trial's estimator settings and no
+/// compass correction, and scored.
+fn replayed(
+    sim: &SimConfig,
+    filter: FilterKind,
+) -> (
+    attituded::stream::capture::Capture,
+    attituded::replay::ReplayRun,
+    attituded::replay::Accuracy,
+) {
+    let capture = attituded::stream::capture::Capture::from_events(
+        attituded::tools::sim::Simulator::new(sim.clone()),
+    );
+    let mut est = matching_estimator(sim);
+    est.filter = filter;
+    let pipeline = attituded::pipeline::Pipeline::new(
+        sim.imu_format,
+        attituded::protocol::compass::CompassCorrection::default(),
+        est,
+    );
+    let run = attituded::replay::run(&capture, pipeline, 100.0);
+    let acc = attituded::replay::accuracy(&run.estimates, &capture.truth);
+    (capture, run, acc)
 }
