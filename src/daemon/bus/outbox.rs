@@ -124,6 +124,15 @@ pub fn run_publisher(
     links: Arc<LinkWatch>,
 ) {
     let mut warnings = RateLimit::default();
+    // Puts one message; a failure is counted, and logged at a limited rate.
+    let mut put = |publishers: &mut Publishers, msg: Message| {
+        if let Err(e) = publishers.put(msg, &latest) {
+            outbox.counts.put_failures.fetch_add(1, Ordering::Relaxed);
+            if let Some(held) = warnings.allow(Instant::now()) {
+                tracing::warn!("{e} ({held} similar held back)");
+            }
+        }
+    };
     // The shore router's returns seen so far, and the last telemetry sample: when the router
     // comes back, that sample goes out at once, so the shore is current without waiting up to
     // a telemetry period for the next one (docs/telemetry-link.md §6).
@@ -134,12 +143,7 @@ pub fn run_publisher(
         if now != connects {
             connects = now;
             if let Some(msg) = last_telemetry.clone() {
-                if let Err(e) = publishers.put(msg, &latest) {
-                    outbox.counts.put_failures.fetch_add(1, Ordering::Relaxed);
-                    if let Some(held) = warnings.allow(Instant::now()) {
-                        tracing::warn!("{e} ({held} similar held back)");
-                    }
-                }
+                put(&mut publishers, msg);
             }
         }
         match outbox.queue.pop_timeout(POLL) {
@@ -156,12 +160,7 @@ pub fn run_publisher(
                 if let Some(s) = &mut streams {
                     s.feed(&msg);
                 }
-                if let Err(e) = publishers.put(msg, &latest) {
-                    outbox.counts.put_failures.fetch_add(1, Ordering::Relaxed);
-                    if let Some(held) = warnings.allow(Instant::now()) {
-                        tracing::warn!("{e} ({held} similar held back)");
-                    }
-                }
+                put(&mut publishers, msg);
             }
             Some(Outgoing::Stop) => break,
             None => {}
