@@ -7,6 +7,7 @@ use nalgebra::{Matrix3, Vector3};
 use super::compensation::lever_arm_accel;
 use super::consistency::{GYRO_SUSPECT_S, InnovationMean, MEAN_TAU_S};
 use super::heading::HeadingOrigin;
+use super::heave_alpha;
 use super::navigator::Navigator;
 use super::probation::{
     ACCEL_TEST_STD_MPS2, Probation, Verdict, attitude_std_on_probation, bias_std_on_probation,
@@ -160,8 +161,11 @@ impl Estimator {
         self.memory.offer(t, || nav.belief());
         let rate = est.rate;
         let mut lever = Vector3::zeros();
-        if let (Some(r), Some(prev)) = (&self.lever_arm, self.prev_rate) {
-            lever = lever_arm_accel(&rate, &((rate - prev) / dt), r);
+        if let (Some(r), Some(prev)) = (self.lever_arm, self.prev_rate) {
+            // The angular acceleration low-passed, as the report filter's heave takes it: raw,
+            // its gyro noise times the rate moved a faint sea's heave by centimetres.
+            let alpha = heave_alpha(&mut self.heave_alpha, &((rate - prev) / dt), dt);
+            lever = lever_arm_accel(&rate, &alpha, &r);
         }
         self.prev_rate = Some(rate);
         self.feed_heave(&(f - lever), dt, long, accel_ok);

@@ -100,6 +100,15 @@ const SUSPECT_S: f64 = 1.0;
 /// one-second means of the compass and the accelerometer (`consistency`), which need their
 /// whole window after the fault, and a compass line more, to speak.
 const GYRO_SUSPECT_S: f64 = 2.0 * consistency::MEAN_TAU_S;
+/// The angular acceleration `alpha` low-passed over `HEAVE_ALPHA_TAU_S` into `smoothed`, for
+/// the heave's lever-arm term (either filter): differenced at the frame rate it carries the
+/// gyro's noise times the rate, which the heave filter would integrate twice.
+fn heave_alpha(smoothed: &mut Vector3<f64>, alpha: &Vector3<f64>, dt: f64) -> Vector3<f64> {
+    let k = (dt / HEAVE_ALPHA_TAU_S).min(1.0);
+    *smoothed += (alpha - *smoothed) * k;
+    *smoothed
+}
+
 /// The attitude σ the estimate states, rad: the filter's, widened by the doubt a
 /// contradiction left (root sum square).
 fn published_std_rad(ekf: &Ekf, doubt: &[f64; 3]) -> Vector3<f64> {
@@ -673,17 +682,13 @@ impl Estimator {
 
         let rate = ekf.corrected_rate(&gyro);
         let mut known = Vector3::zeros();
-        // The heave's lever-arm term takes the angular acceleration low-passed over 5 ms:
-        // differenced at the frame rate it carries the gyro's noise times the rate, which the
-        // heave filter would integrate twice.
+        // The heave's lever-arm term takes the angular acceleration low-passed (`heave_alpha`).
         let mut heave_lever = Vector3::zeros();
         if let Some(r) = &self.lever_arm {
             let alpha = self.prev_rate.map_or(Vector3::zeros(), |p| (rate - p) / dt);
             known += lever_arm_accel(&rate, &alpha, r);
             if self.heave.is_some() {
-                let k = (dt / HEAVE_ALPHA_TAU_S).min(1.0);
-                self.heave_alpha += (alpha - self.heave_alpha) * k;
-                heave_lever = (alpha - self.heave_alpha).cross(r);
+                heave_lever = (alpha - heave_alpha(&mut self.heave_alpha, &alpha, dt)).cross(r);
             }
         }
         self.prev_rate = Some(rate);
