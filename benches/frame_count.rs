@@ -21,8 +21,9 @@
 //! `COUNT_FRAMES=110000` (past the delayed heave's 100 s of held steps) in a `COUNT_SIM_S=120`
 //! simulation for both the run and its baseline (`scripts/count-heave.sh`).
 //!
-//! `COUNT_INS=1` runs the inertial navigator (`[estimator] filter = "ins"`) in place of the
-//! report's EKF: `COUNT_INS=1 scripts/count-frame.sh` gives its cost per frame.
+//! The filter is the daemon's default, the inertial navigator; `COUNT_REPORT=1` runs the
+//! source report's EKF (`[estimator] filter = "report"`) in its place:
+//! `COUNT_REPORT=1 scripts/count-frame.sh` gives that one's cost per frame.
 //!
 //! `frame_count subscribe PORT N` is the subscriber: it listens on 127.0.0.1:PORT and prints
 //! how many attitude samples it got once N came or 60 s of silence passed.
@@ -132,9 +133,9 @@ fn main() -> Result<()> {
     cfg.estimator.speed_mps = Some(sim.speed_mps);
     // COUNT_HEAVE=1: with `[estimator.heave]` on (its cost per frame).
     cfg.estimator.heave.enabled = env_usize("COUNT_HEAVE", 0)? != 0;
-    // COUNT_INS=1: the inertial navigator (`filter = "ins"`) instead of the report's EKF.
-    if env_usize("COUNT_INS", 0)? != 0 {
-        cfg.estimator.filter = attituded::estimator::FilterKind::Ins;
+    // COUNT_REPORT=1: the report's EKF (`filter = "report"`) instead of the navigator.
+    if env_usize("COUNT_REPORT", 0)? != 0 {
+        cfg.estimator.filter = attituded::estimator::FilterKind::Report;
     }
     cfg.zenoh.listen = Vec::new();
     if sub_port != 0 {

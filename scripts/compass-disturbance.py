@@ -12,6 +12,7 @@ About 4 minutes on 2 cores.
 """
 import csv
 import itertools
+import re
 import subprocess
 import sys
 import tempfile
@@ -68,7 +69,8 @@ def main():
             cells = []
             for f in FILTERS:
                 conf = work / f"{f}.toml"
-                conf.write_text(cfg.replace('filter = "report"', f'filter = "{f}"'))
+                # Each filter named, whichever the capture holds (not the heave's `filter`).
+                conf.write_text(re.sub(r'(?m)^filter = "(report|ins)"', f'filter = "{f}"', cfg))
                 out = work / f"{f}.csv"
                 subprocess.run([BIN, "replay", str(cap), "--config", str(conf), "--out", str(out)],
                                check=True, capture_output=True)

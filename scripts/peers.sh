@@ -77,8 +77,11 @@ for c in "${classes[@]}"; do
             -e 's/^gnss_antenna_m = .*/gnss_antenna_m = [0.0, 0.0, 0.0]/' \
             -e '/^speed_mps = /d' -e '/^latitude_deg = /d' "$cfg"
     fi
-    sed 's/^filter = "report"/filter = "ins"/' "$cfg" >"$work/ins.toml"
-    rep=$(row "$cap" "$cfg")
+    # Each filter named, whichever the capture's estimator.toml holds (the heave's own
+    # `filter` key is neither).
+    sed -E 's/^filter = "(report|ins)"/filter = "report"/' "$cfg" >"$work/report.toml"
+    sed -E 's/^filter = "(report|ins)"/filter = "ins"/' "$cfg" >"$work/ins.toml"
+    rep=$(row "$cap" "$work/report.toml")
     ins=$(row "$cap" "$work/ins.toml")
     # The peer's best: where the class has a stated speed, its AHRS mode too (the better
     # roll/pitch of the two is shown).

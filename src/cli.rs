@@ -387,8 +387,8 @@ pub struct SweepArgs {
     #[arg(long)]
     pub no_learn_deviation: bool,
     /// The filter every trial runs: report (the source report's EKF) or ins (the inertial
-    /// navigator).
-    #[arg(long, default_value = "report", value_parser = parse_filter)]
+    /// navigator, the default).
+    #[arg(long, default_value = "ins", value_parser = parse_filter)]
     pub filter: attituded::estimator::FilterKind,
     /// Warm-start trials instead: each trial replayed cold, from a right state file and from
     /// files whose gyro bias is off by each of these errors (deg/s, comma-separated) on each

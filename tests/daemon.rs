@@ -164,11 +164,16 @@ fn five_times_real_time_trial_meets_the_contract_and_the_target() {
     }
     assert_eq!(last.json["converged"], true);
 
-    // The deviation learner (on by default) says what it did with the headings.
-    let learner = &status.last().unwrap().json["filter"]["deviation_learner"];
+    // The navigator (the default) says it runs and what it did with the sea's and the
+    // compass's measurements.
+    let filter = &status.last().unwrap().json["filter"];
+    assert_eq!(filter["kind"], "ins", "{filter}");
     assert!(
-        learner["headings_used"].as_u64().is_some_and(|n| n > 0) && learner["seeds_rejected"] == 0,
-        "{learner}"
+        filter["navigator"]["sea_updates"]
+            .as_u64()
+            .is_some_and(|n| n > 1000)
+            && filter["compass_updates"].as_u64().is_some_and(|n| n > 100),
+        "{filter}"
     );
 
     // Attitude against truth (matched by IMU time).

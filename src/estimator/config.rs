@@ -111,7 +111,7 @@ impl Default for EstimatorConfig {
             deviation: super::deviation::DeviationConfig::default(),
             deviation_seed: None,
             heave: super::heave::HeaveConfig::default(),
-            filter: super::ins_config::FilterKind::Report,
+            filter: super::ins_config::FilterKind::Ins,
             ins: super::ins_config::InsConfig::default(),
         }
     }

@@ -8,9 +8,9 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "snake_case")]
 pub enum FilterKind {
     /// The source report's 6-state Euler EKF with its learners (docs/model.md §3-§14).
-    #[default]
     Report,
-    /// The error-state inertial navigator (docs/model.md §16).
+    /// The error-state inertial navigator (docs/model.md §16), the default.
+    #[default]
     Ins,
 }
 

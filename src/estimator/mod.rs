@@ -1340,6 +1340,15 @@ mod tests {
     use crate::filter::model::{Trig, gravity_specific_force};
     use crate::protocol::kvh::STATUS_ALL_VALID;
 
+    /// The source report's EKF, for the tests of what only it has (its pitch guard, its
+    /// re-initialisation and probation; the navigator's are in tests/ins.rs).
+    fn report_config() -> EstimatorConfig {
+        EstimatorConfig {
+            filter: FilterKind::Report,
+            ..EstimatorConfig::default()
+        }
+    }
+
     /// Sample `k` as a KVH frame with `status` bits would give it.
     fn frame(k: u64, gyro: [f32; 3], accel_g: [f32; 3], status: u8) -> ImuSample {
         crate::protocol::kvh::ImuFrame {
@@ -1398,7 +1407,7 @@ mod tests {
 
     #[test]
     fn pitch_near_ninety_degrees_reinitialises_without_nan() {
-        let mut est = Estimator::new(EstimatorConfig::default());
+        let mut est = Estimator::new(report_config());
         run(&mut est, 5000, |k| {
             frame(k, [0.0; 3], level_accel_g(), STATUS_ALL_VALID)
         });
@@ -1468,7 +1477,7 @@ mod tests {
         // Regression (found by the `pipeline` fuzz target): the start-up took any tilt, so a
         // filter started at 85 deg pitch, published that estimate, and was restarted by the
         // pitch guard on its next frame, once every start-up window.
-        let mut est = Estimator::new(EstimatorConfig::default());
+        let mut est = Estimator::new(report_config());
         let accel_at = |pitch_rad: f64| {
             let a = gravity_specific_force(&Trig::new(0.0, pitch_rad), 9.80665) / 9.80665;
             [a.x as f32, a.y as f32, a.z as f32]
@@ -1500,7 +1509,7 @@ mod tests {
 
     #[test]
     fn a_reinitialisation_keeps_the_learnt_bias_with_an_inflated_sigma() {
-        let cfg = EstimatorConfig::default();
+        let cfg = report_config();
         let allowance = cfg.reinit_bias_allowance_dps;
         let mut est = Estimator::new(cfg);
         let bias = [0.004f32, -0.006, 0.008]; // rad/s: 0.23, −0.34, 0.46 deg/s
@@ -1558,7 +1567,7 @@ mod tests {
     }
 
     fn warm_run(belief: BiasBelief, truth_rps: [f32; 3], seconds: u64) -> Estimator {
-        let mut est = Estimator::new(EstimatorConfig::default());
+        let mut est = Estimator::new(report_config());
         est.warm_start(belief);
         run(&mut est, seconds * 1000, |k| {
             frame(k, truth_rps, level_accel_g(), STATUS_ALL_VALID)

@@ -644,6 +644,7 @@ mod tests {
                             "rad" => "deg",
                             "wave_model" => "complementary",
                             "report" => "ins",
+                            "ins" => "report",
                             other => panic!("no other value known for {other:?}"),
                         }
                         .into()
