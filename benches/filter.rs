@@ -1,12 +1,13 @@
 //! Filter benchmarks: `filter_step` is one IMU sample at steady state (predict plus the
 //! accelerometer update), `estimator_frame` the whole per-frame path of the estimator
-//! (clock, units, Earth rate, compensation, adaptive noise, filter), and `replay` the offline
+//! (clock, units, Earth rate, compensation, the default filter: the inertial navigator),
+//! `estimator_frame_report` the same with the report's EKF and its learnt noise, and `replay` the offline
 //! replay of an in-memory 60 s simulated capture (frames/s).
 
 use criterion::{Criterion, Throughput, black_box, criterion_group, criterion_main};
 use nalgebra::Vector3;
 
-use attituded::estimator::{Estimator, EstimatorConfig};
+use attituded::estimator::{Estimator, EstimatorConfig, FilterKind};
 use attituded::filter::{Ekf, NoiseParams};
 use attituded::pipeline::Pipeline;
 use attituded::protocol::compass::CompassCorrection;
@@ -41,10 +42,20 @@ fn filter_step(c: &mut Criterion) {
 }
 
 fn estimator_frame(c: &mut Criterion) {
+    frame_with(c, "estimator_frame", FilterKind::default());
+}
+
+fn estimator_frame_report(c: &mut Criterion) {
+    frame_with(c, "estimator_frame_report", FilterKind::Report);
+}
+
+/// One estimator frame at steady state with `filter`, benchmarked as `name`.
+fn frame_with(c: &mut Criterion, name: &str, filter: FilterKind) {
     let cfg = EstimatorConfig {
         latitude_deg: Some(34.7),
         lever_arm_m: [0.4, 0.0, -0.3],
         speed_mps: Some(1.5),
+        filter,
         ..EstimatorConfig::default()
     };
     let mut est = Estimator::new(cfg);
@@ -67,7 +78,7 @@ fn estimator_frame(c: &mut Criterion) {
             est.on_heading(10.0);
         }
     }
-    c.bench_function("estimator_frame", |b| b.iter(|| step(black_box(&mut est))));
+    c.bench_function(name, |b| b.iter(|| step(black_box(&mut est))));
 }
 
 fn replay_throughput(c: &mut Criterion) {
@@ -99,5 +110,11 @@ fn replay_throughput(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, filter_step, estimator_frame, replay_throughput);
+criterion_group!(
+    benches,
+    filter_step,
+    estimator_frame,
+    estimator_frame_report,
+    replay_throughput
+);
 criterion_main!(benches);

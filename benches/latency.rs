@@ -27,6 +27,8 @@
 //! LATENCY_ATTITUDE_HZ sets the attitude rate (default 1000: every frame; 100 is the shipped
 //! default, and then only the published frames are measured). LATENCY_QUERIERS=N adds N
 //! concurrent queriers on the bench's session, each a `get` of `{prefix}/**` every 100 ms.
+//! LATENCY_FILTER=report runs the source report's EKF in place of the default filter (the
+//! inertial navigator), for a pair on the same host.
 //!
 //! Targets (the project's budget, docs/benchmarks.md §2): p99 ≤ 1 ms, CPU ≤ 10 %, RSS ≤ 50 MB; aim p99 ≤ 300 µs, CPU ≤ 5 %, RSS ≤ 30 MB.
 
@@ -248,6 +250,27 @@ fn queriers() -> Result<usize> {
     }
 }
 
+/// The filter LATENCY_FILTER names (`report` or `ins`), if set.
+fn filter_from_env() -> Result<Option<String>> {
+    match std::env::var("LATENCY_FILTER") {
+        Ok(v) if v == "report" || v == "ins" => Ok(Some(v)),
+        Ok(v) => bail!("LATENCY_FILTER={v:?} is neither report nor ins"),
+        Err(_) => Ok(None),
+    }
+}
+
+/// Sets `[estimator] filter` in the configuration at `path`.
+fn set_filter(path: &Path, filter: &str) -> Result<()> {
+    let mut t: toml::Table = std::fs::read_to_string(path)?.parse()?;
+    let est = t
+        .get_mut("estimator")
+        .and_then(|v| v.as_table_mut())
+        .ok_or_else(|| anyhow!("config has no [estimator]"))?;
+    est.insert("filter".into(), filter.into());
+    std::fs::write(path, toml::to_string(&t)?)?;
+    Ok(())
+}
+
 /// Whether LATENCY_OUTPUTS=all asks for every output profile.
 fn all_outputs() -> bool {
     std::env::var("LATENCY_OUTPUTS").is_ok_and(|v| v == "all")
@@ -304,6 +327,9 @@ impl Rig {
             zport,
             Some(attitude_hz()?),
         )?;
+        if let Some(filter) = filter_from_env()? {
+            set_filter(&cfg_path, &filter)?;
+        }
         let log_path = dir.path().join("daemon.log");
         let drained = if all_outputs() {
             Some(enable_outputs(&cfg_path)?)
@@ -1107,14 +1133,15 @@ fn report(r: &Report<'_>) {
         let g = |path: &str| st.pointer(path).cloned().unwrap_or(serde_json::Value::Null);
         println!(
             "  daemon's last status imu frames {}, seq_gaps {}, frames_lost {}, crc errors {}; \
-             queue drops {}, max depth {}; health {}",
+             queue drops {}, max depth {}; health {}; filter {}",
             g("/imu/frames"),
             g("/imu/seq_gaps"),
             g("/imu/frames_lost"),
             g("/imu/checksum_errors"),
             g("/queue/drops"),
             g("/queue/max_depth"),
-            g("/health")
+            g("/health"),
+            g("/filter/kind")
         );
     } else {
         println!("  daemon's last status (none received)");
