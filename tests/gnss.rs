@@ -337,7 +337,12 @@ fn a_real_gpsd_fed_by_gpsfake_aids_the_daemon_and_may_die_and_return() {
     let sensors = Sensors::new();
     let port = free_port();
     let mut cfg = config_for(&sensors, port);
-    cfg.estimator = untold(&sim);
+    // The report's EKF through a real gpsd (the navigator, the default, has its own test
+    // below): both filters are aided end to end.
+    cfg.estimator = EstimatorConfig {
+        filter: FilterKind::Report,
+        ..untold(&sim)
+    };
     cfg.gnss.source = attituded::daemon::config::GnssSource::Gpsd;
     cfg.gnss.gpsd = format!("127.0.0.1:{gpsd_port}");
     cfg.gnss.silence_timeout_s = 1.0;
@@ -385,14 +390,13 @@ fn a_real_gpsd_fed_by_gpsfake_aids_the_daemon_and_may_die_and_return() {
     assert!(st["gnss"]["port"].as_str().unwrap().starts_with("gpsd://"));
     // gpsfake replays a log of June 2026: the host clock is months from the fixes' time.
     assert!(st["aiding"]["fix_delay_s"].as_f64().unwrap() > 1e6, "{st}");
-    // The aided target, end to end: roll and pitch bias within 0.005 deg/s at 300 s. gpsfake
+    // The aided target, end to end: roll and pitch bias within 0.003 deg/s at 300 s. gpsfake
     // paces the log at 0.02 s a sentence (its 1500 fixes over 90 s, the IMU's 300 s over 75 s)
     // and starts it again from the top after its death, so the velocities reach the daemon up
-    // to minutes off the IMU's time. The navigator, which takes the velocity vector, ends
-    // 0.0030-0.0032 deg/s off on roll at a σ of 0.0011 (0.00003 at σ 0.0004 with them on time,
-    // replayed offline); the report's EKF, the default before it, which takes only the speed
-    // (constant here), was within 0.003.
-    assert_roll_pitch_bias_at_300_s(&sub, &truth, 0.005, &st);
+    // to minutes off the IMU's time. The report's EKF takes only the speed (constant here);
+    // the navigator, which takes the velocity vector, ended 0.0030-0.0032 deg/s off on roll at
+    // a σ of 0.0011 here (docs/faults.md §6).
+    assert_roll_pitch_bias_at_300_s(&sub, &truth, 0.003, &st);
     let (exit, _) = daemon.terminate();
     assert!(exit.success(), "{}", daemon.stderr());
     assert!(

@@ -1,4 +1,6 @@
-//! Fuzz target: both framers and the estimator, as the daemon's filter thread runs them.
+//! Fuzz target: both framers and the estimator, as the daemon's filter thread runs them, once
+//! with each filter (the inertial navigator, the default, and the report's EKF) on the same
+//! input.
 //!
 //! The input (see `attituded_fuzz::input`) picks the settings and gives the chunks of both
 //! ports with their arrival times. Checked after every chunk: every IMU byte is accounted
@@ -6,18 +8,18 @@
 //! line reached the callback once; every frame is either used or dropped as a duplicate, and
 //! each used one reached the callback once. At every frame: IMU time never goes back; an
 //! estimate has every value finite, every σ positive, yaw in [0, 360), |pitch| within the
-//! pitch guard, and is `converged` only with every bias σ within the threshold (times the
+//! report filter's pitch guard (90° for the navigator, which has none), and is `converged` only with every bias σ within the threshold (times the
 //! hysteresis); without one the status is `initializing`; a bias belief handed out is
 //! usable; and the filter never had to be restarted for a non-finite or
 //! non-positive-definite state (the estimator counts those as defects).
 
 #![no_main]
 
-use attituded::estimator::Estimator;
+use attituded::estimator::{Estimator, FilterKind};
 use attituded::filter::FilterStatus;
 use attituded::filter::status::HYSTERESIS;
 use attituded::pipeline::{Event, Pipeline};
-use attituded_fuzz::input::{self, Port};
+use attituded_fuzz::input::{self, Chunk, Port, Settings};
 use libfuzzer_sys::fuzz_target;
 
 /// What the callbacks saw.
@@ -56,7 +58,11 @@ fn check_frame(est: &Estimator, seen: &mut Seen) {
                 assert!(*s > 0.0, "{e:?}");
             }
             assert!((0.0..360.0).contains(&e.yaw_deg), "{e:?}");
-            assert!(e.pitch_deg.abs() <= est.config().max_pitch_deg, "{e:?}");
+            let pitch_limit = match est.filter_kind() {
+                FilterKind::Report => est.config().max_pitch_deg,
+                FilterKind::Ins => 90.0,
+            };
+            assert!(e.pitch_deg.abs() <= pitch_limit, "{e:?}");
             if e.converged {
                 let limit = est.config().converged_bias_std_dps * HYSTERESIS;
                 let worst = e.bias_std_dps.iter().copied().fold(0.0, f64::max);
@@ -76,6 +82,15 @@ fuzz_target!(|data: &[u8]| {
     };
     let s = input::settings(settings_byte);
     assert_eq!(s.estimator.validate(), Ok(()));
+    for filter in [FilterKind::Ins, FilterKind::Report] {
+        let mut s = s.clone();
+        s.estimator.filter = filter;
+        run(s, &chunks);
+    }
+});
+
+/// The chunks through a pipeline of settings `s`, checked after every chunk and frame.
+fn run(s: Settings, chunks: &[Chunk]) {
     let mut p = Pipeline::new(s.format, s.correction, s.estimator);
     if let Some(b) = s.warm {
         p.estimator.warm_start(b);
@@ -83,7 +98,7 @@ fuzz_target!(|data: &[u8]| {
     let frame_len = s.format.frame_len() as u64;
     let mut seen = Seen::default();
     let mut imu_pushed = 0u64;
-    for c in &chunks {
+    for c in chunks {
         match c.port {
             Port::Imu => {
                 imu_pushed += c.bytes.len() as u64;
@@ -126,4 +141,4 @@ fuzz_target!(|data: &[u8]| {
         assert_eq!(es.imu_frames + es.duplicate_frames, k.frames, "{es:?}");
         assert_eq!(es.imu_frames, seen.frames);
     }
-});
+}
