@@ -161,7 +161,10 @@ impl Estimator {
         self.memory.offer(t, || nav.belief());
         let rate = est.rate;
         let mut lever = Vector3::zeros();
-        if let (Some(r), Some(prev)) = (self.lever_arm, self.prev_rate) {
+        // Only the heave takes it (`feed_heave` does nothing without it).
+        if self.heave.is_some()
+            && let (Some(r), Some(prev)) = (self.lever_arm, self.prev_rate)
+        {
             // The angular acceleration low-passed, as the report filter's heave takes it: raw,
             // its gyro noise times the rate moved a faint sea's heave by centimetres.
             let alpha = heave_alpha(&mut self.heave_alpha, &((rate - prev) / dt), dt);
