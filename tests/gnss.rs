@@ -39,6 +39,14 @@ fn untold(sim: &SimConfig) -> EstimatorConfig {
     }
 }
 
+/// `untold`, with the report's EKF in place of the default navigator.
+fn untold_report(sim: &SimConfig) -> EstimatorConfig {
+    EstimatorConfig {
+        filter: FilterKind::Report,
+        ..untold(sim)
+    }
+}
+
 fn with_receiver(sim: SimConfig) -> SimConfig {
     SimConfig {
         gnss_rate_hz: 5.0,
@@ -50,14 +58,10 @@ fn with_receiver(sim: SimConfig) -> SimConfig {
 fn gnss_speed_takes_the_turns_out_of_the_tilt_and_the_bias() {
     // The report's EKF, whose turn term the speed feeds (the navigator has the speed as a
     // state: unaided it is at 0.013 / 0.030° roll / pitch here already, tests/ins.rs).
-    let report = |sim: &SimConfig| EstimatorConfig {
-        filter: FilterKind::Report,
-        ..untold(sim)
-    };
     let sim = SimConfig::default();
-    let (_, unaided) = simulate_and_replay(&sim, report(&sim));
+    let (_, unaided) = simulate_and_replay(&sim, untold_report(&sim));
     let aided_sim = with_receiver(sim.clone());
-    let (run, aided) = simulate_and_replay(&aided_sim, report(&aided_sim));
+    let (run, aided) = simulate_and_replay(&aided_sim, untold_report(&aided_sim));
     println!("unaided {unaided:?}\naided {aided:?}");
     assert_eq!(run.gnss_errors, 0);
     assert_eq!(run.gnss.reports, 3 * 1500, "{:?}", run.gnss);
@@ -339,10 +343,7 @@ fn a_real_gpsd_fed_by_gpsfake_aids_the_daemon_and_may_die_and_return() {
     let mut cfg = config_for(&sensors, port);
     // The report's EKF through a real gpsd (the navigator, the default, has its own test
     // below): both filters are aided end to end.
-    cfg.estimator = EstimatorConfig {
-        filter: FilterKind::Report,
-        ..untold(&sim)
-    };
+    cfg.estimator = untold_report(&sim);
     cfg.gnss.source = attituded::daemon::config::GnssSource::Gpsd;
     cfg.gnss.gpsd = format!("127.0.0.1:{gpsd_port}");
     cfg.gnss.silence_timeout_s = 1.0;
